@@ -1,0 +1,27 @@
+# esdrl main config. Every group below has its options in conf/<group>/; an experiment preset selects the rest.
+defaults:
+  - plant: scalar
+  - perturbation: control_direction
+  - controller: scalar
+  - agent: ddpg_scalar
+  - buffer: tensor
+  - logging: csv
+  - experiment: scalar_tv
+  - _self_
+
+seed: 0          # base seed (experiments list their own seeds)
+threads: 1       # torch intra-op threads: 1 is fastest for small networks on 2 shared cores
+resume: false    # continue training from the run folder's last checkpoint
+progress: true   # progress bars
+
+hydra:
+  run:
+    dir: outputs/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [progress, threads]

@@ -1,0 +1,4 @@
+defaults:
+  - logging_schema
+  - _self_
+backend: csv

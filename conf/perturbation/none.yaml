@@ -1,0 +1,5 @@
+# The nominal (time-invariant) plant.
+defaults:
+  - perturbation_schema
+  - _self_
+_target_: null

@@ -1,0 +1,6 @@
+"""esdrl: robust control of time-varying systems by deep RL (DDPG) combined with bounded extremum seeking.
+
+Layers (imports point down only): experiments -> training / control -> transforms -> plants.
+"""
+
+__version__ = "0.1.0"

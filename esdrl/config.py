@@ -1,0 +1,125 @@
+"""Structured configs (Hydra schemas) for every config group, and validation at start.
+
+Each YAML option in ``conf/<group>/`` extends a schema stored here, so an unknown key or a wrong type fails
+when Hydra composes the config; :func:`validate` then builds the runtime dataclasses, whose checks reject
+out-of-range values with a message naming the field. Groups: plant, perturbation, controller, agent, buffer,
+logging, experiment (none collides with TorchRL's own ConfigStore groups).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from esdrl.control.es import ESConfig
+from esdrl.training.ddpg import DDPGConfig
+from esdrl.training.replay import ReplayConfig
+from esdrl.training.trainer import TrainConfig
+
+
+@dataclass
+class ScalarPlantConf:
+    """The 1-D plant (``esdrl.plants.scalar.ScalarTVEnv`` arguments)."""
+
+    _target_: str = "esdrl.plants.scalar.ScalarTVEnv"
+    a: float = 1.0
+    b0: float = 1.0
+    dt: float = 1e-3
+    method: str = "exact"
+    substeps: int = 4
+    action_bound: float = 20.0
+    x0_low: float = -0.5
+    x0_high: float = 0.5
+    x_max: float = 10.0
+    max_steps: Optional[int] = 500
+
+
+@dataclass
+class PerturbationConf:
+    """A transform factory (``_target_``) and its arguments; ``_target_: null`` for none."""
+
+    _target_: Optional[str] = None
+    params: Dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class SupervisorConf:
+    """One supervisor: ``kind`` ∈ always_rl, always_es, handoff_once, threshold (see esdrl.control.supervisors)."""
+
+    kind: str = MISSING
+    handoff_step: int = 1
+    keys: List[List[str]] = field(default_factory=list)
+    threshold: float = 0.0
+    hysteresis: float = 0.0
+    es_when: str = "above"
+
+
+@dataclass
+class ControllerConf:
+    """Bounded-ES parameters and the named supervisors that make the paper's controllers."""
+
+    es: ESConfig = field(default_factory=lambda: ESConfig(n_params=1))
+    init_key: Optional[str] = None
+    supervisors: Dict[str, SupervisorConf] = field(default_factory=dict)
+
+
+@dataclass
+class LoggingConf:
+    """``backend``: csv (default), wandb (offline: no network, no account) or none."""
+
+    backend: str = "csv"
+    project: str = "esdrl"
+
+
+@dataclass
+class ScalarTVExperimentConf:
+    """Fig. 1: train DDPG on the stationary plant, evaluate controllers at a low and a high f."""
+
+    name: str = "scalar_tv"
+    seeds: List[int] = field(default_factory=lambda: [0, 1, 2])
+    f_values: List[float] = field(default_factory=lambda: [0.05, 5.0])
+    train_f: float = 0.0
+    horizon_s: float = 20.0
+    controllers: List[str] = field(default_factory=lambda: ["drl", "es", "esdrl"])
+    v_threshold: float = 0.9
+    train: TrainConfig = field(default_factory=TrainConfig)
+    train_envs: int = 4
+
+
+LOGGING_BACKENDS = ("csv", "wandb", "none")
+
+
+def register_configs() -> None:
+    """Store every schema in Hydra's ConfigStore (YAML options name them in their defaults list)."""
+    cs = ConfigStore.instance()
+    cs.store(group="plant", name="scalar_schema", node=ScalarPlantConf)
+    cs.store(group="perturbation", name="perturbation_schema", node=PerturbationConf)
+    cs.store(group="controller", name="controller_schema", node=ControllerConf)
+    cs.store(group="agent", name="agent_schema", node=DDPGConfig)
+    cs.store(group="buffer", name="buffer_schema", node=ReplayConfig)
+    cs.store(group="logging", name="logging_schema", node=LoggingConf)
+    cs.store(group="experiment", name="scalar_tv_schema", node=ScalarTVExperimentConf)
+
+
+def validate(cfg: DictConfig) -> None:
+    """Build the runtime dataclasses from ``cfg`` so range checks fire before any work starts."""
+    for group in ("agent", "buffer", "experiment", "logging"):
+        OmegaConf.to_object(cfg[group])
+    controller = OmegaConf.to_object(cfg.controller)
+    for name, sup in controller.supervisors.items():
+        if sup.kind not in SUPERVISOR_KINDS:
+            raise ValueError(f"controller.supervisors.{name}.kind={sup.kind!r} is invalid; allowed: {SUPERVISOR_KINDS}")
+    if cfg.logging.backend not in LOGGING_BACKENDS:
+        raise ValueError(f"logging.backend={cfg.logging.backend!r} is invalid; allowed: {LOGGING_BACKENDS}")
+    unknown = [c for c in cfg.experiment.get("controllers", []) if c not in controller.supervisors]
+    if unknown:
+        raise ValueError(
+            f"experiment.controllers={list(cfg.experiment.controllers)} names {unknown}; "
+            f"allowed: {sorted(controller.supervisors)} (controller.supervisors)"
+        )
+
+
+SUPERVISOR_KINDS = ("always_rl", "always_es", "handoff_once", "threshold")

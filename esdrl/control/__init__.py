@@ -1,0 +1,19 @@
+"""Controllers as TensorDictModules: bounded ES, supervisors, and the hybrid ES-DRL policy."""
+
+from esdrl.control.es import BoundedES, ESConfig, NonFiniteCostError, dither_ratios
+from esdrl.control.hybrid import HybridPolicy, Mixer
+from esdrl.control.supervisors import AlwaysES, AlwaysRL, HandoffOnce, Supervisor, Threshold
+
+__all__ = [
+    "AlwaysES",
+    "AlwaysRL",
+    "BoundedES",
+    "ESConfig",
+    "HandoffOnce",
+    "HybridPolicy",
+    "Mixer",
+    "NonFiniteCostError",
+    "Supervisor",
+    "Threshold",
+    "dither_ratios",
+]

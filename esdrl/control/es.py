@@ -1,0 +1,244 @@
+"""Bounded extremum seeking as a batched TensorDictModule (paper, "Bounded Extremum Seeking").
+
+Two forms share one dither, with ω_i = r_i·ω and distinct r_i (eq. uESopt):
+
+* feedback form — the ES signal is the control input (the 1-D plant):
+      u_i(t) = √(α ω_i) · cos(ω_i t + s·k·y)
+* parameter form — the discrete ES of eq. (ES), for magnets and the robot:
+      θ_i(t+1) = θ_i(t) + Δt · √(α ω_i) · cos(ω_i t Δt + s·k·y)
+
+with s = +1 to minimise the cost y and s = −1 to maximise it (the paper's "− kV"). Because |cos| ≤ 1, every
+update is bounded whatever the cost: |u_i| ≤ √(α ω_i) and |θ_i(t+1) − θ_i(t)| ≤ Δt·√(α ω_i). Clipping θ to
+per-parameter bounds only shortens a step.
+
+State lives in the tensordict — ``("es", "theta")``, ``("es", "step")`` (the dither clock, in control steps),
+``("es", "engaged")`` — created on reset by the TensorDictPrimer that :meth:`BoundedES.primer_specs` describes,
+so it survives collectors and partial resets. When ES becomes engaged (β goes to 0, or at the first step of an
+always-ES controller), θ is warm-started from ``init_key`` (the RL action, or the plant's current setting).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, List, Optional
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from omegaconf import MISSING
+from torchrl.data import Binary, Unbounded
+
+from esdrl import keys
+
+FORMS = ("feedback", "parameter")
+NONFINITE_POLICIES = ("raise", "hold")
+
+
+class NonFiniteCostError(ValueError):
+    """The ES cost is NaN or infinite; ES never lets it propagate silently."""
+
+
+def dither_ratios(n: int, spread: str = "linear", r_min: float = 1.0, r_max: float = 1.75) -> torch.Tensor:
+    """Distinct frequency ratios r_i for ``n`` parameters (ω_i = r_i ω, eq. uESopt).
+
+    ``"linear"`` spreads them evenly over [r_min, r_max], as public bounded-ES implementations do: with
+    ~10 samples per period at ω_max the slowest dither is still ≥ 1/1.75 as fast, and distinct ratios
+    keep the averaged cross terms cos(ω_i t)cos(ω_j t), i ≠ j, at zero. ``"sqrt"`` uses r_i = √(p_i)/√(p_0)
+    rescaled into [r_min, r_max] for primes p_i, which are pairwise incommensurate (no ω_i ± ω_j = ω_k
+    resonance), at the price of a less even spread.
+    """
+    if n < 1:
+        raise ValueError(f"dither_ratios: n={n!r} is invalid; allowed: ≥ 1")
+    if not (0 < r_min <= r_max):
+        raise ValueError(f"dither_ratios: r_min={r_min!r}, r_max={r_max!r}; allowed: 0 < r_min ≤ r_max")
+    if n == 1:
+        return torch.tensor([r_min], dtype=torch.float64)
+    if r_min == r_max:
+        raise ValueError("dither_ratios: r_min == r_max gives equal frequencies; allowed: r_min < r_max for n > 1")
+    if spread == "linear":
+        return torch.linspace(r_min, r_max, n, dtype=torch.float64)
+    if spread == "sqrt":
+        roots = torch.tensor(_primes(n), dtype=torch.float64).sqrt()
+        unit = (roots - roots[0]) / (roots[-1] - roots[0])
+        return r_min + (r_max - r_min) * unit
+    raise ValueError(f"dither_ratios: spread={spread!r} is invalid; allowed: 'linear', 'sqrt'")
+
+
+def _primes(n: int) -> list[int]:
+    found: list[int] = []
+    candidate = 2
+    while len(found) < n:
+        if all(candidate % p for p in found if p * p <= candidate):
+            found.append(candidate)
+        candidate += 1
+    return found
+
+
+@dataclass
+class ESConfig:
+    """Parameters of bounded ES (paper notation).
+
+    Attributes:
+        n_params: number of tuned parameters / control inputs.
+        alpha: dither amplitude parameter α > 0.
+        omega: base dither frequency ω [rad/s] > 0.
+        k: feedback gain k > 0.
+        dt: control interval Δt [s] > 0 (the dither clock is t = n·Δt).
+        form: ``"feedback"`` or ``"parameter"``.
+        maximize: climb the cost (s = −1) instead of descending it.
+        ratios: explicit r_i, or ``None`` for :func:`dither_ratios` with ``spread``, ``r_min``, ``r_max``.
+        low, high: per-parameter (or scalar) bounds on θ / u; ``None`` for unbounded.
+        cost_offset, cost_scale: the cost is normalised as y = (cost − offset) / scale before use.
+        on_nonfinite: ``"raise"`` (default) or ``"hold"`` — keep θ (feedback form: u = 0) for envs whose cost
+            is not finite, and flag them in ``("es", "cost_ok")``.
+    """
+
+    n_params: int = MISSING
+    alpha: float = 1.0
+    omega: float = 400.0
+    k: float = 5.0
+    dt: float = 1e-3
+    form: str = "feedback"
+    maximize: bool = True
+    ratios: Optional[List[float]] = None
+    spread: str = "linear"
+    r_min: float = 1.0
+    r_max: float = 1.75
+    low: Any = None  # a scalar or one value per parameter
+    high: Any = None
+    cost_offset: float = 0.0
+    cost_scale: float = 1.0
+    on_nonfinite: str = "raise"
+
+    def __post_init__(self):
+        def need(ok: bool, field: str, allowed: str):
+            if not ok:
+                raise ValueError(f"BoundedES: {field}={getattr(self, field)!r} is invalid; allowed: {allowed}")
+
+        need(int(self.n_params) >= 1, "n_params", "an integer ≥ 1")
+        for name in ("alpha", "omega", "k", "dt", "cost_scale"):
+            value = getattr(self, name)
+            need(isinstance(value, (int, float)) and math.isfinite(value) and value > 0, name, "a finite number > 0")
+        need(self.form in FORMS, "form", f"one of {FORMS}")
+        need(self.on_nonfinite in NONFINITE_POLICIES, "on_nonfinite", f"one of {NONFINITE_POLICIES}")
+        need(math.isfinite(self.cost_offset), "cost_offset", "a finite number")
+        if self.ratios is not None:
+            r = list(self.ratios)
+            need(len(r) == self.n_params, "ratios", f"{self.n_params} values")
+            need(all(x > 0 for x in r), "ratios", "positive values")
+            need(len(set(r)) == len(r), "ratios", "pairwise distinct values (ω_i ≠ ω_j)")
+
+
+class BoundedES(TensorDictModuleBase):
+    """Bounded ES over a batch of envs (shape ``(*batch, n_params)``).
+
+    Reads ``cost_key`` (the plant's objective of the current state), ``beta`` (if present: ES is engaged where
+    β = 0; absent means always engaged) and ``init_key`` (warm start; absent: θ starts at 0); writes
+    ``action_es`` and its state under ``("es", ...)``.
+    """
+
+    def __init__(
+        self,
+        config: ESConfig,
+        cost_key: NestedKey = keys.OBJECTIVE,
+        init_key: NestedKey | None = None,
+        out_key: NestedKey = keys.ACTION_ES,
+        beta_key: NestedKey = keys.BETA,
+    ):
+        super().__init__()
+        self.config = config
+        self.cost_key, self.init_key, self.out_key, self.beta_key = cost_key, init_key, out_key, beta_key
+        self.in_keys = [cost_key, keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED] + ([init_key] if init_key else [])
+        self.out_keys = [out_key, keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED]
+        n = int(config.n_params)
+        ratios = (
+            torch.tensor(list(config.ratios), dtype=torch.float64)
+            if config.ratios is not None
+            else dither_ratios(n, config.spread, config.r_min, config.r_max)
+        )
+        omegas = config.omega * ratios
+        self.register_buffer("omegas", omegas)  # ω_i, float64 so the phase stays exact over long runs
+        self.register_buffer("amplitudes", torch.sqrt(config.alpha * omegas).float())  # √(α ω_i)
+        self.register_buffer("low", _bound(config.low, n, -math.inf))
+        self.register_buffer("high", _bound(config.high, n, math.inf))
+        if (self.low > self.high).any():
+            raise ValueError(f"BoundedES: low={config.low!r} > high={config.high!r}; allowed: low ≤ high")
+        self.sign = -1.0 if config.maximize else 1.0
+
+    @property
+    def max_step(self) -> torch.Tensor:
+        """The guaranteed bound on one update: √(α ω_i) (feedback) or Δt·√(α ω_i) (parameter form)."""
+        scale = self.config.dt if self.config.form == "parameter" else 1.0
+        return self.amplitudes * scale
+
+    def primer_specs(self) -> dict:
+        """Unbatched specs of the ES state, for a ``TensorDictPrimer`` on the env."""
+        n = int(self.config.n_params)
+        return {
+            keys.ES_THETA: Unbounded(shape=(n,), dtype=torch.float32),
+            keys.ES_STEP: Unbounded(shape=(1,), dtype=torch.int64),
+            keys.ES_ENGAGED: Binary(n=1, shape=(1,), dtype=torch.bool),
+        }
+
+    def _cost(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        cost = tensordict.get(self.cost_key).double()
+        ok = torch.isfinite(cost).all(dim=-1, keepdim=True)
+        if not bool(ok.all()):
+            if self.config.on_nonfinite == "raise":
+                bad = (~ok).reshape(-1).nonzero().reshape(-1).tolist()
+                raise NonFiniteCostError(
+                    f"BoundedES: cost {self.cost_key!r} is not finite for envs {bad[:10]}"
+                    f"{' …' if len(bad) > 10 else ''}; fix the plant or set on_nonfinite='hold'"
+                )
+        y = (torch.nan_to_num(cost, nan=0.0, posinf=0.0, neginf=0.0) - self.config.cost_offset) / self.config.cost_scale
+        return y, ok
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        cfg = self.config
+        y, ok = self._cost(tensordict)
+        step = tensordict.get(keys.ES_STEP)
+        phase = torch.remainder(self.omegas * (step.double() * cfg.dt), 2 * math.pi) + self.sign * cfg.k * y
+        dither = self.amplitudes * torch.cos(phase).float()  # √(α ω_i) cos(ω_i t Δt ± k y)
+
+        engaged = self._engaged(tensordict)
+        theta = tensordict.get(keys.ES_THETA)
+        just_engaged = engaged & ~tensordict.get(keys.ES_ENGAGED)
+        if self.init_key is not None:
+            start = tensordict.get(self.init_key).to(theta.dtype)
+            theta = torch.where(just_engaged, start, theta)
+        theta = theta.clamp(self.low, self.high)
+
+        if cfg.form == "feedback":
+            out = torch.where(ok, dither, torch.zeros_like(dither)).clamp(self.low, self.high)
+            new_theta = theta
+        else:
+            new_theta = torch.where(ok & engaged, theta + cfg.dt * dither, theta).clamp(self.low, self.high)
+            out = new_theta
+        tensordict.set(self.out_key, out)
+        tensordict.set(keys.ES_THETA, new_theta)
+        tensordict.set(keys.ES_STEP, step + 1)
+        tensordict.set(keys.ES_ENGAGED, engaged)
+        if cfg.on_nonfinite == "hold":
+            tensordict.set(("es", "cost_ok"), ok)
+        return tensordict
+
+    def _engaged(self, tensordict: TensorDictBase) -> torch.Tensor:
+        beta = tensordict.get(self.beta_key, None)
+        step = tensordict.get(keys.ES_STEP)
+        if beta is None:
+            return torch.ones_like(step, dtype=torch.bool)
+        return beta.reshape(step.shape) < 0.5
+
+
+def _bound(value, n: int, default: float) -> torch.Tensor:
+    if value is None:
+        return torch.full((n,), default, dtype=torch.float32)
+    tensor = torch.as_tensor(value, dtype=torch.float32)
+    if tensor.ndim == 0:
+        return tensor.expand(n).clone()
+    if tensor.shape != (n,):
+        raise ValueError(f"BoundedES: bound of shape {tuple(tensor.shape)} is invalid; allowed: a scalar or ({n},)")
+    return tensor
+

@@ -1,0 +1,136 @@
+"""Safety supervisors: TensorDictModules that write the switch β ∈ {0, 1} (1 = RL, 0 = ES).
+
+The paper's four controllers are one hybrid chain with four supervisors (DESIGN.md):
+
+==========================  =====================================================================
+controller                  supervisor
+==========================  =====================================================================
+(i)   DRL                   :class:`AlwaysRL`
+(ii)  ES                    :class:`AlwaysES`
+(iii) ES warm-started       :class:`HandoffOnce` — RL for the first ``handoff_step`` steps, then ES
+      from the DRL action   for good (ES is warm-started with the RL action at engagement)
+(iv)  ES-DRL                :class:`Threshold` on a plant diagnostic — eq. (beta) for the LEBT
+                            (envelopes vs 0.7 r_max), eq. (fetch_switch) for FetchPush (contact)
+==========================  =====================================================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torchrl.data import Binary, Unbounded
+
+from esdrl import keys
+
+_STEP_SPEC = {keys.SUPERVISOR_STEP: Unbounded(shape=(1,), dtype=torch.int64)}
+
+
+class Supervisor(TensorDictModuleBase):
+    """Writes ``beta`` (float32, shape ``(*batch, 1)``) from the current tensordict.
+
+    Subclasses implement :meth:`decide`, returning a bool tensor (True = RL) of shape ``(*batch, 1)``, and
+    :meth:`primer_specs` for any state they keep in the tensordict.
+    """
+
+    def __init__(self, in_keys: Sequence[NestedKey] = (), state_keys: Sequence[NestedKey] = ()):
+        super().__init__()
+        self.in_keys = list(in_keys) + list(state_keys)
+        self.out_keys = [keys.BETA] + list(state_keys)
+
+    def primer_specs(self) -> dict:
+        return {}
+
+    def decide(self, tensordict: TensorDictBase) -> torch.Tensor:
+        raise NotImplementedError
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        rl = self.decide(tensordict)
+        tensordict.set(keys.BETA, rl.to(torch.float32))
+        return tensordict
+
+
+def _batch_flag(tensordict: TensorDictBase, value: bool) -> torch.Tensor:
+    return torch.full((*tensordict.batch_size, 1), value, dtype=torch.bool, device=tensordict.device)
+
+
+class AlwaysRL(Supervisor):
+    """β ≡ 1: the DRL controller (i)."""
+
+    def decide(self, tensordict):
+        return _batch_flag(tensordict, True)
+
+
+class AlwaysES(Supervisor):
+    """β ≡ 0: the bounded-ES controller (ii)."""
+
+    def decide(self, tensordict):
+        return _batch_flag(tensordict, False)
+
+
+class HandoffOnce(Supervisor):
+    """β = 1 for the first ``handoff_step`` control steps of an episode, then 0 for good: controller (iii).
+
+    ES engages at step ``handoff_step`` and is warm-started with the RL action of that step.
+    """
+
+    def __init__(self, handoff_step: int = 1):
+        if int(handoff_step) < 0:
+            raise ValueError(f"HandoffOnce: handoff_step={handoff_step!r} is invalid; allowed: an integer ≥ 0")
+        super().__init__(state_keys=[keys.SUPERVISOR_STEP])
+        self.handoff_step = int(handoff_step)
+
+    def primer_specs(self):
+        return dict(_STEP_SPEC)
+
+    def decide(self, tensordict):
+        step = tensordict.get(keys.SUPERVISOR_STEP)
+        tensordict.set(keys.SUPERVISOR_STEP, step + 1)
+        return step < self.handoff_step
+
+
+class Threshold(Supervisor):
+    """β = 0 (ES) when ANY of ``keys`` reaches ``threshold``, else 1 (RL); optional hysteresis.
+
+    ``es_when="above"``: ES when a value ≥ threshold; ``"below"``: ES when a value ≤ threshold (e.g. an
+    objective that dropped). With ``hysteresis`` h > 0 an env in ES mode returns to RL only once every value
+    is h clear of the threshold (the mode is kept in ``("supervisor", "es_mode")``, False after a reset). For the LEBT: keys = mean envelopes X̄, Ȳ,
+    threshold = 0.7·r_max — ES takes over when either envelope approaches the aperture (the paper's text).
+    For FetchPush: key = the contact flag, threshold = 0.5 (eq. fetch_switch).
+    """
+
+    def __init__(
+        self, keys_: Sequence[NestedKey], threshold: float, hysteresis: float = 0.0, es_when: str = "above"
+    ):
+        keys_ = [tuple(k) if isinstance(k, (list, tuple)) else k for k in keys_]
+        if not keys_:
+            raise ValueError("Threshold: keys=[] is invalid; allowed: one or more diagnostic keys")
+        if es_when not in ("above", "below"):
+            raise ValueError(f"Threshold: es_when={es_when!r} is invalid; allowed: 'above', 'below'")
+        if hysteresis < 0:
+            raise ValueError(f"Threshold: hysteresis={hysteresis!r} is invalid; allowed: ≥ 0")
+        super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_ES_MODE] if hysteresis > 0 else [])
+        self.watch, self.threshold, self.hysteresis = keys_, float(threshold), float(hysteresis)
+        self.sign = 1.0 if es_when == "above" else -1.0  # compare sign·value against sign·threshold
+
+    def primer_specs(self):
+        if self.hysteresis == 0:
+            return {}
+        return {keys.SUPERVISOR_ES_MODE: Binary(n=1, shape=(1,), dtype=torch.bool)}
+
+    def _worst(self, tensordict: TensorDictBase) -> torch.Tensor:
+        values = [tensordict.get(k).to(torch.float32).reshape(*tensordict.batch_size, -1) for k in self.watch]
+        return (self.sign * torch.cat(values, dim=-1)).amax(dim=-1, keepdim=True)
+
+    def decide(self, tensordict):
+        worst = self._worst(tensordict)  # in sign-adjusted units: ES when worst ≥ sign·threshold
+        limit = self.sign * self.threshold
+        rl = worst < limit
+        if self.hysteresis > 0:
+            stay_es = tensordict.get(keys.SUPERVISOR_ES_MODE) & (worst >= limit - self.hysteresis)
+            rl = rl & ~stay_es
+            tensordict.set(keys.SUPERVISOR_ES_MODE, ~rl)
+        return rl

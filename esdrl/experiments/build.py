@@ -1,0 +1,98 @@
+"""Wiring from config to objects: plants, transforms, controllers, loggers. Experiments call only these."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
+
+from esdrl import keys
+from esdrl.config import SUPERVISOR_KINDS, SupervisorConf
+from esdrl.control import AlwaysES, AlwaysRL, BoundedES, HandoffOnce, HybridPolicy, Supervisor, Threshold
+from esdrl.control.es import ESConfig
+
+
+def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int) -> EnvBase:
+    """Instantiate the plant named by ``plant_cfg._target_`` with ``batch_size`` envs."""
+    return instantiate(plant_cfg, batch_size=batch_size, seed=seed)
+
+
+def make_perturbation(perturbation_cfg: DictConfig, **overrides) -> Transform | None:
+    """The time-variation transform of ``perturbation_cfg`` (``None`` when its ``_target_`` is null)."""
+    if perturbation_cfg.get("_target_") is None:
+        return None
+    params = {**OmegaConf.to_container(perturbation_cfg.params, resolve=True), **overrides}
+    return instantiate({"_target_": perturbation_cfg._target_}, **params)
+
+
+def with_transforms(env: EnvBase, *transforms: Transform | None) -> TransformedEnv:
+    """``env`` wrapped in the given transforms (``None`` entries skipped), in order."""
+    present = [t for t in transforms if t is not None]
+    return TransformedEnv(env, Compose(*present)) if present else TransformedEnv(env)
+
+
+def make_supervisor(conf: SupervisorConf | DictConfig) -> Supervisor:
+    """A supervisor from its config (``kind`` picks the class; see esdrl.control.supervisors)."""
+    kind = conf.kind
+    builders = {
+        "always_rl": lambda: AlwaysRL(),
+        "always_es": lambda: AlwaysES(),
+        "handoff_once": lambda: HandoffOnce(conf.handoff_step),
+        "threshold": lambda: Threshold(
+            [tuple(k) for k in conf["keys"]], conf.threshold, conf.hysteresis, es_when=conf.es_when
+        ),
+    }
+    if kind not in builders:
+        raise ValueError(f"supervisor kind={kind!r} is invalid; allowed: {SUPERVISOR_KINDS}")
+    return builders[kind]()
+
+
+def as_key(dotted: str | None):
+    """``"diag.x_mean"`` → ``("diag", "x_mean")``; plain names stay strings."""
+    if dotted is None or "." not in dotted:
+        return dotted
+    return tuple(dotted.split("."))
+
+
+def make_es(controller_cfg: DictConfig, init_key=None) -> BoundedES:
+    """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement."""
+    es_cfg: ESConfig = OmegaConf.to_object(controller_cfg.es)
+    return BoundedES(es_cfg, init_key=init_key)
+
+
+def make_controller(name: str, controller_cfg: DictConfig, actor: TensorDictModuleBase | None) -> HybridPolicy:
+    """The hybrid chain for controller ``name`` (a key of ``controller.supervisors``).
+
+    Controllers that ever use RL need ``actor`` (writing ``action_rl``); the warm start of ES then reads the
+    RL action at every RL → ES handoff.
+    """
+    sup_cfg = controller_cfg.supervisors[name]
+    supervisor = make_supervisor(sup_cfg)
+    uses_rl = not isinstance(supervisor, AlwaysES)
+    if uses_rl and actor is None:
+        raise ValueError(f"controller {name!r} (supervisor kind {sup_cfg.kind!r}) needs a trained actor")
+    es = make_es(controller_cfg, init_key=keys.ACTION_RL if uses_rl else as_key(controller_cfg.get("init_key")))
+    return HybridPolicy(supervisor, es, actor if uses_rl else None)
+
+
+def make_logger(logging_cfg: DictConfig, run_dir: Path, exp_name: str):
+    """A TorchRL logger writing into ``run_dir`` (``None`` for backend ``none``)."""
+    backend = logging_cfg.backend
+    if backend == "none":
+        return None
+    if backend == "csv":
+        from torchrl.record.loggers import CSVLogger
+
+        return CSVLogger(exp_name=exp_name, log_dir=str(run_dir))
+    from torchrl.record.loggers import WandbLogger
+
+    return WandbLogger(exp_name=exp_name, offline=True, save_dir=str(run_dir), project=logging_cfg.project)
+
+
+def set_threads(threads: int) -> None:
+    """Torch intra-op threads, set deliberately (on 2 shared cores, 1 is fastest for small networks)."""
+    torch.set_num_threads(max(1, int(threads)))

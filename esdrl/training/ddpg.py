@@ -1,0 +1,113 @@
+"""DDPG (paper, "Deep Reinforcement Learning for Feedback Control") on TorchRL's ``DDPGLoss``.
+
+Critic: y_i = r_i + γ(1 − d_i)·Q'(s'_i, μ'(s'_i)), L = mean (Q(s_i, a_i) − y_i)² (eq. critic update);
+actor: ascend Q(s, μ(s)) (eq. actor-grad); targets by Polyak averaging θ' ← τθ + (1 − τ)θ' (``SoftUpdate``),
+after every update. Separate Adam optimisers for actor and critic.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torchrl.data import Bounded
+from torchrl.modules import AdditiveGaussianModule
+from torchrl.objectives import DDPGLoss, SoftUpdate
+
+from esdrl.training.networks import NetworkConfig, make_actor, make_critic
+
+
+@dataclass
+class DDPGConfig:
+    """The paper's "DDPG training hyperparameters" table (presets in ``conf/agent/``).
+
+    ``noise_sigma`` is the std of the Gaussian exploration noise N(0, σ) per action, in units of the action's
+    half-range (the actor's tanh output), so σ = 0.1 means 10 % of each actuator's range / 2.
+    """
+
+    gamma: float = 0.99
+    actor_lr: float = 1e-5
+    critic_lr: float = 1e-4
+    batch_size: int = 128
+    tau: float = 0.005
+    noise_sigma: float = 0.1
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+
+    def __post_init__(self):
+        checks = {
+            "gamma": 0 <= self.gamma < 1,
+            "actor_lr": self.actor_lr > 0,
+            "critic_lr": self.critic_lr > 0,
+            "batch_size": int(self.batch_size) >= 1,
+            "tau": 0 < self.tau <= 1,
+            "noise_sigma": self.noise_sigma >= 0 and math.isfinite(self.noise_sigma),
+        }
+        allowed = {"gamma": "[0, 1)", "tau": "(0, 1]", "noise_sigma": "≥ 0", "batch_size": "≥ 1"}
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(
+                    f"DDPGConfig: {name}={getattr(self, name)!r} is invalid; allowed: {allowed.get(name, '> 0')}"
+                )
+
+
+class DDPGAgent:
+    """Actor, critic, their targets (inside the loss), optimisers and the exploration module."""
+
+    def __init__(self, obs_shape: torch.Size, action_spec: Bounded, config: DDPGConfig):
+        self.config = config
+        self.action_spec = action_spec
+        self.actor = make_actor(obs_shape, action_spec, config.network)
+        self.critic = make_critic(obs_shape, action_spec.shape[-1], config.network)
+        self.loss = DDPGLoss(self.actor, self.critic, delay_actor=True, delay_value=True, loss_function="l2")
+        self.loss.make_value_estimator(gamma=config.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=config.tau)
+        self.actor_optim = torch.optim.Adam(self.loss.actor_network_params.flatten_keys().values(), lr=config.actor_lr)
+        self.critic_optim = torch.optim.Adam(self.loss.value_network_params.flatten_keys().values(), lr=config.critic_lr)
+        half_range = ((action_spec.space.high - action_spec.space.low) / 2).reshape(-1)
+        self.noise = AdditiveGaussianModule(
+            spec=action_spec.clone(),
+            sigma_init=1.0,
+            sigma_end=1.0,
+            annealing_num_steps=1,
+            std=half_range.tolist(),
+            mean=0.0,
+            safe=False,
+        )
+        self.noise.std.mul_(config.noise_sigma)
+        self.exploration_policy = TensorDictSequential(self.actor, self.noise)
+        self.updates = 0
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        """One critic step, then one actor step against the updated critic, then one soft target update."""
+        value_loss, _ = self.loss.loss_value(batch)
+        self.critic_optim.zero_grad(set_to_none=True)
+        value_loss.backward()
+        self.critic_optim.step()
+        actor_loss, _ = self.loss.loss_actor(batch)
+        self.actor_optim.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optim.step()
+        self.target_updater.step()
+        self.updates += 1
+        return {"loss_value": float(value_loss.detach()), "loss_actor": float(actor_loss.detach())}
+
+    def state_dict(self) -> dict:
+        """A snapshot (deep copy: optimiser state tensors would otherwise be shared with a loader)."""
+        return copy.deepcopy({
+            "loss": self.loss.state_dict(),  # actor, critic and their targets
+            "actor_optim": self.actor_optim.state_dict(),
+            "critic_optim": self.critic_optim.state_dict(),
+            "noise": self.noise.state_dict(),
+            "updates": self.updates,
+        })
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.actor_optim.load_state_dict(state["actor_optim"])
+        self.critic_optim.load_state_dict(state["critic_optim"])
+        self.noise.load_state_dict(state["noise"])
+        self.updates = int(state["updates"])

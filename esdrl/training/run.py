@@ -1,0 +1,36 @@
+"""One call to train (or resume) a DDPG agent on an env from configs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torchrl.envs import EnvBase
+
+from esdrl import keys
+from esdrl.training.ddpg import DDPGAgent, DDPGConfig
+from esdrl.training.replay import ReplayConfig, make_replay_buffer
+from esdrl.training.trainer import DDPGTrainer, TrainConfig
+
+
+def agent_for(env: EnvBase, agent_cfg: DDPGConfig) -> DDPGAgent:
+    """A fresh agent sized to ``env``'s observation and action specs."""
+    obs_shape = env.observation_spec_unbatched[keys.OBSERVATION].shape
+    return DDPGAgent(torch.Size(obs_shape), env.action_spec_unbatched, agent_cfg)
+
+
+def train_agent(
+    env: EnvBase,
+    agent_cfg: DDPGConfig,
+    buffer_cfg: ReplayConfig,
+    train_cfg: TrainConfig,
+    run_dir: Path,
+    logger=None,
+    resume: bool = False,
+) -> tuple[DDPGAgent, dict]:
+    """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary."""
+    agent = agent_for(env, agent_cfg)
+    buffer = make_replay_buffer(buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay")
+    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger)
+    summary = trainer.train(resume=resume)
+    return agent, summary

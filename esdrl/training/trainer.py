@@ -1,0 +1,199 @@
+"""The DDPG training loop: TorchRL ``Collector`` → replay buffer → updates, with atomic checkpoints and resume.
+
+A checkpoint holds everything the next batch depends on — actor, critic, targets, optimisers, exploration
+noise, the replay buffer (contents and write position), every RNG, the counters, and the collector's
+in-flight tensordict — so a killed run resumed with ``resume=True`` continues exactly as if uninterrupted
+(for plants whose state lives in the tensordict; a MuJoCo plant restarts its interrupted episodes).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Optional
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.envs import EnvBase
+from tqdm.auto import tqdm
+
+from esdrl import keys
+from esdrl.training import checkpoint
+from esdrl.training.ddpg import DDPGAgent
+from esdrl.training.rng import rng_state, set_rng_state
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_NAME = "last.pt"
+
+
+@dataclass
+class TrainConfig:
+    """Budget and cadence of one training run (frames are env steps summed over the batch of envs).
+
+    ``updates_per_batch``: gradient updates after each collected batch; ``None`` means one per env step.
+    ``checkpoint_every``: frames between checkpoints (0: only at the end).
+    """
+
+    total_frames: int = 20_000
+    frames_per_batch: int = 100
+    init_random_frames: int = 1_000
+    updates_per_batch: Optional[int] = None
+    checkpoint_every: int = 5_000
+    progress: bool = True
+
+    def __post_init__(self):
+        for name, low in (("total_frames", 1), ("frames_per_batch", 1), ("init_random_frames", 0), ("checkpoint_every", 0)):
+            if int(getattr(self, name)) < low:
+                raise ValueError(f"TrainConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ {low}")
+        if self.updates_per_batch is not None and int(self.updates_per_batch) < 0:
+            raise ValueError(f"TrainConfig: updates_per_batch={self.updates_per_batch!r} is invalid; allowed: ≥ 0 or null")
+
+
+def valid_transitions(data: TensorDictBase) -> torch.Tensor:
+    """Mask of transitions whose observation, next observation and reward are all finite.
+
+    A failed simulation must never poison the replay buffer; plants already report failures as finite
+    penalties, and this is the last line of defence.
+    """
+    flat = data.reshape(-1)
+    ok = torch.ones(flat.shape[0], dtype=torch.bool)
+    for key in (keys.OBSERVATION, ("next", keys.OBSERVATION), ("next", keys.REWARD)):
+        value = flat.get(key)
+        ok &= torch.isfinite(value.reshape(flat.shape[0], -1)).all(dim=-1)
+    return ok
+
+
+def _plant(env: EnvBase) -> EnvBase:
+    return getattr(env, "base_env", env)
+
+
+class DDPGTrainer:
+    """Trains ``agent`` on ``env`` into ``run_dir`` (checkpoints in ``run_dir/checkpoints``)."""
+
+    def __init__(
+        self,
+        env: EnvBase,
+        agent: DDPGAgent,
+        buffer: TensorDictReplayBuffer,
+        config: TrainConfig,
+        run_dir: str | Path,
+        logger=None,
+    ):
+        self.env, self.agent, self.buffer, self.config = env, agent, buffer, config
+        self.run_dir = Path(run_dir)
+        self.checkpoint_path = self.run_dir / "checkpoints" / CHECKPOINT_NAME
+        self.logger = logger
+        self.frames = 0
+        self.dropped = 0
+        self.wall_time = 0.0
+        self.history: list[dict] = []
+
+    # --- checkpoints ----------------------------------------------------------------------------------------
+    def _state(self, collector: Collector) -> dict:
+        plant_rng = getattr(_plant(self.env), "rng", None)
+        return {
+            "agent": self.agent.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "rng": rng_state(),
+            "plant_rng": plant_rng.get_state() if plant_rng is not None else None,
+            "carrier": collector._carrier.clone(),  # the collector's in-flight tensordict (torchrl 0.14)
+            "frames": self.frames,
+            "dropped": self.dropped,
+            "wall_time": self.wall_time,
+            "history": self.history,
+        }
+
+    def save(self, collector: Collector) -> Path:
+        return checkpoint.save_atomic(self._state(collector), self.checkpoint_path)
+
+    def _restore(self, state: dict, collector: Collector) -> None:
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["buffer"])
+        set_rng_state(state["rng"])
+        plant_rng = getattr(_plant(self.env), "rng", None)
+        if plant_rng is not None and state["plant_rng"] is not None:
+            plant_rng.set_state(state["plant_rng"])
+        collector._carrier.update(state["carrier"])
+        self.frames, self.dropped = int(state["frames"]), int(state["dropped"])
+        self.wall_time, self.history = float(state["wall_time"]), list(state["history"])
+
+    # --- loop -----------------------------------------------------------------------------------------------
+    def train(self, resume: bool = False) -> dict:
+        """Run until ``total_frames``; with ``resume`` continue from the last checkpoint if there is one."""
+        cfg = self.config
+        saved = checkpoint.load(self.checkpoint_path) if resume and self.checkpoint_path.exists() else None
+        done_frames = int(saved["frames"]) if saved else 0
+        remaining = cfg.total_frames - done_frames
+        if remaining <= 0:
+            self.agent.load_state_dict(saved["agent"])
+            self.frames, self.history = done_frames, list(saved["history"])
+            return self.summary()
+        collector = Collector(
+            self.env,
+            self.agent.exploration_policy,
+            frames_per_batch=cfg.frames_per_batch,
+            total_frames=remaining,
+            init_random_frames=max(0, cfg.init_random_frames - done_frames),
+            auto_register_policy_transforms=False,
+        )
+        if saved:
+            self._restore(saved, collector)
+            log.info("resumed from %s at %d frames", self.checkpoint_path, self.frames)
+        updates = cfg.updates_per_batch if cfg.updates_per_batch is not None else cfg.frames_per_batch
+        next_checkpoint = self._next_checkpoint()
+        bar = tqdm(total=cfg.total_frames, initial=self.frames, disable=not cfg.progress, desc="DDPG", unit="step")
+        try:
+            for data in collector:
+                start = time.perf_counter()
+                self._store(data)
+                losses = [self.agent.update(self.buffer.sample()) for _ in range(updates)] if (
+                    self.frames + data.numel() > cfg.init_random_frames and len(self.buffer) > 0
+                ) else []
+                self.frames += data.numel()
+                self.wall_time += time.perf_counter() - start
+                self._log(data, losses)
+                bar.update(data.numel())
+                if next_checkpoint is not None and self.frames >= next_checkpoint:
+                    self.save(collector)
+                    next_checkpoint = self._next_checkpoint()
+            self.save(collector)
+        finally:
+            bar.close()
+            collector.shutdown()
+        return self.summary()
+
+    def _next_checkpoint(self) -> int | None:
+        every = self.config.checkpoint_every
+        return None if every == 0 else (self.frames // every + 1) * every
+
+    def _store(self, data: TensorDictBase) -> None:
+        flat = data.reshape(-1)
+        ok = valid_transitions(flat)
+        self.dropped += int((~ok).sum())
+        if bool(ok.any()):
+            self.buffer.extend(flat[ok] if not bool(ok.all()) else flat)
+
+    def _log(self, data: TensorDictBase, losses: list[dict]) -> None:
+        row = {
+            "frames": self.frames,
+            "reward": float(data.get(("next", keys.REWARD)).float().mean()),
+            "dropped": self.dropped,
+        }
+        if losses:
+            row["loss_value"] = sum(x["loss_value"] for x in losses) / len(losses)
+            row["loss_actor"] = sum(x["loss_actor"] for x in losses) / len(losses)
+        self.history.append(row)
+        if self.logger is not None:
+            for name, value in row.items():
+                if name != "frames":
+                    self.logger.log_scalar(f"train/{name}", value, step=self.frames)
+
+    def summary(self) -> dict:
+        last = self.history[-10:]
+        mean_reward = sum(r["reward"] for r in last) / max(len(last), 1)
+        return {"frames": self.frames, "updates": self.agent.updates, "recent_reward": mean_reward, "dropped": self.dropped}

@@ -1,0 +1,46 @@
+"""Base transform for exogenous plant inputs that follow a schedule in time.
+
+Time variation is a transform (DESIGN.md): the nominal plant reads an exogenous input key (for instance
+``("plant", "b")``) and keeps it constant; a subclass of :class:`ExogenousSchedule` overwrites that key before
+every step from the plant's step counter, so any plant becomes time-varying from config.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.envs import Transform
+
+from esdrl import keys
+
+
+class ExogenousSchedule(Transform):
+    """Writes ``key = value(step)`` into the input of every step and into the reset output.
+
+    Subclasses implement :meth:`value`, mapping the plant's int64 step counter (shape ``(*batch, 1)``) to the
+    input for the interval ``[step, step + 1)``.
+    """
+
+    def __init__(self, key: NestedKey, step_key: NestedKey = keys.PLANT_STEP):
+        super().__init__(in_keys=[], out_keys=[])
+        self.key = key
+        self.step_key = step_key
+
+    def value(self, step: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def _write(self, tensordict: TensorDictBase) -> TensorDictBase:
+        step = tensordict.get(self.step_key)
+        current = tensordict.get(self.key, None)
+        new = self.value(step)
+        if current is not None:
+            new = new.to(current.dtype).expand_as(current)
+        tensordict.set(self.key, new.clone())
+        return tensordict
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self._write(tensordict)
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._write(tensordict_reset)

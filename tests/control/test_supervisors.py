@@ -1,0 +1,58 @@
+import pytest
+import torch
+from tensordict import TensorDict
+
+from esdrl import keys
+from esdrl.control.supervisors import AlwaysES, AlwaysRL, HandoffOnce, Threshold
+
+
+def run_sequence(supervisor, values=None, key=("diag", "v"), n_env=1):
+    """β over a sequence of diagnostic values, carrying the supervisor's state like the env would."""
+    state = {k: torch.zeros((n_env, *spec.shape), dtype=spec.dtype) for k, spec in supervisor.primer_specs().items()}
+    betas = []
+    for value in values:
+        td = TensorDict({**state, key: torch.as_tensor(value, dtype=torch.float32).reshape(n_env, 1)}, [n_env])
+        td = supervisor(td)
+        betas.append(td[keys.BETA].squeeze(-1).tolist())
+        state = {k: td[k] for k in state}
+    return betas
+
+
+def test_always_rl_and_always_es():
+    assert run_sequence(AlwaysRL(), [0.0] * 3) == [[1.0]] * 3
+    assert run_sequence(AlwaysES(), [0.0] * 3) == [[0.0]] * 3
+
+
+def test_handoff_once_hands_over_at_the_given_step_for_good():
+    assert run_sequence(HandoffOnce(2), [0.0] * 5) == [[1.0], [1.0], [0.0], [0.0], [0.0]]
+    assert run_sequence(HandoffOnce(0), [0.0] * 2) == [[0.0], [0.0]]
+
+
+def test_threshold_any_key_above():
+    sup = Threshold([("diag", "x"), ("diag", "y")], threshold=1.0)
+    td = TensorDict({("diag", "x"): torch.tensor([[0.5], [1.5], [0.2]]), ("diag", "y"): torch.tensor([[0.9], [0.1], [1.0]])}, [3])
+    assert sup(td)[keys.BETA].squeeze(-1).tolist() == [1.0, 0.0, 0.0]  # either key at or over → ES
+
+
+def test_threshold_below_and_hysteresis():
+    sup = Threshold([("diag", "v")], threshold=0.9, es_when="below", hysteresis=0.05)
+    seq = [0.99, 0.85, 0.92, 0.94, 0.96, 0.91, 0.89]
+    assert run_sequence(sup, seq) == [[1.0], [0.0], [0.0], [0.0], [1.0], [1.0], [0.0]]
+    plain = Threshold([("diag", "v")], threshold=0.9, es_when="below")
+    assert run_sequence(plain, seq) == [[1.0], [0.0], [1.0], [1.0], [1.0], [1.0], [0.0]]
+
+
+def test_contact_flag_switch_like_fetch():
+    sup = Threshold([("diag", "contact")], threshold=0.5)
+    td = TensorDict({("diag", "contact"): torch.tensor([[False], [True]])}, [2])
+    assert sup(td)[keys.BETA].squeeze(-1).tolist() == [1.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    "build, field",
+    [(lambda: HandoffOnce(-1), "handoff_step"), (lambda: Threshold([], 1.0), "keys"),
+     (lambda: Threshold([("a",)], 1.0, hysteresis=-1), "hysteresis"), (lambda: Threshold([("a",)], 1.0, es_when="x"), "es_when")],
+)
+def test_bad_arguments_name_the_field(build, field):
+    with pytest.raises(ValueError, match=field):
+        build()

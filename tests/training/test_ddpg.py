@@ -1,0 +1,90 @@
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from esdrl.training.ddpg import DDPGAgent, DDPGConfig
+from esdrl.training.networks import NetworkConfig
+
+
+def fixed_batch(n=64, obs=3, act=2, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return TensorDict(
+        {
+            "observation": torch.randn(n, obs, generator=g),
+            "action": torch.rand(n, act, generator=g) * 2 - 1,
+            "next": {
+                "observation": torch.randn(n, obs, generator=g),
+                "reward": torch.randn(n, 1, generator=g),
+                "done": torch.zeros(n, 1, dtype=torch.bool),
+                "terminated": torch.zeros(n, 1, dtype=torch.bool),
+            },
+        },
+        [n],
+    )
+
+
+def make_agent(**kw):
+    torch.manual_seed(0)
+    cfg = DDPGConfig(**{"actor_lr": 1e-3, "critic_lr": 1e-3, "network": NetworkConfig(32, 2), **kw})
+    return DDPGAgent(torch.Size([3]), Bounded(-2.0, 2.0, shape=(2,)), cfg)
+
+
+def test_critic_loss_falls_on_a_fixed_batch():
+    agent = make_agent()
+    batch = fixed_batch()
+    first = agent.update(batch)["loss_value"]
+    for _ in range(200):
+        last = agent.update(batch)["loss_value"]
+    assert last < 0.3 * first
+
+
+def test_targets_move_by_tau():
+    agent = make_agent(tau=0.1)
+    loss = agent.loss
+    before_target = loss.target_value_network_params.clone()
+    agent.update(fixed_batch())
+    online = loss.value_network_params
+    target = loss.target_value_network_params
+    for key in before_target.keys(True, True):
+        expected = 0.9 * before_target[key] + 0.1 * online[key]
+        assert torch.allclose(target[key], expected, atol=1e-6), key
+    assert agent.updates == 1
+
+
+def test_actor_output_within_bounds_and_noise_only_when_exploring():
+    agent = make_agent(noise_sigma=0.5)
+    td = TensorDict({"observation": torch.randn(256, 3) * 100}, [256])
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a = agent.exploration_policy(td.clone())["action"]
+        b = agent.exploration_policy(td.clone())["action"]
+    assert torch.equal(a, b) and a.abs().max() <= 2.0
+    with set_exploration_type(ExplorationType.RANDOM):
+        c = agent.exploration_policy(td.clone())["action"]
+    assert not torch.equal(a, c) and c.abs().max() <= 2.0  # projected back into the action spec
+    clean = agent.actor(td.clone())["action"]
+    noisy = agent.exploration_policy(td.clone())["action"]
+    inside = clean.abs() < 1.0
+    assert (noisy - clean)[inside].std().item() == pytest.approx(0.5 * 2.0, rel=0.2)  # σ in half-range units
+
+
+def test_state_dict_round_trip():
+    agent = make_agent()
+    for _ in range(5):
+        agent.update(fixed_batch())
+    clone = make_agent()
+    clone.load_state_dict(agent.state_dict())
+    batch = fixed_batch(seed=1)
+    assert torch.equal(agent.actor(batch.clone())["action"], clone.actor(batch.clone())["action"])
+    torch.manual_seed(3)
+    a = agent.update(batch)
+    b = clone.update(batch)
+    assert a == b
+
+
+@pytest.mark.parametrize("kwargs, field", [({"gamma": 1.0}, "gamma"), ({"tau": 0.0}, "tau"), ({"actor_lr": -1}, "actor_lr"),
+                                            ({"noise_sigma": -0.1}, "noise_sigma")])
+def test_bad_config_names_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        DDPGConfig(**kwargs)

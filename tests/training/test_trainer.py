@@ -1,0 +1,52 @@
+import torch
+
+from esdrl.plants.scalar import ScalarTVEnv
+from esdrl.training.ddpg import DDPGConfig
+from esdrl.training.networks import NetworkConfig
+from esdrl.training.replay import ReplayConfig
+from esdrl.training.rng import seed_everything
+from esdrl.training.run import train_agent
+from esdrl.training.trainer import TrainConfig, valid_transitions
+
+AGENT = DDPGConfig(actor_lr=1e-3, critic_lr=1e-3, batch_size=16, network=NetworkConfig(16, 1))
+BUFFER = ReplayConfig(size=1000)
+
+
+def train(run_dir, total, resume=False, checkpoint_every=40):
+    seed_everything(0)
+    env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)  # episodes cross batch boundaries
+    cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=3,
+                      checkpoint_every=checkpoint_every, progress=False)
+    return train_agent(env, AGENT, BUFFER, cfg, run_dir, resume=resume)
+
+
+def test_resume_matches_uninterrupted_run(tmp_path):
+    full, full_summary = train(tmp_path / "full", total=100)
+    # "killed" after 60 frames (its checkpoint is at 60), then resumed to 100 in the same folder
+    train(tmp_path / "cut", total=60)
+    resumed, resumed_summary = train(tmp_path / "cut", total=100, resume=True)
+    assert resumed_summary["frames"] == full_summary["frames"] == 100
+    assert resumed.updates == full.updates
+    x = torch.linspace(-1, 1, 7)[:, None]
+    from tensordict import TensorDict
+
+    a = full.actor(TensorDict({"observation": x}, [7]))["action"]
+    b = resumed.actor(TensorDict({"observation": x}, [7]))["action"]
+    assert torch.equal(a, b)
+    assert resumed_summary["recent_reward"] == full_summary["recent_reward"]
+
+
+def test_same_seed_same_numbers(tmp_path):
+    _, a = train(tmp_path / "a", total=60)
+    _, b = train(tmp_path / "b", total=60)
+    assert a == b
+
+
+def test_invalid_transitions_are_masked():
+    from tensordict import TensorDict
+
+    td = TensorDict(
+        {"observation": torch.tensor([[0.0], [float("nan")], [1.0]]),
+         "next": {"observation": torch.tensor([[0.0], [0.0], [float("inf")]]), "reward": torch.zeros(3, 1)}}, [3]
+    )
+    assert valid_transitions(td).tolist() == [True, False, False]
