@@ -160,11 +160,13 @@ class BoundedES(TensorDictModuleBase):
         )
         omegas = config.omega * ratios
         self.register_buffer("omegas", omegas)  # ω_i, float64 so the phase stays exact over long runs
+        self.register_buffer("omega_dt", omegas * config.dt)
         self.register_buffer("amplitudes", torch.sqrt(config.alpha * omegas).float())  # √(α ω_i)
         self.register_buffer("low", _bound(config.low, n, -math.inf))
         self.register_buffer("high", _bound(config.high, n, math.inf))
         if (self.low > self.high).any():
             raise ValueError(f"BoundedES: low={config.low!r} > high={config.high!r}; allowed: low ≤ high")
+        self.bounded = bool(torch.isfinite(self.low).any() or torch.isfinite(self.high).any())
         self.sign = -1.0 if config.maximize else 1.0
 
     @property
@@ -182,53 +184,63 @@ class BoundedES(TensorDictModuleBase):
             keys.ES_ENGAGED: Binary(n=1, shape=(1,), dtype=torch.bool),
         }
 
-    def _cost(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+    def _cost(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The normalised cost y (float64) and, only if some cost is not finite, the per-env finite mask."""
         cost = tensordict.get(self.cost_key).double()
-        ok = torch.isfinite(cost).all(dim=-1, keepdim=True)
-        if not bool(ok.all()):
+        if bool(torch.isfinite(cost).all()):
+            ok = None
+        else:
+            ok = torch.isfinite(cost).all(dim=-1, keepdim=True)
             if self.config.on_nonfinite == "raise":
                 bad = (~ok).reshape(-1).nonzero().reshape(-1).tolist()
                 raise NonFiniteCostError(
                     f"BoundedES: cost {self.cost_key!r} is not finite for envs {bad[:10]}"
                     f"{' …' if len(bad) > 10 else ''}; fix the plant or set on_nonfinite='hold'"
                 )
-        y = (torch.nan_to_num(cost, nan=0.0, posinf=0.0, neginf=0.0) - self.config.cost_offset) / self.config.cost_scale
-        return y, ok
+            cost = torch.where(ok, cost, torch.zeros_like(cost))
+        if self.config.cost_offset != 0.0 or self.config.cost_scale != 1.0:
+            cost = (cost - self.config.cost_offset) / self.config.cost_scale
+        return cost, ok
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         cfg = self.config
         y, ok = self._cost(tensordict)
         step = tensordict.get(keys.ES_STEP)
-        phase = torch.remainder(self.omegas * (step.double() * cfg.dt), 2 * math.pi) + self.sign * cfg.k * y
-        dither = self.amplitudes * torch.cos(phase).float()  # √(α ω_i) cos(ω_i t Δt ± k y)
+        # phase_i = ω_i·n·Δt ± k·y, reduced mod 2π in float64 so long runs keep an exact dither
+        phase = torch.remainder(step * self.omega_dt, 2 * math.pi).add_(y, alpha=self.sign * cfg.k)
+        dither = torch.cos(phase).float().mul_(self.amplitudes)  # √(α ω_i) cos(ω_i t Δt ± k y)
+        if ok is not None:
+            dither = torch.where(ok, dither, torch.zeros_like(dither))
 
-        engaged = self._engaged(tensordict)
+        engaged = self._engaged(tensordict, step)
         theta = tensordict.get(keys.ES_THETA)
-        just_engaged = engaged & ~tensordict.get(keys.ES_ENGAGED)
         if self.init_key is not None:
-            start = tensordict.get(self.init_key).to(theta.dtype)
-            theta = torch.where(just_engaged, start, theta)
-        theta = theta.clamp(self.low, self.high)
+            just_engaged = engaged & ~tensordict.get(keys.ES_ENGAGED)
+            theta = torch.where(just_engaged, tensordict.get(self.init_key).to(theta.dtype), theta)
+            theta = self._clip(theta)
 
         if cfg.form == "feedback":
-            out = torch.where(ok, dither, torch.zeros_like(dither)).clamp(self.low, self.high)
-            new_theta = theta
+            out = self._clip(dither)
         else:
-            new_theta = torch.where(ok & engaged, theta + cfg.dt * dither, theta).clamp(self.low, self.high)
-            out = new_theta
+            stepped = self._clip(theta.add(dither, alpha=cfg.dt))
+            theta = stepped if engaged is None else torch.where(engaged, stepped, theta)
+            out = theta
         tensordict.set(self.out_key, out)
-        tensordict.set(keys.ES_THETA, new_theta)
+        tensordict.set(keys.ES_THETA, theta)
         tensordict.set(keys.ES_STEP, step + 1)
-        tensordict.set(keys.ES_ENGAGED, engaged)
+        tensordict.set(keys.ES_ENGAGED, torch.ones_like(step, dtype=torch.bool) if engaged is None else engaged)
         if cfg.on_nonfinite == "hold":
-            tensordict.set(("es", "cost_ok"), ok)
+            tensordict.set(("es", "cost_ok"), torch.ones_like(step, dtype=torch.bool) if ok is None else ok)
         return tensordict
 
-    def _engaged(self, tensordict: TensorDictBase) -> torch.Tensor:
+    def _clip(self, value: torch.Tensor) -> torch.Tensor:
+        return value.clamp(self.low, self.high) if self.bounded else value
+
+    def _engaged(self, tensordict: TensorDictBase, step: torch.Tensor) -> torch.Tensor | None:
+        """Where ES drives the plant (β = 0); ``None`` means everywhere (no supervisor in the chain)."""
         beta = tensordict.get(self.beta_key, None)
-        step = tensordict.get(keys.ES_STEP)
         if beta is None:
-            return torch.ones_like(step, dtype=torch.bool)
+            return None if self.init_key is None else torch.ones_like(step, dtype=torch.bool)
         return beta.reshape(step.shape) < 0.5
 
 

@@ -1,0 +1,16 @@
+"""FetchPush plant (paper, robot block pushing): batched TorchRL env, contact flag c_t, dense reward."""
+
+from esdrl.plants.fetch.contact import BlockContact, step_detecting_contact
+from esdrl.plants.fetch.env import FetchPushEnv, FetchStatus, env_seeds, make_fetch_env, table_top_bounds
+from esdrl.plants.fetch.reward import push_terms
+
+__all__ = [
+    "BlockContact",
+    "FetchPushEnv",
+    "FetchStatus",
+    "env_seeds",
+    "make_fetch_env",
+    "push_terms",
+    "step_detecting_contact",
+    "table_top_bounds",
+]

@@ -1,0 +1,35 @@
+"""Dense block-pushing reward of the paper (Sec. "ES-DRL controller for Intermittent Contact robot task").
+
+    d1 = ‖p_gripper − p_block‖,   d2 = ‖p_block − g‖,
+    r_t = −(d1 + d2) + 2 · 1[d2 < 0.05 m]
+
+0.05 m is FetchPush's own success threshold (``distance_threshold``), so ``success`` here is gym's ``is_success``.
+One pure function, shared by the plant and by any transform that moves the goal ``g``.
+"""
+from typing import NamedTuple
+
+import torch
+
+SUCCESS_DISTANCE = 0.05
+"""Block-to-goal distance (m) under which the push counts as a success (FetchPush ``distance_threshold``)."""
+
+SUCCESS_BONUS = 2.0
+"""Reward added on success (paper: "+2 when the block reaches the goal")."""
+
+
+class PushTerms(NamedTuple):
+    """Reward and its parts; every field has shape ``(..., 1)``."""
+
+    d1: torch.Tensor
+    d2: torch.Tensor
+    success: torch.Tensor
+    reward: torch.Tensor
+
+
+def push_terms(grip_pos: torch.Tensor, block_pos: torch.Tensor, goal: torch.Tensor) -> PushTerms:
+    """Distances, success flag and dense reward for positions of shape ``(..., 3)``."""
+    d1 = torch.linalg.vector_norm(grip_pos - block_pos, dim=-1, keepdim=True)
+    d2 = torch.linalg.vector_norm(block_pos - goal, dim=-1, keepdim=True)
+    success = d2 < SUCCESS_DISTANCE
+    reward = -(d1 + d2) + SUCCESS_BONUS * success.to(d2.dtype)
+    return PushTerms(d1=d1, d2=d2, success=success, reward=reward)

@@ -1,0 +1,1 @@
+"""Time variation of the plants as TorchRL Transforms."""
