@@ -191,7 +191,7 @@ class DDPGTrainer:
         if self.logger is not None:
             for name, value in row.items():
                 if name != "frames":
-                    self.logger.log_scalar(f"train/{name}", value, step=self.frames)
+                    self.logger.log_scalar(f"train_{name}", value, step=self.frames)
 
     def summary(self) -> dict:
         last = self.history[-10:]

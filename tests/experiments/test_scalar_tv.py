@@ -1,0 +1,42 @@
+"""A tiny smoke of the Fig. 1 study through the same entry point as the CLI."""
+
+import json
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+
+from esdrl.cli import run_experiment
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
+    overrides = [
+        "experiment.seeds=[0,1]",
+        "experiment.horizon_s=1.0",
+        "experiment.controllers=[drl,es,es_warm,esdrl]",
+        "experiment.train.total_frames=400",
+        "experiment.train.init_random_frames=100",
+        "experiment.train.updates_per_batch=5",
+        "experiment.train.checkpoint_every=200",
+        "progress=false",
+        "logging=csv",
+    ]
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    result = run_experiment(cfg, tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["metrics"] == json.loads(json.dumps(result["metrics"]))
+    assert set(saved["metrics"]) == {"drl", "es", "es_warm", "esdrl"}
+    for per_f in saved["metrics"].values():
+        assert set(per_f) == {"f=0.05", "f=5"}
+        for stats in per_f.values():
+            assert stats["mean_v_last_half"]["n"] == 2
+    # ES keeps V high at both frequencies even in one second
+    for f in ("f=0.05", "f=5"):
+        assert saved["metrics"]["es"][f]["mean_v_last_half"]["mean"] > 0.95
+    png = tmp_path / "figures" / "fig1_scalar_tv.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for seed in (0, 1):
+        assert (tmp_path / "train" / f"seed{seed}" / "checkpoints" / "last.pt").exists()
+        assert list((tmp_path / "train" / f"seed{seed}").glob("*/scalars/train_*.csv"))
