@@ -18,20 +18,24 @@ from esdrl import keys
 class ExogenousSchedule(Transform):
     """Writes ``key = value(step)`` into the input of every step and into the reset output.
 
-    Subclasses implement :meth:`value`, mapping the plant's int64 step counter (shape ``(*batch, 1)``) to the
-    input for the interval ``[step, step + 1)``.
+    Subclasses implement :meth:`value`, mapping an int64 time index (shape ``(*batch, 1)``) to the input.
+    With ``lead=0`` the index of a step is the plant's counter n, the input holding over the interval
+    ``[n, n + 1)`` (the 1-D plant's b). With ``lead=1`` it is n + 1: the input belongs to the setting the step
+    produces, as in the paper's Q(t + 1) = u(o(t), t) (the LEBT's magnet perturbation and drift). On reset the
+    index is the counter itself (0), the initial setting.
     """
 
-    def __init__(self, key: NestedKey, step_key: NestedKey = keys.PLANT_STEP):
+    def __init__(self, key: NestedKey, step_key: NestedKey = keys.PLANT_STEP, lead: int = 0):
         super().__init__(in_keys=[], out_keys=[])
         self.key = key
         self.step_key = step_key
+        self.lead = int(lead)
 
     def value(self, step: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
-    def _write(self, tensordict: TensorDictBase) -> TensorDictBase:
-        step = tensordict.get(self.step_key)
+    def _write(self, tensordict: TensorDictBase, lead: int) -> TensorDictBase:
+        step = tensordict.get(self.step_key) + lead
         current = tensordict.get(self.key, None)
         new = self.value(step)
         if current is not None:
@@ -40,7 +44,7 @@ class ExogenousSchedule(Transform):
         return tensordict
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        return self._write(tensordict)
+        return self._write(tensordict, self.lead)
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        return self._write(tensordict_reset)
+        return self._write(tensordict_reset, 0)
