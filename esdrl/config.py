@@ -39,10 +39,9 @@ class ScalarPlantConf:
 
 @dataclass
 class PerturbationConf:
-    """A transform factory (``_target_``) and its arguments; ``_target_: null`` for none."""
+    """Named time-variation transforms, applied in order: ``{name: {_target_: ..., **arguments}}``; empty for none."""
 
-    _target_: Optional[str] = None
-    params: Dict[str, Any] = field(default_factory=dict)
+    transforms: Dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -89,6 +88,52 @@ class ScalarTVExperimentConf:
     train_envs: int = 4
 
 
+@dataclass
+class FetchPlantConf:
+    """FetchPush (``esdrl.plants.fetch.env.make_fetch_env`` arguments; ``num_envs`` and ``seed`` come from the
+    experiment)."""
+
+    _target_: str = "esdrl.plants.fetch.env.make_fetch_env"
+    max_steps: int = 50
+    num_workers: int = 1
+
+
+@dataclass
+class FetchEvalConf:
+    """Stationary-goal evaluation of the deterministic actor: ``episodes`` fresh episodes of ``steps`` steps."""
+
+    episodes: int = 100
+    steps: int = 50
+    seed: int = 12345
+
+
+@dataclass
+class FetchTrainExperimentConf:
+    """DDPG on the stationary-goal FetchPush task (esdrl.experiments.fetch_train)."""
+
+    name: str = "fetch_train"
+    seed: int = 0
+    train_envs: int = 2
+    episode_steps: int = 50
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: FetchEvalConf = field(default_factory=FetchEvalConf)
+    ship_to: Optional[str] = None
+
+
+@dataclass
+class FetchMovingGoalExperimentConf:
+    """RL, ES and ES-DRL on the moving goal (esdrl.experiments.fetch_moving_goal)."""
+
+    name: str = "fetch_moving_goal"
+    seed: int = 0
+    episodes: int = 5
+    steps: int = 400
+    controllers: List[str] = field(default_factory=lambda: ["rl", "es", "esdrl"])
+    actor: str = "checkpoints/fetch/actor.pt"
+    retrain: bool = False
+    training: FetchTrainExperimentConf = field(default_factory=FetchTrainExperimentConf)
+
+
 LOGGING_BACKENDS = ("csv", "wandb", "none")
 
 
@@ -102,6 +147,9 @@ def register_configs() -> None:
     cs.store(group="buffer", name="buffer_schema", node=ReplayConfig)
     cs.store(group="logging", name="logging_schema", node=LoggingConf)
     cs.store(group="experiment", name="scalar_tv_schema", node=ScalarTVExperimentConf)
+    cs.store(group="plant", name="fetch_schema", node=FetchPlantConf)
+    cs.store(group="experiment", name="fetch_train_schema", node=FetchTrainExperimentConf)
+    cs.store(group="experiment", name="fetch_moving_goal_schema", node=FetchMovingGoalExperimentConf)
 
 
 def validate(cfg: DictConfig) -> None:

@@ -26,9 +26,15 @@ def options(group):
     "group, option",
     [(g, o) for g in ("plant", "perturbation", "controller", "agent", "buffer", "logging", "experiment") for o in options(g)],
 )
-def test_every_group_option_composes_and_validates(group, option):
+def test_every_group_option_composes(group, option):
     cfg = load([f"{group}={option}"])
-    validate(cfg)
+    assert cfg[group] is not None
+
+
+@pytest.mark.parametrize("experiment", options("experiment"))
+def test_every_experiment_preset_validates(experiment):
+    """An experiment preset selects the rest of the groups; together they must validate."""
+    validate(load([f"experiment={experiment}"]))
 
 
 def test_paper_ddpg_presets():

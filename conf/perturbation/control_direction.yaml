@@ -2,8 +2,9 @@
 defaults:
   - perturbation_schema
   - _self_
-_target_: esdrl.transforms.control_direction.ControlDirectionDrift
-params:
-  b0: ${plant.b0}
-  f: 0.05
-  dt: ${plant.dt}
+transforms:
+  control_direction:
+    _target_: esdrl.transforms.control_direction.ControlDirectionDrift
+    b0: ${plant.b0}
+    f: 0.05
+    dt: ${plant.dt}

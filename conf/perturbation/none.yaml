@@ -2,4 +2,4 @@
 defaults:
   - perturbation_schema
   - _self_
-_target_: null
+transforms: {}

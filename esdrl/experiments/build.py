@@ -21,18 +21,22 @@ def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int) -> EnvBase:
     return instantiate(plant_cfg, batch_size=batch_size, seed=seed)
 
 
-def make_perturbation(perturbation_cfg: DictConfig, **overrides) -> Transform | None:
-    """The time-variation transform of ``perturbation_cfg`` (``None`` when its ``_target_`` is null)."""
-    if perturbation_cfg.get("_target_") is None:
-        return None
-    params = {**OmegaConf.to_container(perturbation_cfg.params, resolve=True), **overrides}
-    return instantiate({"_target_": perturbation_cfg._target_}, **params)
+def make_perturbations(perturbation_cfg: DictConfig, overrides: dict | None = None) -> list[Transform]:
+    """The time-variation transforms of ``perturbation_cfg``, in order; ``overrides[name]`` replaces arguments
+    (e.g. one frequency per env)."""
+    overrides = overrides or {}
+    unknown = set(overrides) - set(perturbation_cfg.transforms)
+    if unknown:
+        raise ValueError(f"perturbation.transforms has no {sorted(unknown)}; it has {sorted(perturbation_cfg.transforms)}")
+    return [
+        instantiate(spec, **overrides.get(name, {}))
+        for name, spec in OmegaConf.to_container(perturbation_cfg.transforms, resolve=True).items()
+    ]
 
 
-def with_transforms(env: EnvBase, *transforms: Transform | None) -> TransformedEnv:
-    """``env`` wrapped in the given transforms (``None`` entries skipped), in order."""
-    present = [t for t in transforms if t is not None]
-    return TransformedEnv(env, Compose(*present)) if present else TransformedEnv(env)
+def with_transforms(env: EnvBase, *transforms: Transform) -> TransformedEnv:
+    """``env`` wrapped in the given transforms, in order."""
+    return TransformedEnv(env, Compose(*transforms)) if transforms else TransformedEnv(env)
 
 
 def make_supervisor(conf: SupervisorConf | DictConfig) -> Supervisor:

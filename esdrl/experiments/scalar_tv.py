@@ -17,7 +17,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl import keys
-from esdrl.experiments.build import make_controller, make_logger, make_perturbation, make_plant, with_transforms
+from esdrl.experiments.build import make_controller, make_logger, make_perturbations, make_plant, with_transforms
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 from esdrl.experiments.figures import plot_scalar_tv
 from esdrl.experiments.metrics import mean_std, tracking_metrics
@@ -29,6 +29,7 @@ from esdrl.training.run import train_agent
 log = logging.getLogger(__name__)
 
 RECORD = (keys.OBJECTIVE, B_KEY, ("diag", "x"), keys.BETA)
+DRIFT = "control_direction"  # the perturbation whose f the study sweeps
 
 
 def train_actors(cfg: DictConfig, run_dir: Path) -> list:
@@ -38,8 +39,8 @@ def train_actors(cfg: DictConfig, run_dir: Path) -> list:
     for seed in exp.seeds:
         seed_everything(int(seed))
         plant = make_plant(cfg.plant, batch_size=exp.train_envs, seed=int(seed))
-        drift = make_perturbation(cfg.perturbation, f=float(exp.train_f)) if exp.train_f > 0 else None
-        env = with_transforms(plant, drift)
+        drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": float(exp.train_f)}}) if exp.train_f > 0 else []
+        env = with_transforms(plant, *drift)
         seed_dir = run_dir / "train" / f"seed{seed}"
         logger = make_logger(cfg.logging, seed_dir, exp_name=f"train_seed{seed}")
         agent, summary = train_agent(
@@ -72,7 +73,8 @@ def evaluate(cfg: DictConfig, actors: list) -> tuple[dict, dict]:
         plant = make_plant(cfg.plant, batch_size=len(f_per_env), seed=int(seeds[0]) + 10_000)
         plant.max_steps = None  # evaluation runs the whole horizon
         policy = make_controller(name, cfg.controller, actor)
-        env = with_transforms(plant, make_perturbation(cfg.perturbation, f=f_per_env), policy.make_primer())
+        drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": f_per_env}})
+        env = with_transforms(plant, *drift, policy.make_primer())
         rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=name)
         traces[name] = {k: v.reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()}
         per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(len(f_per_env), steps), cfg.plant.dt, exp.v_threshold)
