@@ -16,9 +16,10 @@ from esdrl.control import AlwaysES, AlwaysRL, BoundedES, HandoffOnce, HybridPoli
 from esdrl.control.es import ESConfig
 
 
-def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int) -> EnvBase:
-    """Instantiate the plant named by ``plant_cfg._target_`` with ``batch_size`` envs."""
-    return instantiate(plant_cfg, batch_size=batch_size, seed=seed)
+def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int, **overrides) -> EnvBase:
+    """Instantiate the plant named by ``plant_cfg._target_`` with ``batch_size`` envs (``overrides`` replace
+    config arguments)."""
+    return instantiate(plant_cfg, batch_size=batch_size, seed=seed, **overrides)
 
 
 def make_perturbations(perturbation_cfg: DictConfig, overrides: dict | None = None) -> list[Transform]:
