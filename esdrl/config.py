@@ -134,6 +134,42 @@ class FetchMovingGoalExperimentConf:
     training: FetchTrainExperimentConf = field(default_factory=FetchTrainExperimentConf)
 
 
+@dataclass
+class LEBTPlantConf:
+    """The LEBT (``esdrl.plants.lebt.env.LEBTEnv`` arguments)."""
+
+    _target_: str = "esdrl.plants.lebt.env.LEBTEnv"
+    lattice: Optional[str] = None
+    action_mode: str = "relative"
+    relative_range: float = 1.0
+    initial_condition: str = "fixed"
+    weights: Dict[str, float] = field(default_factory=dict)
+    failure_reward: float = -1.0
+    max_steps: Optional[int] = 50
+    waist_resolution: float = 6.0
+
+
+@dataclass
+class LEBTRobustnessExperimentConf:
+    """Controllers on the LEBT under the magnet perturbation and the geometric drift (esdrl.experiments.lebt_robustness)."""
+
+    name: str = "lebt_robustness"
+    seeds: List[int] = field(default_factory=lambda: [0, 1, 2])
+    steps: int = 500
+    controllers: List[str] = field(default_factory=lambda: ["es"])
+    plateau: List[int] = field(default_factory=lambda: [200, 300])
+    good_reward: float = 0.6
+    initial_condition: str = "random"
+
+
+@dataclass
+class LEBTKVExperimentConf:
+    """The KV-solution figure (esdrl.experiments.lebt_kv)."""
+
+    name: str = "lebt_kv"
+    scale: float = 1.0
+
+
 LOGGING_BACKENDS = ("csv", "wandb", "none")
 
 
@@ -147,6 +183,9 @@ def register_configs() -> None:
     cs.store(group="buffer", name="buffer_schema", node=ReplayConfig)
     cs.store(group="logging", name="logging_schema", node=LoggingConf)
     cs.store(group="experiment", name="scalar_tv_schema", node=ScalarTVExperimentConf)
+    cs.store(group="plant", name="lebt_schema", node=LEBTPlantConf)
+    cs.store(group="experiment", name="lebt_robustness_schema", node=LEBTRobustnessExperimentConf)
+    cs.store(group="experiment", name="lebt_kv_schema", node=LEBTKVExperimentConf)
     cs.store(group="plant", name="fetch_schema", node=FetchPlantConf)
     cs.store(group="experiment", name="fetch_train_schema", node=FetchTrainExperimentConf)
     cs.store(group="experiment", name="fetch_moving_goal_schema", node=FetchMovingGoalExperimentConf)

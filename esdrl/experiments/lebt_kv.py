@@ -1,0 +1,36 @@
+"""The paper's "Solutions of the KV equations" figure: X(z), Y(z) with the G(z) profile beneath, for one setting."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig
+
+from esdrl.plants.lebt.figures import plot_kv_solution
+from esdrl.plants.lebt.kernel import KVStatus, solve_kv
+from esdrl.plants.lebt.lattice import load_lattice
+
+log = logging.getLogger(__name__)
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Solve the nominal setting (scaled by ``experiment.scale``) and plot it into ``figures/kv_solution.png``."""
+    lattice = load_lattice(cfg.plant.get("lattice"))
+    gradients = np.asarray(lattice.quad_nominal) * float(cfg.experiment.scale)
+    result = solve_kv(lattice, gradients)
+    figure = plot_kv_solution(lattice, gradients, lattice.init_nominal, run_dir / "figures" / "kv_solution.png")
+    traj = result.traj[0]
+    summary = {
+        "experiment": "lebt_kv",
+        "status": KVStatus(int(result.status[0])).name,
+        "x_peak_mm": float(traj[0].max() * 1e3),
+        "y_peak_mm": float(traj[1].max() * 1e3),
+        "x_mean_mm": float(result.x_mean[0] * 1e3),
+        "y_mean_mm": float(result.y_mean[0] * 1e3),
+    }
+    (run_dir / "metrics.json").write_text(json.dumps(summary, indent=2))
+    log.info("wrote %s", figure)
+    return summary

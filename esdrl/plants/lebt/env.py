@@ -1,0 +1,291 @@
+"""The LANSCE LEBT as a batched TorchRL env (paper, "ES-DRL for Particle Accelerators").
+
+Each step applies a setting of the 22 quadrupole gradients, solves the KV envelope equations (eq. kvx, kvy) over
+z ∈ [0, z_max] and returns the observation o(t) = [X, Y, X', Y'] on the grid (eq. obs), the reward
+R = 1/(1 + P) (eq. reward) and diagnostics: the grid means X̄, Ȳ (eq. avg) the supervisor watches, the exit
+values, the solver status and where along z it failed.
+
+Actions (``action_mode``):
+
+* ``"absolute"`` — the 22 setpoints in T/m;
+* ``"relative"`` — û, relative to the episode's initial setting: Q(t+1) = Q(0) + û (the paper's u_RL).
+
+Either way the setting is saturated to the actuator limits (also stated in the action spec). Exogenous inputs,
+written by transforms: ``("plant", "quad_override")`` (NaN = not overridden; the magnet perturbation) and
+``("plant", "quad_shift")`` (the geometric drift of quad entrances, m).
+
+A failed solve (beam lost, under-resolved waist, numerical failure) never passes garbage on: the step gets the
+``failure_reward`` penalty, terminates, keeps the last feasible setting in force and observes it (re-solved
+under the current exogenous inputs); the next reset of that env starts from the last feasible setting instead
+of the nominal one (paper: "reset to the last feasible setting").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from esdrl import keys
+from esdrl.plants.batching import done_specs, keep_unreset, reset_mask
+from esdrl.plants.lebt.kernel import KVStatus, solve_kv
+from esdrl.plants.lebt.lattice import Lattice, load_lattice
+from esdrl.plants.lebt.reward import RewardWeights
+from esdrl.plants.lebt.reward import reward as kv_reward
+
+SETTING_KEY = ("plant", "setting")  # Q(t), the gradients in force (T/m)
+INITIAL_SETTING_KEY = ("plant", "initial_setting")  # Q(0) of the episode
+LAST_FEASIBLE_KEY = ("plant", "last_feasible")  # the latest setting whose solve succeeded
+APPLIED_ACTION_KEY = ("plant", "applied_action")  # the action that reproduces Q(t) (ES's start when alone)
+INIT_KEY = ("plant", "beam_init")  # (X, Y, X', Y') at z = 0 this episode
+OVERRIDE_KEY = ("plant", "quad_override")
+SHIFT_KEY = ("plant", "quad_shift")
+X_MEAN_KEY, Y_MEAN_KEY = ("diag", "x_mean"), ("diag", "y_mean")
+EXIT_KEY, FAIL_Z_KEY = ("diag", "exit"), ("diag", "fail_z")
+
+ACTION_MODES = ("absolute", "relative")
+INITIAL_CONDITIONS = ("fixed", "random")
+
+
+class LEBTEnv(EnvBase):
+    """Batched KV-envelope LEBT.
+
+    Args:
+        lattice: a :class:`Lattice` or a path to its YAML (default: ``conf/lebt/lattice.yaml``).
+        action_mode: ``"absolute"`` or ``"relative"`` (see the module docstring).
+        relative_range: |û_i| ≤ relative_range T/m in relative mode.
+        initial_condition: ``"fixed"`` (the nominal beam; Phases I/II) or ``"random"`` (X, Y ~ U[1.5, 4.5] mm,
+            X', Y' ~ U[−10, 10] mrad from the lattice's box, each episode; Phase III).
+        weights: reward weights (:class:`RewardWeights`).
+        failure_reward: the reward of a failed solve (a large penalty against R ∈ (0, 1]).
+        max_steps: episode length (truncation), ``None`` for none.
+        waist_resolution: the kernel's under-resolution criterion (see ``esdrl.plants.lebt.kernel``).
+    """
+
+    def __init__(
+        self,
+        lattice: Lattice | str | Path | None = None,
+        action_mode: str = "relative",
+        relative_range: float = 1.0,
+        initial_condition: str = "fixed",
+        weights: RewardWeights | dict | None = None,
+        failure_reward: float = -1.0,
+        max_steps: int | None = 50,
+        waist_resolution: float = 6.0,
+        batch_size: int = 1,
+        seed: int | None = None,
+        device: str = "cpu",
+    ):
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"LEBTEnv: action_mode={action_mode!r} is invalid; allowed: {ACTION_MODES}")
+        if initial_condition not in INITIAL_CONDITIONS:
+            raise ValueError(f"LEBTEnv: initial_condition={initial_condition!r} is invalid; allowed: {INITIAL_CONDITIONS}")
+        if not relative_range > 0:
+            raise ValueError(f"LEBTEnv: relative_range={relative_range!r} is invalid; allowed: > 0 [T/m]")
+        if not np.isfinite(failure_reward):
+            raise ValueError(f"LEBTEnv: failure_reward={failure_reward!r} is invalid; allowed: a finite number")
+        if max_steps is not None and int(max_steps) < 1:
+            raise ValueError(f"LEBTEnv: max_steps={max_steps!r} is invalid; allowed: an integer ≥ 1 or None")
+        if int(batch_size) < 1:
+            raise ValueError(f"LEBTEnv: batch_size={batch_size!r} is invalid; allowed: an integer ≥ 1")
+        super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
+        self.lattice = lattice if isinstance(lattice, Lattice) else load_lattice(lattice)
+        self.action_mode, self.relative_range = action_mode, float(relative_range)
+        self.initial_condition = initial_condition
+        self.weights = weights if isinstance(weights, RewardWeights) else RewardWeights(**(weights or {}))
+        self.failure_reward, self.max_steps = float(failure_reward), max_steps
+        self.waist_resolution = float(waist_resolution)
+        self.rng = torch.Generator(device=device)
+        self._make_specs()
+        if seed is not None:
+            self.set_seed(seed)
+
+    # --- specs ----------------------------------------------------------------------------------------------
+    def _make_specs(self) -> None:
+        lat, n = self.lattice, self.batch_size
+        nq, npts = lat.n_quads, lat.n_points
+        lo, hi = lat.gradient_limits
+        per_quad = (*n, nq)
+        vec = lambda shape=(*n, 1), dtype=torch.float32: Unbounded(shape=shape, dtype=dtype)  # noqa: E731
+        self.observation_spec = Composite(
+            {
+                keys.OBSERVATION: vec((*n, 4, npts)),
+                keys.OBJECTIVE: vec(),
+                keys.STATUS: Categorical(len(KVStatus), shape=(*n, 1), dtype=torch.int64),
+                keys.PLANT_STEP: vec(dtype=torch.int64),
+                X_MEAN_KEY: vec(),
+                Y_MEAN_KEY: vec(),
+                EXIT_KEY: vec((*n, 4)),
+                FAIL_Z_KEY: vec(),
+                SETTING_KEY: Bounded(lo, hi, shape=per_quad, dtype=torch.float32),
+                APPLIED_ACTION_KEY: vec(per_quad),
+            },
+            shape=n,
+        )
+        self.state_spec = Composite(
+            {
+                INITIAL_SETTING_KEY: vec(per_quad),
+                LAST_FEASIBLE_KEY: vec(per_quad),
+                INIT_KEY: vec((*n, 4), torch.float64),
+                OVERRIDE_KEY: vec(per_quad),
+                SHIFT_KEY: vec(per_quad),
+            },
+            shape=n,
+        )
+        if self.action_mode == "absolute":
+            self.action_spec = Bounded(lo, hi, shape=per_quad, dtype=torch.float32)
+        else:
+            self.action_spec = Bounded(-self.relative_range, self.relative_range, shape=per_quad, dtype=torch.float32)
+        self.reward_spec = Unbounded(shape=(*n, 1), dtype=torch.float32)
+        self.full_done_spec = done_specs(n)
+
+    # --- physics --------------------------------------------------------------------------------------------
+    def setting_from_action(self, action: torch.Tensor, initial: torch.Tensor, override: torch.Tensor) -> torch.Tensor:
+        """Q(t+1): the action as absolute gradients, saturated to the limits, with overridden quads replaced."""
+        setting = action if self.action_mode == "absolute" else initial + action
+        return self.with_override(setting, override)
+
+    def with_override(self, setting: torch.Tensor, override: torch.Tensor) -> torch.Tensor:
+        """``setting`` with the overridden quads replaced, saturated to the actuator limits."""
+        lo, hi = self.lattice.gradient_limits
+        return torch.where(torch.isnan(override), setting, override.to(setting.dtype)).clamp(lo, hi)
+
+    def applied_action(self, setting: torch.Tensor, initial: torch.Tensor) -> torch.Tensor:
+        return setting if self.action_mode == "absolute" else setting - initial
+
+    def solve(self, setting: torch.Tensor, init: torch.Tensor, shift: torch.Tensor) -> dict:
+        """KV solve of every env, as tensors: observation, reward, diagnostics and status."""
+        result = solve_kv(
+            self.lattice,
+            setting.double().numpy(),
+            init.double().numpy(),
+            shift.double().numpy(),
+            waist_resolution=self.waist_resolution,
+        )
+        ok = result.ok
+        reward = np.where(ok, kv_reward(result, self.lattice.r_max, self.weights), self.failure_reward)
+        col = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32)).reshape(-1, 1)  # noqa: E731
+        return {
+            "ok": torch.from_numpy(ok).reshape(-1, 1),
+            keys.OBSERVATION: torch.from_numpy(result.traj),
+            keys.REWARD: col(reward),
+            keys.STATUS: torch.from_numpy(result.status.astype(np.int64)).reshape(-1, 1),
+            X_MEAN_KEY: col(result.x_mean),
+            Y_MEAN_KEY: col(result.y_mean),
+            EXIT_KEY: torch.from_numpy(result.exit.astype(np.float32)),
+            FAIL_Z_KEY: col(result.fail_z),
+        }
+
+    # --- EnvBase --------------------------------------------------------------------------------------------
+    def _draw_beam_init(self) -> torch.Tensor:
+        lat, n = self.lattice, self.batch_size[0]
+        if self.initial_condition == "fixed":
+            return torch.from_numpy(np.array(lat.init_nominal)).expand(n, 4).clone()
+        low, high = torch.from_numpy(np.array(lat.init_low)), torch.from_numpy(np.array(lat.init_high))
+        u = torch.rand((n, 4), generator=self.rng, dtype=torch.float64, device=self.device)
+        return low + (high - low) * u
+
+    def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
+        n, nq = self.batch_size[0], self.lattice.n_quads
+        nominal = torch.from_numpy(np.array(self.lattice.quad_nominal, dtype=np.float32)).expand(n, nq).clone()
+        initial = nominal
+        if tensordict is not None and LAST_FEASIBLE_KEY in tensordict.keys(True):
+            failed = tensordict.get(keys.STATUS, torch.zeros(n, 1, dtype=torch.long)) != int(KVStatus.OK)
+            initial = torch.where(failed, tensordict.get(LAST_FEASIBLE_KEY), nominal)
+        override = self._input(tensordict, OVERRIDE_KEY, torch.full((n, nq), float("nan")))
+        shift = self._input(tensordict, SHIFT_KEY, torch.zeros(n, nq))
+        initial = self.with_override(initial, override)
+        beam_init = self._draw_beam_init()
+        solved = self.solve(initial, beam_init, shift)
+        ok = solved.pop("ok")
+        reward = solved.pop(keys.REWARD)
+        if not bool(ok.all()):  # even Q(0) fails for this beam: observe the nominal setting, else zeros
+            solved = self._fallback_observation(solved, ~ok[:, 0], initial, beam_init, shift)
+        fresh = TensorDict(
+            {
+                **solved,
+                keys.OBJECTIVE: reward,
+                keys.PLANT_STEP: torch.zeros(n, 1, dtype=torch.int64),
+                SETTING_KEY: initial.float(),
+                APPLIED_ACTION_KEY: self.applied_action(initial, initial).float(),
+                INITIAL_SETTING_KEY: initial.float(),
+                LAST_FEASIBLE_KEY: initial.float(),
+                INIT_KEY: beam_init,
+                OVERRIDE_KEY: override.float(),
+                SHIFT_KEY: shift.float(),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+        return keep_unreset(fresh, tensordict, reset_mask(tensordict, self.batch_size))
+
+    @staticmethod
+    def _input(tensordict: TensorDictBase | None, key, default: torch.Tensor) -> torch.Tensor:
+        if tensordict is None:
+            return default
+        value = tensordict.get(key, None)
+        return default if value is None else value
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        initial = tensordict.get(INITIAL_SETTING_KEY)
+        override, shift = tensordict.get(OVERRIDE_KEY), tensordict.get(SHIFT_KEY)
+        beam_init = tensordict.get(INIT_KEY)
+        setting = self.setting_from_action(tensordict.get(keys.ACTION), initial, override)
+        solved = self.solve(setting, beam_init, shift)
+        ok = solved.pop("ok")
+        reward = solved.pop(keys.REWARD)
+        status = solved.pop(keys.STATUS)
+        fail_z = solved.pop(FAIL_Z_KEY)
+        in_force = torch.where(ok, setting, tensordict.get(LAST_FEASIBLE_KEY))
+        if not bool(ok.all()):
+            solved = self._fallback_observation(solved, ~ok[:, 0], in_force, beam_init, shift)
+        step = tensordict.get(keys.PLANT_STEP) + 1
+        truncated = step >= self.max_steps if self.max_steps is not None else torch.zeros_like(ok)
+        failed = ~ok
+        return TensorDict(
+            {
+                **solved,
+                keys.STATUS: status,
+                FAIL_Z_KEY: fail_z,
+                keys.REWARD: reward,
+                keys.OBJECTIVE: reward,
+                keys.PLANT_STEP: step,
+                SETTING_KEY: in_force.float(),
+                APPLIED_ACTION_KEY: self.applied_action(in_force, initial).float(),
+                INITIAL_SETTING_KEY: initial,
+                LAST_FEASIBLE_KEY: in_force.float(),
+                INIT_KEY: beam_init,
+                OVERRIDE_KEY: override,
+                SHIFT_KEY: shift,
+                "terminated": failed,
+                "truncated": truncated & ok,
+                "done": failed | truncated,
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+
+    def _fallback_observation(self, solved: dict, failed: torch.Tensor, in_force, beam_init, shift) -> dict:
+        """For failed envs, observe the setting kept in force (the last feasible one) under the current inputs,
+        else the nominal setting, else zeros: nothing non-finite leaves the plant, whatever transforms follow."""
+        rows = failed.nonzero().reshape(-1)
+        nominal = torch.from_numpy(np.array(self.lattice.quad_nominal)).expand(len(rows), -1)
+        pending = torch.ones(len(rows), dtype=torch.bool)
+        for candidate in (in_force[rows], nominal):
+            if not bool(pending.any()):
+                break
+            alt = self.solve(candidate, beam_init[rows], shift[rows])
+            take = pending & alt["ok"][:, 0]
+            for key in (keys.OBSERVATION, X_MEAN_KEY, Y_MEAN_KEY, EXIT_KEY):
+                solved[key][rows[take]] = alt[key][take]
+            pending &= ~take
+        for key in (keys.OBSERVATION, X_MEAN_KEY, Y_MEAN_KEY, EXIT_KEY):
+            solved[key][rows[pending]] = 0.0
+        return solved
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.rng.manual_seed(int(seed) if seed is not None else torch.seed())

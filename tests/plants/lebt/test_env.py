@@ -1,0 +1,139 @@
+import numpy as np
+import pytest
+import torch
+from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from esdrl import keys
+from esdrl.control.supervisors import Threshold
+from esdrl.plants.lebt.env import (
+    APPLIED_ACTION_KEY, INIT_KEY, LAST_FEASIBLE_KEY, OVERRIDE_KEY, SETTING_KEY, SHIFT_KEY, X_MEAN_KEY, Y_MEAN_KEY, LEBTEnv,
+)
+from esdrl.plants.lebt.kernel import KVStatus, solve_kv
+from esdrl.plants.lebt.reward import RewardWeights, penalty
+from esdrl.transforms.decimation import ObservationDecimation
+from esdrl.transforms.geometric import GeometricDrift
+from esdrl.transforms.magnet import MagnetPerturbation
+
+
+@pytest.fixture(scope="module")
+def env():
+    return LEBTEnv(batch_size=3, seed=0)
+
+
+def zero_action(td, n=3):
+    return td.set(keys.ACTION, torch.zeros(n, 22))
+
+
+def test_specs(env):
+    check_env_specs(env)
+    assert env.observation_spec[keys.OBSERVATION].shape == (3, 4, 4000)
+    assert env.action_spec.shape == (3, 22)
+
+
+def test_reward_matches_hand_computation(env):
+    td = env.reset()
+    lat = env.lattice
+    result = solve_kv(lat, lat.quad_nominal)
+    traj = result.traj[0].astype(np.float64)
+    x, y, xp, yp = traj
+    w = RewardWeights()
+    r_band, r_tt2 = lat.r_max / 2, lat.r_max ** 2 / 2
+    p_env = w.w_e * (max(x.mean() - r_band, 0) + max(y.mean() - r_band, 0))
+    p_smooth = w.w_s * ((xp ** 2).mean() + (yp ** 2).mean())
+    p_term = w.w_r * abs(x[-1] - y[-1]) + w.w_w * (abs(xp[-1]) + abs(yp[-1])) + w.w_t * abs(x[-1] ** 2 + y[-1] ** 2 - r_tt2)
+    hand = 1 / (1 + p_env + p_smooth + p_term)
+    assert td[keys.OBJECTIVE][0].item() == pytest.approx(hand, rel=1e-4)
+    out = env.step(zero_action(td))["next"]  # relative action 0 keeps Q(0): the same reward
+    assert out[keys.REWARD][0].item() == pytest.approx(hand, rel=1e-4)
+    assert torch.allclose(out[keys.OBSERVATION][0], torch.from_numpy(result.traj[0]))
+    assert out[X_MEAN_KEY][0].item() == pytest.approx(x.mean(), rel=1e-5)
+
+
+def test_relative_and_absolute_actions_and_saturation():
+    rel = LEBTEnv(batch_size=1, action_mode="relative")
+    td = rel.reset()
+    td.set(keys.ACTION, torch.full((1, 22), 0.1))
+    out = rel.step(td)["next"]
+    nominal = torch.tensor(rel.lattice.quad_nominal, dtype=torch.float32)
+    assert torch.allclose(out[SETTING_KEY][0], nominal + 0.1)
+    assert torch.allclose(out[APPLIED_ACTION_KEY][0], torch.full((22,), 0.1), atol=1e-6)
+    ab = LEBTEnv(batch_size=1, action_mode="absolute")
+    assert ab.action_spec.space.low.min() == 0.0 and ab.action_spec.space.high.max() == 6.0
+    td = ab.reset()
+    td.set(keys.ACTION, torch.full((1, 22), 9.0))
+    setting = ab.setting_from_action(td[keys.ACTION], td["plant", "initial_setting"], td[OVERRIDE_KEY])
+    assert (setting == 6.0).all()  # saturated to the actuator limit
+
+
+def test_failure_penalised_terminated_and_reset_to_last_feasible():
+    env = LEBTEnv(batch_size=2, action_mode="absolute", failure_reward=-5.0)
+    td = env.reset()
+    nominal = torch.tensor(env.lattice.quad_nominal, dtype=torch.float32)
+    good = nominal * 1.02
+    td.set(keys.ACTION, torch.stack([good, good]))
+    td = env.step(td)["next"].clone()
+    assert (td[keys.STATUS] == KVStatus.OK).all()
+    lost = torch.zeros(22)  # no focusing at all: the beam grows beyond the aperture
+    td.set(keys.ACTION, torch.stack([good, lost]))
+    out = env.step(td)["next"]
+    assert out[keys.STATUS].squeeze(-1).tolist() == [KVStatus.OK, KVStatus.BEAM_LOST]
+    assert out["terminated"].squeeze(-1).tolist() == [False, True]
+    assert out[keys.REWARD][1].item() == -5.0
+    assert torch.isfinite(out[keys.OBSERVATION]).all()
+    assert torch.equal(out[keys.OBSERVATION][1], td[keys.OBSERVATION][1])  # the last feasible observation
+    assert torch.allclose(out[LAST_FEASIBLE_KEY][1], good)
+    out = out.clone()
+    out.set("_reset", torch.tensor([[False], [True]]))
+    reset = env.reset(out)
+    assert torch.allclose(reset["plant", "initial_setting"][1], good)  # not the nominal
+    assert reset[keys.STATUS][1].item() == KVStatus.OK and reset[keys.PLANT_STEP][1].item() == 0
+    assert reset[keys.PLANT_STEP][0].item() == 2  # the other env kept going
+
+
+def test_random_initial_conditions_from_the_paper_box():
+    env = LEBTEnv(batch_size=64, initial_condition="random", seed=3)
+    init = env.reset()[INIT_KEY]
+    assert (init[:, :2] >= 1.5e-3).all() and (init[:, :2] <= 4.5e-3).all()
+    assert (init[:, 2:].abs() <= 1e-2).all() and init[:, 0].std() > 5e-4
+    again = LEBTEnv(batch_size=64, initial_condition="random", seed=3).reset()[INIT_KEY]
+    assert torch.equal(init, again)
+
+
+def test_perturbation_overrides_q1_q10_and_drift_moves_q10():
+    env = TransformedEnv(LEBTEnv(batch_size=1, max_steps=None), MagnetPerturbation())
+    env.append_transform(GeometricDrift())
+    td = env.reset()
+    td.set(keys.PLANT_STEP, torch.tensor([[124]]))  # the step making setting t = 125 (sin = 1, A = 0.28125)
+    td.set(keys.ACTION, torch.full((1, 22), 0.5))  # asks for +0.5 T/m everywhere
+    out = env.step(td)["next"]
+    setting = out[SETTING_KEY][0]
+    assert setting[0].item() == pytest.approx(1.21 + 0.28125, abs=1e-5)
+    assert setting[9].item() == pytest.approx(3.5 + 0.28125, abs=1e-5)
+    assert setting[1].item() == pytest.approx(env.base_env.lattice.quad_nominal[1] + 0.5, abs=1e-5)
+    assert out[SHIFT_KEY][0, 9].item() == pytest.approx(0.15 * 25 / 100, abs=1e-6)
+    expected = solve_kv(env.base_env.lattice, setting.double().numpy(), quad_shift=out[SHIFT_KEY].double().numpy())
+    assert out[keys.REWARD].item() == pytest.approx(
+        float(penalty(expected.x_mean, expected.y_mean, expected.xp2_mean, expected.yp2_mean, expected.exit,
+                      env.base_env.lattice.r_max).reward[0]), rel=1e-5)
+
+
+def test_supervisor_watches_either_mean_envelope(env):
+    td = env.reset()  # nominal: X̄ = 5.17 mm, Ȳ = 5.50 mm
+    between = Threshold([X_MEAN_KEY, Y_MEAN_KEY], threshold=5.3e-3)
+    above_both = Threshold([X_MEAN_KEY, Y_MEAN_KEY], threshold=6.0e-3)
+    assert (between(td.clone())[keys.BETA] == 0).all()  # Ȳ alone crossing hands control to ES
+    assert (above_both(td.clone())[keys.BETA] == 1).all()
+
+
+def test_decimated_observation():
+    env = TransformedEnv(LEBTEnv(batch_size=2), ObservationDecimation(10))
+    check_env_specs(env)
+    assert env.reset()[keys.OBSERVATION].shape == (2, 4, 400)
+
+
+@pytest.mark.parametrize("kwargs, field", [({"action_mode": "delta"}, "action_mode"), ({"initial_condition": "x"}, "initial_condition"),
+                                           ({"relative_range": 0}, "relative_range"), ({"weights": {"w_e": -1}}, "w_e")])
+def test_bad_arguments_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        LEBTEnv(**kwargs)
