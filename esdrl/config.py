@@ -62,6 +62,7 @@ class ControllerConf:
 
     es: ESConfig = field(default_factory=lambda: ESConfig(n_params=1))
     init_key: Optional[str] = None
+    track_key: Optional[str] = None
     supervisors: Dict[str, SupervisorConf] = field(default_factory=dict)
 
 
@@ -115,6 +116,7 @@ class FetchTrainExperimentConf:
     seed: int = 0
     train_envs: int = 2
     episode_steps: int = 50
+    obs_norm_frames: int = 5000
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: FetchEvalConf = field(default_factory=FetchEvalConf)
     ship_to: Optional[str] = None
@@ -160,6 +162,7 @@ class LEBTRobustnessExperimentConf:
     plateau: List[int] = field(default_factory=lambda: [200, 300])
     good_reward: float = 0.6
     initial_condition: str = "random"
+    hold_baseline: bool = True
 
 
 @dataclass

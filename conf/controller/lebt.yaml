@@ -14,6 +14,7 @@ es:
   low: ${neg:${plant.relative_range}}
   high: ${plant.relative_range}
 init_key: plant.applied_action   # ES alone starts from the setting in force
+track_key: plant.applied_action  # and follows it: a rejected (infeasible) setting is not built upon
 supervisors:
   drl: {kind: always_rl}
   es: {kind: always_es}

@@ -12,3 +12,4 @@ controllers: [es]
 initial_condition: random   # one beam per seed from the paper's box (fixed: every seed the nominal beam)
 plateau: [200, 300]   # steps with Delta L held at 150 mm
 good_reward: 0.6
+hold_baseline: true   # also run "hold": the initial setting kept, no control

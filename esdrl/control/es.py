@@ -136,7 +136,9 @@ class BoundedES(TensorDictModuleBase):
 
     Reads ``cost_key`` (the plant's objective of the current state), ``beta`` (if present: ES is engaged where
     β = 0; absent means always engaged) and ``init_key`` (warm start; absent: θ starts at 0); writes
-    ``action_es`` and its state under ``("es", ...)``.
+    ``action_es`` and its state under ``("es", ...)``. With ``track_key`` (parameter form), θ(t) is read from the
+    plant's applied setting every step, so that a plant which overrides or rejects a setting (the LEBT keeps
+    the last feasible one after a failed solve) is followed rather than left behind.
     """
 
     def __init__(
@@ -146,11 +148,14 @@ class BoundedES(TensorDictModuleBase):
         init_key: NestedKey | None = None,
         out_key: NestedKey = keys.ACTION_ES,
         beta_key: NestedKey = keys.BETA,
+        track_key: NestedKey | None = None,
     ):
         super().__init__()
         self.config = config
         self.cost_key, self.init_key, self.out_key, self.beta_key = cost_key, init_key, out_key, beta_key
-        self.in_keys = [cost_key, keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED] + ([init_key] if init_key else [])
+        self.track_key = track_key
+        extra = [k for k in (init_key, track_key) if k is not None]
+        self.in_keys = [cost_key, keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED] + extra
         self.out_keys = [out_key, keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED]
         n = int(config.n_params)
         ratios = (
@@ -214,6 +219,8 @@ class BoundedES(TensorDictModuleBase):
 
         engaged = self._engaged(tensordict, step)
         theta = tensordict.get(keys.ES_THETA)
+        if self.track_key is not None:  # θ(t) is the setting in force, whatever the plant did with θ's last value
+            theta = tensordict.get(self.track_key).to(theta.dtype)
         if self.init_key is not None:
             just_engaged = engaged & ~tensordict.get(keys.ES_ENGAGED)
             theta = torch.where(just_engaged, tensordict.get(self.init_key).to(theta.dtype), theta)

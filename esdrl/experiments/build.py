@@ -64,9 +64,10 @@ def as_key(dotted: str | None):
 
 
 def make_es(controller_cfg: DictConfig, init_key=None) -> BoundedES:
-    """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement."""
+    """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement, following
+    ``controller.track_key`` (if set) as its θ(t)."""
     es_cfg: ESConfig = OmegaConf.to_object(controller_cfg.es)
-    return BoundedES(es_cfg, init_key=init_key)
+    return BoundedES(es_cfg, init_key=init_key, track_key=as_key(controller_cfg.get("track_key")))
 
 
 def make_controller(name: str, controller_cfg: DictConfig, actor: TensorDictModuleBase | None) -> HybridPolicy:

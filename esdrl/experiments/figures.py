@@ -13,7 +13,7 @@ import torch  # noqa: E402
 from esdrl import keys  # noqa: E402
 from esdrl.plants.scalar import B_KEY  # noqa: E402
 
-LABELS = {"drl": "DRL", "es": "ES", "es_warm": "ES (warm-started)", "esdrl": "ES-DRL"}
+LABELS = {"drl": "DRL", "es": "ES", "es_warm": "ES (warm-started)", "esdrl": "ES-DRL", "hold": "no control (Q(0) held)"}
 
 
 def mean_with_band(ax, t: torch.Tensor, values: torch.Tensor, label: str) -> None:

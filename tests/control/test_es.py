@@ -153,3 +153,11 @@ def test_state_primed_on_reset_and_survives_partial_reset():
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         ESConfig(**{"n_params": 2, **kwargs})
+
+
+def test_track_key_follows_the_setting_in_force():
+    es = BoundedES(ESConfig(n_params=2, dt=0.1, form="parameter"), track_key=("plant", "applied"))
+    td = es_state(1, 2, 0.3, theta=torch.full((1, 2), 9.0), engaged=True)
+    td.set(("plant", "applied"), torch.tensor([[1.0, 2.0]]))  # the plant rejected θ = 9 and kept (1, 2)
+    out = es(td)
+    assert (out[keys.ES_THETA] - torch.tensor([[1.0, 2.0]])).abs().max() <= es.max_step.max() + 1e-6

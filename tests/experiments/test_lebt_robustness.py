@@ -23,6 +23,7 @@ def test_es_alone_under_schedules_writes_metrics_and_figure(tmp_path):
     es = saved["metrics"]["es"]
     assert es["mean_reward"]["n"] == 2
     assert es["steps_in_es_mode"]["mean"] == 130
+    assert saved["metrics"]["hold"]["steps_in_es_mode"]["mean"] == 0  # the no-control baseline ran too
     assert es["solver_failures"]["mean"] == 0
     assert 0.4 < es["mean_reward"]["mean"] <= 1.0
     assert result["metrics"]["es"]["final_reward"]["mean"] == es["final_reward"]["mean"]
