@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from esdrl.plants.scalar import ScalarTVEnv
@@ -12,19 +13,21 @@ AGENT = DDPGConfig(actor_lr=1e-3, critic_lr=1e-3, batch_size=16, network=Network
 BUFFER = ReplayConfig(size=1000)
 
 
-def train(run_dir, total, resume=False, checkpoint_every=40):
+def train(run_dir, total, resume=False, checkpoint_every=40, buffer=BUFFER):
     seed_everything(0)
     env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)  # episodes cross batch boundaries
     cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=3,
                       checkpoint_every=checkpoint_every, progress=False)
-    return train_agent(env, AGENT, BUFFER, cfg, run_dir, resume=resume)
+    return train_agent(env, AGENT, buffer, cfg, run_dir, resume=resume)
 
 
-def test_resume_matches_uninterrupted_run(tmp_path):
-    full, full_summary = train(tmp_path / "full", total=100)
+@pytest.mark.parametrize("storage", ["tensor", "memmap"])
+def test_resume_matches_uninterrupted_run(tmp_path, storage):
+    buffer = ReplayConfig(size=1000, storage=storage)
+    full, full_summary = train(tmp_path / "full", total=100, buffer=buffer)
     # "killed" after 60 frames (its checkpoint is at 60), then resumed to 100 in the same folder
-    train(tmp_path / "cut", total=60)
-    resumed, resumed_summary = train(tmp_path / "cut", total=100, resume=True)
+    train(tmp_path / "cut", total=60, buffer=buffer)
+    resumed, resumed_summary = train(tmp_path / "cut", total=100, resume=True, buffer=buffer)
     assert resumed_summary["frames"] == full_summary["frames"] == 100
     assert resumed.updates == full.updates
     x = torch.linspace(-1, 1, 7)[:, None]
