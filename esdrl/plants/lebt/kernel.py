@@ -14,7 +14,13 @@ points would be first order, see NOTES).
 
 Speed. Envs are integrated in chunks of ``CHUNK``; within a chunk the per-step loop runs over contiguous env
 slots and LLVM vectorises it across envs (AVX-512 here); chunks run on numba threads. fastmath stays off, so
-NaN/inf propagate and are detected.
+NaN/inf propagate and are detected. The trajectory is env-major (``traj[b, c, i]``), so storing each step's
+state directly scatters 4 floats per env over 4 rows (4 N floats apart per env): that cost ~35 % of a solve.
+A chunk instead writes each step into a small buffer ``[point, c, slot]`` (contiguous across envs, vectorised)
+and every ``TRAJ_BLOCK`` points copies it into ``traj``, 8 x 8 blocks transposed in registers; whole cache lines
+of ``traj`` go out as streaming stores (no read of the line first, the main cost at batches beyond the cache).
+Only data movement changes: the trajectory and diagnostics are bit-for-bit those of direct stores. A batch of
+one env skips the chunk machinery (``_solve_one``, the same arithmetic).
 
 Failure. RK4 on this problem fails without producing NaN, so each grid point of each env is checked; the first
 failing grid point sets ``status`` and ``fail_z`` and the env stops being integrated. Precedence at one point:
@@ -36,11 +42,16 @@ from enum import IntEnum
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from esdrl.plants.lebt.lattice import Lattice, quad_focusing
 
 DEFAULT_WAIST_RESOLUTION = 6.0
-CHUNK = 128  # envs per chunk of the compiled loop (fastest of 16..1024 measured here, with the trajectory)
+CHUNK = 128  # envs per chunk of the compiled loop (of 64..512 with TRAJ_BLOCK 32..128, 128..256 fastest here)
+TRAJ_BLOCK = 32  # grid points a chunk buffers before it copies them into traj (a multiple of 16)
+BUFFER_MIN = 32  # chunks of fewer envs store into traj directly (the buffer gains nothing below ~32-48 here)
 
 _JIT = dict(cache=True, error_model="numpy", fastmath=False, nogil=True)
 
@@ -87,6 +98,86 @@ class KVResult:
 
 
 # --------------------------------------------------------------------------------------------------- compiled core
+_F32 = ir.FloatType()
+_I64 = ir.IntType(64)
+# the three shuffle stages of an 8 x 8 float transpose: interleave 32-bit, then 64-bit pairs, then 128-bit halves
+_SHUFFLES = tuple(ir.Constant(ir.VectorType(ir.IntType(32), 8), m) for m in (
+    [0, 8, 1, 9, 4, 12, 5, 13], [2, 10, 3, 11, 6, 14, 7, 15], [0, 1, 8, 9, 4, 5, 12, 13],
+    [2, 3, 10, 11, 6, 7, 14, 15], [0, 1, 2, 3, 8, 9, 10, 11], [4, 5, 6, 7, 12, 13, 14, 15]))
+_CONCAT = ir.Constant(ir.VectorType(ir.IntType(32), 16), list(range(16)))
+
+
+def _transpose_codegen(n_t, nontemporal):
+    """Codegen of ``dst[d_offs[k] + d_add + t] = src[s_off + t * s_stride + k]`` for k < 8, t < n_t (8 or 16):
+    8-float rows loaded, transposed in registers 8 x 8 at a time (24 shuffles), stored as n_t-float vectors;
+    with ``nontemporal`` the stores are streaming (no read of the destination line) and need 4 n_t-byte alignment.
+    """
+    vec8 = ir.VectorType(_F32, 8)
+    vec_out = ir.VectorType(_F32, n_t)
+
+    def codegen(context, builder, signature, args):
+        src_v, s_off_v, s_stride_v, dst_v, d_offs_v, d_add_v = args
+        sa = context.make_array(signature.args[0])(context, builder, src_v)
+        da = context.make_array(signature.args[3])(context, builder, dst_v)
+        oa = context.make_array(signature.args[4])(context, builder, d_offs_v)
+        lo32, hi32, lo64, hi64, lo128, hi128 = _SHUFFLES
+        cols = []  # cols[m][k]: points 8m..8m+7 of row k
+        for m in range(n_t // 8):
+            r = []
+            for t in range(8 * m, 8 * m + 8):
+                off = builder.add(s_off_v, builder.mul(s_stride_v, ir.Constant(_I64, t)))
+                ptr = builder.gep(sa.data, [off], inbounds=True, source_etype=_F32)
+                r.append(builder.load(builder.bitcast(ptr, vec8.as_pointer()), align=4, typ=vec8))
+            a = []
+            for k in range(0, 8, 2):
+                a += [builder.shuffle_vector(r[k], r[k + 1], lo32), builder.shuffle_vector(r[k], r[k + 1], hi32)]
+            b = []
+            for i in (0, 4):
+                b += [builder.shuffle_vector(a[i], a[i + 2], lo64), builder.shuffle_vector(a[i], a[i + 2], hi64),
+                      builder.shuffle_vector(a[i + 1], a[i + 3], lo64),
+                      builder.shuffle_vector(a[i + 1], a[i + 3], hi64)]
+            cols.append([builder.shuffle_vector(b[k % 4], b[k % 4 + 4], lo128 if k < 4 else hi128) for k in range(8)])
+        nt = builder.module.add_metadata([ir.Constant(ir.IntType(32), 1)]) if nontemporal else None
+        for k in range(8):
+            v = cols[0][k] if n_t == 8 else builder.shuffle_vector(cols[0][k], cols[1][k], _CONCAT)
+            o = builder.load(builder.gep(oa.data, [ir.Constant(_I64, k)], inbounds=True, source_etype=_I64), typ=_I64)
+            ptr = builder.gep(da.data, [builder.add(o, d_add_v)], inbounds=True, source_etype=_F32)
+            st = builder.store(v, builder.bitcast(ptr, vec_out.as_pointer()), align=4 * n_t if nontemporal else 4)
+            if nontemporal:
+                st.set_metadata("nontemporal", nt)
+        return context.get_dummy_value()
+
+    return codegen
+
+
+@intrinsic
+def _transpose8(typingctx, src, s_off, s_stride, dst, d_offs, d_add):
+    """``dst[d_offs[k] + d_add + t] = src[s_off + t * s_stride + k]`` for t, k < 8: an 8 x 8 float32 block
+    transposed in registers (8 vector loads, 24 shuffles, 8 vector stores). ``src``, ``dst`` 1-D C float32, ``d_offs``
+    1-D C int64; no bounds checks (the caller keeps every index in range)."""
+    return types.none(src, s_off, s_stride, dst, d_offs, d_add), _transpose_codegen(8, False)
+
+
+@intrinsic
+def _stream16(typingctx, src, s_off, s_stride, dst, d_offs, d_add):
+    """``_transpose8`` for t < 16, each destination row written as one streaming 64-byte store: every
+    ``dst[d_offs[k] + d_add]`` must be 64-byte aligned (a whole cache line, written without reading it first).
+    Streaming stores are weakly ordered: ``_store_fence`` before the results are read elsewhere."""
+    return types.none(src, s_off, s_stride, dst, d_offs, d_add), _transpose_codegen(16, True)
+
+
+@intrinsic
+def _store_fence(typingctx):
+    """x86 ``sfence``: the streaming stores issued so far become visible before any later store."""
+    def codegen(context, builder, signature, args):
+        sfence = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []),
+                                                "llvm.x86.sse.sfence")
+        builder.call(sfence, [])
+        return context.get_dummy_value()
+
+    return types.none(), codegen
+
+
 @nb.njit(inline="always", **_JIT)
 def _accel(x, y, kx, ky, ex2, ey2, k):
     """Right-hand sides of eq. kvx, kvy."""
@@ -162,6 +253,43 @@ def _intervals(starts, ends, kxs, kys, edges, kx_after, ky_after):
 
 
 @nb.njit(**_JIT)
+def _flush(traj, buf, env, n_live, p0, cnt, phase, d_offs):
+    """Copy the buffered grid points p0..p0+cnt-1 of live slots 0..n_live-1 (``buf[t, c, j]``, point p0 + t) into
+    ``traj[env[j], c, p0:p0 + cnt]``, 8 slots at a time: whole cache lines (16 points from a point ``phase``
+    mod 16 on; ``phase`` < 0: none) by streaming stores, the rest by 8 x 8 transposes and element by element."""
+    nn = buf.shape[2]
+    n_pts = traj.shape[2]
+    src = buf.reshape(buf.size)
+    dst = traj.reshape(traj.size)
+    j8 = n_live - n_live % 8
+    t_line = (phase - p0) % 16 if phase >= 0 else cnt
+    if t_line + 16 > cnt:
+        t_line = cnt
+    n_lines = (cnt - t_line) // 16
+    for c in range(4):
+        for j0 in range(0, j8, 8):
+            for i in range(8):
+                d_offs[i] = (env[j0 + i] * 4 + c) * n_pts + p0
+            # points before the first whole line, the whole lines, the rest
+            for part in range(2):
+                t_from, t_to = (0, t_line) if part == 0 else (t_line + 16 * n_lines, cnt)
+                t = t_from
+                while t + 8 <= t_to:
+                    _transpose8(src, t * 4 * nn + c * nn + j0, 4 * nn, dst, d_offs, t)
+                    t += 8
+                for j in range(j0, j0 + 8):
+                    for u in range(t, t_to):
+                        traj[env[j], c, p0 + u] = buf[u, c, j]
+                if part == 0:
+                    for m in range(n_lines):
+                        t = t_line + 16 * m
+                        _stream16(src, t * 4 * nn + c * nn + j0, 4 * nn, dst, d_offs, t)
+        for j in range(j8, n_live):
+            for t in range(cnt):
+                traj[env[j], c, p0 + t] = buf[t, c, j]
+
+
+@nb.njit(**_JIT)
 def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_max, thr_x, thr_y,
                  store, traj, sums, exit_, status, fail_z):
     """Integrate envs b0..b1-1. ``sums`` (B, 4) receives the grid means of X, Y, X'^2, Y'^2 (NaN if failed).
@@ -197,14 +325,22 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
     ky_after = np.empty((n, n_edges))
     ev = np.empty(n, np.int64)
     kill = np.empty(n, np.int64)
+    # trajectory buffer buf[t, c, j]: point p0 + t of slot j, flushed into traj every TRAJ_BLOCK points. Rows of
+    # nn = 4 * odd >= n floats make a point's 4 rows an odd number of cache lines (no cache-set conflicts).
+    buffered = store and n >= BUFFER_MIN
+    # rows of traj start a cache line at points = phase mod 16 (all rows alike when N % 16 == 0; else no phase)
+    line_off = np.int64(traj.ctypes.data % 64)
+    phase = (64 - line_off) % 64 // 4 if line_off % 4 == 0 and n_pts % 16 == 0 else -1
+    nn = 4 * (((n + 3) // 4) | 1)
+    buf = np.empty((TRAJ_BLOCK if buffered else 0, 4, nn), np.float32)
+    d_offs = np.empty(8, np.int64)
+    p0 = 0
 
     n_live = 0
     for b in range(b0, b1):
         status[b] = 0
         fail_z[b] = np.nan
         x, y, p, q = init[b, 0], init[b, 1], init[b, 2], init[b, 3]
-        if store:
-            traj[b, 0, 0], traj[b, 1, 0], traj[b, 2, 0], traj[b, 3, 0] = x, y, p, q
         code = _failure(x, y, p, q, thr_x, thr_y, r_max)
         if code != 0:
             status[b] = code
@@ -215,6 +351,10 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
         j = n_live
         n_live += 1
         env[j] = b
+        if buffered:
+            buf[0, 0, j], buf[0, 1, j], buf[0, 2, j], buf[0, 3, j] = x, y, p, q
+        elif store:
+            traj[b, 0, 0], traj[b, 1, 0], traj[b, 2, 0], traj[b, 3, 0] = x, y, p, q
         X[j], Y[j], P[j], Q[j] = x, y, p, q
         SX[j], SY[j], SP[j], SQ[j] = x, y, p * p, q * q
         _intervals(q_start[b], q_end[b], kx_q[b], ky_q[b], edges[j], kx_after[j], ky_after[j])
@@ -262,6 +402,7 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
                 chunk_next = min(chunk_next, nxt[j])
         # the step (vectorised across envs): RK4, grid means, failure test
         n_bad = 0
+        sb = s + 1 - p0
         for j in range(n_live):
             x, y, p, q = _rk4(X[j], Y[j], P[j], Q[j], KX[j], KY[j], ex2, ey2, k, H[j])
             X[j] = x
@@ -281,7 +422,17 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
             if pend[j]:
                 KX[j], KY[j] = KXP[j], KYP[j]
                 pend[j] = False
-        if store:
+        if buffered:
+            for j in range(n_live):
+                buf[sb, 0, j] = X[j]
+                buf[sb, 1, j] = Y[j]
+                buf[sb, 2, j] = P[j]
+                buf[sb, 3, j] = Q[j]
+            # a block ends when full, where lines align to TRAJ_BLOCK, before slots change, and at the end
+            if sb == TRAJ_BLOCK - 1 or (s + 2 - phase) % TRAJ_BLOCK == 0 or n_bad != 0 or s == n_pts - 2:
+                _flush(traj, buf, env, n_live, p0, sb + 1, phase, d_offs)
+                p0 = s + 2
+        elif store:
             for j in range(n_live):
                 b = env[j]
                 traj[b, 0, s + 1], traj[b, 1, s + 1], traj[b, 2, s + 1], traj[b, 3, s + 1] = X[j], Y[j], P[j], Q[j]
@@ -299,6 +450,8 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
             status[b] = _failure(X[j], Y[j], P[j], Q[j], thr_x, thr_y, r_max)
             fail_z[b] = zb
             if store:
+                if buffered:
+                    _store_fence()
                 traj[b, :, s + 1:] = np.nan
             last = n_live - 1
             env[j], ptr[j], nxt[j] = env[last], ptr[last], nxt[last]
@@ -309,6 +462,8 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
             ky_after[j, :] = ky_after[last, :]
             n_live = last
 
+    if buffered:
+        _store_fence()
     for b in range(b0, b1):
         sums[b, :] = np.nan
         exit_[b, :] = np.nan
@@ -316,6 +471,74 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
         b = env[j]
         sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3] = SX[j] / n_pts, SY[j] / n_pts, SP[j] / n_pts, SQ[j] / n_pts
         exit_[b, 0], exit_[b, 1], exit_[b, 2], exit_[b, 3] = X[j], Y[j], P[j], Q[j]
+
+
+@nb.njit(**_JIT)
+def _solve_one(b, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_max, thr_x, thr_y,
+               store, traj, sums, exit_, status, fail_z):
+    """Integrate env b alone: ``_solve_range`` for one env (the same arithmetic, so the same bits) without the
+    chunk machinery, the state in registers; for small batches, where nothing vectorises across envs."""
+    n_pts = z.size
+    n_edges = 2 * q_start.shape[1]
+    status[b] = 0
+    fail_z[b] = np.nan
+    sums[b, :] = np.nan
+    exit_[b, :] = np.nan
+    x, y, p, q = init[b, 0], init[b, 1], init[b, 2], init[b, 3]
+    code = _failure(x, y, p, q, thr_x, thr_y, r_max)
+    if code != 0:
+        status[b] = code
+        fail_z[b] = z[0]
+        if store:
+            traj[b, :, :] = np.nan
+        return
+    if store:
+        traj[b, 0, 0], traj[b, 1, 0], traj[b, 2, 0], traj[b, 3, 0] = x, y, p, q
+    sx, sy, sp, sq = x, y, p * p, q * q
+    edges = np.empty(n_edges)
+    kx_after = np.empty(n_edges)
+    ky_after = np.empty(n_edges)
+    _intervals(q_start[b], q_end[b], kx_q[b], ky_q[b], edges, kx_after, ky_after)
+    i = 0
+    while i < n_edges and edges[i] <= z[0]:
+        i += 1
+    kx, ky = (kx_after[i - 1], ky_after[i - 1]) if i > 0 else (0.0, 0.0)
+    nxt = _step_of(z, edges[i]) if i < n_edges else n_pts + 1
+    for s in range(n_pts - 1):
+        zb = z[s + 1]
+        if s == nxt:
+            # edges in this step: sub-steps up to the last interior edge, then the rest of the step
+            a = z[s]
+            while i < n_edges and edges[i] < zb:
+                if edges[i] > a:
+                    x, y, p, q = _rk4(x, y, p, q, kx, ky, ex2, ey2, k, edges[i] - a)
+                    a = edges[i]
+                kx, ky = kx_after[i], ky_after[i]
+                i += 1
+            kx_next, ky_next = kx, ky
+            while i < n_edges and edges[i] <= zb:
+                kx_next, ky_next = kx_after[i], ky_after[i]
+                i += 1
+            nxt = _step_of(z, edges[i]) if i < n_edges else n_pts + 1
+            x, y, p, q = _rk4(x, y, p, q, kx, ky, ex2, ey2, k, zb - a)
+            kx, ky = kx_next, ky_next
+        else:
+            x, y, p, q = _rk4(x, y, p, q, kx, ky, ex2, ey2, k, h)
+        sx += x
+        sy += y
+        sp += p * p
+        sq += q * q
+        if store:
+            traj[b, 0, s + 1], traj[b, 1, s + 1], traj[b, 2, s + 1], traj[b, 3, s + 1] = x, y, p, q
+        code = _failure(x, y, p, q, thr_x, thr_y, r_max)
+        if code != 0:
+            status[b] = code
+            fail_z[b] = zb
+            if store:
+                traj[b, :, s + 1:] = np.nan
+            return
+    sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3] = sx / n_pts, sy / n_pts, sp / n_pts, sq / n_pts
+    exit_[b, 0], exit_[b, 1], exit_[b, 2], exit_[b, 3] = x, y, p, q
 
 
 @nb.njit(parallel=True, **_JIT)
@@ -373,7 +596,9 @@ def integrate_envelopes(z, q_start, q_end, kx, ky, eps_x, eps_y, K, init, r_max,
     thr_x, thr_y = (np.sqrt(waist_resolution * eps * h) for eps in (eps_x, eps_y))
     args = (z, h, *arrays, float(eps_x) ** 2, float(eps_y) ** 2, float(K), init, float(r_max), thr_x, thr_y, store,
             traj, sums, out.exit, out.status, out.fail_z)
-    if parallel:
+    if batch == 1 and not parallel:
+        _solve_one(0, *args)
+    elif parallel:
         _solve_chunks(n_chunks, *args)
     else:
         for c in range(n_chunks):
