@@ -117,6 +117,7 @@ class FetchTrainExperimentConf:
     train_envs: int = 2
     episode_steps: int = 50
     obs_norm_frames: int = 5000
+    success_bonus: bool = True
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: FetchEvalConf = field(default_factory=FetchEvalConf)
     ship_to: Optional[str] = None

@@ -147,15 +147,16 @@ class DDPGTrainer:
         updates = cfg.updates_per_batch if cfg.updates_per_batch is not None else cfg.frames_per_batch
         next_checkpoint = self._next_checkpoint()
         bar = tqdm(total=cfg.total_frames, initial=self.frames, disable=not cfg.progress, desc="DDPG", unit="step")
+        start = time.perf_counter()  # wall time counts collection and updates alike
         try:
             for data in collector:
-                start = time.perf_counter()
                 self._store(data)
                 losses = [self.agent.update(self.buffer.sample()) for _ in range(updates)] if (
                     self.frames + data.numel() > cfg.init_random_frames and len(self.buffer) > 0
                 ) else []
                 self.frames += data.numel()
-                self.wall_time += time.perf_counter() - start
+                now = time.perf_counter()
+                self.wall_time, start = self.wall_time + now - start, now
                 self._log(data, losses)
                 bar.update(data.numel())
                 if next_checkpoint is not None and self.frames >= next_checkpoint:

@@ -1,0 +1,28 @@
+# Bounded ES on the FetchPush end effector, maximising V = ("diag","objective") = -(d1 + d2) + 2 on success, and
+# the supervisors of the moving-goal study.
+#
+# What theta is: the action is a displacement command, p(t+1) = p(t) + 0.05 m * a_t. ES in parameter form on
+# the end-effector position, p_i(t+1) = p_i(t) + dt sqrt(alpha omega_i) cos(omega_i t dt - k V) (paper eq. ES), is
+# then exactly the feedback form on the action: a_i(t) = sqrt(alpha omega_i) cos(omega_i t dt - k V) (form:
+# feedback). Parameter form with theta = the displacement itself (form: parameter) makes p the integral of theta:
+# the dither's effect on V lags theta by 90 degrees, the averaged update has no gradient term, and on the moving
+# goal it never touched the block in 4 of 5 episodes (alpha 0.1..2, k 2..30). With the choice below ES alone
+# reaches the block in all 5 episodes within ~100 steps (see the study's contact fraction).
+defaults:
+  - controller_schema
+  - _self_
+es:
+  n_params: 4       # (dx, dy, dz, gripper); FetchPush ignores the gripper dimension
+  alpha: 0.002      # |a_i| <= sqrt(alpha omega_i) <= 0.18: the end effector dithers by ~2 cm, below the 5 cm block
+  omega: 9.0        # rad/s; omega_max dt = 9 * 1.75 * 0.04 = 0.63 rad: ~10 samples per fastest dither period
+  k: 100.0          # V changes by ~0.02 over one dither period: k V spans ~2 rad of phase
+  dt: 0.04          # FetchPush's control interval: 20 MuJoCo substeps of 2 ms
+  form: feedback
+  maximize: true
+  low: -1.0         # the action bounds
+  high: 1.0
+supervisors:
+  rl: {kind: always_rl}
+  es: {kind: always_es}
+  # eq. (fetch_switch): beta = 1 (RL) while c_t = 0, beta = 0 (ES) while the gripper touches the block
+  esdrl: {kind: threshold, keys: [[diag, contact]], threshold: 0.5, es_when: above}

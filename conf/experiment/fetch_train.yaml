@@ -1,0 +1,31 @@
+# DDPG on the stationary-goal FetchPush task (paper: the policy later faces a moving goal).
+# Long run, resumable across sessions (fixed run folder):
+#   python -m esdrl.cli experiment=fetch_train hydra.run.dir=outputs/fetch_train/nobonus resume=true
+# Ship the actor once trained (no further frames when total_frames is already reached):
+#   ... experiment.train.total_frames=<frames> experiment.ship_to=checkpoints/fetch
+defaults:
+  - fetch_train_schema
+  - override /plant@_global_.plant: fetch
+  - override /perturbation@_global_.perturbation: none
+  - override /agent@_global_.agent: ddpg_robot_fetch
+  - override /buffer@_global_.buffer: tensor
+  - override /controller@_global_.controller: fetch
+  - _self_
+name: fetch_train
+seed: 0
+train_envs: 2        # sims stepped per collector step
+episode_steps: 50    # FetchPush's usual episode; the block starts 0.1-0.15 m from the gripper
+obs_norm_frames: 5000  # s_t normalised by mean/std of 5000 random-action steps (0: raw s_t)
+success_bonus: false   # train on -(d1 + d2): at 20k frames reach rate 0.23 / final d1 0.11 m, vs 0.15 / 0.25 m with the +2
+train:
+  total_frames: 1000000
+  frames_per_batch: 100
+  init_random_frames: 5000
+  updates_per_batch: null   # one update per env step
+  checkpoint_every: 10000
+  progress: ${progress}
+eval:
+  episodes: 100
+  steps: 50
+  seed: 12345
+ship_to: null

@@ -1,0 +1,107 @@
+"""The paper's robot study (Sec. "ES-DRL controller for Intermittent Contact robot task with Time-Varying Goal").
+
+The goal circles the table, g_x(t) = g_x0 + 0.10·sin(2πt/200), g_y(t) = g_y0 + 0.10·cos(2πt/200) (``GoalDrift``),
+a distribution shift for the DDPG actor trained on a stationary goal (``fetch_train``; the shipped actor in
+``checkpoints/fetch`` by default, ``experiment.retrain=true`` trains one from scratch). Three controllers — one
+hybrid chain each, differing only in the supervisor — push the block for ``experiment.steps`` steps in
+``experiment.episodes`` episodes (one batched env; episode i is seeded by ``env_seeds(experiment.seed, n)[i]``):
+
+- RL: β ≡ 1, the actor alone;
+- ES: β ≡ 0, bounded ES in parameter form on the displacement command, maximising V = ("diag", "objective");
+- ES-DRL: β = 1 while c_t = 0, β = 0 while c_t = 1 (eq. fetch_switch), ES warm-started from the RL action at
+  every RL → ES handoff.
+
+Writes ``metrics.json`` — per controller, mean ± std over episodes of the fraction of steps with d2 < 0.05 m,
+the time to the first such step, the end-effector path length, the final d2 (and the contact fraction) — and
+``figures/fetch_moving_goal.png``: the goal's and the block's trajectories in the table plane per controller.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+
+from esdrl import keys
+from esdrl.experiments.build import make_controller, make_perturbations, with_transforms
+from esdrl.experiments.evaluation import run_closed_loop
+from esdrl.experiments.fetch_figures import plot_goal_tracking
+from esdrl.experiments.fetch_train import load_actor, make_fetch_plant, policy_actor, train
+from esdrl.experiments.metrics import mean_std
+from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, env_seeds
+from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
+from esdrl.training.networks import actor_net
+from esdrl.training.rng import seed_everything
+
+log = logging.getLogger(__name__)
+
+RECORD = (D1_KEY, D2_KEY, CONTACT_KEY, GRIP_KEY, BLOCK_KEY, GOAL_KEY, keys.BETA, keys.OBJECTIVE)
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def push_metrics(trace: dict) -> dict[str, torch.Tensor]:
+    """Per episode (rows, traces of shape ``(episodes, T, ...)``): fraction of steps with d2 < 0.05 m, the
+    first such step (1-based; NaN if never), the end-effector path length Σ‖p(t+1) − p(t)‖ [m], the final d2
+    [m] and the fraction of steps in contact."""
+    d2 = trace[D2_KEY][..., 0].double()
+    near = d2 < SUCCESS_DISTANCE
+    first = torch.where(near.any(-1), near.double().argmax(-1) + 1.0, torch.tensor(math.nan, dtype=torch.float64))
+    grip = trace[GRIP_KEY].double()
+    return {
+        "fraction_d2_below": near.double().mean(-1),
+        "steps_to_d2_below": first,
+        "path_length_m": torch.linalg.vector_norm(grip.diff(dim=-2), dim=-1).sum(-1),
+        "final_d2_m": d2[:, -1],
+        "contact_fraction": trace[CONTACT_KEY][..., 0].double().mean(-1),
+    }
+
+
+def rl_actor(cfg: DictConfig, run_dir: Path):
+    """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now."""
+    exp = cfg.experiment
+    if not exp.retrain:
+        path = Path(exp.actor)
+        return load_actor(path if path.is_absolute() else REPO_ROOT / path)
+    agent, summary, norm = train(cfg, exp.training, run_dir / "train")
+    log.info("retrained the actor: %s", summary)
+    return policy_actor(actor_net(agent.actor), norm).eval()
+
+
+def rollout(cfg: DictConfig, name: str, actor) -> dict:
+    """Controller ``name`` on the moving goal: ``episodes`` sims × ``steps`` steps, recorded keys ``RECORD``."""
+    exp = cfg.experiment
+    seed_everything(int(exp.seed))
+    plant = make_fetch_plant(cfg.plant, exp.episodes, exp.seed, max_steps=exp.steps)
+    policy = make_controller(name, cfg.controller, actor)
+    env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
+    trace = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=name)
+    env.close()
+    return trace
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Every controller of ``experiment.controllers`` on the moving goal; metrics.json and the figure."""
+    exp = cfg.experiment
+    needs_rl = any(cfg.controller.supervisors[c].kind != "always_es" for c in exp.controllers)
+    actor = rl_actor(cfg, run_dir) if needs_rl else None
+    traces, metrics = {}, {}
+    for name in exp.controllers:
+        traces[name] = rollout(cfg, name, actor)
+        metrics[name] = {m: mean_std(v) for m, v in push_metrics(traces[name]).items()}
+    result = {
+        "experiment": "fetch_moving_goal",
+        "episodes": int(exp.episodes),
+        "episode_seeds": env_seeds(int(exp.seed), int(exp.episodes)),
+        "steps": int(exp.steps),
+        "success_distance_m": SUCCESS_DISTANCE,
+        "actor": "retrained" if exp.retrain else str(exp.actor),
+        "metrics": metrics,
+    }
+    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    figure = plot_goal_tracking(traces, run_dir / "figures" / "fetch_moving_goal.png")
+    log.info("wrote %s and %s", run_dir / "metrics.json", figure)
+    return result

@@ -1,0 +1,128 @@
+"""Env steps per second of DDPG training on FetchPush with one gradient update per env step.
+
+Rows: our training loop (``DDPGTrainer``: TorchRL ``Collector`` → replay → updates) with 1 and 2 sims per batched
+env, and — if ``stable_baselines3`` imports (``PYTHONPATH`` to a throwaway install is enough) — SB3 DDPG on the
+same task side by side. Same settings everywhere: networks ``--depth`` × ``--width`` (default 3 × 256), batch 256,
+γ 0.99, lr 1e-4, τ 0.005, N(0, 0.1), one update per env step, torch with 1 thread. The rate is measured after
+``--warmup`` random frames, over ``--frames`` frames with updates; the rows take turns ``--repeats`` times (the
+cores are shared, so the load drifts) and the median is printed with every value. Usage::
+
+    python scripts/bench_train_fetch.py [--frames 1000] [--warmup 500] [--repeats 3] [--width 256] [--depth 3]
+"""
+import statistics
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from esdrl.plants.fetch.env import GYM_ID, make_fetch_env
+from esdrl.training.ddpg import DDPGConfig
+from esdrl.training.networks import NetworkConfig
+from esdrl.training.replay import ReplayConfig
+from esdrl.training.rng import seed_everything
+from esdrl.training.run import train_agent
+from esdrl.training.trainer import TrainConfig
+
+
+class RateLogger:
+    """Stands in for a TorchRL logger: the trainer logs once per batch; we keep (frames, time) pairs."""
+
+    def __init__(self):
+        self.marks: list[tuple[int, float]] = []
+
+    def log_scalar(self, name: str, value: float, step: int) -> None:
+        if name in ("train/reward", "train_reward"):
+            self.marks.append((step, time.perf_counter()))
+
+    def rate_after(self, frames: int) -> float:
+        """Frames per second between the first mark at or past ``frames`` and the last mark."""
+        start = next(m for m in self.marks if m[0] >= frames)
+        end = self.marks[-1]
+        return (end[0] - start[0]) / (end[1] - start[1])
+
+
+def esdrl_rate(args, num_envs: int) -> float:
+    seed_everything(0)
+    env = make_fetch_env(num_envs, max_steps=50, seed=0)
+    agent = DDPGConfig(gamma=0.99, actor_lr=1e-4, critic_lr=1e-4, batch_size=256, tau=0.005, noise_sigma=0.1,
+                       network=NetworkConfig(width=args.width, depth=args.depth))
+    frames_per_batch = 50 * num_envs
+    total = args.warmup + args.frames
+    train = TrainConfig(total_frames=total, frames_per_batch=frames_per_batch, init_random_frames=args.warmup,
+                        updates_per_batch=None, checkpoint_every=0, progress=False)
+    logger = RateLogger()
+    with tempfile.TemporaryDirectory() as run_dir:
+        train_agent(env, agent, ReplayConfig(size=1_000_000), train, Path(run_dir), logger=logger)
+    env.close()
+    return logger.rate_after(args.warmup + frames_per_batch)  # from the end of the first batch with updates
+
+
+def sb3_rate(args) -> float | None:
+    try:
+        import gymnasium as gym
+        from stable_baselines3 import DDPG
+        from stable_baselines3.common.callbacks import BaseCallback
+        from stable_baselines3.common.noise import NormalActionNoise
+    except ImportError:
+        return None
+
+    class FlatObs(gym.ObservationWrapper):
+        """observation ⊕ desired_goal, the same 28-dim state as our plant."""
+
+        def __init__(self, env):
+            super().__init__(env)
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(28,), dtype=np.float32)
+
+        def observation(self, obs):
+            return np.concatenate([obs["observation"], obs["desired_goal"]]).astype(np.float32)
+
+    class Clock(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.marks = []
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps in (args.warmup + 50, args.warmup + args.frames):
+                self.marks.append((self.num_timesteps, time.perf_counter()))
+            return True
+
+    env = FlatObs(gym.make(GYM_ID, max_episode_steps=50))
+    model = DDPG("MlpPolicy", env, learning_rate=1e-4, buffer_size=1_000_000, learning_starts=args.warmup,
+                 batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1,
+                 action_noise=NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)),
+                 policy_kwargs={"net_arch": [args.width] * args.depth}, seed=0, device="cpu")
+    clock = Clock()
+    model.learn(total_timesteps=args.warmup + args.frames, callback=clock)
+    (f0, t0), (f1, t1) = clock.marks
+    return (f1 - f0) / (t1 - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=1000, help="frames with updates per measurement")
+    parser.add_argument("--repeats", type=int, default=3, help="rounds over the rows")
+    parser.add_argument("--warmup", type=int, default=500, help="random frames before updates start (≥ batch 256)")
+    parser.add_argument("--width", type=int, default=256)
+    parser.add_argument("--depth", type=int, default=3)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    print(f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, 1 torch thread")
+    rows = {f"esdrl DDPGTrainer, {n} sim(s) per env": (lambda n=n: esdrl_rate(args, n)) for n in (1, 2)}
+    rows["stable-baselines3 DDPG (same settings)"] = lambda: sb3_rate(args)
+    rates: dict[str, list] = {name: [] for name in rows}
+    for _ in range(args.repeats):
+        for name, measure in rows.items():
+            rates[name].append(measure())
+    print(f"{'training loop':<40}{'median env steps/s':>20}   all")
+    for name, values in rates.items():
+        if None in values:
+            print(f"{name:<40}{'n/a':>20}   (stable_baselines3 not importable)")
+        else:
+            print(f"{name:<40}{statistics.median(values):>20.1f}   {', '.join(f'{v:.1f}' for v in values)}")
+
+
+if __name__ == "__main__":
+    main()

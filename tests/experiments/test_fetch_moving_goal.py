@@ -1,0 +1,62 @@
+"""The FetchPush moving-goal study: metrics by hand, the contact supervisor, and a tiny smoke through the CLI entry."""
+
+import json
+import math
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+
+from esdrl import keys
+from esdrl.cli import run_experiment
+from esdrl.experiments.fetch_moving_goal import push_metrics, rl_actor, rollout
+from esdrl.plants.fetch.env import CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def compose_cfg(overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose(config_name="config", overrides=["experiment=fetch_moving_goal", "progress=false", *overrides])
+
+
+def test_push_metrics_by_hand():
+    d2 = torch.tensor([[0.2, 0.04, 0.06, 0.01], [0.3, 0.3, 0.3, 0.3]])[..., None]
+    grip = torch.zeros(2, 4, 3)
+    grip[0, :, 0] = torch.tensor([0.0, 0.1, 0.1, 0.4])  # path 0.1 + 0 + 0.3
+    grip[1, :, 1] = torch.tensor([0.0, -0.2, 0.0, 0.0])  # path 0.2 + 0.2
+    contact = torch.tensor([[False, True, True, False], [False] * 4])[..., None]
+    m = push_metrics({D2_KEY: d2, GRIP_KEY: grip, CONTACT_KEY: contact})
+    assert m["fraction_d2_below"].tolist() == [0.5, 0.0]
+    assert m["steps_to_d2_below"][0] == 2 and math.isnan(m["steps_to_d2_below"][1])
+    assert torch.allclose(m["path_length_m"], torch.tensor([0.4, 0.4], dtype=torch.float64))
+    assert torch.allclose(m["final_d2_m"], torch.tensor([0.01, 0.3], dtype=torch.float64))
+    assert m["contact_fraction"].tolist() == [0.5, 0.0]
+
+
+def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
+    cfg = compose_cfg(["experiment.episodes=3", "experiment.steps=60"])
+    actor = rl_actor(cfg, ROOT)
+    trace = rollout(cfg, "esdrl", actor)
+    beta, contact = trace[keys.BETA][..., 0], trace[CONTACT_KEY][..., 0]
+    # beta at step t is decided from c_t, the contact flag of the state the step starts from (eq. fetch_switch)
+    assert torch.equal(beta[:, 0], torch.ones(3))
+    assert torch.equal(beta[:, 1:], 1.0 - contact[:, :-1].float())
+    again = rollout(cfg, "esdrl", actor)
+    assert all(torch.equal(trace[k], again[k]) for k in trace)
+    # the goal circles the table-top centre with radius 0.10 m
+    radius = torch.linalg.vector_norm(trace[GOAL_KEY][..., :2] - torch.tensor([1.30, 0.75]), dim=-1)
+    assert torch.allclose(radius, torch.full_like(radius, 0.10), atol=1e-4)
+
+
+def test_moving_goal_smoke_writes_metrics_and_figure(tmp_path):
+    cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=40"])
+    result = run_experiment(cfg, tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["metrics"] == json.loads(json.dumps(result["metrics"]))
+    assert set(saved["metrics"]) == {"rl", "es", "esdrl"}
+    for stats in saved["metrics"].values():
+        assert set(stats) == {"fraction_d2_below", "steps_to_d2_below", "path_length_m", "final_d2_m", "contact_fraction"}
+        assert stats["path_length_m"]["n"] == 2 and stats["path_length_m"]["mean"] > 0
+    png = tmp_path / "figures" / "fetch_moving_goal.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,78 @@
+"""DDPG on the stationary-goal FetchPush task: a tiny training smoke through the CLI entry, and the shipped actor."""
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+
+from esdrl import keys
+from esdrl.cli import run_experiment
+from esdrl.experiments.fetch_train import ACTOR_FILE, MANIFEST_FILE, evaluate_stationary, load_actor
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "checkpoints" / "fetch"
+
+
+def compose_cfg(overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose(config_name="config", overrides=["experiment=fetch_train", "progress=false", *overrides])
+
+
+def test_tiny_training_writes_checkpoint_metrics_and_a_loadable_actor(tmp_path):
+    ship = tmp_path / "ship"
+    cfg = compose_cfg([
+        "agent.network.width=16", "agent.network.depth=1", "buffer.size=2000", "logging.backend=none",
+        "experiment.train.total_frames=300", "experiment.train.frames_per_batch=50",
+        "experiment.train.init_random_frames=100", "experiment.train.checkpoint_every=100",
+        "experiment.eval.episodes=3", "experiment.eval.steps=10", "experiment.obs_norm_frames=200",
+        f"experiment.ship_to={ship}",
+    ])
+    result = run_experiment(cfg, tmp_path)
+    assert result["train"]["frames"] == 300
+    assert result["train"]["updates"] == 200  # one update per env step once the 100 random frames are in
+    assert (tmp_path / "checkpoints" / "last.pt").exists()
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["metrics"]["episodes"] == 3
+    for rate in ("reach_rate", "success_rate", "success_any_rate"):
+        assert 0.0 <= saved["metrics"][rate] <= 1.0
+    manifest = json.loads((ship / MANIFEST_FILE).read_text())
+    assert manifest["frames"] == 300 and manifest["seed"] == 0 and manifest["wall_time_s"] > 0
+    assert manifest["config"]["agent"]["network"] == {"width": 16, "depth": 1}
+    assert manifest["metrics_stationary_goal"] == saved["metrics"]
+    actor = load_actor(ship / ACTOR_FILE, out_key=keys.ACTION)
+    td = TensorDict({keys.OBSERVATION: torch.randn(5, 28)}, [5])
+    assert actor(td)[keys.ACTION].abs().max() <= 1.0
+    # the evaluation the experiment ran is reproducible from the shipped weights alone
+    again = evaluate_stationary(cfg.plant, actor, 3, 10, cfg.experiment.eval.seed)
+    assert again == saved["metrics"]
+
+
+def test_missing_actor_file_names_the_path(tmp_path):
+    with pytest.raises(ValueError, match="nothing.pt"):
+        load_actor(tmp_path / "nothing.pt")
+
+
+def test_shipped_actor_evaluates_deterministically_and_reproduces_its_manifest():
+    manifest = json.loads((SHIPPED / MANIFEST_FILE).read_text())
+    assert {"command", "git_commit", "seed", "frames", "wall_time_s", "metrics_stationary_goal", "config"} <= set(manifest)
+    actor = load_actor(SHIPPED / ACTOR_FILE, out_key=keys.ACTION)
+    plant = compose_cfg([]).plant
+    first = evaluate_stationary(plant, actor, 4, 25, seed=7)
+    second = evaluate_stationary(plant, actor, 4, 25, seed=7)
+    assert first == second
+    # the stationary-goal numbers in the manifest come back from the shipped weights alone
+    ev = manifest["config"]["experiment"]["eval"]
+    assert evaluate_stationary(plant, actor, ev["episodes"], ev["steps"], ev["seed"]) == manifest["metrics_stationary_goal"]
+    assert manifest["metrics_stationary_goal"]["reach_rate"] > 0.3  # early actors (10-20k frames): 0.02-0.23
+
+
+def test_training_reward_without_the_success_bonus():
+    from esdrl.experiments.fetch_train import WithoutSuccessBonus
+    from esdrl.plants.fetch.env import SUCCESS_KEY
+
+    nxt = TensorDict({keys.REWARD: torch.tensor([[1.7], [-0.4]]), SUCCESS_KEY: torch.tensor([[True], [False]])}, [2])
+    out = WithoutSuccessBonus()._step(TensorDict({}, [2]), nxt)
+    assert torch.allclose(out[keys.REWARD], torch.tensor([[-0.3], [-0.4]]))
