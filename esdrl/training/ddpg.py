@@ -1,8 +1,8 @@
 """DDPG (paper, "Deep Reinforcement Learning for Feedback Control") on TorchRL's ``DDPGLoss``.
 
 Critic: y_i = r_i + γ(1 − d_i)·Q'(s'_i, μ'(s'_i)), L = mean (Q(s_i, a_i) − y_i)² (eq. critic update);
-actor: ascend Q(s, μ(s)) (eq. actor-grad); targets by Polyak averaging θ' ← τθ + (1 − τ)θ' (as TorchRL's
-``SoftUpdate``), after every update. Separate Adam optimisers for actor and critic.
+actor: ascend Q(s, μ(s)) (eq. actor-grad); targets by Polyak averaging θ' ← τθ + (1 − τ)θ' (``SoftUpdate``),
+after every update. Separate Adam optimisers for actor and critic.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class DDPGAgent:
         self.critic = make_critic(obs_shape, action_spec.shape[-1], config.network)
         self.loss = DDPGLoss(self.actor, self.critic, delay_actor=True, delay_value=True, loss_function="l2")
         self.loss.make_value_estimator(gamma=config.gamma)
-        SoftUpdate(self.loss, tau=config.tau)  # tells the loss its targets are updated; see _soft_update
+        self.target_updater = SoftUpdate(self.loss, tau=config.tau)
         self.actor_optim = torch.optim.Adam(self.loss.actor_network_params.flatten_keys().values(), lr=config.actor_lr,
                                             foreach=True)
         self.critic_optim = torch.optim.Adam(self.loss.value_network_params.flatten_keys().values(), lr=config.critic_lr,
@@ -88,60 +88,25 @@ class DDPGAgent:
         self.noise.std.mul_(config.noise_sigma)
         self.exploration_policy = TensorDictSequential(self.actor, self.noise)
         self._actor_net = actor_net(self.actor)
-        self._actor_params = [p for p in self.loss.actor_network_params.flatten_keys().values() if p.requires_grad]
-        self._polyak_pairs = [  # (targets, online) tensors, in place for good: load_state_dict copies into them
-            (list(getattr(self.loss, f"target_{name}_params").flatten_keys().values()),
-             list(getattr(self.loss, f"{name}_params").flatten_keys().values()))
-            for name in ("actor_network", "value_network")
-        ]
-        self._action_low, self._action_span = action_spec.space.low, action_spec.space.high - action_spec.space.low
         self.updates = 0
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """One critic step, then one actor step against the updated critic, then one soft target update.
-
-        The arithmetic of TorchRL's ``DDPGLoss.loss_value`` (TD(0) target, mean squared error),
-        ``DDPGLoss.loss_actor`` (−Q(s, μ(s)) with the critic's weights held fixed) and ``SoftUpdate``, run on
-        the raw networks whose parameters the loss holds (tests/training/test_ddpg.py checks it against them):
-        it skips the tensordict plumbing of the loss, which costs about a third of an update of 3 × 256 nets.
-        """
-        obs, action = batch.get(keys.OBSERVATION), batch.get(keys.ACTION)
-        next_obs = batch.get(("next", keys.OBSERVATION))
-        with torch.no_grad(), self.loss.target_actor_network_params.to_module(self.actor), \
-                self.loss.target_value_network_params.to_module(self.critic):
-            next_q = self._q(next_obs, self._mu(next_obs))
-        not_terminated = (~batch.get(("next", "terminated"))).to(next_q.dtype)
-        target = batch.get(("next", keys.REWARD)) + self.config.gamma * not_terminated * next_q
-        value_loss = (self._q(obs, action) - target).pow(2).mean()
+        """One critic step (``DDPGLoss.loss_value``), then one actor step against the updated critic
+        (``DDPGLoss.loss_actor``, plus the optional action penalty), then one soft target update (``SoftUpdate``)."""
+        value_loss, _ = self.loss.loss_value(batch)
         self.critic_optim.zero_grad(set_to_none=True)
         value_loss.backward()
         self.critic_optim.step()
-        squashed = self._actor_net(obs).tanh()
-        actor_loss = -self._q(obs, self._scale(squashed)).mean()
+        actor_loss, _ = self.loss.loss_actor(batch)
         if self.config.action_l2 > 0:
+            squashed = self._actor_net(batch.get(keys.OBSERVATION)).tanh()
             actor_loss = actor_loss + self.config.action_l2 * squashed.pow(2).mean()
         self.actor_optim.zero_grad(set_to_none=True)
-        actor_loss.backward(inputs=self._actor_params)  # no gradient into the critic's weights
+        actor_loss.backward()
         self.actor_optim.step()
-        self._soft_update()
+        self.target_updater.step()
         self.updates += 1
         return {"loss_value": float(value_loss.detach()), "loss_actor": float(actor_loss.detach())}
-
-    @torch.no_grad()
-    def _soft_update(self) -> None:
-        """θ' ← θ' + τ(θ − θ') for actor and critic: ``SoftUpdate.step``'s arithmetic in one foreach call each."""
-        for targets, online in self._polyak_pairs:
-            torch._foreach_lerp_(targets, online, self.config.tau)
-
-    def _mu(self, obs: torch.Tensor) -> torch.Tensor:
-        """μ(s): the actor's MLP, tanh, scaled to the action bounds (what ``TanhModule`` computes)."""
-        return self._scale(self._actor_net(obs).tanh())
-
-    def _scale(self, squashed: torch.Tensor) -> torch.Tensor:
-        return self._action_low + self._action_span * (squashed + 1) / 2
-
-    def _q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.critic.module(obs, action)
 
     def state_dict(self) -> dict:
         """A snapshot (deep copy: optimiser state tensors would otherwise be shared with a loader)."""

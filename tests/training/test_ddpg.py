@@ -88,27 +88,3 @@ def test_state_dict_round_trip():
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         DDPGConfig(**kwargs)
-
-
-def test_update_is_torchrl_ddpg_loss_and_soft_update():
-    """The lean update does exactly what DDPGLoss.loss_value / loss_actor + SoftUpdate.step do."""
-    from torchrl.objectives import SoftUpdate
-
-    fast, reference = make_agent(tau=0.05), make_agent(tau=0.05)
-    updater = SoftUpdate(reference.loss, tau=0.05)
-    for seed in range(3):
-        batch = fixed_batch(seed=seed)
-        batch["next", "terminated"] = torch.rand(64, 1, generator=torch.Generator().manual_seed(seed)) < 0.3
-        got = fast.update(batch.clone())
-        value_loss, _ = reference.loss.loss_value(batch.clone())
-        reference.critic_optim.zero_grad(set_to_none=True)
-        value_loss.backward()
-        reference.critic_optim.step()
-        actor_loss, _ = reference.loss.loss_actor(batch.clone())
-        reference.actor_optim.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        reference.actor_optim.step()
-        updater.step()
-        assert got == {"loss_value": float(value_loss), "loss_actor": float(actor_loss)}
-    a, b = fast.loss.state_dict(), reference.loss.state_dict()
-    assert all(torch.equal(a[k], b[k]) for k in b)
