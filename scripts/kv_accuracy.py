@@ -64,7 +64,7 @@ def main() -> None:
     compared = np.isfinite(err)
     flag = status == KVStatus.UNDER_RESOLVED
     print(f"\n{n} random settings (gradients nominal x U[0.9, 1.1], initial condition from the paper's box):")
-    print(f"  kernel status with the check on:  " + ", ".join(f"{s.name} {np.sum(status == s)}" for s in KVStatus))
+    print("  kernel status with the check on:  " + ", ".join(f"{s.name} {np.sum(status == s)}" for s in KVStatus))
     print(f"  compared with the reference (check off, beam stays in the aperture): {compared.sum()}")
     e_all, e_ok = err[compared], err[compared & ~flag]
     print(f"  error, all compared:     median {np.median(e_all):.2e}  max {e_all.max():.2e}")

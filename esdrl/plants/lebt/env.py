@@ -238,8 +238,6 @@ class LEBTEnv(EnvBase):
         solved = self.solve(setting, beam_init, shift)
         ok = solved.pop("ok")
         reward = solved.pop(keys.REWARD)
-        status = solved.pop(keys.STATUS)
-        fail_z = solved.pop(FAIL_Z_KEY)
         in_force = torch.where(ok, setting, tensordict.get(LAST_FEASIBLE_KEY))
         if not bool(ok.all()):
             solved = self._fallback_observation(solved, ~ok[:, 0], in_force, beam_init, shift)
@@ -249,8 +247,6 @@ class LEBTEnv(EnvBase):
         return TensorDict(
             {
                 **solved,
-                keys.STATUS: status,
-                FAIL_Z_KEY: fail_z,
                 keys.REWARD: reward,
                 keys.OBJECTIVE: reward,
                 keys.PLANT_STEP: step,
