@@ -25,3 +25,7 @@ ES_STEP = ("es", "step")
 ES_ENGAGED = ("es", "engaged")
 SUPERVISOR_STEP = ("supervisor", "step")
 SUPERVISOR_ES_MODE = ("supervisor", "es_mode")
+
+SEGMENT_END = ("next", "segment_end")
+"""Set by the trainer on the last stored step of each env's piece of a collected batch (or at an episode end):
+stored pieces of one env are not adjacent in the buffer, so whatever walks along episodes (HER) stops there."""

@@ -1,13 +1,15 @@
 """Env steps per second of DDPG training on FetchPush with one gradient update per env step.
 
-Rows: our training loop (``DDPGTrainer``: TorchRL ``Collector`` → replay → updates) with 1 and 2 sims per batched
-env, and — if ``stable_baselines3`` imports (``PYTHONPATH`` to a throwaway install is enough) — SB3 DDPG on the
-same task side by side. Same settings everywhere: networks ``--depth`` × ``--width`` (default 3 × 256), batch 256,
-γ 0.99, lr 1e-4, τ 0.005, N(0, 0.1), one update per env step, torch with 1 thread. The rate is measured after
-``--warmup`` random frames, over ``--frames`` frames with updates; the rows take turns ``--repeats`` times (the
-cores are shared, so the load drifts) and the median is printed with every value. Usage::
+Rows: our training loop (``DDPGTrainer``: TorchRL ``Collector`` → replay → updates, ``--sims`` sims per batched
+env) with the paper's network (Linear → LayerNorm → ReLU) and with the plain Linear → ReLU MLP that
+stable-baselines3 builds, each with float32 and with bfloat16 hidden layers (``network.hidden_dtype``); and — if
+``stable_baselines3`` imports (``PYTHONPATH`` to a throwaway install is enough) — SB3 DDPG on the same task side
+by side. Same settings everywhere: ``--depth`` × ``--width`` (default 3 × 256), batch 256, γ 0.99, lr 1e-4,
+τ 0.005, N(0, 0.1), one update per env step, torch with 1 thread. The rate is measured after ``--warmup`` random
+frames, over ``--frames`` frames with updates; the rows take turns ``--repeats`` times (the cores are shared, so
+the load drifts) and the median is printed with every value and its ratio to SB3's median. Usage::
 
-    python scripts/bench_train_fetch.py [--frames 1000] [--warmup 500] [--repeats 3] [--width 256] [--depth 3]
+    python scripts/bench_train_fetch.py [--frames 1000] [--warmup 500] [--repeats 3] [--sims 4] [--width 256] [--depth 3]
 """
 import statistics
 import argparse
@@ -44,11 +46,13 @@ class RateLogger:
         return (end[0] - start[0]) / (end[1] - start[1])
 
 
-def esdrl_rate(args, num_envs: int) -> float:
+def esdrl_rate(args, layer_norm: bool, hidden_dtype: str) -> float:
     seed_everything(0)
+    num_envs = args.sims
     env = make_fetch_env(num_envs, max_steps=50, seed=0)
+    network = NetworkConfig(width=args.width, depth=args.depth, layer_norm=layer_norm, hidden_dtype=hidden_dtype)
     agent = DDPGConfig(gamma=0.99, actor_lr=1e-4, critic_lr=1e-4, batch_size=256, tau=0.005, noise_sigma=0.1,
-                       network=NetworkConfig(width=args.width, depth=args.depth))
+                       network=network)
     frames_per_batch = 50 * num_envs
     total = args.warmup + args.frames
     train = TrainConfig(total_frames=total, frames_per_batch=frames_per_batch, init_random_frames=args.warmup,
@@ -105,23 +109,34 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=1000, help="frames with updates per measurement")
     parser.add_argument("--repeats", type=int, default=3, help="rounds over the rows")
     parser.add_argument("--warmup", type=int, default=500, help="random frames before updates start (≥ batch 256)")
+    parser.add_argument("--sims", type=int, default=4, help="sims per batched env in our rows")
     parser.add_argument("--width", type=int, default=256)
     parser.add_argument("--depth", type=int, default=3)
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, 1 torch thread")
-    rows = {f"esdrl DDPGTrainer, {n} sim(s) per env": (lambda n=n: esdrl_rate(args, n)) for n in (1, 2)}
-    rows["stable-baselines3 DDPG (same settings)"] = lambda: sb3_rate(args)
+    rows = {
+        f"esdrl, {net} net, {dtype}": (lambda ln=ln, dtype=dtype: esdrl_rate(args, ln, dtype))
+        for net, ln in (("paper LayerNorm", True), ("plain", False))
+        for dtype in ("float32", "bfloat16")
+    }
+    rows["stable-baselines3 DDPG, plain net, float32"] = lambda: sb3_rate(args)
     rates: dict[str, list] = {name: [] for name in rows}
     for _ in range(args.repeats):
         for name, measure in rows.items():
             rates[name].append(measure())
-    print(f"{'training loop':<40}{'median env steps/s':>20}   all")
+    sb3 = rates.pop("stable-baselines3 DDPG, plain net, float32")
+    sb3_median = None if None in sb3 else statistics.median(sb3)
+    print(f"{'training loop':<46}{'median env steps/s':>20}{'vs SB3':>8}   all")
     for name, values in rates.items():
-        if None in values:
-            print(f"{name:<40}{'n/a':>20}   (stable_baselines3 not importable)")
-        else:
-            print(f"{name:<40}{statistics.median(values):>20.1f}   {', '.join(f'{v:.1f}' for v in values)}")
+        median = statistics.median(values)
+        ratio = f"{median / sb3_median:.2f}x" if sb3_median else "n/a"
+        print(f"{name:<46}{median:>20.1f}{ratio:>8}   {', '.join(f'{v:.1f}' for v in values)}")
+    name = "stable-baselines3 DDPG, plain net, float32"
+    if sb3_median is None:
+        print(f"{name:<46}{'n/a':>20}   (stable_baselines3 not importable)")
+    else:
+        print(f"{name:<46}{sb3_median:>20.1f}{'1.00x':>8}   {', '.join(f'{v:.1f}' for v in sb3)}")
 
 
 if __name__ == "__main__":

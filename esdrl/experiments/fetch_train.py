@@ -8,7 +8,8 @@ Departures, each one needed for DDPG to learn reaching within a session on 2 CPU
 the agent sees s_t normalised by fixed per-dimension statistics of random-action steps (``ObsNorm``; the shipped
 actor carries them); it is trained on −(d1 + d2) without the +2 bonus (``WithoutSuccessBonus``;
 ``experiment.success_bonus``), while evaluation and the study score the paper's reward; and the preset
-``conf/agent/ddpg_robot_fetch.yaml`` uses 3 × 256 nets, an action L2 penalty and γ 0.95.
+``conf/agent/ddpg_robot_fetch.yaml`` uses 3 × 256 nets, an action L2 penalty and γ 0.95. ``buffer.her_ratio=0.8``
+adds hindsight goal relabelling (HER, :mod:`esdrl.plants.fetch.hindsight`); the paper's DDPG (no HER) is the default.
 
 ``run`` trains (or resumes, ``resume=true``, in a fixed ``hydra.run.dir``), evaluates the deterministic actor
 on ``experiment.eval.episodes`` fresh stationary-goal episodes — reach rate (some step with d1 < 0.05 m) and
@@ -18,6 +19,7 @@ success rate (d2 < 0.05 m at the last step, FetchPush's ``is_success``) — writ
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import subprocess
@@ -36,6 +38,7 @@ from esdrl import keys
 from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, OBS_DIM, SUCCESS_KEY
+from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
 from esdrl.plants.fetch.reward import SUCCESS_BONUS, SUCCESS_DISTANCE
 from esdrl.training import checkpoint
 from esdrl.training.networks import FlatMLP, NetworkConfig, actor_net, make_actor
@@ -118,7 +121,7 @@ def policy_actor(net: torch.nn.Module, norm: ObsNorm | None, out_key=keys.ACTION
 def save_actor(net: torch.nn.Module, network: NetworkConfig, norm: ObsNorm | None, path: Path) -> Path:
     """Actor weights only (a few hundred kB), the network shape and the observation normalisation."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    state = {"network": {"width": network.width, "depth": network.depth}, "obs_dim": OBS_DIM,
+    state = {"network": dataclasses.asdict(network), "obs_dim": OBS_DIM,
              "state_dict": net.state_dict(), "obs_norm": None if norm is None else norm.state_dict()}
     torch.save(state, path)
     return path
@@ -186,9 +189,11 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     if norm is not None:
         env.append_transform(ObservationNorm(norm.loc, norm.scale, in_keys=[keys.OBSERVATION], standard_normal=True))
     logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
+    relabelling = fetch_goal_relabelling(*((norm.loc, norm.scale) if norm is not None else (None, None)),
+                                         success_bonus=bool(train_exp.success_bonus))
     agent, summary = train_agent(
         env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), OmegaConf.to_object(train_exp.train),
-        run_dir, logger=logger, resume=bool(cfg.resume),
+        run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,
     )
     env.close()
     return agent, summary, norm

@@ -72,9 +72,9 @@ class DDPGAgent:
         self.loss.make_value_estimator(gamma=config.gamma)
         self.target_updater = SoftUpdate(self.loss, tau=config.tau)
         self.actor_optim = torch.optim.Adam(self.loss.actor_network_params.flatten_keys().values(), lr=config.actor_lr,
-                                            foreach=True)
+                                            fused=True)
         self.critic_optim = torch.optim.Adam(self.loss.value_network_params.flatten_keys().values(), lr=config.critic_lr,
-                                             foreach=True)
+                                             fused=True)
         half_range = ((action_spec.space.high - action_spec.space.low) / 2).reshape(-1)
         self.noise = AdditiveGaussianModule(
             spec=action_spec.clone(),

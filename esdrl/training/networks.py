@@ -22,23 +22,37 @@ from esdrl import keys
 
 @dataclass
 class NetworkConfig:
-    """Hidden layers: ``depth`` × ``width`` units with LayerNorm + ReLU."""
+    """Hidden layers: ``depth`` × ``width`` units, each followed by LayerNorm (the paper's; ``layer_norm=False``
+    gives the plain Linear → ReLU MLP of e.g. stable-baselines3) and ReLU.
+
+    ``hidden_dtype``: ``"float32"`` (default) or ``"bfloat16"`` — the hidden layers' matrix products run in
+    bfloat16 under CPU autocast (about half the time on a CPU with AVX512-BF16) while the weights, the
+    optimiser and the output head stay float32, so Q and the action keep float32 resolution.
+    """
 
     width: int = 512
     depth: int = 3
+    layer_norm: bool = True
+    hidden_dtype: str = "float32"
 
     def __post_init__(self):
         for name in ("width", "depth"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"NetworkConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ 1")
+        if self.hidden_dtype not in HIDDEN_DTYPES:
+            raise ValueError(f"NetworkConfig: hidden_dtype={self.hidden_dtype!r} is invalid; allowed: {HIDDEN_DTYPES}")
+
+
+HIDDEN_DTYPES = ("float32", "bfloat16")
 
 
 def mlp(in_features: int, out_features: int, config: NetworkConfig) -> nn.Sequential:
-    """``depth`` × (Linear → LayerNorm → ReLU), then a Linear head."""
+    """``depth`` × (Linear → LayerNorm → ReLU), then a Linear head (no LayerNorm with ``config.layer_norm=False``)."""
     layers: list[nn.Module] = []
     width_in = in_features
     for _ in range(config.depth):
-        layers += [nn.Linear(width_in, config.width), nn.LayerNorm(config.width), nn.ReLU()]
+        norm = [nn.LayerNorm(config.width)] if config.layer_norm else []
+        layers += [nn.Linear(width_in, config.width), *norm, nn.ReLU()]
         width_in = config.width
     layers.append(nn.Linear(width_in, out_features))
     return nn.Sequential(*layers)
@@ -51,10 +65,16 @@ class FlatMLP(nn.Module):
         super().__init__()
         self.n_dims = [len(s) for s in in_shapes]
         self.body = mlp(sum(math.prod(s) for s in in_shapes), out_features, config)
+        self.bf16_hidden = config.hidden_dtype == "bfloat16"
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         flat = [x.flatten(-n) if n > 1 else x for x, n in zip(inputs, self.n_dims)]
-        return self.body(torch.cat(flat, dim=-1))
+        x = torch.cat(flat, dim=-1)
+        if not self.bf16_hidden:
+            return self.body(x)
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            hidden = self.body[:-1](x)
+        return self.body[-1](hidden.float())
 
 
 def make_actor(

@@ -9,7 +9,7 @@ from torchrl.envs import EnvBase
 
 from esdrl import keys
 from esdrl.training.ddpg import DDPGAgent, DDPGConfig
-from esdrl.training.replay import ReplayConfig, make_replay_buffer
+from esdrl.training.replay import GoalRelabelling, ReplayConfig, make_replay_buffer
 from esdrl.training.trainer import DDPGTrainer, TrainConfig
 
 
@@ -27,10 +27,14 @@ def train_agent(
     run_dir: Path,
     logger=None,
     resume: bool = False,
+    relabelling: GoalRelabelling | None = None,
 ) -> tuple[DDPGAgent, dict]:
-    """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary."""
+    """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
+
+    ``relabelling``: how ``env``'s goals are relabelled, for a buffer with ``her_ratio`` > 0."""
     agent = agent_for(env, agent_cfg)
-    buffer = make_replay_buffer(buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay")
+    buffer = make_replay_buffer(buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay",
+                                relabelling=relabelling)
     trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger)
     summary = trainer.train(resume=resume)
     return agent, summary

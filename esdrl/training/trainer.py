@@ -173,6 +173,9 @@ class DDPGTrainer:
         return None if every == 0 else (self.frames // every + 1) * every
 
     def _store(self, data: TensorDictBase) -> None:
+        segment_end = data.get(("next", "done")).clone()
+        segment_end[..., -1, :] = True  # the collector's batch is [*env batch, time]
+        data.set(keys.SEGMENT_END, segment_end)
         flat = data.reshape(-1)
         ok = valid_transitions(flat)
         self.dropped += int((~ok).sum())

@@ -40,7 +40,7 @@ def test_tiny_training_writes_checkpoint_metrics_and_a_loadable_actor(tmp_path):
         assert 0.0 <= saved["metrics"][rate] <= 1.0
     manifest = json.loads((ship / MANIFEST_FILE).read_text())
     assert manifest["frames"] == 300 and manifest["seed"] == 0 and manifest["wall_time_s"] > 0
-    assert manifest["config"]["agent"]["network"] == {"width": 16, "depth": 1}
+    assert manifest["config"]["agent"]["network"] == {"width": 16, "depth": 1, "layer_norm": True, "hidden_dtype": "float32"}
     assert manifest["metrics_stationary_goal"] == saved["metrics"]
     actor = load_actor(ship / ACTOR_FILE, out_key=keys.ACTION)
     td = TensorDict({keys.OBSERVATION: torch.randn(5, 28)}, [5])
@@ -48,6 +48,17 @@ def test_tiny_training_writes_checkpoint_metrics_and_a_loadable_actor(tmp_path):
     # the evaluation the experiment ran is reproducible from the shipped weights alone
     again = evaluate_stationary(cfg.plant, actor, 3, 10, cfg.experiment.eval.seed)
     assert again == saved["metrics"]
+
+
+def test_tiny_training_with_hindsight_relabelling(tmp_path):
+    cfg = compose_cfg([
+        "agent.network.width=16", "agent.network.depth=1", "buffer.size=2000", "buffer.her_ratio=0.8",
+        "logging.backend=none", "experiment.train.total_frames=200", "experiment.train.frames_per_batch=50",
+        "experiment.train.init_random_frames=100", "experiment.eval.episodes=2", "experiment.eval.steps=5",
+        "experiment.obs_norm_frames=200",
+    ])
+    result = run_experiment(cfg, tmp_path)
+    assert result["train"]["frames"] == 200 and result["train"]["updates"] == 100
 
 
 def test_missing_actor_file_names_the_path(tmp_path):

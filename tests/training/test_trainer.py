@@ -53,3 +53,24 @@ def test_invalid_transitions_are_masked():
          "next": {"observation": torch.tensor([[0.0], [0.0], [float("inf")]]), "reward": torch.zeros(3, 1)}}, [3]
     )
     assert valid_transitions(td).tolist() == [True, False, False]
+
+
+def test_stored_pieces_end_at_the_batch_end_and_at_episode_ends(tmp_path):
+    from tensordict import TensorDict
+
+    from esdrl import keys
+    from esdrl.training.ddpg import DDPGAgent
+    from esdrl.training.replay import make_replay_buffer
+    from esdrl.training.trainer import DDPGTrainer
+
+    done = torch.zeros(2, 5, 1, dtype=torch.bool)
+    done[0, 1] = True  # env 0's episode ends at its second step
+    data = TensorDict({"observation": torch.zeros(2, 5, 1),
+                       "next": {"observation": torch.zeros(2, 5, 1), "reward": torch.zeros(2, 5, 1), "done": done}},
+                      [2, 5])
+    buffer = make_replay_buffer(BUFFER, 4)
+    env = ScalarTVEnv(batch_size=2, seed=0)
+    agent = DDPGAgent(torch.Size([1]), env.action_spec_unbatched, AGENT)
+    DDPGTrainer(env, agent, buffer, TrainConfig(), tmp_path)._store(data)
+    stored = buffer[:][keys.SEGMENT_END].reshape(-1).tolist()
+    assert stored == [False, True, False, False, True] + [False] * 4 + [True]
