@@ -5,11 +5,13 @@ env) with the paper's network (Linear → LayerNorm → ReLU) and with the plain
 stable-baselines3 builds, each with float32 and with bfloat16 hidden layers (``network.hidden_dtype``); and — if
 ``stable_baselines3`` imports (``PYTHONPATH`` to a throwaway install is enough) — SB3 DDPG on the same task side
 by side. Same settings everywhere: ``--depth`` × ``--width`` (default 3 × 256), batch 256, γ 0.99, lr 1e-4,
-τ 0.005, N(0, 0.1), one update per env step, torch with 1 thread. The rate is measured after ``--warmup`` random
-frames, over ``--frames`` frames with updates; the rows take turns ``--repeats`` times (the cores are shared, so
-the load drifts) and the median is printed with every value and its ratio to SB3's median. Usage::
+τ 0.005, N(0, 0.1), one update per env step, ``--threads`` torch intra-op threads (default 1). The rate is
+measured after ``--warmup`` random frames, over ``--frames`` frames with updates; the rows take turns
+``--repeats`` times (the cores are shared, so the load drifts) and the median is printed with every value and its
+ratio to SB3's median. Usage::
 
-    python scripts/bench_train_fetch.py [--frames 1000] [--warmup 500] [--repeats 3] [--sims 4] [--width 256] [--depth 3]
+    python scripts/bench_train_fetch.py [--frames 1000] [--warmup 500] [--repeats 3] [--sims 4] [--threads 1]
+                                        [--width 256] [--depth 3]
 """
 import statistics
 import argparse
@@ -110,11 +112,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="rounds over the rows")
     parser.add_argument("--warmup", type=int, default=500, help="random frames before updates start (≥ batch 256)")
     parser.add_argument("--sims", type=int, default=4, help="sims per batched env in our rows")
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads, every row")
     parser.add_argument("--width", type=int, default=256)
     parser.add_argument("--depth", type=int, default=3)
     args = parser.parse_args()
-    torch.set_num_threads(1)
-    print(f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, 1 torch thread")
+    torch.set_num_threads(args.threads)
+    print(f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, "
+          f"{args.threads} torch thread(s), {args.sims} sims per env in our rows")
     rows = {
         f"esdrl, {net} net, {dtype}": (lambda ln=ln, dtype=dtype: esdrl_rate(args, ln, dtype))
         for net, ln in (("paper LayerNorm", True), ("plain", False))
