@@ -18,7 +18,6 @@ from torchrl.data import Bounded
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
-from esdrl import keys
 from esdrl.training.networks import NetworkConfig, actor_net, make_actor, make_critic
 
 
@@ -97,16 +96,26 @@ class DDPGAgent:
         self.critic_optim.zero_grad(set_to_none=True)
         value_loss.backward()
         self.critic_optim.step()
-        actor_loss, _ = self.loss.loss_actor(batch)
-        if self.config.action_l2 > 0:
-            squashed = self._actor_net(batch.get(keys.OBSERVATION)).tanh()
-            actor_loss = actor_loss + self.config.action_l2 * squashed.pow(2).mean()
+        actor_loss = self._actor_loss(batch)
         self.actor_optim.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_optim.step()
         self.target_updater.step()
         self.updates += 1
         return {"loss_value": float(value_loss.detach()), "loss_actor": float(actor_loss.detach())}
+
+    def _actor_loss(self, batch: TensorDictBase) -> torch.Tensor:
+        """``DDPGLoss.loss_actor`` plus λ·mean(tanh output²) on the actor output that loss computed (read by a
+        forward hook, so the penalty costs no second actor pass)."""
+        if self.config.action_l2 == 0:
+            return self.loss.loss_actor(batch)[0]
+        outputs = []
+        hook = self._actor_net.register_forward_hook(lambda module, args, out: outputs.append(out))
+        try:
+            actor_loss, _ = self.loss.loss_actor(batch)
+        finally:
+            hook.remove()
+        return actor_loss + self.config.action_l2 * outputs[0].tanh().pow(2).mean()
 
     def state_dict(self) -> dict:
         """A snapshot (deep copy: optimiser state tensors would otherwise be shared with a loader)."""

@@ -88,3 +88,16 @@ def test_state_dict_round_trip():
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         DDPGConfig(**kwargs)
+
+
+def test_action_penalty_is_added_to_the_actor_loss_of_the_updated_critic():
+    agent = make_agent(action_l2=0.7)
+    batch = fixed_batch()
+    twin = make_agent(action_l2=0.7)  # the same seed: the same nets and optimisers
+    value_loss, _ = twin.loss.loss_value(batch)  # the critic step update() takes before the actor's
+    twin.critic_optim.zero_grad()
+    value_loss.backward()
+    twin.critic_optim.step()
+    raw = twin.actor[0].module(batch["observation"])
+    expected = twin.loss.loss_actor(batch)[0] + 0.7 * raw.tanh().pow(2).mean()
+    assert agent.update(batch)["loss_actor"] == pytest.approx(float(expected), rel=1e-5)
