@@ -118,6 +118,7 @@ class FetchTrainExperimentConf:
     episode_steps: int = 50
     obs_norm_frames: int = 5000
     success_bonus: bool = True
+    d1_weight: float = 1.0
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: FetchEvalConf = field(default_factory=FetchEvalConf)
     ship_to: Optional[str] = None

@@ -6,8 +6,8 @@ goal and the dense reward r_t = −(d1 + d2) + 2·1[d2 < 0.05]; the moving goal 
 
 Departures, each one needed for DDPG to learn reaching within a session on 2 CPU cores (numbers in the configs):
 the agent sees s_t normalised by fixed per-dimension statistics of random-action steps (``ObsNorm``; the shipped
-actor carries them); it is trained on −(d1 + d2) without the +2 bonus (``WithoutSuccessBonus``;
-``experiment.success_bonus``), while evaluation and the study score the paper's reward; and the preset
+actor carries them); it is trained on −(w·d1 + d2) without the +2 bonus (``TrainingReward``;
+``experiment.d1_weight``, ``experiment.success_bonus``), while evaluation and the study score the paper's reward; and the preset
 ``conf/agent/ddpg_robot_fetch.yaml`` uses 3 × 256 nets, an action L2 penalty and γ 0.95. ``buffer.her_ratio=0.8``
 adds hindsight goal relabelling (HER, :mod:`esdrl.plants.fetch.hindsight`); the paper's DDPG (no HER) is the default.
 
@@ -39,7 +39,7 @@ from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, OBS_DIM, SUCCESS_KEY
 from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
-from esdrl.plants.fetch.reward import SUCCESS_BONUS, SUCCESS_DISTANCE
+from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, weighted_reward
 from esdrl.training import checkpoint
 from esdrl.training.networks import FlatMLP, NetworkConfig, actor_net, make_actor
 from esdrl.training.rng import seed_everything
@@ -78,18 +78,25 @@ class ObsNorm(torch.nn.Module):
         return (obs - self.loc) / self.scale
 
 
-class WithoutSuccessBonus(Transform):
-    """Training reward r_t = −(d1 + d2): the paper's reward less its +2 success bonus
-    (``experiment.success_bonus=false``, the fetch_train default). The bonus is a step of 2 at d2 = 0.05 m, a
-    sharp function of the block and goal positions that the critic fits poorly: with it the critic's loss stayed
-    at ~0.28 (≈ 7 % of states, which start solved, × 2²), drowning the ~0.05 effect of one action on d1."""
+class TrainingReward(Transform):
+    """The reward DDPG is trained on, r_t = −(w·d1 + d2) + 2·1[d2 < 0.05] (``weighted_reward``), from the plant's
+    d1, d2 and success flag: ``experiment.d1_weight`` = w and ``experiment.success_bonus``; w = 1 with the bonus
+    is the paper's reward, which evaluation and the study always score.
 
-    def __init__(self):
+    Without the bonus (the fetch_train default): the bonus is a step of 2 at d2 = 0.05 m, a sharp function of the
+    block and goal positions that the critic fits poorly: with it the critic's loss stayed at ~0.28 (≈ 7 % of
+    states, which start solved, × 2²), drowning the ~0.05 effect of one action on d1. A weight w > 1 makes
+    touching the block (d1 ≈ 0.04 m from its side) worth more than hovering next to it (the plain-DDPG actors
+    stopped at d1 ≈ 0.06 m, since a push in a wrong direction costs d2)."""
+
+    def __init__(self, d1_weight: float = 1.0, success_bonus: bool = True):
         super().__init__(in_keys=[], out_keys=[])
+        self.d1_weight, self.success_bonus = float(d1_weight), bool(success_bonus)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        bonus = SUCCESS_BONUS * next_tensordict.get(SUCCESS_KEY).to(next_tensordict.get(keys.REWARD).dtype)
-        return next_tensordict.set(keys.REWARD, next_tensordict.get(keys.REWARD) - bonus)
+        reward = weighted_reward(next_tensordict.get(D1_KEY), next_tensordict.get(D2_KEY),
+                                 next_tensordict.get(SUCCESS_KEY), self.d1_weight, self.success_bonus)
+        return next_tensordict.set(keys.REWARD, reward.to(next_tensordict.get(keys.REWARD).dtype))
 
 
 @torch.no_grad()
@@ -184,13 +191,13 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     seed_everything(int(train_exp.seed))
     plant = make_fetch_plant(cfg.plant, train_exp.train_envs, train_exp.seed, max_steps=train_exp.episode_steps)
     env = TransformedEnv(plant)
-    if not train_exp.success_bonus:
-        env.append_transform(WithoutSuccessBonus())
+    if train_exp.d1_weight != 1.0 or not train_exp.success_bonus:
+        env.append_transform(TrainingReward(train_exp.d1_weight, train_exp.success_bonus))
     if norm is not None:
         env.append_transform(ObservationNorm(norm.loc, norm.scale, in_keys=[keys.OBSERVATION], standard_normal=True))
     logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
     relabelling = fetch_goal_relabelling(*((norm.loc, norm.scale) if norm is not None else (None, None)),
-                                         success_bonus=bool(train_exp.success_bonus))
+                                         d1_weight=train_exp.d1_weight, success_bonus=bool(train_exp.success_bonus))
     agent, summary = train_agent(
         env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), OmegaConf.to_object(train_exp.train),
         run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,

@@ -80,10 +80,13 @@ def test_shipped_actor_evaluates_deterministically_and_reproduces_its_manifest()
     assert manifest["metrics_stationary_goal"]["reach_rate"] > 0.3  # early actors (10-20k frames): 0.02-0.23
 
 
-def test_training_reward_without_the_success_bonus():
-    from esdrl.experiments.fetch_train import WithoutSuccessBonus
-    from esdrl.plants.fetch.env import SUCCESS_KEY
+@pytest.mark.parametrize("d1_weight,success_bonus,expected", [(1.0, False, [-0.3, -0.4]), (3.0, False, [-0.5, -1.2]),
+                                                               (3.0, True, [1.5, -1.2])])
+def test_training_reward_weighs_d1_and_drops_the_bonus(d1_weight, success_bonus, expected):
+    from esdrl.experiments.fetch_train import TrainingReward
+    from esdrl.plants.fetch.env import D1_KEY, D2_KEY, SUCCESS_KEY
 
-    nxt = TensorDict({keys.REWARD: torch.tensor([[1.7], [-0.4]]), SUCCESS_KEY: torch.tensor([[True], [False]])}, [2])
-    out = WithoutSuccessBonus()._step(TensorDict({}, [2]), nxt)
-    assert torch.allclose(out[keys.REWARD], torch.tensor([[-0.3], [-0.4]]))
+    nxt = TensorDict({keys.REWARD: torch.tensor([[1.7], [-0.4]]), SUCCESS_KEY: torch.tensor([[True], [False]]),
+                      D1_KEY: torch.tensor([[0.1], [0.4]]), D2_KEY: torch.tensor([[0.2], [0.0]])}, [2])
+    out = TrainingReward(d1_weight, success_bonus)._step(TensorDict({}, [2]), nxt)
+    assert torch.allclose(out[keys.REWARD], torch.tensor(expected)[:, None])

@@ -3,7 +3,8 @@
 A relabelled transition (s, a, s') gets the new goal g in both observations' goal slots (in the same
 normalisation as the rest of the stored observation) and the paper's reward recomputed at s',
 r = −(d1 + d2) + 2·1[d2 < 0.05] (:func:`~esdrl.plants.fetch.reward.push_terms`), with d2 = ‖block' − g‖
-(d1 does not depend on the goal) and without the bonus when training leaves it out.
+(d1 does not depend on the goal) — or the training reward that weighs d1 or leaves the bonus out
+(:func:`~esdrl.plants.fetch.reward.weighted_reward`).
 """
 
 from __future__ import annotations
@@ -13,17 +14,20 @@ from tensordict import TensorDictBase
 
 from esdrl import keys
 from esdrl.plants.fetch.env import BLOCK_KEY, GOAL_KEY, GOAL_SLICE, GRIP_KEY
-from esdrl.plants.fetch.reward import SUCCESS_BONUS, push_terms
+from esdrl.plants.fetch.reward import push_terms, weighted_reward
 from esdrl.training.replay import GoalRelabelling
 
 
 def fetch_goal_relabelling(
-    obs_loc: torch.Tensor | None = None, obs_scale: torch.Tensor | None = None, success_bonus: bool = True
+    obs_loc: torch.Tensor | None = None,
+    obs_scale: torch.Tensor | None = None,
+    d1_weight: float = 1.0,
+    success_bonus: bool = True,
 ) -> GoalRelabelling:
     """HER's view of FetchPush: goal ``("plant", "goal")``, achieved goal the block position after the step.
 
     ``obs_loc``/``obs_scale``: the (28,) statistics the stored observations were normalised with, s ↦ (s − loc)/scale
-    (``None``: raw observations); ``success_bonus``: whether the stored reward includes the +2.
+    (``None``: raw observations); ``d1_weight``, ``success_bonus``: the stored reward's (:func:`weighted_reward`).
     """
     loc = torch.zeros(3) if obs_loc is None else obs_loc[GOAL_SLICE]
     scale = torch.ones(3) if obs_scale is None else obs_scale[GOAL_SLICE]
@@ -34,8 +38,6 @@ def fetch_goal_relabelling(
         for key in (keys.OBSERVATION, ("next", keys.OBSERVATION)):
             td.get(key)[..., GOAL_SLICE] = slot.to(td.get(key).dtype)
         terms = push_terms(td.get(("next", *GRIP_KEY)), td.get(("next", *BLOCK_KEY)), goal)
-        if success_bonus:
-            return terms.reward
-        return terms.reward - SUCCESS_BONUS * terms.success.to(terms.reward.dtype)
+        return weighted_reward(terms.d1, terms.d2, terms.success, d1_weight, success_bonus)
 
     return GoalRelabelling(goal_key=GOAL_KEY, achieved_goal_key=("next", *BLOCK_KEY), relabel=relabel)

@@ -31,5 +31,13 @@ def push_terms(grip_pos: torch.Tensor, block_pos: torch.Tensor, goal: torch.Tens
     d1 = torch.linalg.vector_norm(grip_pos - block_pos, dim=-1, keepdim=True)
     d2 = torch.linalg.vector_norm(block_pos - goal, dim=-1, keepdim=True)
     success = d2 < SUCCESS_DISTANCE
-    reward = -(d1 + d2) + SUCCESS_BONUS * success.to(d2.dtype)
-    return PushTerms(d1=d1, d2=d2, success=success, reward=reward)
+    return PushTerms(d1=d1, d2=d2, success=success, reward=weighted_reward(d1, d2, success))
+
+
+def weighted_reward(
+    d1: torch.Tensor, d2: torch.Tensor, success: torch.Tensor, d1_weight: float = 1.0, success_bonus: bool = True
+) -> torch.Tensor:
+    """r = −(w·d1 + d2) + 2·1[success] (the bonus only with ``success_bonus``); w = 1 with the bonus is the
+    paper's reward, the others are training rewards (``experiment=fetch_train``)."""
+    reward = -(d1_weight * d1 + d2)
+    return reward + SUCCESS_BONUS * success.to(d2.dtype) if success_bonus else reward

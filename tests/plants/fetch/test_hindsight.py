@@ -29,10 +29,10 @@ def test_new_goal_enters_both_observations_normalised_and_the_reward(transitions
     loc, scale = torch.linspace(0, 1, 28), torch.linspace(1, 2, 28)
     goal = data["next", *BLOCK_KEY] + torch.tensor([0.0, 0.03, 0.0])  # d2 = 0.03 m: a success
     data.set(GOAL_KEY, goal)
-    for success_bonus, bonus in ((True, 2.0), (False, 0.0)):
-        reward = fetch_goal_relabelling(loc, scale, success_bonus=success_bonus).relabel(data)
-        d1 = (data["next", *GRIP_KEY] - data["next", *BLOCK_KEY]).norm(dim=-1, keepdim=True)
-        assert torch.allclose(reward, -(d1 + 0.03) + bonus, atol=1e-6)
+    d1 = (data["next", *GRIP_KEY] - data["next", *BLOCK_KEY]).norm(dim=-1, keepdim=True)
+    for d1_weight, success_bonus, bonus in ((1.0, True, 2.0), (1.0, False, 0.0), (3.0, False, 0.0)):
+        reward = fetch_goal_relabelling(loc, scale, d1_weight=d1_weight, success_bonus=success_bonus).relabel(data)
+        assert torch.allclose(reward, -(d1_weight * d1 + 0.03) + bonus, atol=1e-6)
     for key in (keys.OBSERVATION, ("next", keys.OBSERVATION)):
         assert torch.allclose(data[key][:, GOAL_SLICE], (goal - loc[GOAL_SLICE]) / scale[GOAL_SLICE])
         assert torch.equal(data[key][:, :GOAL_SLICE.start], transitions[key][:, :GOAL_SLICE.start])
