@@ -17,7 +17,8 @@ train_envs: 2        # sims stepped per collector step
 episode_steps: 50    # FetchPush's usual episode; the block starts 0.1-0.15 m from the gripper
 obs_norm_frames: 5000  # s_t normalised by mean/std of 5000 random-action steps (0: raw s_t)
 success_bonus: false   # train on -(d1 + d2): at 20k frames reach rate 0.23 / final d1 0.11 m, vs 0.15 / 0.25 m with the +2
-d1_weight: 1.0         # training reward -(w d1 + d2); 1 is the paper's weight
+d1_weight: 3.0         # training reward -(w d1 + d2) (1: the paper's). With w = 1 plain DDPG hovered ~6 cm from the
+                       # block (a push in a wrong direction costs d2): reach 0.44-0.61 at 60-80k frames; w = 3: 0.78 at 30k
 train:
   total_frames: 1000000
   frames_per_batch: 100
