@@ -122,6 +122,7 @@ class FetchTrainExperimentConf:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: FetchEvalConf = field(default_factory=FetchEvalConf)
     ship_to: Optional[str] = None
+    ship_note: Optional[str] = None  # free text for the manifest (e.g. how the shipped checkpoint was chosen)
 
 
 @dataclass

@@ -11,7 +11,7 @@ defaults:
   - _self_
 name: fetch_moving_goal
 seed: 0
-episodes: 5          # one sim per episode, seeds env_seeds(seed, episodes)
+episodes: 10         # one sim per episode, seeds env_seeds(seed, episodes)
 steps: 400           # two periods of the goal
 controllers: [rl, es, esdrl]
 actor: checkpoints/fetch/actor.pt

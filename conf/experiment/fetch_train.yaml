@@ -31,3 +31,4 @@ eval:
   steps: 50
   seed: 12345
 ship_to: null
+ship_note: null

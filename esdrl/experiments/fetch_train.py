@@ -223,7 +223,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:
-    """``manifest.json`` beside the shipped actor: command, config, commit, seed, steps, wall time, metrics."""
+    """``manifest.json`` beside the shipped actor: command, config, commit, seed, steps, wall time, metrics and
+    ``experiment.ship_note``."""
     manifest = {
         "command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]),
         "git_commit": git_commit(),
@@ -232,6 +233,7 @@ def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict,
         "updates": int(summary["updates"]),
         "wall_time_s": float(checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)["wall_time"]),
         "metrics_stationary_goal": metrics,
+        "note": cfg.experiment.get("ship_note"),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
     path = out_dir / MANIFEST_FILE
