@@ -1,6 +1,6 @@
 # DDPG on the stationary-goal FetchPush task (paper: the policy later faces a moving goal).
 # Long run, resumable across sessions (fixed run folder):
-#   python -m esdrl.cli experiment=fetch_train hydra.run.dir=outputs/fetch_train/nobonus resume=true
+#   python -m esdrl.cli experiment=fetch_train hydra.run.dir=outputs/fetch_train/w5 resume=true experiment.train.total_frames=300000
 # Ship the actor once trained (no further frames when total_frames is already reached):
 #   ... experiment.train.total_frames=<frames> experiment.ship_to=checkpoints/fetch
 defaults:
@@ -17,10 +17,11 @@ train_envs: 2        # sims stepped per collector step
 episode_steps: 50    # FetchPush's usual episode; the block starts 0.1-0.15 m from the gripper
 obs_norm_frames: 5000  # s_t normalised by mean/std of 5000 random-action steps (0: raw s_t)
 success_bonus: false   # train on -(d1 + d2): at 20k frames reach rate 0.23 / final d1 0.11 m, vs 0.15 / 0.25 m with the +2
-d1_weight: 3.0         # training reward -(w d1 + d2) (1: the paper's). With w = 1 plain DDPG hovered ~6 cm from the
-                       # block (a push in a wrong direction costs d2): reach 0.44-0.61 at 60-80k frames; w = 3: 0.78 at 30k
+d1_weight: 5.0         # training reward -(w d1 + d2) (1: the paper's). With w = 1 plain DDPG hovered ~6 cm from the
+                       # block (a push in a wrong direction costs d2): reach 0.44-0.62 at 50-90k frames; w = 3: 0.68-0.78
+                       # at 30-70k; w = 5: 0.82 at 40k (the shipped actor)
 train:
-  total_frames: 1000000
+  total_frames: 40000     # the shipped actor's budget
   frames_per_batch: 100
   init_random_frames: 5000
   updates_per_batch: null   # one update per env step
