@@ -77,7 +77,7 @@ def test_shipped_actor_evaluates_deterministically_and_reproduces_its_manifest()
     # the stationary-goal numbers in the manifest come back from the shipped weights alone
     ev = manifest["config"]["experiment"]["eval"]
     assert evaluate_stationary(plant, actor, ev["episodes"], ev["steps"], ev["seed"]) == manifest["metrics_stationary_goal"]
-    assert manifest["metrics_stationary_goal"]["reach_rate"] > 0.3  # early actors (10-20k frames): 0.02-0.23
+    assert manifest["metrics_stationary_goal"]["reach_rate"] >= 0.8  # the bar for the shipped actor
 
 
 @pytest.mark.parametrize("d1_weight,success_bonus,expected", [(1.0, False, [-0.3, -0.4]), (3.0, False, [-0.5, -1.2]),
