@@ -19,9 +19,9 @@ obs_norm_frames: 5000  # s_t normalised by mean/std of 5000 random-action steps 
 success_bonus: false   # train on -(d1 + d2): at 20k frames reach rate 0.23 / final d1 0.11 m, vs 0.15 / 0.25 m with the +2
 d1_weight: 5.0         # training reward -(w d1 + d2) (1: the paper's). With w = 1 plain DDPG hovered ~6 cm from the
                        # block (a push in a wrong direction costs d2): reach 0.44-0.62 at 50-90k frames; w = 3: 0.68-0.78
-                       # at 30-70k; w = 5: 0.82 at 40k (the shipped actor)
+                       # at 30-80k; w = 5: 0.73-0.88 at 20-50k (the shipped actor: 50k)
 train:
-  total_frames: 40000     # the shipped actor's budget
+  total_frames: 50000     # the shipped actor's budget
   frames_per_batch: 100
   init_random_frames: 5000
   updates_per_batch: null   # one update per env step
