@@ -53,6 +53,8 @@ class GoalRelabelling(NamedTuple):
     goal_key: NestedKey
     achieved_goal_key: NestedKey
     relabel: Callable[[TensorDictBase], torch.Tensor]
+    reads: tuple = ()
+    """Every key ``relabel`` and the goal swap read, so the trainer stores them with the loss's keys."""
 
 
 def make_replay_buffer(

@@ -31,10 +31,13 @@ def train_agent(
 ) -> tuple[DDPGAgent, dict]:
     """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
 
-    ``relabelling``: how ``env``'s goals are relabelled, for a buffer with ``her_ratio`` > 0."""
+    ``relabelling``: how ``env``'s goals are relabelled, for a buffer with ``her_ratio`` > 0. The buffer stores
+    only the keys the loss (and HER) read: the plants' diagnostics would cost memory and sampling time."""
     agent = agent_for(env, agent_cfg)
     buffer = make_replay_buffer(buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay",
                                 relabelling=relabelling)
-    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger)
+    her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()
+    store_keys = (*agent.loss.in_keys, keys.SEGMENT_END, *her_keys)
+    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys)
     summary = trainer.train(resume=resume)
     return agent, summary

@@ -11,11 +11,12 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence
 from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
 from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
@@ -73,7 +74,8 @@ def _plant(env: EnvBase) -> EnvBase:
 
 
 class DDPGTrainer:
-    """Trains ``agent`` on ``env`` into ``run_dir`` (checkpoints in ``run_dir/checkpoints``)."""
+    """Trains ``agent`` on ``env`` into ``run_dir`` (checkpoints in ``run_dir/checkpoints``); the buffer keeps
+    ``store_keys`` of each transition (all keys if ``None``)."""
 
     def __init__(
         self,
@@ -83,8 +85,10 @@ class DDPGTrainer:
         config: TrainConfig,
         run_dir: str | Path,
         logger=None,
+        store_keys: Sequence[NestedKey] | None = None,
     ):
         self.env, self.agent, self.buffer, self.config = env, agent, buffer, config
+        self.store_keys = None if store_keys is None else tuple(store_keys)
         self.run_dir = Path(run_dir)
         self.checkpoint_path = self.run_dir / "checkpoints" / CHECKPOINT_NAME
         self.logger = logger
@@ -177,6 +181,8 @@ class DDPGTrainer:
         segment_end[..., -1, :] = True  # the collector's batch is [*env batch, time]
         data.set(keys.SEGMENT_END, segment_end)
         flat = data.reshape(-1)
+        if self.store_keys is not None:
+            flat = flat.select(*self.store_keys, strict=False)
         ok = valid_transitions(flat)
         self.dropped += int((~ok).sum())
         if bool(ok.any()):

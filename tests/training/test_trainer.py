@@ -74,3 +74,24 @@ def test_stored_pieces_end_at_the_batch_end_and_at_episode_ends(tmp_path):
     DDPGTrainer(env, agent, buffer, TrainConfig(), tmp_path)._store(data)
     stored = buffer[:][keys.SEGMENT_END].reshape(-1).tolist()
     assert stored == [False, True, False, False, True] + [False] * 4 + [True]
+
+
+def test_buffer_keeps_only_the_keys_it_is_told(tmp_path):
+    from tensordict import TensorDict
+
+    from esdrl import keys
+    from esdrl.training.ddpg import DDPGAgent
+    from esdrl.training.replay import make_replay_buffer
+    from esdrl.training.trainer import DDPGTrainer
+
+    data = TensorDict({"observation": torch.zeros(2, 3, 1), ("diag", "x"): torch.zeros(2, 3, 1),
+                       "next": {"observation": torch.zeros(2, 3, 1), "reward": torch.zeros(2, 3, 1),
+                                "done": torch.zeros(2, 3, 1, dtype=torch.bool), ("diag", "x"): torch.zeros(2, 3, 1)}},
+                      [2, 3])
+    buffer = make_replay_buffer(BUFFER, 4)
+    env = ScalarTVEnv(batch_size=2, seed=0)
+    agent = DDPGAgent(torch.Size([1]), env.action_spec_unbatched, AGENT)
+    store = (*agent.loss.in_keys, keys.SEGMENT_END)
+    DDPGTrainer(env, agent, buffer, TrainConfig(), tmp_path, store_keys=store)._store(data)
+    stored = set(buffer[:].keys(True, True)) - {"index"}  # the buffer's own bookkeeping
+    assert stored == {"observation", ("next", "observation"), ("next", "reward"), ("next", "done"), keys.SEGMENT_END}

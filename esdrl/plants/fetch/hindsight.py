@@ -40,4 +40,5 @@ def fetch_goal_relabelling(
         terms = push_terms(td.get(("next", *GRIP_KEY)), td.get(("next", *BLOCK_KEY)), goal)
         return weighted_reward(terms.d1, terms.d2, terms.success, d1_weight, success_bonus)
 
-    return GoalRelabelling(goal_key=GOAL_KEY, achieved_goal_key=("next", *BLOCK_KEY), relabel=relabel)
+    reads = (GOAL_KEY, ("next", *GOAL_KEY), ("next", *GRIP_KEY), ("next", *BLOCK_KEY))
+    return GoalRelabelling(goal_key=GOAL_KEY, achieved_goal_key=("next", *BLOCK_KEY), relabel=relabel, reads=reads)
