@@ -214,6 +214,20 @@ def _failure(x, y, p, q, thr_x, thr_y, r_max):
 
 
 @nb.njit(**_JIT)
+def _rejected_at_start(b, x, y, p, q, z0, thr_x, thr_y, r_max, store, traj, status, fail_z):
+    """Whether env b's initial state (x, y, p, q) already fails; if so, its status and failure position (z0) are
+    set and its trajectory (when stored) is NaN."""
+    code = _failure(x, y, p, q, thr_x, thr_y, r_max)
+    if code == 0:
+        return False
+    status[b] = code
+    fail_z[b] = z0
+    if store:
+        traj[b, :, :] = np.nan
+    return True
+
+
+@nb.njit(**_JIT)
 def _is_uniform(z, h, rtol):
     """Whether every step of z is h to within rtol * h."""
     for i in range(z.size - 1):
@@ -341,12 +355,7 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
         status[b] = 0
         fail_z[b] = np.nan
         x, y, p, q = init[b, 0], init[b, 1], init[b, 2], init[b, 3]
-        code = _failure(x, y, p, q, thr_x, thr_y, r_max)
-        if code != 0:
-            status[b] = code
-            fail_z[b] = z[0]
-            if store:
-                traj[b, :, :] = np.nan
+        if _rejected_at_start(b, x, y, p, q, z[0], thr_x, thr_y, r_max, store, traj, status, fail_z):
             continue
         j = n_live
         n_live += 1
@@ -485,12 +494,7 @@ def _solve_one(b, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_max, th
     sums[b, :] = np.nan
     exit_[b, :] = np.nan
     x, y, p, q = init[b, 0], init[b, 1], init[b, 2], init[b, 3]
-    code = _failure(x, y, p, q, thr_x, thr_y, r_max)
-    if code != 0:
-        status[b] = code
-        fail_z[b] = z[0]
-        if store:
-            traj[b, :, :] = np.nan
+    if _rejected_at_start(b, x, y, p, q, z[0], thr_x, thr_y, r_max, store, traj, status, fail_z):
         return
     if store:
         traj[b, 0, 0], traj[b, 1, 0], traj[b, 2, 0], traj[b, 3, 0] = x, y, p, q
