@@ -72,9 +72,11 @@ class FlatMLP(nn.Module):
         x = torch.cat(flat, dim=-1)
         if not self.bf16_hidden:
             return self.body(x)
+        *hidden_layers, head = self.body  # (slicing the Sequential would build a new module on every call)
         with torch.autocast("cpu", dtype=torch.bfloat16):
-            hidden = self.body[:-1](x)
-        return self.body[-1](hidden.float())
+            for layer in hidden_layers:
+                x = layer(x)
+        return head(x.float())
 
 
 def make_actor(
