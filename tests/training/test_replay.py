@@ -3,7 +3,6 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import HERReplayBuffer, TensorDictReplayBuffer
 
-from esdrl import keys
 from esdrl.training.replay import GoalRelabelling, ReplayConfig, make_replay_buffer
 
 

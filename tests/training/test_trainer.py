@@ -1,13 +1,15 @@
 import pytest
 import torch
+from tensordict import TensorDict
 
+from esdrl import keys
 from esdrl.plants.scalar import ScalarTVEnv
-from esdrl.training.ddpg import DDPGConfig
+from esdrl.training.ddpg import DDPGAgent, DDPGConfig
 from esdrl.training.networks import NetworkConfig
-from esdrl.training.replay import ReplayConfig
+from esdrl.training.replay import ReplayConfig, make_replay_buffer
 from esdrl.training.rng import seed_everything
 from esdrl.training.run import train_agent
-from esdrl.training.trainer import TrainConfig, valid_transitions
+from esdrl.training.trainer import DDPGTrainer, TrainConfig, valid_transitions
 
 AGENT = DDPGConfig(actor_lr=1e-3, critic_lr=1e-3, batch_size=16, network=NetworkConfig(16, 1))
 BUFFER = ReplayConfig(size=1000)
@@ -31,8 +33,6 @@ def test_resume_matches_uninterrupted_run(tmp_path, storage):
     assert resumed_summary["frames"] == full_summary["frames"] == 100
     assert resumed.updates == full.updates
     x = torch.linspace(-1, 1, 7)[:, None]
-    from tensordict import TensorDict
-
     a = full.actor(TensorDict({"observation": x}, [7]))["action"]
     b = resumed.actor(TensorDict({"observation": x}, [7]))["action"]
     assert torch.equal(a, b)
@@ -46,8 +46,6 @@ def test_same_seed_same_numbers(tmp_path):
 
 
 def test_invalid_transitions_are_masked():
-    from tensordict import TensorDict
-
     td = TensorDict(
         {"observation": torch.tensor([[0.0], [float("nan")], [1.0]]),
          "next": {"observation": torch.tensor([[0.0], [0.0], [float("inf")]]), "reward": torch.zeros(3, 1)}}, [3]
@@ -55,43 +53,32 @@ def test_invalid_transitions_are_masked():
     assert valid_transitions(td).tolist() == [True, False, False]
 
 
+
+def stored_after_one_batch(tmp_path, data, store_keys=None):
+    """The replay buffer after the trainer has stored one collected batch ``data``."""
+    buffer = make_replay_buffer(BUFFER, 4)
+    env = ScalarTVEnv(batch_size=2, seed=0)
+    agent = DDPGAgent(torch.Size([1]), env.action_spec_unbatched, AGENT)
+    keys_of = store_keys(agent) if store_keys else None
+    DDPGTrainer(env, agent, buffer, TrainConfig(), tmp_path, store_keys=keys_of)._store(data)
+    return buffer[:]
+
+
 def test_stored_pieces_end_at_the_batch_end_and_at_episode_ends(tmp_path):
-    from tensordict import TensorDict
-
-    from esdrl import keys
-    from esdrl.training.ddpg import DDPGAgent
-    from esdrl.training.replay import make_replay_buffer
-    from esdrl.training.trainer import DDPGTrainer
-
     done = torch.zeros(2, 5, 1, dtype=torch.bool)
     done[0, 1] = True  # env 0's episode ends at its second step
     data = TensorDict({"observation": torch.zeros(2, 5, 1),
                        "next": {"observation": torch.zeros(2, 5, 1), "reward": torch.zeros(2, 5, 1), "done": done}},
                       [2, 5])
-    buffer = make_replay_buffer(BUFFER, 4)
-    env = ScalarTVEnv(batch_size=2, seed=0)
-    agent = DDPGAgent(torch.Size([1]), env.action_spec_unbatched, AGENT)
-    DDPGTrainer(env, agent, buffer, TrainConfig(), tmp_path)._store(data)
-    stored = buffer[:][keys.SEGMENT_END].reshape(-1).tolist()
+    stored = stored_after_one_batch(tmp_path, data)[keys.SEGMENT_END].reshape(-1).tolist()
     assert stored == [False, True, False, False, True] + [False] * 4 + [True]
 
 
 def test_buffer_keeps_only_the_keys_it_is_told(tmp_path):
-    from tensordict import TensorDict
-
-    from esdrl import keys
-    from esdrl.training.ddpg import DDPGAgent
-    from esdrl.training.replay import make_replay_buffer
-    from esdrl.training.trainer import DDPGTrainer
-
     data = TensorDict({"observation": torch.zeros(2, 3, 1), ("diag", "x"): torch.zeros(2, 3, 1),
                        "next": {"observation": torch.zeros(2, 3, 1), "reward": torch.zeros(2, 3, 1),
                                 "done": torch.zeros(2, 3, 1, dtype=torch.bool), ("diag", "x"): torch.zeros(2, 3, 1)}},
                       [2, 3])
-    buffer = make_replay_buffer(BUFFER, 4)
-    env = ScalarTVEnv(batch_size=2, seed=0)
-    agent = DDPGAgent(torch.Size([1]), env.action_spec_unbatched, AGENT)
-    store = (*agent.loss.in_keys, keys.SEGMENT_END)
-    DDPGTrainer(env, agent, buffer, TrainConfig(), tmp_path, store_keys=store)._store(data)
-    stored = set(buffer[:].keys(True, True)) - {"index"}  # the buffer's own bookkeeping
+    stored = stored_after_one_batch(tmp_path, data, lambda agent: (*agent.loss.in_keys, keys.SEGMENT_END))
+    stored = set(stored.keys(True, True)) - {"index"}  # the buffer's own bookkeeping
     assert stored == {"observation", ("next", "observation"), ("next", "reward"), ("next", "done"), keys.SEGMENT_END}
