@@ -196,8 +196,8 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     if norm is not None:
         env.append_transform(ObservationNorm(norm.loc, norm.scale, in_keys=[keys.OBSERVATION], standard_normal=True))
     logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
-    relabelling = fetch_goal_relabelling(*((norm.loc, norm.scale) if norm is not None else (None, None)),
-                                         d1_weight=train_exp.d1_weight, success_bonus=bool(train_exp.success_bonus))
+    loc, scale = (norm.loc, norm.scale) if norm is not None else (None, None)
+    relabelling = fetch_goal_relabelling(loc, scale, train_exp.d1_weight, bool(train_exp.success_bonus))
     agent, summary = train_agent(
         env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), OmegaConf.to_object(train_exp.train),
         run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,
