@@ -1,20 +1,24 @@
 """Env steps per second of DDPG training on FetchPush with one gradient update per env step.
 
-Rows: our training loop (``DDPGTrainer``: TorchRL ``Collector`` → replay → updates, ``--sims`` sims per batched
-env) with the paper's network (Linear → LayerNorm → ReLU) and with the plain Linear → ReLU MLP that
-stable-baselines3 builds, each with float32 and with bfloat16 hidden layers (``network.hidden_dtype``); and — if
-``stable_baselines3`` imports (``PYTHONPATH`` to a throwaway install is enough) — SB3 DDPG on the same task side
-by side. Same settings everywhere: ``--depth`` × ``--width`` (default 3 × 256), batch 256, γ 0.99, lr 1e-4,
+Rows: our training loop (``DDPGTrainer``: collector → replay → updates, ``--sims`` sims per batched env) for
+each of ``--nets`` (``paper``: Linear → LayerNorm → ReLU; ``plain``: the Linear → ReLU MLP that stable-baselines3
+builds) × ``--dtypes`` (hidden layers in float32 or bfloat16, ``network.hidden_dtype``) × ``--collections``
+(``sync``: TorchRL ``Collector`` in the learner's process; ``pipelined``: a worker process steps the sims one
+batch ahead, ``train.collection``); and — if ``stable_baselines3`` imports (``PYTHONPATH`` to a throwaway install
+is enough) — SB3 DDPG on the same task side by side. Same settings everywhere: ``--depth`` × ``--width`` (default 3 × 256), batch 256, γ 0.99, lr 1e-4,
 τ 0.005, N(0, 0.1), one update per env step, ``--threads`` torch intra-op threads (default 1). The rate is
 measured after ``--warmup`` random frames, over ``--frames`` frames with updates; the rows take turns
 ``--repeats`` times (the cores are shared, so the load drifts) and the median is printed with every value and its
 ratio to SB3's median. Usage::
 
     python scripts/bench_train_fetch.py [--frames 1000] [--warmup 500] [--repeats 3] [--sims 4] [--threads 1]
-                                        [--width 256] [--depth 3]
+                                        [--width 256] [--depth 3] [--nets paper plain]
+                                        [--dtypes float32 bfloat16] [--collections sync pipelined]
 """
-import statistics
 import argparse
+import functools
+import itertools
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -48,21 +52,20 @@ class RateLogger:
         return (end[0] - start[0]) / (end[1] - start[1])
 
 
-def esdrl_rate(args, layer_norm: bool, hidden_dtype: str) -> float:
+def esdrl_rate(args, layer_norm: bool, hidden_dtype: str, collection: str) -> float:
     seed_everything(0)
     num_envs = args.sims
-    env = make_fetch_env(num_envs, max_steps=50, seed=0)
+    env_fn = functools.partial(make_fetch_env, num_envs, max_steps=50, seed=0)
     network = NetworkConfig(width=args.width, depth=args.depth, layer_norm=layer_norm, hidden_dtype=hidden_dtype)
     agent = DDPGConfig(gamma=0.99, actor_lr=1e-4, critic_lr=1e-4, batch_size=256, tau=0.005, noise_sigma=0.1,
                        network=network)
     frames_per_batch = 50 * num_envs
     total = args.warmup + args.frames
     train = TrainConfig(total_frames=total, frames_per_batch=frames_per_batch, init_random_frames=args.warmup,
-                        updates_per_batch=None, checkpoint_every=0, progress=False)
+                        updates_per_batch=None, checkpoint_every=0, progress=False, collection=collection)
     logger = RateLogger()
     with tempfile.TemporaryDirectory() as run_dir:
-        train_agent(env, agent, ReplayConfig(size=1_000_000), train, Path(run_dir), logger=logger)
-    env.close()
+        train_agent(env_fn, agent, ReplayConfig(size=1_000_000), train, Path(run_dir), logger=logger)
     return logger.rate_after(args.warmup + frames_per_batch)  # from the end of the first batch with updates
 
 
@@ -106,6 +109,10 @@ def sb3_rate(args) -> float | None:
     return (f1 - f0) / (t1 - t0)
 
 
+NETS = {"paper": True, "plain": False}
+"""``--nets`` → ``layer_norm``."""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=1000, help="frames with updates per measurement")
@@ -115,14 +122,16 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads, every row")
     parser.add_argument("--width", type=int, default=256)
     parser.add_argument("--depth", type=int, default=3)
+    parser.add_argument("--nets", nargs="+", choices=list(NETS), default=list(NETS))
+    parser.add_argument("--dtypes", nargs="+", choices=["float32", "bfloat16"], default=["float32", "bfloat16"])
+    parser.add_argument("--collections", nargs="+", choices=["sync", "pipelined"], default=["sync", "pipelined"])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, "
           f"{args.threads} torch thread(s), {args.sims} sims per env in our rows")
     rows = {
-        f"esdrl, {net} net, {dtype}": (lambda ln=ln, dtype=dtype: esdrl_rate(args, ln, dtype))
-        for net, ln in (("paper LayerNorm", True), ("plain", False))
-        for dtype in ("float32", "bfloat16")
+        f"esdrl, {net} net, {dtype}, {collection}": functools.partial(esdrl_rate, args, NETS[net], dtype, collection)
+        for net, dtype, collection in itertools.product(args.nets, args.dtypes, args.collections)
     }
     rows["stable-baselines3 DDPG, plain net, float32"] = lambda: sb3_rate(args)
     rates: dict[str, list] = {name: [] for name in rows}
@@ -131,16 +140,16 @@ def main() -> None:
             rates[name].append(measure())
     sb3 = rates.pop("stable-baselines3 DDPG, plain net, float32")
     sb3_median = None if None in sb3 else statistics.median(sb3)
-    print(f"{'training loop':<46}{'median env steps/s':>20}{'vs SB3':>8}   all")
+    print(f"{'training loop':<56}{'median env steps/s':>20}{'vs SB3':>8}   all")
     for name, values in rates.items():
         median = statistics.median(values)
         ratio = f"{median / sb3_median:.2f}x" if sb3_median else "n/a"
-        print(f"{name:<46}{median:>20.1f}{ratio:>8}   {', '.join(f'{v:.1f}' for v in values)}")
+        print(f"{name:<56}{median:>20.1f}{ratio:>8}   {', '.join(f'{v:.1f}' for v in values)}")
     name = "stable-baselines3 DDPG, plain net, float32"
     if sb3_median is None:
-        print(f"{name:<46}{'n/a':>20}   (stable_baselines3 not importable)")
+        print(f"{name:<56}{'n/a':>20}   (stable_baselines3 not importable)")
     else:
-        print(f"{name:<46}{sb3_median:>20.1f}{'1.00x':>8}   {', '.join(f'{v:.1f}' for v in sb3)}")
+        print(f"{name:<56}{sb3_median:>20.1f}{'1.00x':>8}   {', '.join(f'{v:.1f}' for v in sb3)}")
 
 
 if __name__ == "__main__":

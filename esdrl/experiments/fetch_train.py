@@ -19,6 +19,8 @@ success rate (d2 < 0.05 m at the last step, FetchPush's ``is_success``) — writ
 
 from __future__ import annotations
 
+import functools
+
 import dataclasses
 import json
 import logging
@@ -189,21 +191,32 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     """
     norm = observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
     seed_everything(int(train_exp.seed))
-    plant = make_fetch_plant(cfg.plant, train_exp.train_envs, train_exp.seed, max_steps=train_exp.episode_steps)
+    env_fn = functools.partial(training_env, cfg.plant, train_exp, norm)
+    logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
+    loc, scale = (norm.loc, norm.scale) if norm is not None else (None, None)
+    relabelling = fetch_goal_relabelling(loc, scale, train_exp.d1_weight, bool(train_exp.success_bonus))
+    train_cfg = OmegaConf.to_object(train_exp.train)
+    env = env_fn if train_cfg.collection == "pipelined" else env_fn()
+    agent, summary = train_agent(
+        env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
+        run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,
+    )
+    if env is not env_fn:
+        env.close()
+    return agent, summary, norm
+
+
+def training_env(plant_cfg: DictConfig, train_exp: DictConfig, norm: ObsNorm | None) -> EnvBase:
+    """The stationary-goal plant DDPG trains on: ``train_exp.train_envs`` sims, the training reward
+    (:class:`TrainingReward`) and, with ``norm``, s_t normalised (picklable with ``functools.partial``, for
+    ``train.collection=pipelined``)."""
+    plant = make_fetch_plant(plant_cfg, train_exp.train_envs, train_exp.seed, max_steps=train_exp.episode_steps)
     env = TransformedEnv(plant)
     if train_exp.d1_weight != 1.0 or not train_exp.success_bonus:
         env.append_transform(TrainingReward(train_exp.d1_weight, train_exp.success_bonus))
     if norm is not None:
         env.append_transform(ObservationNorm(norm.loc, norm.scale, in_keys=[keys.OBSERVATION], standard_normal=True))
-    logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
-    loc, scale = (norm.loc, norm.scale) if norm is not None else (None, None)
-    relabelling = fetch_goal_relabelling(loc, scale, train_exp.d1_weight, bool(train_exp.success_bonus))
-    agent, summary = train_agent(
-        env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), OmegaConf.to_object(train_exp.train),
-        run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,
-    )
-    env.close()
-    return agent, summary, norm
+    return env
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:

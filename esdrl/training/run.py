@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import torch
 from torchrl.envs import EnvBase
@@ -20,7 +21,7 @@ def agent_for(env: EnvBase, agent_cfg: DDPGConfig) -> DDPGAgent:
 
 
 def train_agent(
-    env: EnvBase,
+    env: EnvBase | Callable[[], EnvBase],
     agent_cfg: DDPGConfig,
     buffer_cfg: ReplayConfig,
     train_cfg: TrainConfig,
@@ -32,8 +33,16 @@ def train_agent(
     """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
 
     ``relabelling``: how ``env``'s goals are relabelled, for a buffer with ``her_ratio`` > 0. The buffer stores
-    only the keys the loss (and HER) read: the plants' diagnostics would cost memory and sampling time."""
-    agent = agent_for(env, agent_cfg)
+    only the keys the loss (and HER) read: the plants' diagnostics would cost memory and sampling time.
+
+    ``env`` may be a picklable callable that builds the env (``train_cfg.collection="pipelined"`` needs one: the
+    env is built again in the worker process; one built here sizes the agent, and is closed)."""
+    probe = env if isinstance(env, EnvBase) else env()
+    agent = agent_for(probe, agent_cfg)
+    if train_cfg.collection != "pipelined":
+        env = probe
+    elif probe is not env:
+        probe.close()
     buffer = make_replay_buffer(buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay",
                                 relabelling=relabelling)
     her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()

@@ -4,6 +4,10 @@ A checkpoint holds everything the next batch depends on — actor, critic, targe
 noise, the replay buffer (contents and write position), every RNG, the counters, and the collector's
 in-flight tensordict — so a killed run resumed with ``resume=True`` continues exactly as if uninterrupted
 (for plants whose state lives in the tensordict; a MuJoCo plant restarts its interrupted episodes).
+
+``TrainConfig.collection``: ``"sync"`` steps the env between updates in this process (TorchRL ``Collector``);
+``"pipelined"`` steps it in a worker process one batch ahead (:class:`~esdrl.training.pipeline.PipelinedCollector`),
+so simulation and updates run on two cores at once. Both are deterministic for a given seed.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 from pathlib import Path
 
 import torch
@@ -25,6 +29,7 @@ from tqdm.auto import tqdm
 from esdrl import keys
 from esdrl.training import checkpoint
 from esdrl.training.ddpg import DDPGAgent
+from esdrl.training.pipeline import PipelinedCollector, env_state, restore_env_state
 from esdrl.training.rng import rng_state, set_rng_state
 
 log = logging.getLogger(__name__)
@@ -38,6 +43,7 @@ class TrainConfig:
 
     ``updates_per_batch``: gradient updates after each collected batch; ``None`` means one per env step.
     ``checkpoint_every``: frames between checkpoints (0: only at the end).
+    ``collection``: ``"sync"`` or ``"pipelined"`` (module docstring; pipelined needs an env factory).
     """
 
     total_frames: int = 20_000
@@ -46,13 +52,19 @@ class TrainConfig:
     updates_per_batch: Optional[int] = None
     checkpoint_every: int = 5_000
     progress: bool = True
+    collection: str = "sync"
 
     def __post_init__(self):
         for name, low in (("total_frames", 1), ("frames_per_batch", 1), ("init_random_frames", 0), ("checkpoint_every", 0)):
             if int(getattr(self, name)) < low:
                 raise ValueError(f"TrainConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ {low}")
+        if self.collection not in COLLECTIONS:
+            raise ValueError(f"TrainConfig: collection={self.collection!r} is invalid; allowed: {COLLECTIONS}")
         if self.updates_per_batch is not None and int(self.updates_per_batch) < 0:
             raise ValueError(f"TrainConfig: updates_per_batch={self.updates_per_batch!r} is invalid; allowed: ≥ 0 or null")
+
+
+COLLECTIONS = ("sync", "pipelined")
 
 
 def valid_transitions(data: TensorDictBase) -> torch.Tensor:
@@ -69,17 +81,15 @@ def valid_transitions(data: TensorDictBase) -> torch.Tensor:
     return ok
 
 
-def _plant(env: EnvBase) -> EnvBase:
-    return getattr(env, "base_env", env)
-
-
 class DDPGTrainer:
     """Trains ``agent`` on ``env`` into ``run_dir`` (checkpoints in ``run_dir/checkpoints``); the buffer keeps
-    ``store_keys`` of each transition (all keys if ``None``)."""
+    ``store_keys`` of each transition (all keys if ``None``).
+
+    ``env``: the env; for ``collection="pipelined"`` a picklable callable that builds it (in the worker process)."""
 
     def __init__(
         self,
-        env: EnvBase,
+        env: EnvBase | Callable[[], EnvBase],
         agent: DDPGAgent,
         buffer: TensorDictReplayBuffer,
         config: TrainConfig,
@@ -87,7 +97,12 @@ class DDPGTrainer:
         logger=None,
         store_keys: Sequence[NestedKey] | None = None,
     ):
-        self.env, self.agent, self.buffer, self.config = env, agent, buffer, config
+        pipelined = config.collection == "pipelined"
+        if pipelined == isinstance(env, EnvBase):
+            wanted = "a picklable callable that builds the env (in the worker process)" if pipelined else "an env"
+            raise ValueError(f"DDPGTrainer: collection={config.collection!r} needs env to be {wanted}; got {env!r}")
+        self.env_fn, self.env = (env, None) if pipelined else (None, env)
+        self.agent, self.buffer, self.config = agent, buffer, config
         self.store_keys = None if store_keys is None else tuple(store_keys)
         self.run_dir = Path(run_dir)
         self.checkpoint_path = self.run_dir / "checkpoints" / CHECKPOINT_NAME
@@ -98,31 +113,30 @@ class DDPGTrainer:
         self.history: list[dict] = []
 
     # --- checkpoints ----------------------------------------------------------------------------------------
-    def _state(self, collector: Collector) -> dict:
-        plant_rng = getattr(_plant(self.env), "rng", None)
+    def _state(self, collector: Collector | PipelinedCollector) -> dict:
+        pipelined = isinstance(collector, PipelinedCollector)
         return {
             "agent": self.agent.state_dict(),
             "buffer": self.buffer.state_dict(),
             "rng": rng_state(),
-            "plant_rng": plant_rng.get_state() if plant_rng is not None else None,
-            "carrier": collector._carrier.clone(),  # the collector's in-flight tensordict (torchrl 0.14)
+            "collector": collector.state_dict() if pipelined else env_state(collector, self.env),
             "frames": self.frames,
             "dropped": self.dropped,
             "wall_time": self.wall_time,
             "history": self.history,
         }
 
-    def save(self, collector: Collector) -> Path:
+    def save(self, collector: Collector | PipelinedCollector) -> Path:
         return checkpoint.save_atomic(self._state(collector), self.checkpoint_path)
 
-    def _restore(self, state: dict, collector: Collector) -> None:
+    def _restore(self, state: dict, collector: Collector | PipelinedCollector) -> None:
         self.agent.load_state_dict(state["agent"])
         self.buffer.load_state_dict(state["buffer"])
         set_rng_state(state["rng"])
-        plant_rng = getattr(_plant(self.env), "rng", None)
-        if plant_rng is not None and state["plant_rng"] is not None:
-            plant_rng.set_state(state["plant_rng"])
-        collector._carrier.update(state["carrier"])
+        if isinstance(collector, PipelinedCollector):
+            collector.load_state_dict(state["collector"])
+        else:
+            restore_env_state(collector, self.env, state["collector"])
         self.frames, self.dropped = int(state["frames"]), int(state["dropped"])
         self.wall_time, self.history = float(state["wall_time"]), list(state["history"])
 
@@ -137,14 +151,7 @@ class DDPGTrainer:
             self.agent.load_state_dict(saved["agent"])
             self.frames, self.history = done_frames, list(saved["history"])
             return self.summary()
-        collector = Collector(
-            self.env,
-            self.agent.exploration_policy,
-            frames_per_batch=cfg.frames_per_batch,
-            total_frames=remaining,
-            init_random_frames=max(0, cfg.init_random_frames - done_frames),
-            auto_register_policy_transforms=False,
-        )
+        collector = self._collector(remaining, max(0, cfg.init_random_frames - done_frames))
         if saved:
             self._restore(saved, collector)
             log.info("resumed from %s at %d frames", self.checkpoint_path, self.frames)
@@ -171,6 +178,15 @@ class DDPGTrainer:
             bar.close()
             collector.shutdown()
         return self.summary()
+
+    def _collector(self, frames: int, random_frames: int) -> Collector | PipelinedCollector:
+        kwargs = {"frames_per_batch": self.config.frames_per_batch, "total_frames": frames,
+                  "init_random_frames": random_frames}
+        if self.env_fn is not None:
+            # the worker's generators descend from this run's seed; a resume restores them from the checkpoint
+            return PipelinedCollector(self.env_fn, self.agent.exploration_policy, seed=torch.initial_seed() + 1,
+                                      **kwargs)
+        return Collector(self.env, self.agent.exploration_policy, auto_register_policy_transforms=False, **kwargs)
 
     def _next_checkpoint(self) -> int | None:
         every = self.config.checkpoint_every

@@ -3,6 +3,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import SoftUpdate
 
 from esdrl.training.ddpg import DDPGAgent, DDPGConfig
 from esdrl.training.networks import NetworkConfig
@@ -51,6 +52,25 @@ def test_targets_move_by_tau():
         expected = 0.9 * before_target[key] + 0.1 * online[key]
         assert torch.allclose(target[key], expected, atol=1e-6), key
     assert agent.updates == 1
+
+
+def test_fused_soft_update_matches_torchrl_soft_update_after_a_state_is_loaded():
+    trained = make_agent(tau=0.1)
+    for _ in range(3):
+        trained.update(fixed_batch(seed=1))
+    fused, reference = make_agent(tau=0.1), make_agent(tau=0.1)
+    reference.target_updater = SoftUpdate(reference.loss, tau=0.1)
+    for agent in (fused, reference):
+        agent.load_state_dict(trained.state_dict())  # in place: the fused updater's tensor lists must still alias
+        for _ in range(2):
+            agent.update(fixed_batch(seed=2))
+    for name in ("target_actor_network_params", "target_value_network_params"):
+        got, want = getattr(fused.loss, name), getattr(reference.loss, name)
+        before = getattr(trained.loss, name)
+        for key in want.keys(True, True):
+            assert torch.allclose(got[key], want[key], atol=1e-7), (name, key)
+            if got[key].is_floating_point() and key[-1] in ("weight", "bias"):
+                assert not torch.allclose(want[key], before[key]), (name, key)  # the targets did move
 
 
 def test_actor_output_within_bounds_and_noise_only_when_exploring():

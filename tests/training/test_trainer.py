@@ -1,3 +1,5 @@
+import functools
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -82,3 +84,41 @@ def test_buffer_keeps_only_the_keys_it_is_told(tmp_path):
     stored = stored_after_one_batch(tmp_path, data, lambda agent: (*agent.loss.in_keys, keys.SEGMENT_END))
     stored = set(stored.keys(True, True)) - {"index"}  # the buffer's own bookkeeping
     assert stored == {"observation", ("next", "observation"), ("next", "reward"), ("next", "done"), keys.SEGMENT_END}
+
+
+def train_pipelined(run_dir, total, resume=False):
+    seed_everything(0)
+    env_fn = functools.partial(ScalarTVEnv, batch_size=2, seed=0, max_steps=15)
+    cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=30, updates_per_batch=3,
+                      checkpoint_every=40, progress=False, collection="pipelined")
+    return train_agent(env_fn, AGENT, BUFFER, cfg, run_dir, resume=resume)
+
+
+def actions_of(agent):
+    x = torch.linspace(-1, 1, 7)[:, None]
+    return agent.actor(TensorDict({"observation": x}, [7]))["action"]
+
+
+def test_pipelined_collection_is_deterministic_and_resumes_exactly(tmp_path):
+    full, full_summary = train_pipelined(tmp_path / "full", total=100)
+    again, again_summary = train_pipelined(tmp_path / "again", total=100)
+    assert again_summary == full_summary and torch.equal(actions_of(again), actions_of(full))
+    train_pipelined(tmp_path / "cut", total=60)  # "killed" at 60 frames, then resumed to 100
+    resumed, resumed_summary = train_pipelined(tmp_path / "cut", total=100, resume=True)
+    assert resumed_summary == full_summary
+    assert torch.equal(actions_of(resumed), actions_of(full))
+    assert full_summary["frames"] == 100 and full.updates == 3 * 4  # updates after the 30 random frames
+
+
+@pytest.mark.parametrize("collection, env", [("pipelined", "instance"), ("sync", "factory")])
+def test_collection_and_env_kind_must_match(tmp_path, collection, env):
+    plant = ScalarTVEnv(batch_size=2, seed=0)
+    agent = DDPGAgent(torch.Size([1]), plant.action_spec_unbatched, AGENT)
+    given = plant if env == "instance" else functools.partial(ScalarTVEnv, batch_size=2)
+    with pytest.raises(ValueError, match=f"collection='{collection}'"):
+        DDPGTrainer(given, agent, make_replay_buffer(BUFFER, 4), TrainConfig(collection=collection), tmp_path)
+
+
+def test_unknown_collection_is_rejected():
+    with pytest.raises(ValueError, match="collection='async'"):
+        TrainConfig(collection="async")
