@@ -38,7 +38,12 @@ def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
     return EXPERIMENTS[name](cfg, run_dir)
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+"""The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
+would otherwise make Hydra look for a Python package ``conf``."""
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     result = run_experiment(cfg, run_dir)
