@@ -26,6 +26,7 @@ train:
   init_random_frames: 5000
   updates_per_batch: null   # one update per env step
   checkpoint_every: 10000
+  collection: pipelined   # sims stepped in a worker process one batch ahead (the shipped actor: sync)
   progress: ${progress}
 eval:
   episodes: 100

@@ -50,12 +50,13 @@ def test_tiny_training_writes_checkpoint_metrics_and_a_loadable_actor(tmp_path):
     assert again == saved["metrics"]
 
 
-def test_tiny_training_with_hindsight_relabelling(tmp_path):
+@pytest.mark.parametrize("collection", ["sync", "pipelined"])  # pipelined: the env factory travels to a worker
+def test_tiny_training_with_hindsight_relabelling(tmp_path, collection):
     cfg = compose_cfg([
         "agent.network.width=16", "agent.network.depth=1", "buffer.size=2000", "buffer.her_ratio=0.8",
         "logging.backend=none", "experiment.train.total_frames=200", "experiment.train.frames_per_batch=50",
         "experiment.train.init_random_frames=100", "experiment.eval.episodes=2", "experiment.eval.steps=5",
-        "experiment.obs_norm_frames=200",
+        "experiment.obs_norm_frames=200", f"experiment.train.collection={collection}",
     ])
     result = run_experiment(cfg, tmp_path)
     assert result["train"]["frames"] == 200 and result["train"]["updates"] == 100
