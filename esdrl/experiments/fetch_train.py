@@ -19,11 +19,11 @@ success rate (d2 < 0.05 m at the last step, FetchPush's ``is_success``) — writ
 
 from __future__ import annotations
 
-import functools
-
 import dataclasses
+import functools
 import json
 import logging
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -182,6 +182,18 @@ def git_commit() -> str:
         return "unknown"
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere). Evaluations are bit-exact on
+    one CPU model, but another one's matrix kernels round differently and the chaotic contact dynamics amplify it."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     """DDPG on the stationary goal as ``train_exp`` (a fetch_train experiment config) says, with ``cfg``'s plant,
     agent, buffer and logging, into ``run_dir`` (checkpoints under ``run_dir/checkpoints``).
@@ -236,11 +248,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:
-    """``manifest.json`` beside the shipped actor: command, config, commit, seed, steps, wall time, metrics and
-    ``experiment.ship_note``."""
+    """``manifest.json`` beside the shipped actor: command, config, commit, the CPU that measured the metrics, seed,
+    steps, wall time, metrics and ``experiment.ship_note``."""
     manifest = {
         "command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]),
         "git_commit": git_commit(),
+        "cpu": cpu_model(),
         "seed": int(cfg.experiment.seed),
         "frames": int(summary["frames"]),
         "updates": int(summary["updates"]),

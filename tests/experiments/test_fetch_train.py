@@ -10,7 +10,7 @@ from tensordict import TensorDict
 
 from esdrl import keys
 from esdrl.cli import run_experiment
-from esdrl.experiments.fetch_train import ACTOR_FILE, MANIFEST_FILE, evaluate_stationary, load_actor
+from esdrl.experiments.fetch_train import ACTOR_FILE, MANIFEST_FILE, cpu_model, evaluate_stationary, load_actor
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "checkpoints" / "fetch"
@@ -40,6 +40,7 @@ def test_tiny_training_writes_checkpoint_metrics_and_a_loadable_actor(tmp_path):
         assert 0.0 <= saved["metrics"][rate] <= 1.0
     manifest = json.loads((ship / MANIFEST_FILE).read_text())
     assert manifest["frames"] == 300 and manifest["seed"] == 0 and manifest["wall_time_s"] > 0
+    assert manifest["cpu"] == cpu_model()
     assert manifest["config"]["agent"]["network"] == {"width": 16, "depth": 1, "layer_norm": True, "hidden_dtype": "float32"}
     assert manifest["metrics_stationary_goal"] == saved["metrics"]
     actor = load_actor(ship / ACTOR_FILE, out_key=keys.ACTION)
@@ -75,10 +76,21 @@ def test_shipped_actor_evaluates_deterministically_and_reproduces_its_manifest()
     first = evaluate_stationary(plant, actor, 4, 25, seed=7)
     second = evaluate_stationary(plant, actor, 4, 25, seed=7)
     assert first == second
-    # the stationary-goal numbers in the manifest come back from the shipped weights alone
+    # the stationary-goal numbers in the manifest come back from the shipped weights alone: exactly on the CPU model
+    # that measured them; on another one the matrix kernels round differently and the contact dynamics amplify it
+    # (seen: reach 0.845 vs 0.85 of 200 episodes), so there within a few episodes' worth
     ev = manifest["config"]["experiment"]["eval"]
-    assert evaluate_stationary(plant, actor, ev["episodes"], ev["steps"], ev["seed"]) == manifest["metrics_stationary_goal"]
-    assert manifest["metrics_stationary_goal"]["reach_rate"] >= 0.8  # the issue's bar for the shipped actor
+    again = evaluate_stationary(plant, actor, ev["episodes"], ev["steps"], ev["seed"])
+    shipped = manifest["metrics_stationary_goal"]
+    if manifest.get("cpu") == cpu_model():
+        assert again == shipped
+    else:
+        assert again["episodes"] == shipped["episodes"] and again["steps"] == shipped["steps"]
+        for rate in ("reach_rate", "success_rate", "success_any_rate"):
+            assert again[rate] == pytest.approx(shipped[rate], abs=0.03), rate
+        for distance in ("final_d1_mean", "final_d2_mean"):
+            assert again[distance] == pytest.approx(shipped[distance], abs=0.02), distance
+    assert min(shipped["reach_rate"], again["reach_rate"]) >= 0.8  # the issue's bar for the shipped actor
 
 
 @pytest.mark.parametrize("d1_weight,success_bonus,expected", [(1.0, False, [-0.3, -0.4]), (3.0, False, [-0.5, -1.2]),
