@@ -18,6 +18,8 @@ ratio to SB3's median. Usage::
 import argparse
 import functools
 import itertools
+import logging
+import os
 import statistics
 import tempfile
 import time
@@ -25,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
+os.environ.setdefault("RL_WARNINGS", "False")  # torchrl's per-call warnings would bury the table
 
 from esdrl.plants.fetch.env import GYM_ID, make_fetch_env
 from esdrl.training.ddpg import DDPGConfig
@@ -127,6 +131,7 @@ def main() -> None:
     parser.add_argument("--collections", nargs="+", choices=["sync", "pipelined"], default=["sync", "pipelined"])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # one storage-initialised line per row otherwise
     print(f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, "
           f"{args.threads} torch thread(s), {args.sims} sims per env in our rows")
     rows = {

@@ -130,10 +130,15 @@ class PipelinedCollector:
         self._pipe.send((message, payload))
 
     def _receive(self, expect: str):
-        while not self._pipe.poll(POLL_SECONDS):
-            if not self._process.is_alive():
-                raise RuntimeError(f"PipelinedCollector: the worker died (exit code {self._process.exitcode})")
-        kind, payload = self._pipe.recv()
+        try:
+            while not self._pipe.poll(POLL_SECONDS):
+                if not self._process.is_alive():
+                    raise EOFError
+            kind, payload = self._pipe.recv()
+        except (EOFError, ConnectionError):  # killed, or exited without a word (e.g. os._exit in the env)
+            self._in_flight = False
+            self._process.join(timeout=10)
+            raise RuntimeError(f"PipelinedCollector: the worker died (exit code {self._process.exitcode})") from None
         if kind == "error":
             self._in_flight = False
             self._process.join(timeout=10)  # it has returned

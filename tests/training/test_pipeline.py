@@ -1,4 +1,5 @@
 import functools
+import os
 
 import pytest
 import torch
@@ -54,6 +55,17 @@ def broken_env():
 def test_a_failing_worker_raises_with_its_traceback():
     collector = PipelinedCollector(broken_env, constant_policy(), frames_per_batch=10, total_frames=10)
     with pytest.raises(RuntimeError, match="no such plant"):
+        next(iter(collector))
+    collector.shutdown()
+
+
+def dying_env():
+    os._exit(3)
+
+
+def test_a_worker_that_dies_without_a_word_is_reported_with_its_exit_code():
+    collector = PipelinedCollector(dying_env, constant_policy(), frames_per_batch=10, total_frames=10)
+    with pytest.raises(RuntimeError, match="worker died \\(exit code 3\\)"):
         next(iter(collector))
     collector.shutdown()
 
