@@ -3,4 +3,8 @@
 Layers (imports point down only): experiments -> training / control -> transforms -> plants.
 """
 
+from esdrl.optional_modules import mark_missing
+
 __version__ = "0.1.0"
+
+mark_missing()
