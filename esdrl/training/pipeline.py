@@ -197,8 +197,8 @@ class PipelinedCollector:
                 if self._in_flight:
                     self._receive("batch")
                 self._call("close", expect="closed")
-        except (EOFError, OSError):
-            pass  # the worker is gone already; nothing to close
+        except (RuntimeError, OSError):
+            pass  # the worker is gone already (died or failed, see _receive); nothing to close
         finally:
             self._process.join(timeout=10)
             if self._process.is_alive():

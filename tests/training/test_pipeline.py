@@ -70,6 +70,14 @@ def test_a_worker_that_dies_without_a_word_is_reported_with_its_exit_code():
     collector.shutdown()
 
 
+def test_shutdown_after_the_worker_was_killed_mid_batch_is_quiet():
+    collector = PipelinedCollector(ENV_FN, constant_policy(), frames_per_batch=10, total_frames=30, seed=0)
+    next(iter(collector))  # the next batch is now in flight
+    collector._process.kill()
+    collector.shutdown()
+    assert collector._process is None
+
+
 def test_a_checkpoint_holds_the_batch_collected_ahead():
     collector = PipelinedCollector(ENV_FN, constant_policy(), frames_per_batch=10, total_frames=30, seed=0)
     try:
