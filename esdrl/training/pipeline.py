@@ -33,20 +33,26 @@ def plant_of(env: EnvBase) -> EnvBase:
 
 def env_state(collector: Collector, env: EnvBase) -> dict:
     """What a collector's next batch depends on besides the policy and the process's RNGs: its in-flight
-    tensordict and the plant's own generator (if it has one)."""
-    plant_rng = getattr(plant_of(env), "rng", None)
+    tensordict, the plant's own generator (``rng``, if it has one) and whatever state the plant keeps outside the
+    tensordict (``plant_state()``, if it has one — e.g. MuJoCo's)."""
+    plant = plant_of(env)
+    plant_rng = getattr(plant, "rng", None)
     return {
         "carrier": collector._carrier.clone(),  # the collector's in-flight tensordict (torchrl 0.14)
         "plant_rng": plant_rng.get_state() if plant_rng is not None else None,
+        "plant": plant.plant_state() if hasattr(plant, "plant_state") else None,
     }
 
 
 def restore_env_state(collector: Collector, env: EnvBase, state: dict) -> None:
-    """Inverse of :func:`env_state` (a MuJoCo plant restarts its interrupted episodes)."""
+    """Inverse of :func:`env_state`."""
     collector._carrier.update(state["carrier"])
-    plant_rng = getattr(plant_of(env), "rng", None)
+    plant = plant_of(env)
+    plant_rng = getattr(plant, "rng", None)
     if plant_rng is not None and state["plant_rng"] is not None:
         plant_rng.set_state(state["plant_rng"])
+    if state.get("plant") is not None:
+        plant.load_plant_state(state["plant"])
 
 
 def _serve(pipe, env_fn: Callable[[], EnvBase], policy: TensorDictModuleBase, collector_kwargs: dict, seed: int):

@@ -2,8 +2,8 @@
 
 A checkpoint holds everything the next batch depends on — actor, critic, targets, optimisers, exploration
 noise, the replay buffer (contents and write position), every RNG, the counters, and the collector's
-in-flight tensordict — so a killed run resumed with ``resume=True`` continues exactly as if uninterrupted
-(for plants whose state lives in the tensordict; a MuJoCo plant restarts its interrupted episodes).
+in-flight tensordict, and the plant's state outside it (its ``rng``; ``plant_state()``, e.g. FetchPush's MuJoCo
+state) — so a killed run resumed with ``resume=True`` continues exactly as if uninterrupted.
 
 ``TrainConfig.collection``: ``"sync"`` steps the env between updates in this process (TorchRL ``Collector``);
 ``"pipelined"`` steps it in a worker process one batch ahead (:class:`~esdrl.training.pipeline.PipelinedCollector`),

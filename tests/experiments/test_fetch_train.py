@@ -63,6 +63,25 @@ def test_tiny_training_with_hindsight_relabelling(tmp_path, collection):
     assert result["train"]["frames"] == 200 and result["train"]["updates"] == 100
 
 
+@pytest.mark.parametrize("collection", ["sync", "pipelined"])
+def test_a_resumed_run_matches_the_uninterrupted_one(tmp_path, collection):
+    """The MuJoCo state, the sims' generators and goals travel in the checkpoint (FetchPushEnv.plant_state)."""
+    def run(folder, frames, resume=False):
+        cfg = compose_cfg([
+            "agent.network.width=16", "agent.network.depth=1", "buffer.size=2000", "logging.backend=none",
+            f"experiment.train.total_frames={frames}", "experiment.train.frames_per_batch=40",
+            "experiment.train.init_random_frames=40", "experiment.train.checkpoint_every=80",
+            "experiment.eval.episodes=2", "experiment.eval.steps=5", "experiment.obs_norm_frames=100",
+            "experiment.episode_steps=30", f"experiment.train.collection={collection}", f"resume={resume}",
+        ])
+        return run_experiment(cfg, tmp_path / folder)
+
+    full = run("full", 160)
+    run("cut", 80)  # "killed" after its checkpoint at 80 frames
+    resumed = run("cut", 160, resume=True)
+    assert resumed["train"] == full["train"] and resumed["metrics"] == full["metrics"]
+
+
 def test_missing_actor_file_names_the_path(tmp_path):
     with pytest.raises(ValueError, match="nothing.pt"):
         load_actor(tmp_path / "nothing.pt")

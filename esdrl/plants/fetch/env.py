@@ -210,6 +210,37 @@ class FetchPushEnv(EnvBase):
         )
         return out, terms
 
+    def plant_state(self) -> dict:
+        """What the sims' next steps depend on beyond the tensordict: MuJoCo's integration state (positions,
+        velocities, mocap targets, warm start, time), each sim's generator and goal, and the step counters — so a
+        checkpointed run resumes bit for bit (:func:`esdrl.training.pipeline.env_state`)."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        physics = []
+        for sim in self.sims:
+            state = np.empty(mujoco.mj_stateSize(sim.model, spec))
+            mujoco.mj_getState(sim.model, sim.data, state, spec)
+            physics.append(state)
+        return {
+            "physics": physics,
+            "np_random": [sim.np_random.bit_generator.state for sim in self.sims],
+            "goal": [sim.goal.copy() for sim in self.sims],
+            "counters": (self._step_count.copy(), self._touched.copy(), self._status.copy()),
+        }
+
+    def load_plant_state(self, state: dict) -> None:
+        """Inverse of :meth:`plant_state` (same number of sims)."""
+        if len(state["physics"]) != len(self.sims):
+            raise ValueError(f"FetchPushEnv.load_plant_state: the state holds {len(state['physics'])} sims; "
+                             f"this env has num_envs={len(self.sims)}")
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        for sim, physics, generator, goal in zip(self.sims, state["physics"], state["np_random"], state["goal"]):
+            mujoco.mj_setState(sim.model, sim.data, physics, spec)
+            mujoco.mj_forward(sim.model, sim.data)  # derived quantities (site positions) for the next observation
+            sim.np_random.bit_generator.state = generator
+            sim.goal = goal.copy()
+        for mine, saved in zip((self._step_count, self._touched, self._status), state["counters"]):
+            mine[:] = saved
+
     def close(self, *, raise_if_closed: bool = True) -> None:
         for sim in self.sims:
             sim.close()

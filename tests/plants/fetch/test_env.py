@@ -5,7 +5,7 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs, step_mdp
 
-from esdrl.plants.fetch.env import GOAL_SLICE, GYM_ID, FetchPushEnv, env_seeds, make_fetch_env, table_top_bounds
+from esdrl.plants.fetch.env import CONTACT_KEY, GOAL_SLICE, GYM_ID, FetchPushEnv, env_seeds, make_fetch_env, table_top_bounds
 
 N = 3
 
@@ -184,3 +184,30 @@ def test_make_fetch_env_rejects_bad_layout(kwargs, field):
 def test_constructor_rejects_bad_sizes(kwargs, field):
     with pytest.raises(ValueError, match=field):
         FetchPushEnv(**kwargs)
+
+
+def test_plant_state_carries_a_run_on_in_another_env_bit_for_bit():
+    first, second = FetchPushEnv(2, max_steps=10, seed=3), FetchPushEnv(2, max_steps=10, seed=99)
+    generator = torch.Generator().manual_seed(0)
+
+    def act(td):
+        td["action"] = torch.rand(2, 4, generator=generator) * 2 - 1
+        return td
+
+    td = first.reset()
+    for _ in range(7):
+        _, td = first.step_and_maybe_reset(act(td))
+    second.reset()
+    second.load_plant_state(first.plant_state())
+    other = td.clone()
+    for _ in range(12):  # past the step limit: the resets draw from the carried-over generators
+        out, td = first.step_and_maybe_reset(act(td))
+        other["action"] = td["action"].clone()
+        out_other, other = second.step_and_maybe_reset(other)
+        assert torch.equal(out["next", "observation"], out_other["next", "observation"])
+        assert torch.equal(out["next", *CONTACT_KEY], out_other["next", *CONTACT_KEY])
+
+
+def test_plant_state_of_another_size_is_rejected():
+    with pytest.raises(ValueError, match="num_envs=1"):
+        FetchPushEnv(1).load_plant_state(FetchPushEnv(2).plant_state())
