@@ -201,20 +201,26 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     With ``train_exp.obs_norm_frames`` > 0 the agent sees s_t normalised by :func:`observation_stats` (recomputed
     identically on resume). Returns the agent, the trainer's summary and that normalisation (``None`` if off).
     """
+    train_cfg = OmegaConf.to_object(train_exp.train)
+    if train_cfg.collection == "pipelined" and int(cfg.plant.get("num_workers", 1)) > 1:
+        raise ValueError(f"fetch_train: plant.num_workers={cfg.plant.num_workers} is invalid with "
+                         "train.collection=pipelined (its worker process cannot start a ParallelEnv's); allowed: "
+                         "plant.num_workers=1, or train.collection=sync")
     norm = observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
     seed_everything(int(train_exp.seed))
     env_fn = functools.partial(training_env, cfg.plant, train_exp, norm)
     logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
     loc, scale = (norm.loc, norm.scale) if norm is not None else (None, None)
     relabelling = fetch_goal_relabelling(loc, scale, train_exp.d1_weight, bool(train_exp.success_bonus))
-    train_cfg = OmegaConf.to_object(train_exp.train)
     env = env_fn if train_cfg.collection == "pipelined" else env_fn()
-    agent, summary = train_agent(
-        env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
-        run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,
-    )
-    if env is not env_fn:
-        env.close()
+    try:
+        agent, summary = train_agent(
+            env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
+            run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,
+        )
+    finally:
+        if env is not env_fn:
+            env.close()
     return agent, summary, norm
 
 

@@ -138,7 +138,7 @@ class PipelinedCollector:
     def _receive(self, expect: str):
         try:
             while not self._pipe.poll(POLL_SECONDS):
-                if not self._process.is_alive():
+                if not self._process.is_alive() and not self._pipe.poll(0):  # (a last word is read first)
                     raise EOFError
             kind, payload = self._pipe.recv()
         except (EOFError, ConnectionError):  # killed, or exited without a word (e.g. os._exit in the env)

@@ -137,29 +137,44 @@ class DDPGTrainer:
             collector.load_state_dict(state["collector"])
         else:
             restore_env_state(collector, self.env, state["collector"])
+        self._restore_counters(state)
+
+    def _restore_counters(self, state: dict) -> None:
         self.frames, self.dropped = int(state["frames"]), int(state["dropped"])
         self.wall_time, self.history = float(state["wall_time"]), list(state["history"])
+
+    def _check_collection(self, state: dict) -> None:
+        """A checkpoint resumes only under the collection that wrote it (their collector states differ)."""
+        written_by = "pipelined" if "ahead" in state["collector"] else "sync"
+        if written_by != self.config.collection:
+            raise ValueError(
+                f"DDPGTrainer: cannot resume {self.checkpoint_path} with collection={self.config.collection!r}: it "
+                f"was written with collection={written_by!r}; allowed: resume with train.collection={written_by}"
+            )
 
     # --- loop -----------------------------------------------------------------------------------------------
     def train(self, resume: bool = False) -> dict:
         """Run until ``total_frames``; with ``resume`` continue from the last checkpoint if there is one."""
         cfg = self.config
         saved = checkpoint.load(self.checkpoint_path) if resume and self.checkpoint_path.exists() else None
+        if saved:
+            self._check_collection(saved)
         done_frames = int(saved["frames"]) if saved else 0
         remaining = cfg.total_frames - done_frames
         if remaining <= 0:
             self.agent.load_state_dict(saved["agent"])
-            self.frames, self.history = done_frames, list(saved["history"])
+            self._restore_counters(saved)
             return self.summary()
         collector = self._collector(remaining, max(0, cfg.init_random_frames - done_frames))
-        if saved:
-            self._restore(saved, collector)
-            log.info("resumed from %s at %d frames", self.checkpoint_path, self.frames)
         updates = cfg.updates_per_batch if cfg.updates_per_batch is not None else cfg.frames_per_batch
-        next_checkpoint = self._next_checkpoint()
-        bar = tqdm(total=cfg.total_frames, initial=self.frames, disable=not cfg.progress, desc="DDPG", unit="step")
-        start = time.perf_counter()  # wall time counts collection and updates alike
+        bar = tqdm(total=cfg.total_frames, initial=done_frames, disable=not cfg.progress, desc="DDPG", unit="step")
         try:
+            if saved:
+                self._restore(saved, collector)
+                log.info("resumed from %s at %d frames", self.checkpoint_path, self.frames)
+            next_checkpoint = self._next_checkpoint()
+            saved_at = self.frames if saved else None
+            start = time.perf_counter()  # wall time counts collection and updates alike
             for data in collector:
                 self._store(data)
                 losses = [self.agent.update(self.buffer.sample()) for _ in range(updates)] if (
@@ -172,8 +187,9 @@ class DDPGTrainer:
                 bar.update(data.numel())
                 if next_checkpoint is not None and self.frames >= next_checkpoint:
                     self.save(collector)
-                    next_checkpoint = self._next_checkpoint()
-            self.save(collector)
+                    saved_at, next_checkpoint = self.frames, self._next_checkpoint()
+            if saved_at != self.frames:
+                self.save(collector)
         finally:
             bar.close()
             collector.shutdown()

@@ -82,6 +82,12 @@ def test_a_resumed_run_matches_the_uninterrupted_one(tmp_path, collection):
     assert resumed["train"] == full["train"] and resumed["metrics"] == full["metrics"]
 
 
+def test_pipelined_collection_with_a_parallel_env_is_rejected_by_name(tmp_path):
+    cfg = compose_cfg(["plant.num_workers=2", "experiment.train.collection=pipelined", "logging.backend=none"])
+    with pytest.raises(ValueError, match="plant.num_workers=2 is invalid with train.collection=pipelined"):
+        run_experiment(cfg, tmp_path)
+
+
 def test_missing_actor_file_names_the_path(tmp_path):
     with pytest.raises(ValueError, match="nothing.pt"):
         load_actor(tmp_path / "nothing.pt")

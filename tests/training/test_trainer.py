@@ -122,3 +122,27 @@ def test_collection_and_env_kind_must_match(tmp_path, collection, env):
 def test_unknown_collection_is_rejected():
     with pytest.raises(ValueError, match="collection='async'"):
         TrainConfig(collection="async")
+
+
+@pytest.mark.parametrize("first, then", [("sync", "pipelined"), ("pipelined", "sync")])
+def test_resuming_under_the_other_collection_names_both(tmp_path, first, then):
+    env_fn = functools.partial(ScalarTVEnv, batch_size=2, seed=0, max_steps=15)
+
+    def run(collection, resume):
+        cfg = TrainConfig(total_frames=40 if not resume else 80, frames_per_batch=20, init_random_frames=20,
+                          updates_per_batch=1, checkpoint_every=0, progress=False, collection=collection)
+        return train_agent(env_fn if collection == "pipelined" else env_fn(), AGENT, BUFFER, cfg, tmp_path,
+                           resume=resume)
+
+    run(first, resume=False)
+    with pytest.raises(ValueError, match=f"collection='{then}'.*written with collection='{first}'"):
+        run(then, resume=True)
+
+
+def test_a_finished_run_resumed_reports_its_dropped_transitions(tmp_path):
+    _, summary = train(tmp_path, total=40)
+    state = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
+    state["dropped"] = 5  # as if 5 non-finite transitions had been masked
+    torch.save(state, tmp_path / "checkpoints" / "last.pt")
+    _, again = train(tmp_path, total=40, resume=True)
+    assert again["dropped"] == 5 and again["frames"] == summary["frames"]
