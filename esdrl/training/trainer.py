@@ -24,6 +24,7 @@ from tensordict.utils import NestedKey
 from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
+from torchrl.record.loggers.csv import CSVExperiment
 from tqdm.auto import tqdm
 
 from esdrl import keys
@@ -65,6 +66,21 @@ class TrainConfig:
 
 
 COLLECTIONS = ("sync", "pipelined")
+
+
+def rewind_csv_curves(logger, frames: int) -> None:
+    """Drop the rows past ``frames`` from a TorchRL ``CSVLogger``'s curves: a killed run logged them after its last
+    checkpoint, and the run resumed from that checkpoint logs those steps again (the logger appends)."""
+    experiment = getattr(logger, "experiment", None)
+    if not isinstance(experiment, CSVExperiment):
+        return
+    for path in sorted((Path(experiment.log_dir) / "scalars").glob("*.csv")):
+        if str(path) in experiment.files:  # already appended to by this logger: nothing stale in it
+            continue
+        rows = path.read_text().splitlines()
+        kept = [row for row in rows if int(float(row.split(",", 1)[0])) <= frames]
+        if len(kept) < len(rows):
+            checkpoint.write_text_atomic(path, "".join(f"{row}\n" for row in kept))
 
 
 def valid_transitions(data: TensorDictBase) -> torch.Tensor:
@@ -171,6 +187,7 @@ class DDPGTrainer:
         try:
             if saved:
                 self._restore(saved, collector)
+                rewind_csv_curves(self.logger, self.frames)
                 log.info("resumed from %s at %d frames", self.checkpoint_path, self.frames)
             next_checkpoint = self._next_checkpoint()
             saved_at = self.frames if saved else None

@@ -26,3 +26,10 @@ def test_failed_write_keeps_previous_checkpoint(tmp_path):
         checkpoint.save_atomic({"v": Unpicklable()}, path)
     assert checkpoint.load(path) == {"v": 1}
     assert os.listdir(tmp_path) == ["last.pt"]
+
+
+def test_text_is_replaced_atomically(tmp_path):
+    path = tmp_path / "curve.csv"
+    path.write_text("20,1.0\n60,2.0\n")
+    checkpoint.write_text_atomic(path, "20,1.0\n")
+    assert path.read_text() == "20,1.0\n" and os.listdir(tmp_path) == ["curve.csv"]

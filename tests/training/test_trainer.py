@@ -146,3 +146,23 @@ def test_a_finished_run_resumed_reports_its_dropped_transitions(tmp_path):
     torch.save(state, tmp_path / "checkpoints" / "last.pt")
     _, again = train(tmp_path, total=40, resume=True)
     assert again["dropped"] == 5 and again["frames"] == summary["frames"]
+
+
+def test_a_resumed_run_drops_the_curve_rows_logged_after_the_checkpoint(tmp_path):
+    from torchrl.record.loggers import CSVLogger
+
+    def run(total, resume):
+        seed_everything(0)
+        cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=1,
+                          checkpoint_every=0, progress=False)
+        logger = CSVLogger(exp_name="curves", log_dir=str(tmp_path))
+        train_agent(ScalarTVEnv(batch_size=2, seed=0, max_steps=15), AGENT, BUFFER, cfg, tmp_path, logger=logger,
+                    resume=resume)
+
+    run(40, resume=False)
+    curve = tmp_path / "curves" / "scalars" / "train_reward.csv"
+    with curve.open("a") as f:
+        f.write("60,-1.0\n")  # logged by a run killed after 60 frames, after its checkpoint at 40
+    run(80, resume=True)
+    steps = [int(row.split(",")[0]) for row in curve.read_text().splitlines()]
+    assert steps == [20, 40, 60, 80]
