@@ -3,11 +3,11 @@
 #
 # What theta is: the action is a displacement command, p(t+1) = p(t) + 0.05 m * a_t. ES in parameter form on
 # the end-effector position, p_i(t+1) = p_i(t) + dt sqrt(alpha omega_i) cos(omega_i t dt - k V) (paper eq. ES), is
-# then exactly the feedback form on the action: a_i(t) = sqrt(alpha omega_i) cos(omega_i t dt - k V) (form:
-# feedback). Parameter form with theta = the displacement itself (form: parameter) makes p the integral of theta:
-# the dither's effect on V lags theta by 90 degrees, the averaged update has no gradient term, and on the moving
-# goal it never touched the block in 4 of 5 episodes (alpha 0.1..2, k 2..30). With the choice below ES alone
-# reaches the block in all 5 episodes within ~100 steps (see the study's contact fraction).
+# then the feedback form on the action, a_i(t) = sqrt(alpha' omega_i) cos(omega_i t dt - k V) (form: feedback),
+# with alpha' = (dt / 0.05 m)^2 alpha = 0.64 alpha. Parameter form with theta = the displacement itself (form:
+# parameter) makes p the integral of theta: the dither's effect on V lags theta by 90 degrees, the averaged update
+# has no gradient term, and on the moving goal it never touched the block in 4 of 5 episodes (alpha 0.1..2, k
+# 2..30). With the choice below ES alone reached the block in all 5 episodes of that trial within ~100 steps.
 defaults:
   - controller_schema
   - _self_

@@ -14,7 +14,10 @@ per-parameter bounds only shortens a step.
 State lives in the tensordict — ``("es", "theta")``, ``("es", "step")`` (the dither clock, in control steps),
 ``("es", "engaged")`` — created on reset by the TensorDictPrimer that :meth:`BoundedES.primer_specs` describes,
 so it survives collectors and partial resets. When ES becomes engaged (β goes to 0, or at the first step of an
-always-ES controller), θ is warm-started from ``init_key`` (the RL action, or the plant's current setting).
+always-ES controller), θ is warm-started from ``init_key`` (the RL action, or the plant's current setting). In the
+feedback form the output is the dither itself and θ is only bookkept: there the warm start is the plant's state —
+ES continues from wherever the RL left the plant (FetchPush: the end effector's position, which integrates the
+displacement command).
 """
 
 from __future__ import annotations
@@ -135,7 +138,8 @@ class BoundedES(TensorDictModuleBase):
     """Bounded ES over a batch of envs (shape ``(*batch, n_params)``).
 
     Reads ``cost_key`` (the plant's objective of the current state), ``beta`` (if present: ES is engaged where
-    β = 0; absent means always engaged) and ``init_key`` (warm start; absent: θ starts at 0); writes
+    β = 0; absent means always engaged) and ``init_key`` (warm start of θ, parameter form; absent: θ starts at 0;
+    the feedback form's output does not depend on θ — see the module docstring); writes
     ``action_es`` and its state under ``("es", ...)``. With ``track_key`` (parameter form), θ(t) is read from the
     plant's applied setting every step, so that a plant which overrides or rejects a setting (the LEBT keeps
     the last feasible one after a failed solve) is followed rather than left behind.

@@ -5,7 +5,8 @@ One chain serves all four controllers of the paper; only the supervisor differs:
     td ─▶ actor ─▶ action_rl ─▶ supervisor ─▶ beta ─▶ BoundedES ─▶ action_es ─▶ Mixer ─▶ action
 
 The supervisor runs before ES so that ES knows, in the same step, whether it is engaged: on every RL → ES
-handoff ES warm-starts θ from ``action_rl`` before taking its first bounded step.
+handoff ES warm-starts θ from ``action_rl`` before taking its first bounded step (parameter form; in the feedback
+form ES simply continues from the plant state the RL reached).
 """
 
 from __future__ import annotations

@@ -48,15 +48,19 @@ def run_closed_loop(
     record: Sequence[NestedKey],
     progress: bool = True,
     desc: str = "rollout",
+    from_reset: Sequence[NestedKey] = (),
 ) -> dict[NestedKey, torch.Tensor]:
     """Run ``steps`` control steps without auto-reset (exploration off) and stack ``record`` keys.
 
     Each recorded key is read from the step's output (``next``) when present there, else from the input (e.g.
-    ``beta``); results have shape ``(*batch, steps, ...)``.
+    ``beta``); results have shape ``(*batch, steps, ...)``. Keys also in ``from_reset`` start with their value at
+    the reset, before the first step: shape ``(*batch, steps + 1, ...)`` (e.g. positions, for path lengths).
     """
     traces: dict[NestedKey, list[torch.Tensor]] = {k: [] for k in record}
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
+        for key in from_reset:
+            traces[key].append(td.get(key).clone())
         for _ in trange(steps, disable=not progress, desc=desc, leave=False):
             td = env.step(policy(td))
             nxt = td.get("next")

@@ -7,9 +7,10 @@ hybrid chain each, differing only in the supervisor — push the block for ``exp
 ``experiment.episodes`` episodes (one batched env; episode i is seeded by ``env_seeds(experiment.seed, n)[i]``):
 
 - RL: β ≡ 1, the actor alone;
-- ES: β ≡ 0, bounded ES in parameter form on the displacement command, maximising V = ("diag", "objective");
-- ES-DRL: β = 1 while c_t = 0, β = 0 while c_t = 1 (eq. fetch_switch), ES warm-started from the RL action at
-  every RL → ES handoff.
+- ES: β ≡ 0, bounded ES maximising V = ("diag", "objective") in parameter form on the end-effector position, i.e.
+  the feedback form on the displacement command (``conf/controller/fetch.yaml`` says why not on the command itself);
+- ES-DRL: β = 1 while c_t = 0, β = 0 while c_t = 1 (eq. fetch_switch); at each RL → ES handoff ES continues from
+  the end-effector position the RL reached (the warm start of that parametrisation).
 
 Writes ``metrics.json`` — per controller, mean ± std over episodes of the fraction of steps with d2 < 0.05 m,
 the time to the first such step, the end-effector path length, the final d2 (and the contact fraction) — and
@@ -44,9 +45,9 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def push_metrics(trace: dict) -> dict[str, torch.Tensor]:
-    """Per episode (rows, traces of shape ``(episodes, T, ...)``): fraction of steps with d2 < 0.05 m, the
-    first such step (1-based; NaN if never), the end-effector path length Σ‖p(t+1) − p(t)‖ [m], the final d2
-    [m] and the fraction of steps in contact."""
+    """Per episode (rows, traces of shape ``(episodes, T, ...)``; the end-effector's ``(episodes, T + 1, 3)``, from
+    the reset): fraction of steps with d2 < 0.05 m, the first such step (1-based; NaN if never), the end-effector
+    path length Σ_{t<T} ‖p(t+1) − p(t)‖ [m], the final d2 [m] and the fraction of steps in contact."""
     d2 = trace[D2_KEY][..., 0].double()
     near = d2 < SUCCESS_DISTANCE
     first = torch.where(near.any(-1), near.double().argmax(-1) + 1.0, torch.tensor(math.nan, dtype=torch.float64))
@@ -72,13 +73,15 @@ def rl_actor(cfg: DictConfig, run_dir: Path):
 
 
 def rollout(cfg: DictConfig, name: str, actor) -> dict:
-    """Controller ``name`` on the moving goal: ``episodes`` sims × ``steps`` steps, recorded keys ``RECORD``."""
+    """Controller ``name`` on the moving goal: ``episodes`` sims × ``steps`` steps, recorded keys ``RECORD``
+    (the end effector and the block from the reset on)."""
     exp = cfg.experiment
     seed_everything(int(exp.seed))
     plant = make_fetch_plant(cfg.plant, exp.episodes, exp.seed, max_steps=exp.steps)
     policy = make_controller(name, cfg.controller, actor)
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
-    trace = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=name)
+    trace = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=name,
+                            from_reset=(GRIP_KEY, BLOCK_KEY))  # paths and start markers from the reset position
     env.close()
     return trace
 

@@ -22,14 +22,14 @@ def compose_cfg(overrides):
 
 def test_push_metrics_by_hand():
     d2 = torch.tensor([[0.2, 0.04, 0.06, 0.01], [0.3, 0.3, 0.3, 0.3]])[..., None]
-    grip = torch.zeros(2, 4, 3)
-    grip[0, :, 0] = torch.tensor([0.0, 0.1, 0.1, 0.4])  # path 0.1 + 0 + 0.3
-    grip[1, :, 1] = torch.tensor([0.0, -0.2, 0.0, 0.0])  # path 0.2 + 0.2
+    grip = torch.zeros(2, 5, 3)  # from the reset: T + 1 positions
+    grip[0, :, 0] = torch.tensor([0.0, 0.1, 0.1, 0.4, 0.4])  # path 0.1 + 0 + 0.3 + 0
+    grip[1, :, 1] = torch.tensor([0.1, 0.0, -0.2, 0.0, 0.0])  # path 0.1 + 0.2 + 0.2 (the first move counts)
     contact = torch.tensor([[False, True, True, False], [False] * 4])[..., None]
     m = push_metrics({D2_KEY: d2, GRIP_KEY: grip, CONTACT_KEY: contact})
     assert m["fraction_d2_below"].tolist() == [0.5, 0.0]
     assert m["steps_to_d2_below"][0] == 2 and math.isnan(m["steps_to_d2_below"][1])
-    assert torch.allclose(m["path_length_m"], torch.tensor([0.4, 0.4], dtype=torch.float64))
+    assert torch.allclose(m["path_length_m"], torch.tensor([0.4, 0.5], dtype=torch.float64))
     assert torch.allclose(m["final_d2_m"], torch.tensor([0.01, 0.3], dtype=torch.float64))
     assert m["contact_fraction"].tolist() == [0.5, 0.0]
 
@@ -42,6 +42,9 @@ def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
     # beta at step t is decided from c_t, the contact flag of the state the step starts from (eq. fetch_switch)
     assert torch.equal(beta[:, 0], torch.ones(3))
     assert torch.equal(beta[:, 1:], 1.0 - contact[:, :-1].float())
+    grip = trace[GRIP_KEY]  # from the reset on: the gripper starts where FetchPush puts it, in every episode
+    assert grip.shape == (3, 61, 3) and trace[CONTACT_KEY].shape == (3, 60, 1)
+    assert torch.allclose(grip[:, 0], grip[:1, 0].expand(3, 3)) and not torch.allclose(grip[:, 0], grip[:, 1])
     again = rollout(cfg, "esdrl", actor)
     assert all(torch.equal(trace[k], again[k]) for k in trace)
     # the goal circles the table-top centre with radius 0.10 m

@@ -1,0 +1,36 @@
+"""Closed-loop evaluation: recorded shapes, values from the reset, input-side keys; the grouped actor's routing."""
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+
+from esdrl import keys
+from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
+from esdrl.plants.scalar import ScalarTVEnv
+
+X = ("plant", "step")
+
+
+class ConstantAction(TensorDictModule):
+    def __init__(self, value: float, out_key=keys.ACTION):
+        net = torch.nn.Linear(1, 1)
+        with torch.no_grad():
+            net.weight.zero_()
+            net.bias.fill_(value)
+        super().__init__(net, in_keys=[keys.OBSERVATION], out_keys=[out_key])
+
+
+def test_traces_are_stacked_per_step_and_from_reset_starts_at_the_reset():
+    env = ScalarTVEnv(batch_size=2, seed=0, max_steps=50)
+    trace = run_closed_loop(env, ConstantAction(0.1), 5, (X, keys.OBSERVATION, keys.ACTION), progress=False,
+                            from_reset=(X,))
+    assert trace[keys.OBSERVATION].shape == (2, 5, 1)
+    assert trace[X][..., 0].tolist() == [[0, 1, 2, 3, 4, 5]] * 2  # the reset's step 0, then after each step
+    assert torch.equal(trace[keys.ACTION], torch.full((2, 5, 1), 0.1))  # read from the input: not in "next"
+
+
+def test_grouped_actor_applies_actor_k_to_group_k():
+    grouped = GroupedActor([ConstantAction(1.0, keys.ACTION_RL), ConstantAction(2.0, keys.ACTION_RL)],
+                           group=torch.tensor([1, 0, 1]))
+    out = grouped(TensorDict({keys.OBSERVATION: torch.zeros(3, 1)}, [3]))
+    assert out[keys.ACTION_RL][:, 0].tolist() == [2.0, 1.0, 2.0]
