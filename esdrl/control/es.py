@@ -48,9 +48,9 @@ def dither_ratios(n: int, spread: str = "linear", r_min: float = 1.0, r_max: flo
 
     ``"linear"`` spreads them evenly over [r_min, r_max], as public bounded-ES implementations do: with
     ~10 samples per period at ω_max the slowest dither is still ≥ 1/1.75 as fast, and distinct ratios
-    keep the averaged cross terms cos(ω_i t)cos(ω_j t), i ≠ j, at zero. ``"sqrt"`` uses r_i = √(p_i)/√(p_0)
-    rescaled into [r_min, r_max] for primes p_i, which are pairwise incommensurate (no ω_i ± ω_j = ω_k
-    resonance), at the price of a less even spread.
+    keep the averaged cross terms cos(ω_i t)cos(ω_j t), i ≠ j, at zero. ``"sqrt"`` maps √(p_i) for the first
+    ``n`` primes p_i affinely onto [r_min, r_max]: an uneven spread whose interior ratios are generically
+    irrational (the end ones are r_min and r_max themselves, so r_n / r_1 = r_max / r_min).
     """
     if n < 1:
         raise ValueError(f"dither_ratios: n={n!r} is invalid; allowed: ≥ 1")
@@ -171,8 +171,8 @@ class BoundedES(TensorDictModuleBase):
         self.register_buffer("omegas", omegas)  # ω_i, float64 so the phase stays exact over long runs
         self.register_buffer("omega_dt", omegas * config.dt)
         self.register_buffer("amplitudes", torch.sqrt(config.alpha * omegas).float())  # √(α ω_i)
-        self.register_buffer("low", _bound(config.low, n, -math.inf))
-        self.register_buffer("high", _bound(config.high, n, math.inf))
+        self.register_buffer("low", _bound("low", config.low, n, -math.inf))
+        self.register_buffer("high", _bound("high", config.high, n, math.inf))
         if (self.low > self.high).any():
             raise ValueError(f"BoundedES: low={config.low!r} > high={config.high!r}; allowed: low ≤ high")
         self.bounded = bool(torch.isfinite(self.low).any() or torch.isfinite(self.high).any())
@@ -255,13 +255,14 @@ class BoundedES(TensorDictModuleBase):
         return beta.reshape(step.shape) < 0.5
 
 
-def _bound(value, n: int, default: float) -> torch.Tensor:
+def _bound(name: str, value, n: int, default: float) -> torch.Tensor:
     if value is None:
         return torch.full((n,), default, dtype=torch.float32)
     tensor = torch.as_tensor(value, dtype=torch.float32)
     if tensor.ndim == 0:
         return tensor.expand(n).clone()
     if tensor.shape != (n,):
-        raise ValueError(f"BoundedES: bound of shape {tuple(tensor.shape)} is invalid; allowed: a scalar or ({n},)")
+        raise ValueError(f"BoundedES: {name} of shape {tuple(tensor.shape)} is invalid; allowed: a scalar or ({n},) "
+                         f"(n_params={n})")
     return tensor
 

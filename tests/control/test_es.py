@@ -155,6 +155,12 @@ def test_bad_config_names_the_field(kwargs, field):
         ESConfig(**{"n_params": 2, **kwargs})
 
 
+@pytest.mark.parametrize("field", ["low", "high"])
+def test_a_bound_of_the_wrong_shape_names_its_field(field):
+    with pytest.raises(ValueError, match=rf"{field} of shape \(3,\) is invalid"):
+        BoundedES(ESConfig(n_params=2, **{field: [0.0, 1.0, 2.0]}))
+
+
 def test_track_key_follows_the_setting_in_force():
     es = BoundedES(ESConfig(n_params=2, dt=0.1, form="parameter"), track_key=("plant", "applied"))
     td = es_state(1, 2, 0.3, theta=torch.full((1, 2), 9.0), engaged=True)
