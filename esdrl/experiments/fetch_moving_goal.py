@@ -77,7 +77,8 @@ def rollout(cfg: DictConfig, name: str, actor) -> dict:
     (the end effector and the block from the reset on)."""
     exp = cfg.experiment
     seed_everything(int(exp.seed))
-    plant = make_fetch_plant(cfg.plant, exp.episodes, exp.seed, max_steps=exp.steps)
+    # one process: the traces' batch is then (episodes,), and episode i is seeded by env_seeds(seed, n)[i]
+    plant = make_fetch_plant(cfg.plant, exp.episodes, exp.seed, max_steps=exp.steps, num_workers=1)
     policy = make_controller(name, cfg.controller, actor)
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
     trace = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=name,
