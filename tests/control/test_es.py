@@ -2,7 +2,7 @@ import math
 
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
@@ -34,6 +34,7 @@ def es_state(n_env, n, cost, theta=None, step=0, engaged=False):
     cost_scale=st.floats(1e-9, 1e9),
     seed=st.integers(0, 2**31 - 1),
 )
+@example(n=20, alpha=1.0, omega=0.0625, k=1.0, dt=1e-5, cost_scale=1.0, seed=0)  # a float32 rounding case CI found
 def test_updates_bounded_for_any_cost(n, alpha, omega, k, dt, cost_scale, seed):
     gen = torch.Generator().manual_seed(seed)
     n_env = 16
@@ -45,7 +46,9 @@ def test_updates_bounded_for_any_cost(n, alpha, omega, k, dt, cost_scale, seed):
         td = es(es_state(n_env, n, costs, theta.clone(), step, engaged=True))
         bound = es.max_step * (1 + 1e-5) + 1e-6
         if form == "parameter":
-            assert ((td[keys.ES_THETA] - theta).abs() <= bound).all()
+            # θ is float32: θ + Δ rounds to θ's grid, so allow one ulp of θ on top (seen: |θ| ≈ 30, Δ ≈ 3e-6)
+            ulp = torch.finfo(torch.float32).eps * theta.abs().clamp_min(1.0)
+            assert ((td[keys.ES_THETA] - theta).abs() <= bound + ulp).all()
             assert torch.equal(td[keys.ACTION_ES], td[keys.ES_THETA])
         else:
             assert (td[keys.ACTION_ES].abs() <= bound).all()
