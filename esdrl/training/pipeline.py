@@ -33,26 +33,26 @@ def plant_of(env: EnvBase) -> EnvBase:
 
 def env_state(collector: Collector, env: EnvBase) -> dict:
     """What a collector's next batch depends on besides the policy and the process's RNGs: its in-flight
-    tensordict, the plant's own generator (``rng``, if it has one) and whatever state the plant keeps outside the
-    tensordict (``plant_state()``, if it has one — e.g. MuJoCo's)."""
+    tensordict and the plant's state outside it — ``plant_state()`` where the plant has one (e.g. FetchPush's
+    MuJoCo state), else the state of its own generator ``rng`` (if it has one)."""
     plant = plant_of(env)
-    plant_rng = getattr(plant, "rng", None)
-    return {
-        "carrier": collector._carrier.clone(),  # the collector's in-flight tensordict (torchrl 0.14)
-        "plant_rng": plant_rng.get_state() if plant_rng is not None else None,
-        "plant": plant.plant_state() if hasattr(plant, "plant_state") else None,
-    }
+    if hasattr(plant, "plant_state"):
+        outside = plant.plant_state()
+    else:
+        outside = plant.rng.get_state() if getattr(plant, "rng", None) is not None else None
+    return {"carrier": collector._carrier.clone(), "plant": outside}  # carrier: in flight (torchrl 0.14)
 
 
 def restore_env_state(collector: Collector, env: EnvBase, state: dict) -> None:
     """Inverse of :func:`env_state`."""
     collector._carrier.update(state["carrier"])
     plant = plant_of(env)
-    plant_rng = getattr(plant, "rng", None)
-    if plant_rng is not None and state["plant_rng"] is not None:
-        plant_rng.set_state(state["plant_rng"])
-    if state.get("plant") is not None:
+    if state["plant"] is None:
+        return
+    if hasattr(plant, "load_plant_state"):
         plant.load_plant_state(state["plant"])
+    else:
+        plant.rng.set_state(state["plant"])
 
 
 def _serve(pipe, env_fn: Callable[[], EnvBase], policy: TensorDictModuleBase, collector_kwargs: dict, seed: int):

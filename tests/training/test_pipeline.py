@@ -52,20 +52,17 @@ def broken_env():
     raise RuntimeError("no such plant")
 
 
-def test_a_failing_worker_raises_with_its_traceback():
-    collector = PipelinedCollector(broken_env, constant_policy(), frames_per_batch=10, total_frames=10)
-    with pytest.raises(RuntimeError, match="no such plant"):
-        next(iter(collector))
-    collector.shutdown()
-
-
 def dying_env():
     os._exit(3)
 
 
-def test_a_worker_that_dies_without_a_word_is_reported_with_its_exit_code():
-    collector = PipelinedCollector(dying_env, constant_policy(), frames_per_batch=10, total_frames=10)
-    with pytest.raises(RuntimeError, match="worker died \\(exit code 3\\)"):
+@pytest.mark.parametrize("env_fn, reported", [
+    (broken_env, "no such plant"),  # an exception: re-raised with the worker's traceback
+    (dying_env, "worker died \\(exit code 3\\)"),  # gone without a word: its exit code
+])
+def test_a_failing_worker_is_reported(env_fn, reported):
+    collector = PipelinedCollector(env_fn, constant_policy(), frames_per_batch=10, total_frames=10)
+    with pytest.raises(RuntimeError, match=reported):
         next(iter(collector))
     collector.shutdown()
 
