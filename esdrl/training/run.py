@@ -11,7 +11,7 @@ from torchrl.envs import EnvBase
 from esdrl import keys
 from esdrl.training.ddpg import DDPGAgent, DDPGConfig
 from esdrl.training.replay import GoalRelabelling, ReplayConfig, make_replay_buffer
-from esdrl.training.trainer import DDPGTrainer, TrainConfig
+from esdrl.training.trainer import DDPGTrainer, TrainConfig, TrainerHook
 
 
 def agent_for(env: EnvBase, agent_cfg: DDPGConfig) -> DDPGAgent:
@@ -29,11 +29,15 @@ def train_agent(
     logger=None,
     resume: bool = False,
     relabelling: GoalRelabelling | None = None,
+    hooks: tuple[TrainerHook, ...] = (),
 ) -> tuple[DDPGAgent, dict]:
     """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
 
     ``relabelling``: how ``env``'s goals are relabelled, for a buffer with ``her_ratio`` > 0. The buffer stores
     only the keys the loss (and HER) read: the plants' diagnostics would cost memory and sampling time.
+
+    ``hooks``: :class:`~esdrl.training.trainer.TrainerHook` objects called after every batch (their state is
+    checkpointed), e.g. a curriculum.
 
     ``env`` may be a picklable callable that builds the env (``train_cfg.collection="pipelined"`` needs one: the
     env is built again in the worker process; one built here sizes the agent, and is closed)."""
@@ -47,6 +51,6 @@ def train_agent(
                                 relabelling=relabelling)
     her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()
     store_keys = (*agent.loss.in_keys, keys.SEGMENT_END, *her_keys)
-    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys)
+    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys, hooks=hooks)
     summary = trainer.train(resume=resume)
     return agent, summary

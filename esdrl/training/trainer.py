@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Protocol, Sequence
 from pathlib import Path
 
 import torch
@@ -68,6 +68,24 @@ class TrainConfig:
 COLLECTIONS = ("sync", "pipelined")
 
 
+class TrainerHook(Protocol):
+    """Something that watches training batch by batch and whose state must survive a resume (e.g. a curriculum).
+
+    ``on_batch(trainer, data)`` runs after each collected batch is stored and its updates are done (``data`` is the
+    collector's ``[*env batch, time]`` tensordict, ``trainer.frames`` already counts it); it may set
+    ``trainer.stop_requested = True`` to end the run after this batch. ``state_dict()`` goes into every checkpoint
+    under ``hooks[name]``, and ``load_state_dict`` gets it back on resume.
+    """
+
+    name: str
+
+    def on_batch(self, trainer: "DDPGTrainer", data: TensorDictBase) -> None: ...
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...
+
+
 def rewind_csv_curves(logger, frames: int) -> None:
     """Drop the rows past ``frames`` from a TorchRL ``CSVLogger``'s curves: a killed run logged them after its last
     checkpoint, and the run resumed from that checkpoint logs those steps again (the logger appends)."""
@@ -112,6 +130,7 @@ class DDPGTrainer:
         run_dir: str | Path,
         logger=None,
         store_keys: Sequence[NestedKey] | None = None,
+        hooks: Sequence[TrainerHook] = (),
     ):
         pipelined = config.collection == "pipelined"
         if pipelined == isinstance(env, EnvBase):
@@ -123,6 +142,11 @@ class DDPGTrainer:
         self.run_dir = Path(run_dir)
         self.checkpoint_path = self.run_dir / "checkpoints" / CHECKPOINT_NAME
         self.logger = logger
+        self.hooks = tuple(hooks)
+        names = [hook.name for hook in self.hooks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"DDPGTrainer: hooks={names} is invalid; allowed: hooks with distinct names")
+        self.stop_requested = False
         self.frames = 0
         self.dropped = 0
         self.wall_time = 0.0
@@ -140,6 +164,7 @@ class DDPGTrainer:
             "dropped": self.dropped,
             "wall_time": self.wall_time,
             "history": self.history,
+            "hooks": {hook.name: hook.state_dict() for hook in self.hooks},
         }
 
     def save(self, collector: Collector | PipelinedCollector) -> Path:
@@ -154,6 +179,16 @@ class DDPGTrainer:
         else:
             restore_env_state(collector, self.env, state["collector"])
         self._restore_counters(state)
+        self._restore_hooks(state)
+
+    def _restore_hooks(self, state: dict) -> None:
+        saved = state.get("hooks", {})
+        missing = [hook.name for hook in self.hooks if hook.name not in saved]
+        if missing:
+            raise ValueError(f"DDPGTrainer: cannot resume {self.checkpoint_path}: it holds no state for hooks "
+                             f"{missing}; allowed: resume with the hooks that wrote it ({sorted(saved)})")
+        for hook in self.hooks:
+            hook.load_state_dict(saved[hook.name])
 
     def _restore_counters(self, state: dict) -> None:
         self.frames, self.dropped = int(state["frames"]), int(state["dropped"])
@@ -180,6 +215,7 @@ class DDPGTrainer:
         if remaining <= 0:
             self.agent.load_state_dict(saved["agent"])
             self._restore_counters(saved)
+            self._restore_hooks(saved)
             return self.summary()
         collector = self._collector(remaining, max(0, cfg.init_random_frames - done_frames))
         updates = cfg.updates_per_batch if cfg.updates_per_batch is not None else cfg.frames_per_batch
@@ -201,10 +237,15 @@ class DDPGTrainer:
                 now = time.perf_counter()
                 self.wall_time, start = self.wall_time + now - start, now
                 self._log(data, losses)
+                for hook in self.hooks:
+                    hook.on_batch(self, data)
                 bar.update(data.numel())
-                if next_checkpoint is not None and self.frames >= next_checkpoint:
+                if self.stop_requested or (next_checkpoint is not None and self.frames >= next_checkpoint):
                     self.save(collector)
                     saved_at, next_checkpoint = self.frames, self._next_checkpoint()
+                if self.stop_requested:
+                    log.info("stopped at %d frames: a hook asked to", self.frames)
+                    break
             if saved_at != self.frames:
                 self.save(collector)
         finally:

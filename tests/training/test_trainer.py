@@ -17,12 +17,55 @@ AGENT = DDPGConfig(actor_lr=1e-3, critic_lr=1e-3, batch_size=16, network=Network
 BUFFER = ReplayConfig(size=1000)
 
 
-def train(run_dir, total, resume=False, checkpoint_every=40, buffer=BUFFER):
+def train(run_dir, total, resume=False, checkpoint_every=40, buffer=BUFFER, hooks=()):
     seed_everything(0)
     env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)  # episodes cross batch boundaries
     cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=3,
                       checkpoint_every=checkpoint_every, progress=False)
-    return train_agent(env, AGENT, buffer, cfg, run_dir, resume=resume)
+    return train_agent(env, AGENT, buffer, cfg, run_dir, resume=resume, hooks=hooks)
+
+
+class CountingHook:
+    """Counts batches and the frames it saw; asks to stop once it has seen ``stop_after`` batches."""
+
+    name = "counter"
+
+    def __init__(self, stop_after=None):
+        self.batches, self.frames_seen, self.stop_after = 0, [], stop_after
+
+    def on_batch(self, trainer, data):
+        self.batches += 1
+        self.frames_seen.append(trainer.frames)
+        if self.stop_after is not None and self.batches >= self.stop_after:
+            trainer.stop_requested = True
+
+    def state_dict(self):
+        return {"batches": self.batches}
+
+    def load_state_dict(self, state):
+        self.batches = state["batches"]
+
+
+def test_hook_sees_every_batch_and_its_state_survives_resume(tmp_path):
+    hook = CountingHook()
+    train(tmp_path, total=60, hooks=(hook,))
+    assert hook.frames_seen == [20, 40, 60]
+    resumed = CountingHook()
+    train(tmp_path, total=100, resume=True, hooks=(resumed,))
+    assert resumed.batches == 5 and resumed.frames_seen == [80, 100]
+
+
+def test_hook_can_stop_the_run_and_the_stop_is_checkpointed(tmp_path):
+    _, summary = train(tmp_path, total=200, checkpoint_every=0, hooks=(CountingHook(stop_after=2),))
+    assert summary["frames"] == 40
+    from esdrl.training import checkpoint
+    assert checkpoint.load(tmp_path / "checkpoints" / "last.pt")["frames"] == 40
+
+
+def test_resume_without_the_hook_state_is_refused(tmp_path):
+    train(tmp_path, total=40)
+    with pytest.raises(ValueError, match="no state for hooks"):
+        train(tmp_path, total=60, resume=True, hooks=(CountingHook(),))
 
 
 @pytest.mark.parametrize("storage", ["tensor", "memmap"])
