@@ -5,12 +5,24 @@ Examples::
     esdrl                                    # Fig. 1 at the default budget
     esdrl experiment.seeds=[0,1,2,3,4]       # more seeds
     esdrl -m 'experiment.f_values=[0.05],[5.0]' 'experiment.seeds=[0],[1],[2]'   # 6 jobs
+    esdrl -m hydra/launcher=esdrl_slurm ...  # the same sweep on a Slurm cluster (conf/hydra/launcher/)
     esdrl logging=wandb                      # wandb, offline
+
+A multirun (``-m``) runs its jobs in parallel through joblib (``hydra/launcher=esdrl_joblib``) when the ``sweep``
+extra is installed and no launcher is named, else one after another (Hydra's basic launcher). Its job folders
+are ``<job number>_<hash of the job's overrides>`` (:func:`short_hash`); each job's overrides are in its
+``.hydra/overrides.yaml``. ``esdrl-aggregate <sweep dir>`` tabulates the jobs' metrics.
+
+Only Hydra and the config schemas are imported here: a study's modules (torch, TorchRL, its plant) are imported
+when it runs, so ``esdrl --help``, ``--cfg job`` and each sweep job's start-up do not pay for the others.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
 import logging
+import sys
 from pathlib import Path
 
 import hydra
@@ -18,39 +30,65 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import register_configs, validate
-from esdrl.experiments import EXPERIMENTS
-from esdrl.experiments.build import set_threads
+from esdrl.experiments import runner
+from esdrl.job import prepare_process
 
 log = logging.getLogger("esdrl")
 
+HASH_CHARS = 8
+
+
+def short_hash(text: str) -> str:
+    """The first ``HASH_CHARS`` hex digits of SHA-1(``text``): names a job folder by its overrides in a fixed
+    length (the overrides themselves can pass the file system's 255-byte name limit)."""
+    return hashlib.sha1(str(text).encode()).hexdigest()[:HASH_CHARS]
+
+
 OmegaConf.register_new_resolver("neg", lambda x: -float(x), replace=True)
+OmegaConf.register_new_resolver("short_hash", short_hash, replace=True)
 register_configs()
 
 
 def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
     """Validate ``cfg`` and run its experiment into ``run_dir``."""
     validate(cfg)
-    name = cfg.experiment.name
-    if name not in EXPERIMENTS:
-        raise ValueError(f"experiment.name={name!r} is invalid; allowed: {sorted(EXPERIMENTS)}")
-    set_threads(cfg.threads)
+    prepare_process(cfg.threads)
+    run = runner(cfg.experiment.name)
     run_dir.mkdir(parents=True, exist_ok=True)
-    return EXPERIMENTS[name](cfg, run_dir)
+    return run(cfg, run_dir)
 
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
 would otherwise make Hydra look for a Python package ``conf``."""
 
+PARALLEL_LAUNCHER = "hydra/launcher=esdrl_joblib"
+
+
+def with_default_launcher(args: list[str]) -> list[str]:
+    """``args`` plus :data:`PARALLEL_LAUNCHER` for a multirun that names no launcher, where the joblib plugin is
+    installed (a default in ``conf/config.yaml`` would break every run without the optional plugin)."""
+    multirun = any(a in ("-m", "--multirun") for a in args)
+    named = any(a.startswith(("hydra/launcher=", "override hydra/launcher=")) for a in args)
+    if multirun and not named and importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None:
+        return [*args, PARALLEL_LAUNCHER]
+    return list(args)
+
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
-def main(cfg: DictConfig) -> None:
+def hydra_main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     result = run_experiment(cfg, run_dir)
     log.info("results in %s", run_dir)
     print(f"esdrl: {cfg.experiment.name} done; results in {run_dir}")
     if "metrics" in result:
         print(OmegaConf.to_yaml(OmegaConf.create(result["metrics"])))
+
+
+def main() -> None:
+    """The ``esdrl`` console script."""
+    sys.argv[1:] = with_default_launcher(sys.argv[1:])
+    hydra_main()
 
 
 if __name__ == "__main__":

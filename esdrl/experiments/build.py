@@ -97,8 +97,3 @@ def make_logger(logging_cfg: DictConfig, run_dir: Path, exp_name: str):
     from torchrl.record.loggers import WandbLogger
 
     return WandbLogger(exp_name=exp_name, offline=True, save_dir=str(run_dir), project=logging_cfg.project)
-
-
-def set_threads(threads: int) -> None:
-    """Torch intra-op threads, set deliberately (on 2 shared cores, 1 is fastest for small networks)."""
-    torch.set_num_threads(max(1, int(threads)))

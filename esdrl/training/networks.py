@@ -8,7 +8,6 @@ concatenated (s, a) and outputs a scalar Q.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -18,32 +17,7 @@ from torchrl.data import Bounded
 from torchrl.modules import TanhModule, ValueOperator
 
 from esdrl import keys
-
-
-@dataclass
-class NetworkConfig:
-    """Hidden layers: ``depth`` × ``width`` units, each followed by LayerNorm (the paper's; ``layer_norm=False``
-    gives the plain Linear → ReLU MLP of e.g. stable-baselines3) and ReLU.
-
-    ``hidden_dtype``: ``"float32"`` (default) or ``"bfloat16"`` — the hidden layers' matrix products run in
-    bfloat16 under CPU autocast (about half the time on a CPU with AVX512-BF16) while the weights, the
-    optimiser and the output head stay float32, so Q and the action keep float32 resolution.
-    """
-
-    width: int = 512
-    depth: int = 3
-    layer_norm: bool = True
-    hidden_dtype: str = "float32"
-
-    def __post_init__(self):
-        for name in ("width", "depth"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"NetworkConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ 1")
-        if self.hidden_dtype not in HIDDEN_DTYPES:
-            raise ValueError(f"NetworkConfig: hidden_dtype={self.hidden_dtype!r} is invalid; allowed: {HIDDEN_DTYPES}")
-
-
-HIDDEN_DTYPES = ("float32", "bfloat16")
+from esdrl.hparams import NetworkConfig
 
 
 def mlp(in_features: int, out_features: int, config: NetworkConfig) -> nn.Sequential:

@@ -3,7 +3,6 @@ hindsight goal relabelling (HER, Andrychowicz et al. 2017) through TorchRL's ``H
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, NamedTuple
 
@@ -14,35 +13,7 @@ from torchrl.data import HERReplayBuffer, LazyMemmapStorage, LazyTensorStorage, 
 from torchrl.data.replay_buffers.samplers import RandomSampler
 
 from esdrl import keys
-
-STORAGES = ("tensor", "memmap")
-HER_STRATEGIES = ("future", "final", "episode", "random")
-
-
-@dataclass
-class ReplayConfig:
-    """``storage``: ``"tensor"`` (RAM, ``LazyTensorStorage``) or ``"memmap"`` (disk-backed, ``LazyMemmapStorage``).
-
-    ``her_ratio``: fraction of each sampled batch whose goal is replaced by one the episode achieved (0: plain
-    uniform replay, the paper's DDPG); ``her_strategy``: where that goal comes from (TorchRL's strategies).
-    """
-
-    size: int = 1_000_000
-    storage: str = "tensor"
-    her_ratio: float = 0.0
-    her_strategy: str = "future"
-
-    def __post_init__(self):
-        if int(self.size) < 1:
-            raise ValueError(f"ReplayConfig: size={self.size!r} is invalid; allowed: an integer ≥ 1")
-        if self.storage not in STORAGES:
-            raise ValueError(f"ReplayConfig: storage={self.storage!r} is invalid; allowed: one of {STORAGES}")
-        if not 0.0 <= self.her_ratio <= 1.0:
-            raise ValueError(f"ReplayConfig: her_ratio={self.her_ratio!r} is invalid; allowed: a number in [0, 1]")
-        if self.her_strategy not in HER_STRATEGIES:
-            raise ValueError(
-                f"ReplayConfig: her_strategy={self.her_strategy!r} is invalid; allowed: one of {HER_STRATEGIES}"
-            )
+from esdrl.hparams import ReplayConfig
 
 
 class GoalRelabelling(NamedTuple):

@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
-from typing import Callable, Optional, Protocol, Sequence
+from typing import Callable, Protocol, Sequence
 from pathlib import Path
 
 import torch
@@ -28,6 +27,7 @@ from torchrl.record.loggers.csv import CSVExperiment
 from tqdm.auto import tqdm
 
 from esdrl import keys
+from esdrl.hparams import TrainConfig
 from esdrl.training import checkpoint
 from esdrl.training.ddpg import DDPGAgent
 from esdrl.training.pipeline import PipelinedCollector, env_state, restore_env_state
@@ -36,36 +36,6 @@ from esdrl.training.rng import rng_state, set_rng_state
 log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "last.pt"
-
-
-@dataclass
-class TrainConfig:
-    """Budget and cadence of one training run (frames are env steps summed over the batch of envs).
-
-    ``updates_per_batch``: gradient updates after each collected batch; ``None`` means one per env step.
-    ``checkpoint_every``: frames between checkpoints (0: only at the end).
-    ``collection``: ``"sync"`` or ``"pipelined"`` (module docstring; pipelined needs an env factory).
-    """
-
-    total_frames: int = 20_000
-    frames_per_batch: int = 100
-    init_random_frames: int = 1_000
-    updates_per_batch: Optional[int] = None
-    checkpoint_every: int = 5_000
-    progress: bool = True
-    collection: str = "sync"
-
-    def __post_init__(self):
-        for name, low in (("total_frames", 1), ("frames_per_batch", 1), ("init_random_frames", 0), ("checkpoint_every", 0)):
-            if int(getattr(self, name)) < low:
-                raise ValueError(f"TrainConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ {low}")
-        if self.collection not in COLLECTIONS:
-            raise ValueError(f"TrainConfig: collection={self.collection!r} is invalid; allowed: {COLLECTIONS}")
-        if self.updates_per_batch is not None and int(self.updates_per_batch) < 0:
-            raise ValueError(f"TrainConfig: updates_per_batch={self.updates_per_batch!r} is invalid; allowed: ≥ 0 or null")
-
-
-COLLECTIONS = ("sync", "pipelined")
 
 
 class TrainerHook(Protocol):
@@ -276,7 +246,10 @@ class DDPGTrainer:
         ok = valid_transitions(flat)
         self.dropped += int((~ok).sum())
         if bool(ok.any()):
-            self.buffer.extend(flat[ok] if not bool(ok.all()) else flat)
+            kept = flat[ok] if not bool(ok.all()) else flat
+            self.buffer.extend(kept)
+            if self.agent.obs_norm is not None:
+                self.agent.obs_norm.update(kept.get(keys.OBSERVATION))
 
     def _log(self, data: TensorDictBase, losses: list[dict]) -> None:
         row = {

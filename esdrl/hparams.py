@@ -1,0 +1,248 @@
+"""Hyperparameter dataclasses of the runtime objects (bounded ES, networks, DDPG, replay, training loop).
+
+They hold and check plain values only, so this module imports neither torch nor TensorDict/TorchRL: the Hydra
+schemas in :mod:`esdrl.config` extend them, and the CLI composes a config (``esdrl --help``, ``--cfg job``)
+without paying for those imports. The modules that use them re-export them under their old names.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, List, Optional
+
+from omegaconf import MISSING
+
+
+FORMS = ("feedback", "parameter")
+NONFINITE_POLICIES = ("raise", "hold")
+COST_NORMS = ("fixed", "running")
+AMPLITUDES = ("constant", "adaptive", "decay")
+
+
+@dataclass
+class ESConfig:
+    """Parameters of bounded ES (paper notation).
+
+    Attributes:
+        n_params: number of tuned parameters / control inputs.
+        alpha: dither amplitude parameter α > 0.
+        omega: base dither frequency ω [rad/s] > 0.
+        k: feedback gain k > 0.
+        dt: control interval Δt [s] > 0 (the dither clock is t = n·Δt).
+        form: ``"feedback"`` or ``"parameter"``.
+        maximize: climb the cost (s = −1) instead of descending it.
+        ratios: explicit r_i, or ``None`` for :func:`esdrl.control.es.dither_ratios` with ``spread``, ``r_min``, ``r_max``.
+        low, high: per-parameter (or scalar) bounds on θ / u; ``None`` for unbounded.
+        cost_offset, cost_scale: the cost is normalised as y = (cost − offset) / scale before use.
+        on_nonfinite: ``"raise"`` (default) or ``"hold"`` — keep θ (feedback form: u = 0) for envs whose cost
+            is not finite, and flag them in ``("es", "cost_ok")``.
+
+    Options beyond the paper's rule (their defaults give the paper's rule; see :mod:`esdrl.control.es_adaptive`):
+        alpha_scale: one factor per parameter, α_i = α·alpha_scale[i]; ``None`` for all 1.
+        normalize: measure each step in units of the parameter's half-range (high − low)/2 (finite bounds).
+        cost_norm: ``"fixed"`` (cost_offset, cost_scale) or ``"running"`` — y = (cost − m)/max(s, cost_scale_min)
+            with m, s running mean and mean absolute deviation of the cost at rate ``cost_rate``.
+        amplitude: ``"constant"``, ``"adaptive"`` (amp_min + (amp_max − amp_min)·σ(amp_sensitivity·(|c̄ −
+            amp_target| − amp_midpoint)), c̄ the cost averaged at rate ``amp_rate``) or ``"decay"``
+            (amp_max·amp_decay^n, floored at amp_min): a factor on the dither, always in [amp_min, amp_max].
+    """
+
+    n_params: int = MISSING
+    alpha: float = 1.0
+    omega: float = 400.0
+    k: float = 5.0
+    dt: float = 1e-3
+    form: str = "feedback"
+    maximize: bool = True
+    ratios: Optional[List[float]] = None
+    spread: str = "linear"
+    r_min: float = 1.0
+    r_max: float = 1.75
+    low: Any = None  # a scalar or one value per parameter
+    high: Any = None
+    cost_offset: float = 0.0
+    cost_scale: float = 1.0
+    on_nonfinite: str = "raise"
+    alpha_scale: Optional[List[float]] = None
+    normalize: bool = False
+    cost_norm: str = "fixed"
+    cost_rate: float = 0.01
+    cost_scale_min: float = 1e-6
+    amplitude: str = "constant"
+    amp_min: float = 0.1
+    amp_max: float = 1.0
+    amp_target: float = 0.0
+    amp_midpoint: float = 0.3
+    amp_sensitivity: float = 7.0
+    amp_rate: float = 1.0
+    amp_decay: float = 0.999
+
+    def __post_init__(self):
+        def need(ok: bool, field: str, allowed: str):
+            if not ok:
+                raise ValueError(f"BoundedES: {field}={getattr(self, field)!r} is invalid; allowed: {allowed}")
+
+        need(int(self.n_params) >= 1, "n_params", "an integer ≥ 1")
+        for name in ("alpha", "omega", "k", "dt", "cost_scale"):
+            value = getattr(self, name)
+            need(isinstance(value, (int, float)) and math.isfinite(value) and value > 0, name, "a finite number > 0")
+        need(self.form in FORMS, "form", f"one of {FORMS}")
+        need(self.on_nonfinite in NONFINITE_POLICIES, "on_nonfinite", f"one of {NONFINITE_POLICIES}")
+        need(math.isfinite(self.cost_offset), "cost_offset", "a finite number")
+        if self.ratios is not None:
+            r = list(self.ratios)
+            need(len(r) == self.n_params, "ratios", f"{self.n_params} values")
+            need(all(x > 0 for x in r), "ratios", "positive values")
+            need(len(set(r)) == len(r), "ratios", "pairwise distinct values (ω_i ≠ ω_j)")
+        if self.alpha_scale is not None:
+            a = list(self.alpha_scale)
+            need(len(a) == self.n_params and all(math.isfinite(x) and x > 0 for x in a), "alpha_scale",
+                 f"{self.n_params} finite values > 0, or None")
+        need(self.cost_norm in COST_NORMS, "cost_norm", f"one of {COST_NORMS}")
+        need(self.amplitude in AMPLITUDES, "amplitude", f"one of {AMPLITUDES}")
+        for name in ("cost_rate", "amp_rate", "amp_decay"):
+            need(0 < getattr(self, name) <= 1, name, "a number in (0, 1]")
+        for name in ("cost_scale_min", "amp_min", "amp_sensitivity"):
+            need(math.isfinite(getattr(self, name)) and getattr(self, name) > 0, name, "a finite number > 0")
+        need(math.isfinite(self.amp_max) and self.amp_max >= self.amp_min, "amp_max",
+             f"a finite number ≥ amp_min={self.amp_min}")
+        for name in ("amp_target", "amp_midpoint"):
+            need(math.isfinite(getattr(self, name)), name, "a finite number")
+
+
+HIDDEN_DTYPES = ("float32", "bfloat16")
+
+
+@dataclass
+class NetworkConfig:
+    """Hidden layers: ``depth`` × ``width`` units, each followed by LayerNorm (the paper's; ``layer_norm=False``
+    gives the plain Linear → ReLU MLP of e.g. stable-baselines3) and ReLU.
+
+    ``hidden_dtype``: ``"float32"`` (default) or ``"bfloat16"`` — the hidden layers' matrix products run in
+    bfloat16 under CPU autocast (about half the time on a CPU with AVX512-BF16) while the weights, the
+    optimiser and the output head stay float32, so Q and the action keep float32 resolution.
+    """
+
+    width: int = 512
+    depth: int = 3
+    layer_norm: bool = True
+    hidden_dtype: str = "float32"
+
+    def __post_init__(self):
+        for name in ("width", "depth"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"NetworkConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ 1")
+        if self.hidden_dtype not in HIDDEN_DTYPES:
+            raise ValueError(f"NetworkConfig: hidden_dtype={self.hidden_dtype!r} is invalid; allowed: {HIDDEN_DTYPES}")
+
+
+
+
+
+@dataclass
+class DDPGConfig:
+    """The paper's "DDPG training hyperparameters" table (presets in ``conf/agent/``).
+
+    ``noise_sigma`` is the std of the Gaussian exploration noise N(0, σ) per action, in units of the action's
+    half-range (the actor's tanh output), so σ = 0.1 means 10 % of each actuator's range / 2.
+    ``action_l2`` (not in the paper; 0 = plain DDPG) adds λ·mean(tanh output²) to the actor loss, as OpenAI
+    baselines' DDPG for the Fetch tasks does (λ = 1): it keeps the actor off the tanh bounds, where the critic
+    extrapolates and overestimates.
+    ``obs_norm`` (not in the paper): actor and critic see s normalised by running statistics of the stored
+    observations and clipped to ±``obs_clip`` (:mod:`esdrl.training.normalization`); ``random_eps`` (not in the
+    paper): probability of a uniformly random exploratory action (:mod:`esdrl.training.exploration`). Both are
+    the HER recipe for the Fetch tasks (baselines: clip 5, ε = 0.3); 0/false is the paper's DDPG.
+    """
+
+    gamma: float = 0.99
+    actor_lr: float = 1e-5
+    critic_lr: float = 1e-4
+    batch_size: int = 128
+    tau: float = 0.005
+    noise_sigma: float = 0.1
+    action_l2: float = 0.0
+    obs_norm: bool = False
+    obs_clip: float = 5.0
+    random_eps: float = 0.0
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+
+    def __post_init__(self):
+        checks = {
+            "gamma": 0 <= self.gamma < 1,
+            "actor_lr": self.actor_lr > 0,
+            "critic_lr": self.critic_lr > 0,
+            "batch_size": int(self.batch_size) >= 1,
+            "tau": 0 < self.tau <= 1,
+            "noise_sigma": self.noise_sigma >= 0 and math.isfinite(self.noise_sigma),
+            "action_l2": self.action_l2 >= 0 and math.isfinite(self.action_l2),
+            "obs_clip": self.obs_clip > 0 and math.isfinite(self.obs_clip),
+            "random_eps": 0 <= self.random_eps <= 1,
+        }
+        allowed = {"gamma": "[0, 1)", "tau": "(0, 1]", "noise_sigma": "≥ 0", "batch_size": "≥ 1", "action_l2": "≥ 0",
+                   "obs_clip": "a finite number > 0", "random_eps": "[0, 1]"}
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(
+                    f"DDPGConfig: {name}={getattr(self, name)!r} is invalid; allowed: {allowed.get(name, '> 0')}"
+                )
+
+
+STORAGES = ("tensor", "memmap")
+HER_STRATEGIES = ("future", "final", "episode", "random")
+
+
+@dataclass
+class ReplayConfig:
+    """``storage``: ``"tensor"`` (RAM, ``LazyTensorStorage``) or ``"memmap"`` (disk-backed, ``LazyMemmapStorage``).
+
+    ``her_ratio``: fraction of each sampled batch whose goal is replaced by one the episode achieved (0: plain
+    uniform replay, the paper's DDPG); ``her_strategy``: where that goal comes from (TorchRL's strategies).
+    """
+
+    size: int = 1_000_000
+    storage: str = "tensor"
+    her_ratio: float = 0.0
+    her_strategy: str = "future"
+
+    def __post_init__(self):
+        if int(self.size) < 1:
+            raise ValueError(f"ReplayConfig: size={self.size!r} is invalid; allowed: an integer ≥ 1")
+        if self.storage not in STORAGES:
+            raise ValueError(f"ReplayConfig: storage={self.storage!r} is invalid; allowed: one of {STORAGES}")
+        if not 0.0 <= self.her_ratio <= 1.0:
+            raise ValueError(f"ReplayConfig: her_ratio={self.her_ratio!r} is invalid; allowed: a number in [0, 1]")
+        if self.her_strategy not in HER_STRATEGIES:
+            raise ValueError(
+                f"ReplayConfig: her_strategy={self.her_strategy!r} is invalid; allowed: one of {HER_STRATEGIES}"
+            )
+
+
+COLLECTIONS = ("sync", "pipelined")
+
+
+@dataclass
+class TrainConfig:
+    """Budget and cadence of one training run (frames are env steps summed over the batch of envs).
+
+    ``updates_per_batch``: gradient updates after each collected batch; ``None`` means one per env step.
+    ``checkpoint_every``: frames between checkpoints (0: only at the end).
+    ``collection``: ``"sync"`` or ``"pipelined"`` (module docstring; pipelined needs an env factory).
+    """
+
+    total_frames: int = 20_000
+    frames_per_batch: int = 100
+    init_random_frames: int = 1_000
+    updates_per_batch: Optional[int] = None
+    checkpoint_every: int = 5_000
+    progress: bool = True
+    collection: str = "sync"
+
+    def __post_init__(self):
+        for name, low in (("total_frames", 1), ("frames_per_batch", 1), ("init_random_frames", 0), ("checkpoint_every", 0)):
+            if int(getattr(self, name)) < low:
+                raise ValueError(f"TrainConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ {low}")
+        if self.collection not in COLLECTIONS:
+            raise ValueError(f"TrainConfig: collection={self.collection!r} is invalid; allowed: {COLLECTIONS}")
+        if self.updates_per_batch is not None and int(self.updates_per_batch) < 0:
+            raise ValueError(f"TrainConfig: updates_per_batch={self.updates_per_batch!r} is invalid; allowed: ≥ 0 or null")
