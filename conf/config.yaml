@@ -19,9 +19,13 @@ hydra:
     dir: outputs/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+    # job number + a hash of the job's overrides (all of them in the job's .hydra/overrides.yaml): a fixed-length
+    # name, however many overrides a sweep has (the override string itself can pass the 255-byte name limit)
+    subdir: ${hydra.job.num}_${short_hash:${hydra.job.override_dirname}}
   job:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress, threads]
+        # keys that do not change a job's result: a resumed multirun (resume=true, same hydra.sweep.dir) finds
+        # the folders of the first launch
+        exclude_keys: [resume, progress, threads]
