@@ -14,10 +14,7 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from esdrl.control.es import ESConfig
-from esdrl.training.ddpg import DDPGConfig
-from esdrl.training.replay import ReplayConfig
-from esdrl.training.trainer import TrainConfig
+from esdrl.hparams import DDPGConfig, ESConfig, ReplayConfig, TrainConfig
 
 
 @dataclass

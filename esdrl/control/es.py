@@ -23,20 +23,15 @@ displacement command).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, List, Optional
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
-from omegaconf import MISSING
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
-
-FORMS = ("feedback", "parameter")
-NONFINITE_POLICIES = ("raise", "hold")
+from esdrl.hparams import ESConfig
 
 
 class NonFiniteCostError(ValueError):
@@ -77,61 +72,6 @@ def _primes(n: int) -> list[int]:
             found.append(candidate)
         candidate += 1
     return found
-
-
-@dataclass
-class ESConfig:
-    """Parameters of bounded ES (paper notation).
-
-    Attributes:
-        n_params: number of tuned parameters / control inputs.
-        alpha: dither amplitude parameter α > 0.
-        omega: base dither frequency ω [rad/s] > 0.
-        k: feedback gain k > 0.
-        dt: control interval Δt [s] > 0 (the dither clock is t = n·Δt).
-        form: ``"feedback"`` or ``"parameter"``.
-        maximize: climb the cost (s = −1) instead of descending it.
-        ratios: explicit r_i, or ``None`` for :func:`dither_ratios` with ``spread``, ``r_min``, ``r_max``.
-        low, high: per-parameter (or scalar) bounds on θ / u; ``None`` for unbounded.
-        cost_offset, cost_scale: the cost is normalised as y = (cost − offset) / scale before use.
-        on_nonfinite: ``"raise"`` (default) or ``"hold"`` — keep θ (feedback form: u = 0) for envs whose cost
-            is not finite, and flag them in ``("es", "cost_ok")``.
-    """
-
-    n_params: int = MISSING
-    alpha: float = 1.0
-    omega: float = 400.0
-    k: float = 5.0
-    dt: float = 1e-3
-    form: str = "feedback"
-    maximize: bool = True
-    ratios: Optional[List[float]] = None
-    spread: str = "linear"
-    r_min: float = 1.0
-    r_max: float = 1.75
-    low: Any = None  # a scalar or one value per parameter
-    high: Any = None
-    cost_offset: float = 0.0
-    cost_scale: float = 1.0
-    on_nonfinite: str = "raise"
-
-    def __post_init__(self):
-        def need(ok: bool, field: str, allowed: str):
-            if not ok:
-                raise ValueError(f"BoundedES: {field}={getattr(self, field)!r} is invalid; allowed: {allowed}")
-
-        need(int(self.n_params) >= 1, "n_params", "an integer ≥ 1")
-        for name in ("alpha", "omega", "k", "dt", "cost_scale"):
-            value = getattr(self, name)
-            need(isinstance(value, (int, float)) and math.isfinite(value) and value > 0, name, "a finite number > 0")
-        need(self.form in FORMS, "form", f"one of {FORMS}")
-        need(self.on_nonfinite in NONFINITE_POLICIES, "on_nonfinite", f"one of {NONFINITE_POLICIES}")
-        need(math.isfinite(self.cost_offset), "cost_offset", "a finite number")
-        if self.ratios is not None:
-            r = list(self.ratios)
-            need(len(r) == self.n_params, "ratios", f"{self.n_params} values")
-            need(all(x > 0 for x in r), "ratios", "positive values")
-            need(len(set(r)) == len(r), "ratios", "pairwise distinct values (ω_i ≠ ω_j)")
 
 
 class BoundedES(TensorDictModuleBase):

@@ -8,8 +8,6 @@ after every update (:class:`FusedSoftUpdate`). Separate Adam optimisers for acto
 from __future__ import annotations
 
 import copy
-import math
-from dataclasses import dataclass, field
 
 import torch
 from tensordict import TensorDictBase
@@ -18,45 +16,8 @@ from torchrl.data import Bounded
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
-from esdrl.training.networks import NetworkConfig, actor_net, make_actor, make_critic
-
-
-@dataclass
-class DDPGConfig:
-    """The paper's "DDPG training hyperparameters" table (presets in ``conf/agent/``).
-
-    ``noise_sigma`` is the std of the Gaussian exploration noise N(0, σ) per action, in units of the action's
-    half-range (the actor's tanh output), so σ = 0.1 means 10 % of each actuator's range / 2.
-    ``action_l2`` (not in the paper; 0 = plain DDPG) adds λ·mean(tanh output²) to the actor loss, as OpenAI
-    baselines' DDPG for the Fetch tasks does (λ = 1): it keeps the actor off the tanh bounds, where the critic
-    extrapolates and overestimates.
-    """
-
-    gamma: float = 0.99
-    actor_lr: float = 1e-5
-    critic_lr: float = 1e-4
-    batch_size: int = 128
-    tau: float = 0.005
-    noise_sigma: float = 0.1
-    action_l2: float = 0.0
-    network: NetworkConfig = field(default_factory=NetworkConfig)
-
-    def __post_init__(self):
-        checks = {
-            "gamma": 0 <= self.gamma < 1,
-            "actor_lr": self.actor_lr > 0,
-            "critic_lr": self.critic_lr > 0,
-            "batch_size": int(self.batch_size) >= 1,
-            "tau": 0 < self.tau <= 1,
-            "noise_sigma": self.noise_sigma >= 0 and math.isfinite(self.noise_sigma),
-            "action_l2": self.action_l2 >= 0 and math.isfinite(self.action_l2),
-        }
-        allowed = {"gamma": "[0, 1)", "tau": "(0, 1]", "noise_sigma": "≥ 0", "batch_size": "≥ 1", "action_l2": "≥ 0"}
-        for name, ok in checks.items():
-            if not ok:
-                raise ValueError(
-                    f"DDPGConfig: {name}={getattr(self, name)!r} is invalid; allowed: {allowed.get(name, '> 0')}"
-                )
+from esdrl.hparams import DDPGConfig
+from esdrl.training.networks import actor_net, make_actor, make_critic
 
 
 class FusedSoftUpdate(SoftUpdate):
