@@ -1,0 +1,41 @@
+# DDPG on the LEBT through the paper's three-phase curriculum; the shipped actor (checkpoints/lebt):
+#   esdrl experiment=lebt_train hydra.run.dir=outputs/lebt_train/shipped experiment.ship_to=checkpoints/lebt
+# resumable: the same command with resume=true.
+defaults:
+  - override /plant@_global_.plant: lebt
+  - override /perturbation@_global_.perturbation: none
+  - override /agent@_global_.agent: ddpg_accelerator_cpu
+  - override /buffer@_global_.buffer: tensor_lebt
+  - override /controller@_global_.controller: lebt
+  - _self_
+name: lebt_train
+seed: 0
+train_envs: 16       # envs stepped together (the kernel's cost is < 5 % of an update at 16)
+episode_steps: 5     # short episodes: many beams per frame in Phase III, and Q(0) is what the evaluation starts from
+decimation: 40       # every 40th of the 4000 points: a 4x100 profile (1 = the paper's 4x4000)
+stats_beams: 1024    # Phase III beams for the fixed per-element standardisation of the profile
+curriculum:
+  # seven longitudinally contiguous groups of the 22 quads (0-based; the paper gives no boundaries)
+  groups: [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17], [18, 19, 20, 21]]
+  budgets:
+    I: {min_episodes: 400, max_episodes: 1600}
+    II: {min_episodes: 1600, max_episodes: 6400}
+    III: {min_episodes: 50000, max_episodes: null}   # most of the budget: the evaluation is on Phase III beams
+  # mean per-step episode reward over the last 400 episodes improves by < 0.002 on the 400 before
+  saturation: {window: 400, epsilon: 0.002}
+  max_wall_s: 3300   # a safety stop inside the 60-minute budget
+train:
+  total_frames: 400000
+  frames_per_batch: 64      # 4 steps of the 16 envs
+  init_random_frames: 0     # no random warm-up: uniform +-1 T/m actions fail 80 % of solves (NOTES)
+  updates_per_batch: 16     # 0.25 updates per env step
+  checkpoint_every: 20000
+  collection: sync          # the curriculum changes the env between batches
+  progress: ${progress}
+eval:
+  beams: 100
+  seed: 2024         # fresh beams: training draws from seed 0's generators
+  generations: 300
+  lam: 64
+ship_to: null
+ship_note: null

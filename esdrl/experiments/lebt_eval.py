@@ -1,0 +1,136 @@
+"""Quality of an LEBT actor against a direct optimiser, beam by beam (``esdrl experiment=lebt_eval``).
+
+``experiment.beams`` initial beams are drawn from the Phase III box (X, Y ~ U[1.5, 4.5] mm, X', Y' ~ U[−10, 10]
+mrad) with ``experiment.seed``; nominal lattice, no perturbation, Q(0) = the nominal setting. For each beam:
+
+* actor: the reward of the actor's setting, one step from Q(0) (Q(1) = Q(0) + û(o(0)), the paper's u_RL);
+* optimiser: the best reward a batched (1+λ) evolution strategy finds for that beam — the calibration script's
+  (``scripts/lebt_reward_calibration.py``: multiplicative Gaussian steps from nominal, step size ×1.5 on success,
+  ×0.7 otherwise, failed solves score 0) — restricted to the settings the actor can reach (Q(0) ± the plant's
+  ``relative_range``, inside the gradient limits), so the ratio measures the actor, not its action range;
+* nominal: the reward of Q(0) itself.
+
+Writes ``metrics.json``: per-beam rewards and ratios actor/optimiser and nominal/optimiser, their median, 10th
+percentile and mean, and the actor's solver failures.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from esdrl import keys
+from esdrl.experiments.build import make_plant
+from esdrl.plants.lebt import penalty, solve_kv
+from esdrl.plants.lebt.env import INIT_KEY, LEBTEnv
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class LEBTEvalExperimentConf:
+    """``esdrl experiment=lebt_eval``: ``actor`` checkpoint, ``beams`` drawn from ``seed``, optimiser budget."""
+
+    name: str = "lebt_eval"
+    actor: str = "checkpoints/lebt/actor.pt"
+    beams: int = 100
+    seed: int = 2024
+    generations: int = 300
+    lam: int = 64
+    optimiser_seed: int = 0
+
+
+def beam_rewards(plant: LEBTEnv, settings: np.ndarray, beams: np.ndarray) -> np.ndarray:
+    """R of each (setting, beam) row on the nominal lattice; a failed solve scores NaN."""
+    res = solve_kv(plant.lattice, settings, beams, store=False, waist_resolution=plant.waist_resolution)
+    p = penalty(res.x_mean, res.y_mean, res.xp2_mean, res.yp2_mean, res.exit, plant.lattice.r_max, plant.weights)
+    return np.where(res.ok, p.reward, np.nan)
+
+
+def optimise_per_beam(plant: LEBTEnv, beams: np.ndarray, start: np.ndarray, low: np.ndarray, high: np.ndarray,
+                      generations: int, lam: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The calibration script's (1+λ) ES, one independent search per beam, all beams in one batched solve per
+    generation; settings clipped to [low, high] per beam row. Returns the best settings and rewards."""
+    rng = np.random.default_rng(seed)
+    n, nq = start.shape
+    best = start.copy()
+    best_r = np.nan_to_num(beam_rewards(plant, best, beams), nan=0.0)
+    sigma = np.full(n, 0.05)
+    rows = np.repeat(np.arange(n), lam)
+    for _ in range(int(generations)):
+        steps = 1.0 + sigma[rows, None] * rng.standard_normal((n * lam, nq))
+        cand = np.clip(best[rows] * steps, low[rows], high[rows])
+        r = np.nan_to_num(beam_rewards(plant, cand, beams[rows]), nan=0.0).reshape(n, lam)
+        k = r.argmax(1)
+        better = r[np.arange(n), k] > best_r
+        best[better] = cand.reshape(n, lam, nq)[np.arange(n), k][better]
+        best_r = np.where(better, r[np.arange(n), k], best_r)
+        sigma = np.where(better, np.minimum(1.5 * sigma, 0.3), np.maximum(0.7 * sigma, 1e-3))
+    return best, best_r
+
+
+def quantiles(x: np.ndarray) -> dict:
+    return {"median": float(np.median(x)), "p10": float(np.percentile(x, 10)), "mean": float(np.mean(x)),
+            "min": float(np.min(x)), "max": float(np.max(x))}
+
+
+@torch.no_grad()
+def evaluate_actor(plant_cfg: DictConfig, actor: TensorDictModuleBase, beams: int, seed: int, generations: int,
+                   lam: int, optimiser_seed: int = 0) -> dict:
+    """The per-beam comparison of the module docstring; ``actor`` writes ``action`` from the raw observation."""
+    plant = make_plant(plant_cfg, batch_size=int(beams), seed=int(seed), initial_condition="random", max_steps=None)
+    if plant.action_mode != "relative":
+        raise ValueError(f"lebt_eval: plant.action_mode={plant.action_mode!r} is invalid; allowed: 'relative'")
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = plant.reset()
+        out = plant.step(actor(td))["next"]
+    init = td.get(INIT_KEY).double().numpy()
+    actor_r = out.get(keys.REWARD)[:, 0].double().numpy()
+    actor_failed = out.get(keys.STATUS)[:, 0].numpy() != 0
+    nominal = np.broadcast_to(np.asarray(plant.lattice.quad_nominal, dtype=np.float64), (int(beams), 22)).copy()
+    lo, hi = plant.lattice.gradient_limits
+    low = np.clip(nominal - plant.relative_range, lo, hi)
+    high = np.clip(nominal + plant.relative_range, lo, hi)
+    nominal_r = beam_rewards(plant, nominal, init)
+    _, opt_r = optimise_per_beam(plant, init, nominal, low, high, generations, lam, optimiser_seed)
+    ratio = np.where(actor_failed, 0.0, actor_r) / opt_r
+    return {
+        "beams": int(beams), "seed": int(seed), "optimiser": {"generations": int(generations), "lam": int(lam)},
+        "actor_failures": int(actor_failed.sum()),
+        "ratio_actor_to_optimiser": quantiles(ratio),
+        "ratio_nominal_to_optimiser": quantiles(nominal_r / opt_r),
+        "actor_reward": quantiles(actor_r), "optimiser_reward": quantiles(opt_r), "nominal_reward": quantiles(nominal_r),
+        "per_beam": {"beam_init": init.tolist(), "actor_reward": actor_r.tolist(), "optimiser_reward": opt_r.tolist(),
+                     "nominal_reward": nominal_r.tolist(), "ratio_actor": ratio.tolist(),
+                     "ratio_nominal": (nominal_r / opt_r).tolist(), "actor_failed": actor_failed.tolist()},
+    }
+
+
+def meets_target(metrics: dict, median: float = 0.9, p10: float = 0.8) -> bool:
+    """The shipped actor's quality target: median ratio ≥ 0.9, 10th percentile ≥ 0.8, no solver failure."""
+    q = metrics["ratio_actor_to_optimiser"]
+    return q["median"] >= median and q["p10"] >= p10 and metrics["actor_failures"] == 0
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    from esdrl.experiments.lebt_train import load_actor
+
+    exp = OmegaConf.merge(OmegaConf.structured(LEBTEvalExperimentConf),
+                          OmegaConf.to_container(cfg.experiment, resolve=True))
+    actor = load_actor(exp.actor, out_key=keys.ACTION)
+    metrics = evaluate_actor(cfg.plant, actor, exp.beams, exp.seed, exp.generations, exp.lam, exp.optimiser_seed)
+    metrics["meets_target"] = meets_target(metrics)
+    result = {"experiment": "lebt_eval", "actor": str(exp.actor), "metrics": metrics}
+    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    summary = {k: metrics[k] for k in ("ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures",
+                                       "meets_target")}
+    log.info("lebt_eval: %s", summary)
+    return {"experiment": "lebt_eval", "metrics": summary}

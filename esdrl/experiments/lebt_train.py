@@ -1,0 +1,235 @@
+"""DDPG on the LEBT through the paper's three-phase curriculum, and the shipped actor (``esdrl experiment=lebt_train``).
+
+Paper, "DRL Training Procedure": Phase I trains the seven longitudinally contiguous quad groups one at a time
+(:class:`~esdrl.transforms.action_groups.ActionGroupMask`; the others hold Q(0)), Phase II all 22 on the fixed
+beam, Phase III all 22 on a random beam each episode; transitions by the saturation test and the episode budgets
+(:class:`~esdrl.training.curriculum.Curriculum`, config ``experiment.curriculum``). Actions are relative,
+Q(t+1) = Q(0) + û (the paper's u_RL). A failed solve gets the plant's penalty, terminates, and the env resets to
+the last feasible setting (the plant's behaviour); failures are counted per phase.
+
+The agent sees the profile [X, Y, X', Y'] decimated along z (``experiment.decimation``: every k-th of the 4000
+points; 1 = the paper's 4×4000) and standardised per element by fixed statistics of Phase III beams
+(:func:`observation_stats`): the raw values are 1e-3-sized, which a first Linear layer + LayerNorm would see
+as a constant. The shipped actor carries both (``load_actor`` takes the full-resolution observation).
+
+``run`` trains (or resumes with ``resume=true`` in a fixed ``hydra.run.dir``), measures the actor with
+:func:`esdrl.experiments.lebt_eval.evaluate_actor` on ``experiment.eval`` beams, writes ``metrics.json`` and, with
+``experiment.ship_to``, ``actor.pt`` and ``manifest.json`` there (``checkpoints/lebt``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torchrl.data import Bounded
+from torchrl.envs import Compose, ObservationNorm, TransformedEnv
+
+from esdrl import keys
+from esdrl.experiments.build import make_logger, make_plant
+from esdrl.provenance import cpu_model, git_commit
+from esdrl.experiments.lebt_eval import evaluate_actor, meets_target
+from esdrl.hparams import DDPGConfig, NetworkConfig, ReplayConfig, TrainConfig
+from esdrl.training import checkpoint
+from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
+from esdrl.training.networks import FlatMLP, actor_net, make_actor
+from esdrl.training.rng import seed_everything
+from esdrl.training.run import train_agent
+from esdrl.training.trainer import CHECKPOINT_NAME
+from esdrl.transforms.action_groups import ActionGroupMask
+from esdrl.transforms.decimation import ObservationDecimation
+
+log = logging.getLogger(__name__)
+
+ACTOR_FILE = "actor.pt"
+MANIFEST_FILE = "manifest.json"
+PROFILE_KEY = "profile"
+"""Where the shipped actor writes the decimated, standardised profile its MLP reads."""
+
+
+@dataclass
+class CurriculumConf:
+    groups: List[List[int]] = field(default_factory=list)
+    budgets: Dict[str, Any] = field(default_factory=dict)  # {I|II|III: {min_episodes, max_episodes}}
+    saturation: Dict[str, float] = field(default_factory=lambda: {"window": 200, "epsilon": 0.002})
+    max_wall_s: Optional[float] = None
+
+
+@dataclass
+class LEBTEvalConf:
+    beams: int = 100
+    seed: int = 2024
+    generations: int = 300
+    lam: int = 64
+
+
+@dataclass
+class LEBTTrainExperimentConf:
+    """``esdrl experiment=lebt_train`` (conf/experiment/lebt_train.yaml states each value and why)."""
+
+    name: str = "lebt_train"
+    seed: int = 0
+    train_envs: int = 16
+    episode_steps: int = 5
+    decimation: int = 40
+    stats_beams: int = 1024
+    curriculum: CurriculumConf = field(default_factory=CurriculumConf)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: LEBTEvalConf = field(default_factory=LEBTEvalConf)
+    ship_to: Optional[str] = None
+    ship_note: Optional[str] = None
+
+
+def experiment_conf(exp: DictConfig) -> DictConfig:
+    """``exp`` checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type fails, named)."""
+    return OmegaConf.merge(OmegaConf.structured(LEBTTrainExperimentConf), OmegaConf.to_container(exp, resolve=True))
+
+
+class ProfilePreprocess(torch.nn.Module):
+    """obs ↦ (obs[..., ::k] − loc) / scale: the decimation and standardisation the actor was trained behind."""
+
+    def __init__(self, k: int, loc: torch.Tensor, scale: torch.Tensor):
+        super().__init__()
+        self.k = int(k)
+        self.register_buffer("loc", loc.clone())
+        self.register_buffer("scale", scale.clone())
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs[..., :: self.k] - self.loc) / self.scale
+
+
+@torch.no_grad()
+def observation_stats(plant_cfg: DictConfig, k: int, beams: int, seed: int, noise: float = 0.1):
+    """Per-element mean and std (floored at 1 % of the mean |std|) of the profile decimated by ``k`` over
+    ``beams`` Phase III beams, at Q(0) and at Q(0) + N(0, ``noise`` T/m); deterministic given ``seed``."""
+    plant = make_plant(plant_cfg, batch_size=int(beams), seed=int(seed), initial_condition="random", max_steps=None)
+    td = plant.reset()
+    gen = torch.Generator().manual_seed(int(seed))
+    td.set(keys.ACTION, noise * torch.randn((int(beams), plant.lattice.n_quads), generator=gen))
+    nxt = plant.step(td)["next"]
+    obs = torch.cat([td.get(keys.OBSERVATION), nxt.get(keys.OBSERVATION)])[..., :: int(k)].double()
+    std = obs.std(0)
+    return obs.mean(0).float(), std.clamp_min(1e-2 * float(std.mean())).float()
+
+
+def make_training_env(cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor):
+    """The batched plant → action-group mask → decimation → standardisation; returns (env, mask)."""
+    plant = make_plant(cfg.plant, batch_size=int(exp.train_envs), seed=int(exp.seed), initial_condition="fixed",
+                       max_steps=int(exp.episode_steps))
+    if plant.action_mode != "relative":
+        raise ValueError(f"lebt_train: plant.action_mode={plant.action_mode!r} is invalid; allowed: 'relative' "
+                         "(Phase I holds the other groups at Q(0) with a zero action)")
+    mask = ActionGroupMask(plant.lattice.n_quads, exp.curriculum.groups)
+    norm = ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True)
+    return TransformedEnv(plant, Compose(mask, ObservationDecimation(int(exp.decimation)), norm)), mask
+
+
+def make_curriculum(exp: DictConfig, env: TransformedEnv, mask: ActionGroupMask) -> Curriculum:
+    cur = exp.curriculum
+    budgets = OmegaConf.to_container(cur.budgets, resolve=True)
+    stages = paper_stages(cur.groups, budgets)
+    sat = SaturationTest(int(cur.saturation["window"]), float(cur.saturation["epsilon"]))
+
+    def apply(stage: Stage) -> None:
+        mask.set_active(stage.group)
+        env.base_env.initial_condition = stage.initial_condition
+
+    return Curriculum(stages, sat, apply, max_wall_s=cur.max_wall_s)
+
+
+def train(cfg: DictConfig, exp: DictConfig, run_dir: Path):
+    """Train as ``exp`` says into ``run_dir``; returns (agent, summary, curriculum, preprocess)."""
+    seed_everything(int(exp.seed))
+    loc, scale = observation_stats(cfg.plant, int(exp.decimation), int(exp.stats_beams), int(exp.seed) + 7)
+    env, mask = make_training_env(cfg, exp, loc, scale)
+    curriculum = make_curriculum(exp, env, mask)
+    agent_cfg: DDPGConfig = OmegaConf.to_object(cfg.agent)
+    buffer_cfg: ReplayConfig = OmegaConf.to_object(cfg.buffer)
+    train_cfg: TrainConfig = OmegaConf.to_object(exp.train)
+    logger = make_logger(cfg.logging, run_dir, "lebt_train")
+    try:
+        agent, summary = train_agent(env, agent_cfg, buffer_cfg, train_cfg, run_dir, logger=logger,
+                                     resume=bool(cfg.resume), hooks=(curriculum,))
+    finally:
+        env.close()
+    summary["curriculum"] = curriculum.summary()
+    return agent, summary, curriculum, ProfilePreprocess(int(exp.decimation), loc, scale)
+
+
+def policy_actor(net: FlatMLP, pre: ProfilePreprocess, action_range: float, out_key=keys.ACTION_RL):
+    """μ(s) on the raw full-resolution observation: decimate, standardise, the MLP, tanh to ±action_range."""
+    spec = Bounded(-action_range, action_range, shape=(net.body[-1].out_features,), dtype=torch.float32)
+    actor = make_actor(pre.loc.shape, spec, NetworkConfig(), obs_key=PROFILE_KEY, out_key=out_key, net=net)
+    head = TensorDictModule(pre, in_keys=[keys.OBSERVATION], out_keys=[PROFILE_KEY])
+    return TensorDictSequential(head, actor, selected_out_keys=[out_key])
+
+
+def save_actor(net: FlatMLP, network: NetworkConfig, pre: ProfilePreprocess, action_range: float, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"network": dataclasses.asdict(network), "decimation": pre.k, "loc": pre.loc, "scale": pre.scale,
+                "action_range": float(action_range), "n_actions": int(net.body[-1].out_features),
+                "state_dict": net.state_dict()}, path)
+    return path
+
+
+def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
+    """The deterministic actor saved by :func:`save_actor`, on the raw observation, writing ``out_key``."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"actor checkpoint {str(path)!r} does not exist; train one with experiment=lebt_train")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    pre = ProfilePreprocess(state["decimation"], state["loc"], state["scale"])
+    net = FlatMLP([pre.loc.shape], int(state["n_actions"]), NetworkConfig(**state["network"]))
+    net.load_state_dict(state["state_dict"])
+    return policy_actor(net, pre, float(state["action_range"]), out_key=out_key).eval()
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Train, measure against the per-beam optimiser, write metrics.json (and ship the actor if asked)."""
+    exp = experiment_conf(cfg.experiment)
+    agent, summary, _, pre = train(cfg, exp, run_dir)
+    action_range = float(cfg.plant.relative_range)
+    policy = policy_actor(actor_net(agent.actor), pre, action_range, out_key=keys.ACTION)
+    ev = exp.eval
+    metrics = evaluate_actor(cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam)
+    metrics["meets_target"] = meets_target(metrics)
+    result = {"experiment": "lebt_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
+    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    log.info("lebt_train: ratios %s, failures %d", metrics["ratio_actor_to_optimiser"], metrics["actor_failures"])
+    if exp.ship_to:
+        save_actor(actor_net(agent.actor), agent.config.network, pre, action_range, Path(exp.ship_to) / ACTOR_FILE)
+        write_manifest(cfg, run_dir, summary, metrics, Path(exp.ship_to))
+    return {"experiment": "lebt_train", "metrics": {k: metrics[k] for k in (
+        "ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures", "meets_target")}}
+
+
+def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:
+    """``manifest.json`` beside the shipped actor: command, config, commit, CPU, seed, frames, wall time, the
+    curriculum's log and the quality metrics (without the per-beam lists; metrics.json of the run has them)."""
+    state = checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)
+    manifest = {
+        "command": " ".join(["esdrl", *sys.argv[1:]]),
+        "git_commit": git_commit(),
+        "cpu": cpu_model(),
+        "threads": int(cfg.threads),
+        "seed": int(cfg.experiment.seed),
+        "frames": int(summary["frames"]),
+        "updates": int(summary["updates"]),
+        "wall_time_s": float(state["wall_time"]),
+        "curriculum": summary["curriculum"],
+        "metrics": {k: v for k, v in metrics.items() if k != "per_beam"},
+        "note": cfg.experiment.get("ship_note"),
+        "config": OmegaConf.to_container(cfg, resolve=True),
+    }
+    path = out_dir / MANIFEST_FILE
+    path.write_text(json.dumps(manifest, indent=2))
+    log.info("shipped the actor to %s", out_dir)
+    return path
