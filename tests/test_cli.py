@@ -14,3 +14,70 @@ def test_the_console_script_finds_the_configs_from_any_folder(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "name: fetch_train" in out.stdout
+
+
+def hydra_cfg(overrides, job_num=0):
+    """The composed config with its ``hydra`` node, as a multirun job ``job_num`` sees it."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import open_dict
+
+    from esdrl.cli import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides, return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.hydra.job.num = job_num
+    HydraConfig.instance().set_config(cfg)
+    return cfg
+
+
+def test_resume_progress_and_threads_leave_the_job_folder_name_alone():
+    """A multirun resumed with resume=true (and other progress/threads) must find the first launch's folders."""
+    first = hydra_cfg(["experiment=lebt_kv", "experiment.scale=0.9"], job_num=3)
+    first_dir = first.hydra.sweep.subdir
+    again = hydra_cfg(["experiment=lebt_kv", "experiment.scale=0.9", "resume=true", "progress=false", "threads=2"],
+                      job_num=3)
+    assert again.hydra.sweep.subdir == first_dir
+    other = hydra_cfg(["experiment=lebt_kv", "experiment.scale=1.1"], job_num=3)
+    assert other.hydra.sweep.subdir != first_dir
+
+
+def test_job_folders_are_the_job_number_and_a_short_hash_of_the_overrides():
+    from esdrl.cli import HASH_CHARS, short_hash
+
+    long_value = "0." + "9" * 300  # one override alone longer than a file name may be
+    cfg = hydra_cfg(["experiment=lebt_kv", f"experiment.scale={long_value}"], job_num=12)
+    name = cfg.hydra.sweep.subdir
+    assert name == f"12_{short_hash(cfg.hydra.job.override_dirname)}"
+    assert len(name) == 3 + HASH_CHARS and len(cfg.hydra.job.override_dirname) > 255
+    assert short_hash("a=1") != short_hash("a=2") and short_hash("a=1") == short_hash("a=1")
+
+
+def test_a_multirun_runs_on_joblib_unless_a_launcher_is_named():
+    from esdrl.cli import PARALLEL_LAUNCHER, with_default_launcher
+
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    assert with_default_launcher(["-m", "a=1,2"]) == ["-m", "a=1,2", PARALLEL_LAUNCHER]
+    assert with_default_launcher(["-m", "hydra/launcher=basic"]) == ["-m", "hydra/launcher=basic"]
+    assert with_default_launcher(["a=1"]) == ["a=1"]
+
+
+def test_help_and_cfg_job_do_not_import_torch_or_a_study():
+    """``esdrl --cfg job`` composes the config from the torch-free schemas; a study's modules load when it runs."""
+    code = ("import sys; sys.argv = ['esdrl', '--cfg', 'job', 'experiment=lebt_robustness']\n"
+            "import esdrl.cli\n"
+            "try:\n    esdrl.cli.main()\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('torch', 'tensordict', 'torchrl', 'numba', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "name: lebt_robustness" in out.stdout
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_an_unknown_experiment_name_is_refused_before_its_import():
+    from esdrl.experiments import EXPERIMENTS, runner
+
+    with pytest.raises(ValueError, match=r"experiment.name='nope' is invalid; allowed: \['fetch_moving_goal'"):
+        runner("nope")
+    assert set(EXPERIMENTS) >= {"scalar_tv", "lebt_robustness", "lebt_kv", "fetch_train", "fetch_moving_goal"}
