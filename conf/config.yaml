@@ -1,5 +1,6 @@
 # esdrl main config. Every group below has its options in conf/<group>/; an experiment preset selects the rest.
 defaults:
+  - config_schema   # types the root keys below (esdrl.config.RootConf); unknown root keys are rejected
   - plant: scalar
   - perturbation: control_direction
   - controller: scalar
@@ -9,9 +10,8 @@ defaults:
   - experiment: scalar_tv
   - _self_
 
-seed: 0          # base seed (experiments list their own seeds)
 threads: 1       # torch intra-op threads: 1 is fastest for small networks on 2 shared cores
-resume: false    # continue training from the run folder's last checkpoint
+resume: false    # continue training from the run folder's last checkpoint (an error if it has none)
 progress: true   # progress bars
 
 hydra:

@@ -8,11 +8,14 @@ logging, experiment (none collides with TorchRL's own ConfigStore groups).
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from esdrl.hparams import DDPGConfig, ESConfig, ReplayConfig, TrainConfig
 
@@ -52,6 +55,14 @@ class SupervisorConf:
     hysteresis: float = 0.0
     es_when: str = "above"
 
+    def __post_init__(self):
+        _require(self.handoff_step >= 0, "SupervisorConf", "handoff_step", self.handoff_step, "an integer ≥ 0")
+        _require(self.es_when in ES_WHEN, "SupervisorConf", "es_when", self.es_when, f"one of {ES_WHEN}")
+        # back to RL only once the value is hysteresis clear of the threshold: beyond |threshold| a value that
+        # cannot change sign (an objective in [0, 1], a mean envelope, a contact flag) never gets there
+        _require(0 <= self.hysteresis <= abs(self.threshold), "SupervisorConf", "hysteresis", self.hysteresis,
+                 f"0 ≤ hysteresis ≤ |threshold| = {abs(self.threshold):g} (a larger one latches ES on for good)")
+
 
 @dataclass
 class ControllerConf:
@@ -85,6 +96,18 @@ class ScalarTVExperimentConf:
     train: TrainConfig = field(default_factory=TrainConfig)
     train_envs: int = 4
 
+    def __post_init__(self):
+        where = "ScalarTVExperimentConf"
+        _require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), where, "seeds", list(self.seeds),
+                 "one or more distinct integers")
+        _require(len(self.f_values) >= 1 and all(f > 0 for f in self.f_values), where, "f_values",
+                 list(self.f_values), "one or more frequencies > 0 [Hz]")
+        _require(self.train_f >= 0, where, "train_f", self.train_f, "≥ 0 [Hz] (0: the stationary plant)")
+        _require(self.horizon_s > 0, where, "horizon_s", self.horizon_s, "> 0 [s]")
+        _require(0 <= self.v_threshold < 1, where, "v_threshold", self.v_threshold, "[0, 1): V = exp(−x²) ≤ 1")
+        _require(len(self.controllers) >= 1, where, "controllers", list(self.controllers), "one or more names")
+        _require(self.train_envs >= 1, where, "train_envs", self.train_envs, "an integer ≥ 1")
+
 
 @dataclass
 class FetchPlantConf:
@@ -104,6 +127,21 @@ class FetchEvalConf:
     steps: int = 50
     seed: int = 12345
 
+    def __post_init__(self):
+        _require(self.episodes >= 1, "FetchEvalConf", "episodes", self.episodes, "an integer ≥ 1")
+        _require(self.steps >= 1, "FetchEvalConf", "steps", self.steps, "an integer ≥ 1")
+
+
+@dataclass
+class FetchSelectConf:
+    """Held-out evaluation during training (selection of the shipped checkpoint): every ``every`` frames
+    (0: never; the last policy ships) on ``episodes`` fixed episodes seeded by ``seed``."""
+
+    every: int = 0
+    episodes: int = 50
+    steps: int = 50
+    seed: int = 777
+
 
 @dataclass
 class FetchTrainExperimentConf:
@@ -114,10 +152,12 @@ class FetchTrainExperimentConf:
     train_envs: int = 2
     episode_steps: int = 50
     obs_norm_frames: int = 5000
+    reward: str = "dense"  # "dense" (the paper's, with d1_weight/success_bonus) or "sparse" (FetchPush's -1/0)
     success_bonus: bool = True
     d1_weight: float = 1.0
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: FetchEvalConf = field(default_factory=FetchEvalConf)
+    select: FetchSelectConf = field(default_factory=lambda: FetchSelectConf())
     ship_to: Optional[str] = None
     ship_note: Optional[str] = None  # free text for the manifest (e.g. how the shipped checkpoint was chosen)
 
@@ -134,6 +174,12 @@ class FetchMovingGoalExperimentConf:
     actor: str = "checkpoints/fetch/actor.pt"
     retrain: bool = False
     training: FetchTrainExperimentConf = field(default_factory=FetchTrainExperimentConf)
+
+    def __post_init__(self):
+        where = "FetchMovingGoalExperimentConf"
+        _require(self.episodes >= 1, where, "episodes", self.episodes, "an integer ≥ 1")
+        _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
+        _require(len(self.controllers) >= 1, where, "controllers", list(self.controllers), "one or more names")
 
 
 @dataclass
@@ -163,6 +209,20 @@ class LEBTRobustnessExperimentConf:
     good_reward: float = 0.6
     initial_condition: str = "random"
     hold_baseline: bool = True
+    actor: str = "checkpoints/lebt/actor.pt"  # the DDPG actor of the drl/es_warm/esdrl controllers
+    retrain: bool = False  # train one now with ``training`` (the lebt_train preset) instead
+    training: Dict[str, Any] = field(default_factory=dict)
+    windows: List[List[int]] = field(default_factory=list)  # [first, last) step ranges reported as mean rewards
+
+    def __post_init__(self):
+        where = "LEBTRobustnessExperimentConf"
+        _require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), where, "seeds", list(self.seeds),
+                 "one or more distinct integers")
+        _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
+        _require(len(self.plateau) == 2 and 0 <= self.plateau[0] < self.plateau[1] <= self.steps, where, "plateau",
+                 list(self.plateau), f"[first, last) steps with 0 ≤ first < last ≤ steps = {self.steps}")
+        _require(len(self.controllers) >= 1 or self.hold_baseline, where, "controllers", list(self.controllers),
+                 "one or more names (or hold_baseline=true)")
 
 
 @dataclass
@@ -176,9 +236,27 @@ class LEBTKVExperimentConf:
 LOGGING_BACKENDS = ("csv", "wandb", "none")
 
 
+@dataclass
+class RootConf:
+    """The root of ``conf/config.yaml``: one node per group (typed by the group's own schema) and the run's
+    switches. ``resume=ture`` or ``threads=many`` fail when Hydra composes the config."""
+
+    plant: Any = MISSING
+    perturbation: Any = MISSING
+    controller: Any = MISSING
+    agent: Any = MISSING
+    buffer: Any = MISSING
+    logging: Any = MISSING
+    experiment: Any = MISSING
+    threads: int = 1  # torch intra-op (and numba) threads, ≥ 1
+    resume: bool = False  # continue from the run folder's checkpoint; an error if there is none
+    progress: bool = True  # progress bars
+
+
 def register_configs() -> None:
     """Store every schema in Hydra's ConfigStore (YAML options name them in their defaults list)."""
     cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=RootConf)
     cs.store(group="plant", name="scalar_schema", node=ScalarPlantConf)
     cs.store(group="perturbation", name="perturbation_schema", node=PerturbationConf)
     cs.store(group="controller", name="controller_schema", node=ControllerConf)
@@ -194,22 +272,150 @@ def register_configs() -> None:
     cs.store(group="experiment", name="fetch_moving_goal_schema", node=FetchMovingGoalExperimentConf)
 
 
+class ConfigError(ValueError):
+    """A config value (or key) that no run could honour, named by its dotted config key: the CLI prints it as one
+    line, without a traceback (``HYDRA_FULL_ERROR=1`` shows it)."""
+
+
+def _require(ok: bool, where: str, name: str, value: Any, allowed: str) -> None:
+    """Raise ``"<where>: <name>=<value> is invalid; allowed: <allowed>"`` unless ``ok``; :func:`validate`
+    renames ``<where>: <name>`` to the config key."""
+    if not ok:
+        raise ValueError(f"{where}: {name}={value!r} is invalid; allowed: {allowed}")
+
+
+GROUPS = ("plant", "perturbation", "controller", "agent", "buffer", "logging", "experiment")
+
+PLANTS = {
+    "esdrl.plants.scalar.ScalarTVEnv": "scalar",
+    "esdrl.plants.lebt.env.LEBTEnv": "lebt",
+    "esdrl.plants.fetch.env.make_fetch_env": "fetch",
+}
+"""Plant option (conf/plant/) by the ``_target_`` it builds."""
+
+EXPERIMENT_PLANT = {
+    "scalar_tv": "scalar",
+    "lebt_robustness": "lebt", "lebt_kv": "lebt", "lebt_train": "lebt", "lebt_eval": "lebt",
+    "fetch_train": "fetch", "fetch_moving_goal": "fetch",
+}
+"""The plant option each experiment runs on."""
+
+_CHECK_MESSAGE = re.compile(r"^(\w+): (\w+)=(.*)$", re.S)
+
+
+def _key_of_field(node: DictConfig, schema: str, name: str, value: str, path: str) -> str:
+    """The dotted key under ``node`` of the field ``name`` that a ``schema`` check rejected with ``value``: of the
+    nodes holding such a field (breadth first), the first whose schema is named ``schema`` and whose value
+    matches, else the first whose value matches, else the first; ``path.name`` if none holds it."""
+    found, level = [], [(path, node)]
+    while level:
+        found += [(f"{where}.{name}", sub) for where, sub in level if name in sub]
+        level = [(f"{where}.{k}", sub._get_node(k)) for where, sub in level for k in sub
+                 if isinstance(sub._get_node(k), DictConfig) and not sub._get_node(k)._is_none()]
+
+    def matches(sub: DictConfig) -> bool:
+        return value.startswith(repr(sub._get_node(name)._value()))
+
+    for wanted in (lambda sub: getattr(OmegaConf.get_type(sub), "__name__", "") == schema and matches(sub), matches):
+        for key, sub in found:
+            if wanted(sub):
+                return key
+    return found[0][0] if found else f"{path}.{name}"
+
+
+def _named(err: ValueError, node: DictConfig, path: str) -> ConfigError:
+    """``err`` ("<Class>: field=value is invalid; ...") restated with the config key of ``field`` under ``path``."""
+    found = _CHECK_MESSAGE.match(str(err))
+    if not found:
+        return ConfigError(f"{path}: {err}")
+    schema, name, rest = found.groups()
+    return ConfigError(f"{_key_of_field(node, schema, name, rest, path)}={rest}")
+
+
+def unknown_keys(node: DictConfig, path: str = "") -> list[str]:
+    """Dotted keys under ``node`` that its schema does not have (``+experiment.seedz=3``: Hydra's ``+`` adds a key
+    even to a typed node). Nodes without a dataclass schema (free dicts: supervisors, transforms) take any key."""
+    schema = OmegaConf.get_type(node)
+    known = {f.name for f in dataclasses.fields(schema)} if dataclasses.is_dataclass(schema) else None
+    found = []
+    for key in node:
+        full = f"{path}.{key}" if path else str(key)
+        if known is not None and key not in known:
+            found.append(full)
+        child = node._get_node(key)
+        if child._is_none() or child._is_missing() or child._is_interpolation():
+            continue
+        children = [(full, child)] if isinstance(child, DictConfig) else (
+            [(f"{full}[{i}]", c) for i, c in enumerate(child._iter_ex(resolve=False)) if isinstance(c, DictConfig)]
+            if isinstance(child, ListConfig) else [])
+        for where, sub in children:
+            found += unknown_keys(sub, where)
+    return found
+
+
+def _nonfinite(value: Any, path: str) -> list[tuple[str, float]]:
+    if isinstance(value, dict):
+        return [bad for k, v in value.items() for bad in _nonfinite(v, f"{path}.{k}" if path else str(k))]
+    if isinstance(value, list):
+        return [bad for i, v in enumerate(value) for bad in _nonfinite(v, f"{path}[{i}]")]
+    return [(path, value)] if isinstance(value, float) and not math.isfinite(value) else []
+
+
+def check_plant_fits(cfg: DictConfig) -> None:
+    """The experiment runs on the plant it was written for (its controller and perturbation read that plant's
+    keys): ``plant=lebt`` with ``experiment=scalar_tv`` is refused by name, not by a missing interpolation."""
+    name = cfg.experiment.get("name")
+    plant = PLANTS.get(cfg.plant.get("_target_"))
+    wanted = EXPERIMENT_PLANT.get(name)
+    if wanted is None or plant is None or plant == wanted:
+        return
+    others = sorted(e for e, p in EXPERIMENT_PLANT.items() if p == plant)
+    raise ConfigError(
+        f"plant={plant} is invalid with experiment={name}, which runs on plant={wanted}; allowed: plant={wanted}, "
+        f"or an experiment for plant={plant}: {', '.join(others)}"
+    )
+
+
 def validate(cfg: DictConfig) -> None:
-    """Build the runtime dataclasses from ``cfg`` so range checks fire before any work starts."""
-    for group in ("agent", "buffer", "experiment", "logging"):
-        OmegaConf.to_object(cfg[group])
-    controller = OmegaConf.to_object(cfg.controller)
+    """Check ``cfg`` before any work: every key known to its schema, every float finite, the plant the experiment
+    was written for, and every runtime dataclass built (their range checks). Raises :class:`ConfigError` naming
+    the config key (``agent.actor_lr``), whatever object checked it."""
+    extra = unknown_keys(cfg)
+    if extra:
+        raise ConfigError(f"{extra[0]}={OmegaConf.select(cfg, extra[0])!r} is invalid: no such key; allowed: the "
+                          f"keys of {extra[0].rpartition('.')[0] or 'the root config'} (esdrl --cfg job lists them)")
+    check_plant_fits(cfg)
+    _require_root(cfg.threads >= 1, "threads", cfg.threads, "an integer ≥ 1 (torch and numba threads)")
+    bad = _nonfinite(OmegaConf.to_container(cfg, resolve=True), "")
+    if bad:
+        raise ConfigError(f"{bad[0][0]}={bad[0][1]!r} is invalid; allowed: a finite number")
+    built = {}
+    for group in ("agent", "buffer", "experiment", "logging", "controller"):
+        try:
+            built[group] = OmegaConf.to_object(cfg[group])
+        except ValueError as err:
+            raise _named(err, cfg[group], group) from err
+    controller = built["controller"]
     for name, sup in controller.supervisors.items():
         if sup.kind not in SUPERVISOR_KINDS:
-            raise ValueError(f"controller.supervisors.{name}.kind={sup.kind!r} is invalid; allowed: {SUPERVISOR_KINDS}")
+            raise ConfigError(f"controller.supervisors.{name}.kind={sup.kind!r} is invalid; allowed: {SUPERVISOR_KINDS}")
     if cfg.logging.backend not in LOGGING_BACKENDS:
-        raise ValueError(f"logging.backend={cfg.logging.backend!r} is invalid; allowed: {LOGGING_BACKENDS}")
+        raise ConfigError(f"logging.backend={cfg.logging.backend!r} is invalid; allowed: {LOGGING_BACKENDS}")
     unknown = [c for c in cfg.experiment.get("controllers", []) if c not in controller.supervisors]
     if unknown:
-        raise ValueError(
+        raise ConfigError(
             f"experiment.controllers={list(cfg.experiment.controllers)} names {unknown}; "
             f"allowed: {sorted(controller.supervisors)} (controller.supervisors)"
         )
+    dt, horizon = cfg.plant.get("dt"), cfg.experiment.get("horizon_s")
+    if dt is not None and horizon is not None:
+        _require_root(horizon >= dt, "experiment.horizon_s", horizon, f"≥ plant.dt = {dt:g} s (one control step)")
+
+
+def _require_root(ok: bool, key: str, value: Any, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}={value!r} is invalid; allowed: {allowed}")
 
 
 SUPERVISOR_KINDS = ("always_rl", "always_es", "handoff_once", "threshold")
+ES_WHEN = ("above", "below")

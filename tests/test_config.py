@@ -8,7 +8,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 import esdrl.cli  # noqa: F401  (registers schemas and resolvers)
-from esdrl.config import validate
+from esdrl.config import ConfigError, validate
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -68,3 +68,58 @@ def test_out_of_range_values_fail_with_the_field_name(override, field):
     cfg = load([override])
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):
         validate(cfg)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [("+experiment.seedz=3", "experiment.seedz=3 is invalid: no such key"),
+     ("+seedz=1", "seedz=1 is invalid: no such key"),
+     ("+controller.supervisors.esdrl.foo=1", "controller.supervisors.esdrl.foo=1 is invalid: no such key"),
+     ("threads=-3", "threads=-3 is invalid; allowed: an integer ≥ 1"),
+     ("agent.actor_lr=inf", "agent.actor_lr=inf is invalid; allowed: a finite number"),
+     ("controller.es.k=nan", "controller.es.k=nan is invalid; allowed: a finite number"),
+     ("controller.supervisors.esdrl.hysteresis=1", r"controller.supervisors.esdrl.hysteresis=1.0 is invalid; allowed: 0 ≤ hysteresis ≤ \|threshold\| = 0.99"),
+     ("experiment.train_f=-1", "experiment.train_f=-1.0 is invalid; allowed: ≥ 0"),
+     ("experiment.seeds=[]", r"experiment.seeds=\[\] is invalid"),
+     ("experiment.seeds=[1,1]", r"experiment.seeds=\[1, 1\] is invalid; allowed: one or more distinct integers"),
+     ("experiment.f_values=[]", r"experiment.f_values=\[\] is invalid"),
+     ("experiment.f_values=[0.05,-1]", r"experiment.f_values=\[0.05, -1.0\] is invalid"),
+     ("experiment.horizon_s=0", "experiment.horizon_s=0.0 is invalid; allowed: > 0"),
+     ("experiment.horizon_s=0.0001", r"experiment.horizon_s=0.0001 is invalid; allowed: ≥ plant.dt = 0.001"),
+     ("experiment.v_threshold=2", r"experiment.v_threshold=2.0 is invalid; allowed: \[0, 1\)"),
+     ("agent.network.width=0", "agent.network.width=0 is invalid"),
+     ("experiment.train.total_frames=0", "experiment.train.total_frames=0 is invalid"),
+     ("plant=lebt", "plant=lebt is invalid with experiment=scalar_tv, which runs on plant=scalar; allowed: plant=scalar, "
+                    "or an experiment for plant=lebt: .*lebt_robustness")],
+)
+def test_bad_values_and_unknown_keys_are_config_errors_naming_the_key(override, message):
+    with pytest.raises(ConfigError, match=f"^{message}"):
+        validate(load([override]))
+
+
+@pytest.mark.parametrize("override", ["resume=ture", "threads=many", "progress=maybe"])
+def test_root_keys_are_typed(override):
+    with pytest.raises(ConfigCompositionException) as err:
+        load([override])
+    assert override.split("=")[0] in str(err.value)
+
+
+def test_the_unused_root_seed_is_gone():
+    assert "seed" not in load()
+    with pytest.raises(ConfigCompositionException):
+        load(["seed=3"])
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [("experiment.plateau=[300,200]", r"experiment.plateau=\[300, 200\] is invalid"),
+     ("experiment.seeds=[]", r"experiment.seeds=\[\] is invalid")],
+)
+def test_lebt_robustness_ranges_name_the_key(override, message):
+    with pytest.raises(ConfigError, match=f"^{message}"):
+        validate(load(["experiment=lebt_robustness", override]))
+
+
+def test_a_fetch_training_check_names_the_nested_key():
+    with pytest.raises(ConfigError, match=r"^experiment\.training\.eval\.episodes=0 is invalid"):
+        validate(load(["experiment=fetch_moving_goal", "experiment.training.eval.episodes=0"]))

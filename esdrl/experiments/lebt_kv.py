@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig
 
+from esdrl.experiments.metrics import write_metrics
 from esdrl.plants.lebt.figures import plot_kv_solution
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
 from esdrl.plants.lebt.lattice import load_lattice
@@ -31,6 +31,6 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         "x_mean_mm": float(result.x_mean[0] * 1e3),
         "y_mean_mm": float(result.y_mean[0] * 1e3),
     }
-    (run_dir / "metrics.json").write_text(json.dumps(summary, indent=2))
+    summary = write_metrics(run_dir / "metrics.json", summary)
     log.info("wrote %s", figure)
     return summary

@@ -4,12 +4,12 @@ DDPG is trained on the stationary plant (b ≡ b0: the usual practice of trainin
 is exactly what the time variation then breaks), one agent per seed. Each controller — DRL, ES and,
 as an extra, ES-DRL with a threshold supervisor — then runs at every f of ``experiment.f_values`` in one
 batched env (envs = seeds × f). Writes ``metrics.json`` (per controller and f: mean V over the last half,
-time to first V > 0.9, fraction of time with V > 0.9; mean ± std over seeds) and ``figures/fig1_scalar_tv.png``.
+time to first V > 0.9, fraction of time with V > 0.9; mean ± std over seeds; the fraction of envs whose plant
+failed — diverged or a non-finite action) and ``figures/fig1_scalar_tv.png``.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
@@ -20,7 +20,7 @@ from esdrl import keys
 from esdrl.experiments.build import make_controller, make_logger, make_perturbations, make_plant, with_transforms
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 from esdrl.experiments.figures import plot_scalar_tv
-from esdrl.experiments.metrics import mean_std, tracking_metrics
+from esdrl.experiments.metrics import failed, mean_std, tracking_metrics, write_metrics
 from esdrl.plants.scalar import B_KEY
 from esdrl.training.networks import actor_net, make_actor
 from esdrl.training.rng import seed_everything
@@ -28,7 +28,7 @@ from esdrl.training.run import train_agent
 
 log = logging.getLogger(__name__)
 
-RECORD = (keys.OBJECTIVE, B_KEY, ("diag", "x"), keys.BETA)
+RECORD = (keys.OBJECTIVE, B_KEY, ("diag", "x"), keys.BETA, keys.STATUS)
 DRIFT = "control_direction"  # the perturbation whose f the study sweeps
 
 
@@ -78,8 +78,13 @@ def evaluate(cfg: DictConfig, actors: list) -> tuple[dict, dict]:
         rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=name)
         traces[name] = {k: v.reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()}
         per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(len(f_per_env), steps), cfg.plant.dt, exp.v_threshold)
+        why = {"time_to_v_above": f"no seed reached V > {exp.v_threshold:g} within horizon_s={exp.horizon_s:g}"}
+        env_failed = failed(traces[name][keys.STATUS].reshape(len(f_per_env), steps)).reshape(len(seeds), len(fs))
         metrics[name] = {
-            f"f={f:g}": {m: mean_std(vals.reshape(len(seeds), len(fs))[:, j]) for m, vals in per_env.items()}
+            f"f={f:g}": {
+                **{m: mean_std(vals.reshape(len(seeds), len(fs))[:, j], why.get(m)) for m, vals in per_env.items()},
+                "failed_fraction": float(env_failed[:, j].double().mean()),
+            }
             for j, f in enumerate(fs)
         }
     return traces, metrics
@@ -98,7 +103,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         "horizon_s": cfg.experiment.horizon_s,
         "metrics": metrics,
     }
-    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    result = write_metrics(run_dir / "metrics.json", result)
     figure = plot_scalar_tv(traces, cfg.plant.dt, list(cfg.experiment.f_values), run_dir / "figures" / "fig1_scalar_tv.png")
     log.info("wrote %s and %s", run_dir / "metrics.json", figure)
     return result

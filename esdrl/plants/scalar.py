@@ -32,6 +32,7 @@ class ScalarStatus(IntEnum):
 
     OK = 0
     DIVERGED = 1  # |x| left the bound x_max: the episode terminates and x is held at the bound
+    NONFINITE = 2  # a NaN/inf action, control direction b or state: terminates, x held at +x_max (worst V)
 
 
 def _require(condition: bool, field: str, allowed: str, value) -> None:
@@ -149,20 +150,28 @@ class ScalarTVEnv(EnvBase):
         return keep_unreset(fresh, tensordict, reset_mask(tensordict, self.batch_size))
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """One control interval. A non-finite action, ``b`` or state never becomes a good objective: the env gets
+        status NONFINITE, terminates and is held at x = +x_max (V ≈ 0, the worst); ±inf actions are not
+        saturated into valid ones."""
         x = tensordict.get(X_KEY).double()
         step = tensordict.get(keys.PLANT_STEP)
         b = tensordict.get(B_KEY)
-        u = tensordict.get(keys.ACTION).clamp(-self.action_bound, self.action_bound)
+        action = tensordict.get(keys.ACTION)
+        u = action.clamp(-self.action_bound, self.action_bound)
         x_next = self.propagate(x, b, u)
-        diverged = ~torch.isfinite(x_next) | (x_next.abs() > self.x_max)
-        x_next = torch.where(diverged, torch.sign(torch.nan_to_num(x_next)) * self.x_max, x_next)
+        nonfinite = ~(torch.isfinite(action) & torch.isfinite(b) & torch.isfinite(x) & torch.isfinite(x_next))
+        diverged = nonfinite | (x_next.abs() > self.x_max)
+        held = torch.where(nonfinite, torch.ones_like(x_next), torch.sign(x_next)) * self.x_max
+        x_next = torch.where(diverged, held, x_next)
+        before = tensordict.get(keys.STATUS)
         status = torch.where(
-            diverged | (tensordict.get(keys.STATUS) == ScalarStatus.DIVERGED),
-            int(ScalarStatus.DIVERGED),
-            int(ScalarStatus.OK),
+            nonfinite | (before == ScalarStatus.NONFINITE),
+            int(ScalarStatus.NONFINITE),
+            torch.where(diverged | (before == ScalarStatus.DIVERGED), int(ScalarStatus.DIVERGED), int(ScalarStatus.OK)),
         )
         step = step + 1
         out = self._observe(x_next, step, status, b)
+        out.set(keys.OBJECTIVE, torch.where(nonfinite, 0.0, out.get(keys.OBJECTIVE)))
         out.set(keys.REWARD, out.get(keys.OBJECTIVE).clone())
         truncated = (
             step >= self.max_steps if self.max_steps is not None else torch.zeros_like(diverged)

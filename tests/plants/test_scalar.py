@@ -95,3 +95,29 @@ def test_same_seed_same_initial_states():
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         ScalarTVEnv(**kwargs)
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_a_nonfinite_action_fails_the_env_with_the_worst_objective(bad):
+    """A diverged actor (NaN/inf actions) must never score V = 1: the env fails and stays failed."""
+    env = ScalarTVEnv(batch_size=3, x0_low=0.0, x0_high=0.0, max_steps=None)
+    td = env.reset()
+    td.set(keys.ACTION, torch.tensor([[0.0], [bad], [0.0]]))
+    out = env.step(td)["next"]
+    assert out.get(keys.STATUS)[:, 0].tolist() == [ScalarStatus.OK, ScalarStatus.NONFINITE, ScalarStatus.OK]
+    assert out.get(keys.OBJECTIVE)[:, 0].tolist() == [1.0, 0.0, 1.0] and out.get(keys.REWARD)[1, 0] == 0.0
+    assert out["terminated"][:, 0].tolist() == [False, True, False]
+    assert torch.isfinite(out.get(keys.OBSERVATION)).all() and out.get(keys.OBSERVATION)[1, 0] == env.x_max
+    out.set(keys.ACTION, torch.zeros(3, 1))
+    again = env.step(out)["next"]  # without a reset the failure is kept
+    assert again.get(keys.STATUS)[1, 0] == ScalarStatus.NONFINITE
+
+
+def test_a_nonfinite_control_direction_fails_the_env():
+    env = ScalarTVEnv(batch_size=2, x0_low=0.0, x0_high=0.0)
+    td = env.reset()
+    td.set(keys.ACTION, torch.zeros(2, 1))
+    td.set(("plant", "b"), torch.tensor([[1.0], [float("nan")]]))
+    out = env.step(td)["next"]
+    assert out.get(keys.STATUS)[:, 0].tolist() == [ScalarStatus.OK, ScalarStatus.NONFINITE]
+    assert out.get(keys.OBJECTIVE)[1, 0] == 0.0
