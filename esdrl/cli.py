@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -30,6 +31,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import register_configs, validate
+from esdrl.errors import UserError
 from esdrl.experiments import runner
 from esdrl.job import prepare_process
 
@@ -78,7 +80,13 @@ def with_default_launcher(args: list[str]) -> list[str]:
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def hydra_main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    result = run_experiment(cfg, run_dir)
+    try:
+        result = run_experiment(cfg, run_dir)
+    except UserError as err:  # a bad key or value, a missing or damaged file: its message says what to change
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"esdrl: error: {err}", file=sys.stderr)
+        sys.exit(2)
     log.info("results in %s", run_dir)
     print(f"esdrl: {cfg.experiment.name} done; results in {run_dir}")
     if "metrics" in result:

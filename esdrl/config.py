@@ -17,6 +17,7 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
+from esdrl.errors import UserError
 from esdrl.hparams import DDPGConfig, ESConfig, ReplayConfig, TrainConfig
 
 
@@ -272,7 +273,7 @@ def register_configs() -> None:
     cs.store(group="experiment", name="fetch_moving_goal_schema", node=FetchMovingGoalExperimentConf)
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A config value (or key) that no run could honour, named by its dotted config key: the CLI prints it as one
     line, without a traceback (``HYDRA_FULL_ERROR=1`` shows it)."""
 

@@ -81,3 +81,18 @@ def test_an_unknown_experiment_name_is_refused_before_its_import():
     with pytest.raises(ValueError, match=r"experiment.name='nope' is invalid; allowed: \['fetch_moving_goal'"):
         runner("nope")
     assert set(EXPERIMENTS) >= {"scalar_tv", "lebt_robustness", "lebt_kv", "fetch_train", "fetch_moving_goal"}
+
+
+@pytest.mark.skipif(not SCRIPT.exists(), reason="the esdrl console script is not installed beside this Python")
+@pytest.mark.parametrize("debug", [False, True])
+def test_a_config_error_is_one_line_naming_the_key_and_a_debug_flag_shows_the_traceback(tmp_path, debug):
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **({"HYDRA_FULL_ERROR": "1"} if debug else {})}
+    out = subprocess.run([str(SCRIPT), "agent.actor_lr=inf", f"hydra.run.dir={tmp_path / 'run'}"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode != 0
+    assert "agent.actor_lr=inf is invalid; allowed: a finite number" in out.stderr
+    if debug:
+        assert "Traceback" in out.stderr
+    else:
+        assert out.returncode == 2 and out.stderr.strip().splitlines() == [
+            "esdrl: error: agent.actor_lr=inf is invalid; allowed: a finite number"]

@@ -19,8 +19,10 @@ import torch
 from tensordict import TensorDict
 from tensordict._reductions import _make_td
 
+from esdrl.errors import UserError
 
-class CheckpointError(RuntimeError):
+
+class CheckpointError(UserError, RuntimeError):
     """A checkpoint that is missing, corrupt, incomplete, or holds something a checkpoint never holds."""
 
 
