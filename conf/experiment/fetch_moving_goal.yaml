@@ -7,7 +7,8 @@ defaults:
   - override /plant@_global_.plant: fetch
   - override /perturbation@_global_.perturbation: goal_drift
   - override /controller@_global_.controller: fetch
-  - override /agent@_global_.agent: ddpg_robot_fetch
+  - override /agent@_global_.agent: ddpg_fetch_her
+  - override /buffer@_global_.buffer: her
   - _self_
 name: fetch_moving_goal
 seed: 0

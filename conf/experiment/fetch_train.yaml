@@ -1,35 +1,40 @@
-# DDPG on the stationary-goal FetchPush task (paper: the policy later faces a moving goal).
-# Long run, resumable across sessions (fixed run folder):
-#   python -m esdrl.cli experiment=fetch_train hydra.run.dir=outputs/fetch_train/w5 resume=true experiment.train.total_frames=300000
-# Ship the actor once trained (no further frames when total_frames is already reached):
-#   ... experiment.train.total_frames=<frames> experiment.ship_to=checkpoints/fetch
+# The shipped FetchPush actor (checkpoints/fetch): DDPG + hindsight relabelling on the stationary goal, the recipe
+# known to learn pushing (conf/agent/ddpg_fetch_her.yaml, conf/buffer/her.yaml). Evaluation and the moving-goal
+# study score the paper's reward. The paper's dense-reward recipe: experiment=fetch_train_paper.
+#   python -m esdrl.cli experiment=fetch_train hydra.run.dir=outputs/fetch_train/her resume=true
+# Ship once trained (no further frames when total_frames is reached):
+#   ... experiment.ship_to=checkpoints/fetch
 defaults:
   - fetch_train_schema
   - override /plant@_global_.plant: fetch
   - override /perturbation@_global_.perturbation: none
-  - override /agent@_global_.agent: ddpg_robot_fetch
-  - override /buffer@_global_.buffer: tensor
+  - override /agent@_global_.agent: ddpg_fetch_her
+  - override /buffer@_global_.buffer: her
   - override /controller@_global_.controller: fetch
   - _self_
 name: fetch_train
 seed: 0
-train_envs: 2        # sims stepped per collector step
-episode_steps: 50    # FetchPush's usual episode; the block starts 0.1-0.15 m from the gripper
-obs_norm_frames: 5000  # s_t normalised by mean/std of 5000 random-action steps (0: raw s_t)
-success_bonus: false   # train on -(d1 + d2): at 20k frames reach rate 0.23 / final d1 0.11 m, vs 0.15 / 0.25 m with the +2
-d1_weight: 5.0         # training reward -(w d1 + d2) (1: the paper's). With w = 1 plain DDPG hovered ~6 cm from the
-                       # block (a push in a wrong direction costs d2): reach 0.44-0.62 at 50-90k frames; w = 3: 0.68-0.78
-                       # at 30-80k; w = 5: 0.73-0.88 at 20-50k (the shipped actor: 50k)
+train_envs: 2        # sims stepped per collector step (the recipe's 2 rollouts per cycle)
+episode_steps: 50    # FetchPush's episode; HER draws future goals within it
+obs_norm_frames: 0   # no fixed normalisation: the agent's running one (agent.obs_norm)
+reward: sparse       # FetchPush's -1[d2 >= 0.05], the reward HER relabels (dense: the paper's)
+success_bonus: false # (dense reward only)
+d1_weight: 1.0       # (dense reward only)
 train:
-  total_frames: 50000     # the shipped actor's budget
-  frames_per_batch: 100
-  init_random_frames: 5000
-  updates_per_batch: null   # one update per env step
+  total_frames: 200000
+  frames_per_batch: 100     # one 50-step episode per sim per batch, so a stored piece is a whole episode
+  init_random_frames: 1000
+  updates_per_batch: 40     # 0.4 updates per env step (the recipe's 40 updates per 2 x 50 steps)
   checkpoint_every: 10000
-  collection: pipelined   # sims stepped in a worker process one batch ahead (the shipped actor: sync)
+  collection: sync          # one core: the other one is left to whatever else runs (pipelined: both)
   progress: ${progress}
+select:
+  every: 10000       # held-out success every 10k frames; the best ships
+  episodes: 50
+  steps: 50
+  seed: 777
 eval:
-  episodes: 100
+  episodes: 200      # fresh episodes (seed differs from training's and selection's)
   steps: 50
   seed: 12345
 ship_to: null

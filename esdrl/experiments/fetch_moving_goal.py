@@ -31,7 +31,7 @@ from esdrl import keys
 from esdrl.experiments.build import make_controller, make_perturbations, with_transforms
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_goal_tracking
-from esdrl.experiments.fetch_train import load_actor, make_fetch_plant, policy_actor, train
+from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
 from esdrl.experiments.metrics import mean_std
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, env_seeds
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
@@ -67,9 +67,9 @@ def rl_actor(cfg: DictConfig, run_dir: Path):
     if not exp.retrain:
         path = Path(exp.actor)
         return load_actor(path if path.is_absolute() else REPO_ROOT / path)
-    agent, summary, norm = train(cfg, exp.training, run_dir / "train")
+    agent, summary, fixed = train(cfg, exp.training, run_dir / "train")
     log.info("retrained the actor: %s", summary)
-    return policy_actor(actor_net(agent.actor), norm).eval()
+    return deployed_policy(agent, fixed, out_key=keys.ACTION_RL)
 
 
 def rollout(cfg: DictConfig, name: str, actor) -> dict:

@@ -4,56 +4,54 @@ Paper Sec. "ES-DRL controller for Intermittent Contact robot task": the policy i
 of the DDPG table (γ 0.99, lr 1e-4 / 1e-4, |D| = 10⁶, batch 256, τ 0.005, N(0, 0.1)) on FetchPush with a fixed
 goal and the dense reward r_t = −(d1 + d2) + 2·1[d2 < 0.05]; the moving goal is what it is then tested against.
 
-Departures, each one needed for DDPG to learn reaching within a session on 2 CPU cores (numbers in the configs):
-the agent sees s_t normalised by fixed per-dimension statistics of random-action steps (``ObsNorm``; the shipped
-actor carries them); it is trained on −(w·d1 + d2) without the +2 bonus (``TrainingReward``;
-``experiment.d1_weight``, ``experiment.success_bonus``), while evaluation and the study score the paper's reward; and the preset
-``conf/agent/ddpg_robot_fetch.yaml`` uses 3 × 256 nets, an action L2 penalty and γ 0.95. ``buffer.her_ratio=0.8``
-adds hindsight goal relabelling (HER, :mod:`esdrl.plants.fetch.hindsight`); the paper's DDPG (no HER) is the default.
+Two recipes (``conf/experiment/``): ``fetch_train`` (the shipped actor) is DDPG with hindsight relabelling
+(TorchRL ``HERReplayBuffer``, "future"), FetchPush's sparse −1/0 reward, running observation normalisation with
+clipping, an action L2 penalty and uniform-random exploration — the recipe known to learn pushing; evaluation and
+the study still score the paper's reward. ``fetch_train_paper`` is the paper's dense-reward DDPG (with the
+departures its config explains).
 
-``run`` trains (or resumes, ``resume=true``, in a fixed ``hydra.run.dir``), evaluates the deterministic actor
-on ``experiment.eval.episodes`` fresh stationary-goal episodes — reach rate (some step with d1 < 0.05 m) and
-success rate (d2 < 0.05 m at the last step, FetchPush's ``is_success``) — writes ``metrics.json`` and, with
-``experiment.ship_to``, the actor weights and a ``manifest.json`` into that folder (``checkpoints/fetch``).
+``run`` trains (or resumes, ``resume=true``, in a fixed ``hydra.run.dir``); with ``experiment.select.every`` it
+scores the deterministic actor on fixed held-out episodes during training (curve in ``heldout.csv``/``.png``) and
+keeps the best; then it evaluates the chosen actor and the zero-action policy on ``experiment.eval.episodes``
+fresh stationary-goal episodes — reach rate (some step with d1 < 0.05 m), success rate (d2 < 0.05 m at the last
+step, FetchPush's ``is_success``), success at any step, final d1 and d2 — writes ``metrics.json`` and, with
+``experiment.ship_to``, the actor and a ``manifest.json`` into that folder (``checkpoints/fetch``).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import logging
-import platform
-import subprocess
-import sys
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig, OmegaConf
 from hydra.utils import instantiate
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Bounded
-from torchrl.envs import EnvBase, ObservationNorm, Transform, TransformedEnv
+from torchrl.envs import EnvBase, ObservationNorm, TransformedEnv
 
 from esdrl import keys
 from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, OBS_DIM, SUCCESS_KEY
 from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
-from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, weighted_reward
+from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, TrainingRewardSpec
+from esdrl.provenance import write_manifest
 from esdrl.training import checkpoint
-from esdrl.training.networks import FlatMLP, NetworkConfig, actor_net, make_actor
+from esdrl.training.ddpg import DDPGAgent
+from esdrl.training.monitor import HeldOutEvaluation
+from esdrl.training.networks import actor_net
+from esdrl.training.policies import ObsNorm, load_actor as load_policy, policy_actor, save_actor
 from esdrl.training.rng import seed_everything
 from esdrl.training.run import train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
+from esdrl.transforms.training_reward import TrainingReward
 
 log = logging.getLogger(__name__)
 
 ACTOR_FILE = "actor.pt"
-MANIFEST_FILE = "manifest.json"
-NORMALISED_OBS = "observation_normalised"
-"""Where the shipped actor's input normalisation writes s_t before the MLP reads it."""
 REACH_DISTANCE = SUCCESS_DISTANCE
 """Gripper-to-block distance d1 (m) under which the policy counts as having reached the block."""
 
@@ -68,43 +66,23 @@ def action_spec() -> Bounded:
     return Bounded(-1.0, 1.0, shape=(ACTION_DIM,), dtype=torch.float32)
 
 
-class ObsNorm(torch.nn.Module):
-    """s ↦ (s − loc) / scale with fixed statistics (TorchRL ``ObservationNorm(standard_normal=True)``'s map)."""
-
-    def __init__(self, loc: torch.Tensor, scale: torch.Tensor):
-        super().__init__()
-        self.register_buffer("loc", loc.clone())
-        self.register_buffer("scale", scale.clone())
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return (obs - self.loc) / self.scale
+def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
+    """A FetchPush actor saved by :func:`~esdrl.training.policies.save_actor` (files from before the action bounds
+    were stored get FetchPush's [−1, 1]⁴)."""
+    return load_policy(path, out_key=out_key, default_action_spec=action_spec(),
+                       train_hint="train one with experiment=fetch_train")
 
 
-class TrainingReward(Transform):
-    """The reward DDPG is trained on, r_t = −(w·d1 + d2) + 2·1[d2 < 0.05] (``weighted_reward``), from the plant's
-    d1, d2 and success flag: ``experiment.d1_weight`` = w and ``experiment.success_bonus``; w = 1 with the bonus
-    is the paper's reward, which evaluation and the study always score.
-
-    Without the bonus (the fetch_train default): the bonus is a step of 2 at d2 = 0.05 m, a sharp function of the
-    block and goal positions that the critic fits poorly: with it the critic's loss stayed at ~0.28 (≈ 7 % of
-    states, which start solved, × 2²), drowning the ~0.05 effect of one action on d1. A weight w > 1 makes
-    touching the block (d1 ≈ 0.04 m from its side) worth more than hovering next to it (the plain-DDPG actors
-    stopped at d1 ≈ 0.06 m, since a push in a wrong direction costs d2)."""
-
-    def __init__(self, d1_weight: float = 1.0, success_bonus: bool = True):
-        super().__init__(in_keys=[], out_keys=[])
-        self.d1_weight, self.success_bonus = float(d1_weight), bool(success_bonus)
-
-    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        reward = weighted_reward(next_tensordict.get(D1_KEY), next_tensordict.get(D2_KEY),
-                                 next_tensordict.get(SUCCESS_KEY), self.d1_weight, self.success_bonus)
-        return next_tensordict.set(keys.REWARD, reward.to(next_tensordict.get(keys.REWARD).dtype))
+def reward_spec(train_exp: DictConfig) -> TrainingRewardSpec:
+    """The training reward of a fetch_train config (``reward``, ``d1_weight``, ``success_bonus``)."""
+    return TrainingRewardSpec(str(train_exp.reward), float(train_exp.d1_weight), bool(train_exp.success_bonus))
 
 
 @torch.no_grad()
 def observation_stats(plant_cfg: DictConfig, frames: int, seed: int, num_envs: int = 10) -> ObsNorm:
     """Per-dimension mean and std (floored at 1e-2) of s_t over ``frames`` env steps of uniformly random actions
-    (``plant_cfg``'s episode length); deterministic given ``seed``."""
+    (``plant_cfg``'s episode length); deterministic given ``seed``. The fixed normalisation of the paper-recipe
+    preset (``obs_norm_frames``); the HER recipe uses the agent's running one instead."""
     env = make_fetch_plant(plant_cfg, num_envs, seed, num_workers=1)
     generator = torch.Generator().manual_seed(int(seed))
 
@@ -117,48 +95,42 @@ def observation_stats(plant_cfg: DictConfig, frames: int, seed: int, num_envs: i
     return ObsNorm(obs.mean(0).float(), obs.std(0).clamp_min(1e-2).float())
 
 
-def policy_actor(net: torch.nn.Module, norm: ObsNorm | None, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
-    """μ(s) on the raw observation: the trained MLP ``net`` behind the input normalisation it was trained with."""
-    if norm is None:
-        return make_actor(torch.Size([OBS_DIM]), action_spec(), NetworkConfig(), out_key=out_key, net=net)
-    actor = make_actor(torch.Size([OBS_DIM]), action_spec(), NetworkConfig(), obs_key=NORMALISED_OBS,
-                       out_key=out_key, net=net)
-    scale = TensorDictModule(norm, in_keys=[keys.OBSERVATION], out_keys=[NORMALISED_OBS])
-    return TensorDictSequential(scale, actor, selected_out_keys=[out_key])
+def deployed_norm(agent: DDPGAgent, fixed: ObsNorm | None) -> ObsNorm | None:
+    """The input normalisation the actor was trained behind: the agent's running one (frozen), else ``fixed``."""
+    if agent.obs_norm is not None:
+        return ObsNorm(agent.obs_norm.loc, agent.obs_norm.scale, agent.obs_norm.clip)
+    return fixed
 
 
-def save_actor(net: torch.nn.Module, network: NetworkConfig, norm: ObsNorm | None, path: Path) -> Path:
-    """Actor weights only (a few hundred kB), the network shape and the observation normalisation."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    state = {"network": dataclasses.asdict(network), "obs_dim": OBS_DIM,
-             "state_dict": net.state_dict(), "obs_norm": None if norm is None else norm.state_dict()}
-    torch.save(state, path)
-    return path
+def deployed_policy(agent: DDPGAgent, fixed: ObsNorm | None, out_key=keys.ACTION) -> TensorDictModuleBase:
+    """μ(s) on the raw observation, a copy that later updates of ``agent`` do not change."""
+    net = actor_net(agent.actor)
+    frozen = type(net)([torch.Size([net.body[0].in_features])], ACTION_DIM, agent.config.network)
+    frozen.load_state_dict(net.state_dict())
+    return policy_actor(frozen, action_spec(), deployed_norm(agent, fixed), out_key=out_key).eval()
 
 
-def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
-    """The deterministic actor μ(s) saved by :func:`save_actor`, reading the raw observation, writing ``out_key``."""
-    path = Path(path)
-    if not path.exists():
-        raise ValueError(f"actor checkpoint {str(path)!r} does not exist; train one with experiment=fetch_train")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    net = FlatMLP([torch.Size([state["obs_dim"]])], ACTION_DIM, NetworkConfig(**state["network"]))
-    net.load_state_dict(state["state_dict"])
-    norm = None
-    if state["obs_norm"] is not None:
-        norm = ObsNorm(state["obs_norm"]["loc"], state["obs_norm"]["scale"])
-    return policy_actor(net, norm, out_key=out_key).eval()
+class ZeroAction(TensorDictModuleBase):
+    """The do-nothing policy: a = 0 (the gripper holds still), the floor every controller must beat."""
+
+    def __init__(self, out_key=keys.ACTION):
+        super().__init__()
+        self.in_keys, self.out_keys = [keys.OBSERVATION], [out_key]
+
+    def forward(self, tensordict):
+        obs = tensordict.get(keys.OBSERVATION)
+        return tensordict.set(self.out_keys[0], obs.new_zeros(*obs.shape[:-1], ACTION_DIM))
 
 
 @torch.no_grad()
 def evaluate_stationary(plant_cfg: DictConfig, actor: TensorDictModuleBase, episodes: int, steps: int, seed: int,
-                        progress: bool = False) -> dict[str, float]:
+                        progress: bool = False, desc: str = "eval") -> dict[str, float]:
     """Reach and success rates of ``actor`` (writing ``"action"``) over ``episodes`` stationary-goal episodes.
 
     All episodes run at once in one batched env of ``episodes`` sims seeded with ``seed``; deterministic.
     """
     env = make_fetch_plant(plant_cfg, episodes, seed, max_steps=steps, num_workers=1)
-    rec = run_closed_loop(env, actor, steps, (D1_KEY, D2_KEY, SUCCESS_KEY), progress=progress, desc="eval")
+    rec = run_closed_loop(env, actor, steps, (D1_KEY, D2_KEY, SUCCESS_KEY), progress=progress, desc=desc)
     env.close()
     d1, d2, success = rec[D1_KEY][..., 0], rec[D2_KEY][..., 0], rec[SUCCESS_KEY][..., 0]
     return {
@@ -172,103 +144,90 @@ def evaluate_stationary(plant_cfg: DictConfig, actor: TensorDictModuleBase, epis
     }
 
 
-def git_commit() -> str:
-    """``git rev-parse HEAD`` of the working tree (``"unknown"`` outside a git checkout)."""
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
-                             cwd=Path(__file__).resolve().parent)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def cpu_model() -> str:
-    """The CPU's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere). Evaluations are bit-exact on
-    one CPU model, but another one's matrix kernels round differently and the chaotic contact dynamics amplify it."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+def evaluate_with_floor(plant_cfg: DictConfig, policy: TensorDictModuleBase, eval_cfg: DictConfig,
+                        progress: bool = False) -> dict:
+    """``policy`` and the zero-action policy on the same ``eval_cfg`` episodes."""
+    args = (eval_cfg.episodes, eval_cfg.steps, eval_cfg.seed)
+    return {"actor": evaluate_stationary(plant_cfg, policy, *args, progress=progress, desc="eval actor"),
+            "zero_action": evaluate_stationary(plant_cfg, ZeroAction(), *args, progress=progress, desc="eval zero")}
 
 
 def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     """DDPG on the stationary goal as ``train_exp`` (a fetch_train experiment config) says, with ``cfg``'s plant,
     agent, buffer and logging, into ``run_dir`` (checkpoints under ``run_dir/checkpoints``).
 
-    With ``train_exp.obs_norm_frames`` > 0 the agent sees s_t normalised by :func:`observation_stats` (recomputed
-    identically on resume). Returns the agent, the trainer's summary and that normalisation (``None`` if off).
+    With ``train_exp.obs_norm_frames`` > 0 the env normalises s_t by :func:`observation_stats` (recomputed
+    identically on resume); with ``train_exp.select.every`` > 0 the best held-out actor is restored at the end.
+    Returns the agent, the trainer's summary (plus ``selected``) and that fixed normalisation (``None`` if off).
     """
     train_cfg = OmegaConf.to_object(train_exp.train)
     if train_cfg.collection == "pipelined" and int(cfg.plant.get("num_workers", 1)) > 1:
         raise ValueError(f"fetch_train: plant.num_workers={cfg.plant.num_workers} is invalid with "
                          "train.collection=pipelined (its worker process cannot start a ParallelEnv's); allowed: "
                          "plant.num_workers=1, or train.collection=sync")
-    norm = observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
+    fixed = observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
     seed_everything(int(train_exp.seed))
-    env_fn = functools.partial(training_env, cfg.plant, train_exp, norm)
+    env_fn = functools.partial(training_env, cfg.plant, train_exp, fixed)
     logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
-    loc, scale = (norm.loc, norm.scale) if norm is not None else (None, None)
-    relabelling = fetch_goal_relabelling(loc, scale, train_exp.d1_weight, bool(train_exp.success_bonus))
+    loc, scale = (fixed.loc, fixed.scale) if fixed is not None else (None, None)
+    relabelling = fetch_goal_relabelling(loc, scale, reward_spec(train_exp))
+    select = train_exp.select
+    hooks = ()
+    if select.every:
+        def score(agent):
+            return evaluate_stationary(cfg.plant, deployed_policy(agent, fixed), select.episodes, select.steps,
+                                       select.seed, desc="held-out")
+        hooks = (HeldOutEvaluation(score, select.every, run_dir),)
     env = env_fn if train_cfg.collection == "pipelined" else env_fn()
     try:
         agent, summary = train_agent(
             env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
-            run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling,
+            run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling, hooks=hooks,
         )
     finally:
         if env is not env_fn:
             env.close()
-    return agent, summary, norm
+    summary["selected"] = {"frames": summary["frames"], "by": "last"}
+    if hooks and hooks[0].best_path.exists():
+        best = checkpoint.load(hooks[0].best_path)
+        agent.load_state_dict(best["agent"])
+        summary["selected"] = {"frames": int(best["frames"]), "by": f"held-out {hooks[0].score}",
+                               "score": float(best["score"]), "heldout": best["metrics"]}
+    return agent, summary, fixed
 
 
 def training_env(plant_cfg: DictConfig, train_exp: DictConfig, norm: ObsNorm | None) -> EnvBase:
     """The stationary-goal plant DDPG trains on: ``train_exp.train_envs`` sims, the training reward
-    (:class:`TrainingReward`) and, with ``norm``, s_t normalised (picklable with ``functools.partial``, for
-    ``train.collection=pipelined``)."""
+    (:class:`TrainingReward`, unless it is the paper's) and, with ``norm``, s_t normalised (picklable with
+    ``functools.partial``, for ``train.collection=pipelined``)."""
     plant = make_fetch_plant(plant_cfg, train_exp.train_envs, train_exp.seed, max_steps=train_exp.episode_steps)
     env = TransformedEnv(plant)
-    if train_exp.d1_weight != 1.0 or not train_exp.success_bonus:
-        env.append_transform(TrainingReward(train_exp.d1_weight, train_exp.success_bonus))
+    spec = reward_spec(train_exp)
+    if not spec.is_paper:
+        env.append_transform(TrainingReward(spec))
     if norm is not None:
         env.append_transform(ObservationNorm(norm.loc, norm.scale, in_keys=[keys.OBSERVATION], standard_normal=True))
     return env
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Train, evaluate on fresh stationary-goal episodes, write metrics.json (and ship the actor if asked)."""
+    """Train, evaluate beside the zero-action policy on fresh stationary-goal episodes, write metrics.json (and ship
+    the actor if asked)."""
     exp = cfg.experiment
-    agent, summary, norm = train(cfg, exp, run_dir)
-    policy = policy_actor(actor_net(agent.actor), norm, out_key=keys.ACTION)
-    metrics = evaluate_stationary(cfg.plant, policy, exp.eval.episodes, exp.eval.steps, exp.eval.seed,
-                                  progress=cfg.progress)
+    agent, summary, fixed = train(cfg, exp, run_dir)
+    metrics = evaluate_with_floor(cfg.plant, deployed_policy(agent, fixed), exp.eval, progress=cfg.progress)
     result = {"experiment": "fetch_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
-    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2, allow_nan=False))
     log.info("fetch_train: %s", result)
     if exp.ship_to:
-        save_actor(actor_net(agent.actor), agent.config.network, norm, Path(exp.ship_to) / ACTOR_FILE)
-        write_manifest(cfg, run_dir, summary, metrics, Path(exp.ship_to))
+        out = Path(exp.ship_to)
+        save_actor(actor_net(agent.actor), agent.config.network, action_spec(), deployed_norm(agent, fixed),
+                   out / ACTOR_FILE)
+        wall = float(checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)["wall_time"])
+        write_manifest(out, {
+            "seed": int(exp.seed), "frames": int(summary["frames"]), "updates": int(summary["updates"]),
+            "wall_time_s": wall, "selected": summary["selected"], "metrics_stationary_goal": metrics,
+            "note": exp.get("ship_note"), "config": OmegaConf.to_container(cfg, resolve=True),
+        })
+        log.info("shipped the actor to %s", out)
     return result
-
-
-def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:
-    """``manifest.json`` beside the shipped actor: command, config, commit, the CPU that measured the metrics, seed,
-    steps, wall time, metrics and ``experiment.ship_note``."""
-    manifest = {
-        "command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]),
-        "git_commit": git_commit(),
-        "cpu": cpu_model(),
-        "seed": int(cfg.experiment.seed),
-        "frames": int(summary["frames"]),
-        "updates": int(summary["updates"]),
-        "wall_time_s": float(checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)["wall_time"]),
-        "metrics_stationary_goal": metrics,
-        "note": cfg.experiment.get("ship_note"),
-        "config": OmegaConf.to_container(cfg, resolve=True),
-    }
-    path = out_dir / MANIFEST_FILE
-    path.write_text(json.dumps(manifest, indent=2))
-    log.info("shipped the actor to %s", out_dir)
-    return path

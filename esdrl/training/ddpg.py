@@ -11,13 +11,19 @@ import copy
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictSequential
+from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import Bounded
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
+from esdrl import keys
 from esdrl.hparams import DDPGConfig
+from esdrl.training.exploration import UniformActionMixing
 from esdrl.training.networks import actor_net, make_actor, make_critic
+from esdrl.training.normalization import RunningObsNorm
+
+NORMALISED_OBS = "observation_normalised"
+"""Where the agent writes ŝ (:class:`RunningObsNorm`) when ``config.obs_norm`` is on; actor and critic read it."""
 
 
 class FusedSoftUpdate(SoftUpdate):
@@ -39,13 +45,22 @@ class FusedSoftUpdate(SoftUpdate):
 
 
 class DDPGAgent:
-    """Actor, critic, their targets (inside the loss), optimisers and the exploration module."""
+    """Actor, critic, their targets (inside the loss), optimisers and the exploration module.
+
+    With ``config.obs_norm`` the actor and critic read ŝ (:data:`NORMALISED_OBS`) from a :class:`RunningObsNorm`
+    (``obs_norm``, updated by the trainer with every stored batch): :attr:`policy` and
+    :attr:`exploration_policy` compute it from the raw observation, and :meth:`update` for each sampled batch, so
+    the buffer keeps raw observations (:attr:`stored_keys`). ``config.random_eps`` > 0 mixes uniformly random
+    actions into exploration (:class:`UniformActionMixing`, after the Gaussian noise).
+    """
 
     def __init__(self, obs_shape: torch.Size, action_spec: Bounded, config: DDPGConfig):
         self.config = config
         self.action_spec = action_spec
-        self.actor = make_actor(obs_shape, action_spec, config.network)
-        self.critic = make_critic(obs_shape, action_spec.shape[-1], config.network)
+        self.obs_norm = RunningObsNorm(obs_shape[-1], clip=config.obs_clip) if config.obs_norm else None
+        obs_key = NORMALISED_OBS if config.obs_norm else keys.OBSERVATION
+        self.actor = make_actor(obs_shape, action_spec, config.network, obs_key=obs_key)
+        self.critic = make_critic(obs_shape, action_spec.shape[-1], config.network, obs_key=obs_key)
         self.loss = DDPGLoss(self.actor, self.critic, delay_actor=True, delay_value=True, loss_function="l2")
         self.loss.make_value_estimator(gamma=config.gamma)
         self.target_updater = FusedSoftUpdate(self.loss, tau=config.tau)
@@ -64,13 +79,21 @@ class DDPGAgent:
             safe=False,
         )
         self.noise.std.mul_(config.noise_sigma)
-        self.exploration_policy = TensorDictSequential(self.actor, self.noise)
+        prefix = [] if self.obs_norm is None else [
+            TensorDictModule(self.obs_norm, in_keys=[keys.OBSERVATION], out_keys=[NORMALISED_OBS])]
+        mixing = [UniformActionMixing(action_spec, config.random_eps)] if config.random_eps > 0 else []
+        self.policy = TensorDictSequential(*prefix, self.actor) if prefix else self.actor
+        """μ(s) on the raw observation (deterministic: evaluation, the hybrid chain)."""
+        self.exploration_policy = TensorDictSequential(*prefix, self.actor, self.noise, *mixing)
         self._actor_net = actor_net(self.actor)
         self.updates = 0
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step (``DDPGLoss.loss_value``), then one actor step against the updated critic
         (``DDPGLoss.loss_actor``, plus the optional action penalty), then one soft target update (``FusedSoftUpdate``)."""
+        if self.obs_norm is not None:
+            for key in ((), ("next",)):
+                batch.set((*key, NORMALISED_OBS), self.obs_norm(batch.get((*key, keys.OBSERVATION))))
         value_loss, _ = self.loss.loss_value(batch)
         self.critic_optim.zero_grad(set_to_none=True)
         value_loss.backward()
@@ -96,6 +119,12 @@ class DDPGAgent:
             hook.remove()
         return actor_loss + self.config.action_l2 * outputs[0].tanh().pow(2).mean()
 
+    @property
+    def stored_keys(self) -> tuple:
+        """The keys a replay buffer must keep for :meth:`update`: the loss's, with the raw observation in place of ŝ."""
+        raw = {NORMALISED_OBS: keys.OBSERVATION, ("next", NORMALISED_OBS): ("next", keys.OBSERVATION)}
+        return tuple(dict.fromkeys(raw.get(key, key) for key in self.loss.in_keys))
+
     def state_dict(self) -> dict:
         """A snapshot (deep copy: optimiser state tensors would otherwise be shared with a loader)."""
         return copy.deepcopy({
@@ -104,6 +133,7 @@ class DDPGAgent:
             "critic_optim": self.critic_optim.state_dict(),
             "noise": self.noise.state_dict(),
             "updates": self.updates,
+            "obs_norm": None if self.obs_norm is None else self.obs_norm.state_dict(),
         })
 
     def load_state_dict(self, state: dict) -> None:
@@ -112,3 +142,5 @@ class DDPGAgent:
         self.critic_optim.load_state_dict(state["critic_optim"])
         self.noise.load_state_dict(state["noise"])
         self.updates = int(state["updates"])
+        if self.obs_norm is not None:
+            self.obs_norm.load_state_dict(state["obs_norm"])

@@ -50,7 +50,7 @@ def train_agent(
     buffer = make_replay_buffer(buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay",
                                 relabelling=relabelling)
     her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()
-    store_keys = (*agent.loss.in_keys, keys.SEGMENT_END, *her_keys)
+    store_keys = (*agent.stored_keys, keys.SEGMENT_END, *her_keys)
     trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys, hooks=hooks)
     summary = trainer.train(resume=resume)
     return agent, summary

@@ -1,0 +1,41 @@
+"""Where a result came from: the commit, the CPU that measured it, and the manifest written beside a shipped actor."""
+
+from __future__ import annotations
+
+import json
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+
+def git_commit() -> str:
+    """``git rev-parse HEAD`` of the package's checkout (``"unknown"`` outside a git checkout)."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
+                             cwd=Path(__file__).resolve().parent)
+        return out.stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere). Evaluations are bit-exact on
+    one CPU model, but another one's matrix kernels round differently and chaotic dynamics (contacts) amplify it."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def write_manifest(out_dir: Path, fields: dict) -> Path:
+    """``manifest.json`` in ``out_dir``: the command that ran, the commit, the CPU, then ``fields``."""
+    manifest = {"command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]), "git_commit": git_commit(),
+                "cpu": cpu_model(), **fields}
+    path = Path(out_dir) / "manifest.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(manifest, indent=2, allow_nan=False))
+    return path

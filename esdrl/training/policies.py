@@ -1,0 +1,86 @@
+"""Trained actors as deployable policies: μ(s) behind the input normalisation it was trained with, saved as a small
+file (weights, network shape, action bounds, normalisation) and loaded back for any plant.
+
+A shipped actor (``checkpoints/<plant>/actor.pt``) is what the studies run; :func:`load_actor` needs nothing but
+the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torchrl.data import Bounded
+
+from esdrl import keys
+from esdrl.hparams import NetworkConfig
+from esdrl.training.networks import FlatMLP, make_actor
+
+NORMALISED_OBS = "observation_normalised"
+"""Where a policy's input normalisation writes ŝ before the MLP reads it."""
+
+
+class ObsNorm(torch.nn.Module):
+    """s ↦ (s − loc) / scale, clipped to ±``clip`` if given: fixed statistics (TorchRL ``ObservationNorm``'s map;
+    the frozen form of :class:`~esdrl.training.normalization.RunningObsNorm`)."""
+
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, clip: float | None = None):
+        super().__init__()
+        self.register_buffer("loc", loc.detach().clone().float())
+        self.register_buffer("scale", scale.detach().clone().float())
+        self.clip = None if clip is None else float(clip)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        out = (obs - self.loc) / self.scale
+        return out if self.clip is None else out.clamp(-self.clip, self.clip)
+
+
+def policy_actor(net: torch.nn.Module, action_spec: Bounded, norm: ObsNorm | None,
+                 out_key=keys.ACTION_RL) -> TensorDictModuleBase:
+    """μ(s) on the raw observation: the trained MLP ``net`` behind the input normalisation it was trained with."""
+    obs_shape = torch.Size([net.body[0].in_features])
+    if norm is None:
+        return make_actor(obs_shape, action_spec, NetworkConfig(), out_key=out_key, net=net)
+    actor = make_actor(obs_shape, action_spec, NetworkConfig(), obs_key=NORMALISED_OBS, out_key=out_key, net=net)
+    scale = TensorDictModule(norm, in_keys=[keys.OBSERVATION], out_keys=[NORMALISED_OBS])
+    return TensorDictSequential(scale, actor, selected_out_keys=[out_key])
+
+
+def save_actor(net: FlatMLP, network: NetworkConfig, action_spec: Bounded, norm: ObsNorm | None, path: Path) -> Path:
+    """Actor weights only (a few hundred kB), the network shape, the action bounds and the input normalisation."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {
+        "network": dataclasses.asdict(network),
+        "obs_dim": int(net.body[0].in_features),
+        "action_low": action_spec.space.low.reshape(-1).clone(),
+        "action_high": action_spec.space.high.reshape(-1).clone(),
+        "state_dict": net.state_dict(),
+        "obs_norm": None if norm is None else {"loc": norm.loc, "scale": norm.scale, "clip": norm.clip},
+    }
+    torch.save(state, path)
+    return path
+
+
+def load_actor(path: str | Path, out_key=keys.ACTION_RL, default_action_spec: Bounded | None = None,
+               train_hint: str = "train one") -> TensorDictModuleBase:
+    """The deterministic actor μ(s) saved by :func:`save_actor`, reading the raw observation, writing ``out_key``.
+
+    ``default_action_spec``: the bounds for a file written before they were stored in it."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"actor checkpoint {str(path)!r} does not exist; {train_hint}")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if "action_low" in state:
+        spec = Bounded(state["action_low"], state["action_high"], shape=state["action_low"].shape, dtype=torch.float32)
+    elif default_action_spec is not None:
+        spec = default_action_spec
+    else:
+        raise ValueError(f"actor checkpoint {str(path)!r} holds no action bounds; allowed: a file written by save_actor")
+    net = FlatMLP([torch.Size([state["obs_dim"]])], spec.shape[-1], NetworkConfig(**state["network"]))
+    net.load_state_dict(state["state_dict"])
+    saved_norm = state["obs_norm"]
+    norm = None if saved_norm is None else ObsNorm(saved_norm["loc"], saved_norm["scale"], saved_norm.get("clip"))
+    return policy_actor(net, spec, norm, out_key=out_key).eval()

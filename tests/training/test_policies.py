@@ -1,0 +1,34 @@
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
+
+from esdrl import keys
+from esdrl.hparams import NetworkConfig
+from esdrl.training.networks import FlatMLP
+from esdrl.training.policies import ObsNorm, load_actor, policy_actor, save_actor
+
+SPEC = Bounded(torch.tensor([-2.0, 0.0]), torch.tensor([2.0, 1.0]), shape=(2,))
+
+
+def test_saved_actor_loads_with_its_bounds_and_normalisation(tmp_path):
+    torch.manual_seed(0)
+    net = FlatMLP([torch.Size([3])], 2, NetworkConfig(8, 1, layer_norm=False))
+    norm = ObsNorm(torch.tensor([1.0, 2.0, 3.0]), torch.tensor([0.5, 1.0, 2.0]), clip=5.0)
+    path = save_actor(net, NetworkConfig(8, 1, layer_norm=False), SPEC, norm, tmp_path / "a" / "actor.pt")
+    loaded = load_actor(path, out_key=keys.ACTION)
+    obs = torch.randn(6, 3) * 10
+    expected = policy_actor(net, SPEC, norm, out_key=keys.ACTION)(TensorDict({keys.OBSERVATION: obs}, [6]))
+    got = loaded(TensorDict({keys.OBSERVATION: obs}, [6]))
+    assert torch.equal(got[keys.ACTION], expected[keys.ACTION])
+    assert (got[keys.ACTION][:, 1] >= 0).all() and (got[keys.ACTION][:, 0].abs() <= 2).all()
+
+
+def test_obs_norm_clips():
+    norm = ObsNorm(torch.zeros(2), torch.ones(2), clip=1.0)
+    assert torch.equal(norm(torch.tensor([3.0, -0.5])), torch.tensor([1.0, -0.5]))
+
+
+def test_a_missing_file_names_the_path_and_the_hint(tmp_path):
+    with pytest.raises(ValueError, match="none.pt.*train it"):
+        load_actor(tmp_path / "none.pt", train_hint="train it")
