@@ -164,6 +164,23 @@ class FetchTrainExperimentConf:
 
 
 @dataclass
+class FetchEvalExperimentConf:
+    """Any FetchPush actor checkpoint and the zero-action policy on the same fresh stationary-goal episodes
+    (esdrl.experiments.fetch_eval)."""
+
+    name: str = "fetch_eval"
+    actor: str = "checkpoints/fetch/actor.pt"
+    episodes: int = 200
+    steps: int = 50
+    seed: int = 12345
+
+    def __post_init__(self):
+        where = "FetchEvalExperimentConf"
+        _require(self.episodes >= 1, where, "episodes", self.episodes, "an integer ≥ 1")
+        _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
+
+
+@dataclass
 class FetchMovingGoalExperimentConf:
     """RL, ES and ES-DRL on the moving goal (esdrl.experiments.fetch_moving_goal)."""
 
@@ -172,6 +189,8 @@ class FetchMovingGoalExperimentConf:
     episodes: int = 5
     steps: int = 400
     controllers: List[str] = field(default_factory=lambda: ["rl", "es", "esdrl"])
+    floor: bool = True  # also run the zero-action policy on the same episodes (the floor every controller must beat)
+    moved_m: float = 0.02  # a step counts as "pushed within 5 cm" only once the block is this far from its start
     actor: str = "checkpoints/fetch/actor.pt"
     retrain: bool = False
     training: FetchTrainExperimentConf = field(default_factory=FetchTrainExperimentConf)
@@ -181,6 +200,7 @@ class FetchMovingGoalExperimentConf:
         _require(self.episodes >= 1, where, "episodes", self.episodes, "an integer ≥ 1")
         _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
         _require(len(self.controllers) >= 1, where, "controllers", list(self.controllers), "one or more names")
+        _require(0 <= self.moved_m < 1, where, "moved_m", self.moved_m, "a distance in [0, 1) m")
 
 
 @dataclass
@@ -271,6 +291,7 @@ def register_configs() -> None:
     cs.store(group="plant", name="fetch_schema", node=FetchPlantConf)
     cs.store(group="experiment", name="fetch_train_schema", node=FetchTrainExperimentConf)
     cs.store(group="experiment", name="fetch_moving_goal_schema", node=FetchMovingGoalExperimentConf)
+    cs.store(group="experiment", name="fetch_eval_schema", node=FetchEvalExperimentConf)
 
 
 class ConfigError(UserError, ValueError):

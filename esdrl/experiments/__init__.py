@@ -14,6 +14,7 @@ EXPERIMENTS = {
     "scalar_tv": "esdrl.experiments.scalar_tv",
     "fetch_train": "esdrl.experiments.fetch_train",
     "fetch_moving_goal": "esdrl.experiments.fetch_moving_goal",
+    "fetch_eval": "esdrl.experiments.fetch_eval",
     "lebt_robustness": "esdrl.experiments.lebt_robustness",
     "lebt_kv": "esdrl.experiments.lebt_kv",
     "lebt_train": "esdrl.experiments.lebt_train",

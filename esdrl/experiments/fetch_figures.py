@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from esdrl.plants.fetch.env import BLOCK_KEY, GOAL_KEY, GRIP_KEY, table_top_bounds  # noqa: E402
 
-LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL"}
+LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL", "zero_action": "zero action (floor)"}
 
 
 def plot_goal_tracking(traces: dict, path: Path) -> Path:

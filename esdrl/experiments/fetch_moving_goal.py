@@ -12,9 +12,14 @@ hybrid chain each, differing only in the supervisor — push the block for ``exp
 - ES-DRL: β = 1 while c_t = 0, β = 0 while c_t = 1 (eq. fetch_switch); at each RL → ES handoff ES continues from
   the end-effector position the RL reached (the warm start of that parametrisation).
 
-Writes ``metrics.json`` — per controller, mean ± std over episodes of the fraction of steps with d2 < 0.05 m,
-the time to the first such step, the end-effector path length, the final d2 (and the contact fraction) — and
-``figures/fetch_moving_goal.png``: the goal's and the block's trajectories in the table plane per controller.
+The zero-action policy (a = 0: the gripper holds still) runs on the same episodes as the floor
+(``experiment.floor``): the circling goal passes over blocks that nobody touched, so "d2 < 5 cm" alone is not a
+push. Writes ``metrics.json`` — per controller, mean ± 95 % CI (t-interval) over episodes of the fraction of steps
+with d2 < 0.05 m, the first such step (NaN-free: over the episodes that got there, with their count), the first
+such step once the block has moved ``experiment.moved_m`` from its start (a push, not a pass-over), the
+end-effector path length, the final d2 and the contact fraction; and each controller's paired difference to the
+floor, episode by episode — and ``figures/fetch_moving_goal.png``: the goal's and the block's trajectories in the
+table plane per controller.
 """
 
 from __future__ import annotations
@@ -32,10 +37,11 @@ from esdrl.experiments.build import make_controller, make_perturbations, with_tr
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_goal_tracking
 from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
-from esdrl.experiments.metrics import mean_std
+from esdrl.experiments.fetch_train import ZeroAction
+from esdrl.experiments.metrics import write_metrics
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, env_seeds
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
-from esdrl.training.networks import actor_net
+from esdrl.stats import ci_summary
 from esdrl.training.rng import seed_everything
 
 log = logging.getLogger(__name__)
@@ -44,17 +50,31 @@ RECORD = (D1_KEY, D2_KEY, CONTACT_KEY, GRIP_KEY, BLOCK_KEY, GOAL_KEY, keys.BETA,
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
-def push_metrics(trace: dict) -> dict[str, torch.Tensor]:
-    """Per episode (rows, traces of shape ``(episodes, T, ...)``; the end-effector's ``(episodes, T + 1, 3)``, from
-    the reset): fraction of steps with d2 < 0.05 m, the first such step (1-based; NaN if never), the end-effector
-    path length Σ_{t<T} ‖p(t+1) − p(t)‖ [m], the final d2 [m] and the fraction of steps in contact."""
+FLOOR = "zero_action"
+"""The do-nothing policy's name in the results."""
+PAIRED = ("fraction_d2_below", "final_d2_m", "path_length_m")
+"""Metrics also reported as each controller's paired difference to the floor."""
+
+
+def first_step(flags: torch.Tensor) -> torch.Tensor:
+    """Per row of ``flags`` (``(episodes, T)``): the first step (1-based) where it holds, NaN if never."""
+    return torch.where(flags.any(-1), flags.double().argmax(-1) + 1.0, torch.tensor(math.nan, dtype=torch.float64))
+
+
+def push_metrics(trace: dict, moved_m: float = 0.02) -> dict[str, torch.Tensor]:
+    """Per episode (rows, traces of shape ``(episodes, T, ...)``; the end effector's and the block's
+    ``(episodes, T + 1, 3)``, from the reset): fraction of steps with d2 < 0.05 m, the first such step (1-based; NaN
+    if never), the first such step with the block at least ``moved_m`` from where it started (a push), the
+    end-effector path length Σ_{t<T} ‖p(t+1) − p(t)‖ [m], the final d2 [m] and the fraction of steps in contact."""
     d2 = trace[D2_KEY][..., 0].double()
     near = d2 < SUCCESS_DISTANCE
-    first = torch.where(near.any(-1), near.double().argmax(-1) + 1.0, torch.tensor(math.nan, dtype=torch.float64))
+    block = trace[BLOCK_KEY].double()
+    moved = torch.linalg.vector_norm(block[:, 1:] - block[:, :1], dim=-1) >= moved_m
     grip = trace[GRIP_KEY].double()
     return {
         "fraction_d2_below": near.double().mean(-1),
-        "steps_to_d2_below": first,
+        "steps_to_d2_below": first_step(near),
+        "steps_to_pushed_d2_below": first_step(near & moved),
         "path_length_m": torch.linalg.vector_norm(grip.diff(dim=-2), dim=-1).sum(-1),
         "final_d2_m": d2[:, -1],
         "contact_fraction": trace[CONTACT_KEY][..., 0].double().mean(-1),
@@ -73,15 +93,20 @@ def rl_actor(cfg: DictConfig, run_dir: Path):
 
 
 def rollout(cfg: DictConfig, name: str, actor) -> dict:
-    """Controller ``name`` on the moving goal: ``episodes`` sims × ``steps`` steps, recorded keys ``RECORD``
-    (the end effector and the block from the reset on)."""
+    """Controller ``name`` (or :data:`FLOOR`, the zero-action policy) on the moving goal: ``episodes`` sims ×
+    ``steps`` steps, recorded keys ``RECORD`` (the end effector and the block from the reset on)."""
     exp = cfg.experiment
     seed_everything(int(exp.seed))
     # one process: the traces' batch is then (episodes,), and episode i is seeded by env_seeds(seed, n)[i]
     plant = make_fetch_plant(cfg.plant, exp.episodes, exp.seed, max_steps=exp.steps, num_workers=1)
-    policy = make_controller(name, cfg.controller, actor)
-    env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
-    trace = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=name,
+    if name == FLOOR:
+        policy, primers = ZeroAction(), ()
+    else:
+        policy = make_controller(name, cfg.controller, actor)
+        primers = (policy.make_primer(),)
+    env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
+    recorded = RECORD if name != FLOOR else tuple(k for k in RECORD if k != keys.BETA)
+    trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=cfg.progress, desc=name,
                             from_reset=(GRIP_KEY, BLOCK_KEY))  # paths and start markers from the reset position
     env.close()
     return trace
@@ -92,20 +117,31 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     exp = cfg.experiment
     needs_rl = any(cfg.controller.supervisors[c].kind != "always_es" for c in exp.controllers)
     actor = rl_actor(cfg, run_dir) if needs_rl else None
-    traces, metrics = {}, {}
-    for name in exp.controllers:
+    names = [*exp.controllers, *([FLOOR] if exp.floor else [])]
+    traces, per_episode, metrics = {}, {}, {}
+    for name in names:
         traces[name] = rollout(cfg, name, actor)
-        metrics[name] = {m: mean_std(v) for m, v in push_metrics(traces[name]).items()}
+        per_episode[name] = push_metrics(traces[name], float(exp.moved_m))
+        metrics[name] = {m: ci_summary(v, "no episode got there") for m, v in per_episode[name].items()}
+        for m in ("steps_to_d2_below", "steps_to_pushed_d2_below"):
+            metrics[name][m]["episodes_reached"] = int(torch.isfinite(per_episode[name][m]).sum())
+        log.info("fetch_moving_goal: %s done", name)
+    paired = {name: {m: ci_summary(per_episode[name][m] - per_episode[FLOOR][m]) for m in PAIRED}
+              for name in exp.controllers if exp.floor}
     result = {
         "experiment": "fetch_moving_goal",
         "episodes": int(exp.episodes),
         "episode_seeds": env_seeds(int(exp.seed), int(exp.episodes)),
         "steps": int(exp.steps),
         "success_distance_m": SUCCESS_DISTANCE,
+        "moved_m": float(exp.moved_m),
+        "interval": "mean ± ci95: Student t 95 % interval over episodes",
         "actor": "retrained" if exp.retrain else str(exp.actor),
         "metrics": metrics,
+        "paired_vs_zero_action": paired,
+        "per_episode": {name: {m: v.tolist() for m, v in pe.items()} for name, pe in per_episode.items()},
     }
-    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    result = write_metrics(run_dir / "metrics.json", result)
     figure = plot_goal_tracking(traces, run_dir / "figures" / "fetch_moving_goal.png")
     log.info("wrote %s and %s", run_dir / "metrics.json", figure)
     return result

@@ -4,13 +4,14 @@ import json
 import math
 from pathlib import Path
 
+import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
 from esdrl import keys
 from esdrl.cli import run_experiment
 from esdrl.experiments.fetch_moving_goal import push_metrics, rl_actor, rollout
-from esdrl.plants.fetch.env import CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
+from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -26,9 +27,13 @@ def test_push_metrics_by_hand():
     grip[0, :, 0] = torch.tensor([0.0, 0.1, 0.1, 0.4, 0.4])  # path 0.1 + 0 + 0.3 + 0
     grip[1, :, 1] = torch.tensor([0.1, 0.0, -0.2, 0.0, 0.0])  # path 0.1 + 0.2 + 0.2 (the first move counts)
     contact = torch.tensor([[False, True, True, False], [False] * 4])[..., None]
-    m = push_metrics({D2_KEY: d2, GRIP_KEY: grip, CONTACT_KEY: contact})
+    block = torch.zeros(2, 5, 3)
+    block[0, :, 1] = torch.tensor([0.0, 0.0, 0.01, 0.03, 0.03])  # moved 2 cm or more from step 3 on
+    m = push_metrics({D2_KEY: d2, GRIP_KEY: grip, CONTACT_KEY: contact, BLOCK_KEY: block}, moved_m=0.02)
     assert m["fraction_d2_below"].tolist() == [0.5, 0.0]
     assert m["steps_to_d2_below"][0] == 2 and math.isnan(m["steps_to_d2_below"][1])
+    # d2 < 5 cm at step 2 with the block where it started is a pass-over; the first push within 5 cm is step 4
+    assert m["steps_to_pushed_d2_below"][0] == 4 and math.isnan(m["steps_to_pushed_d2_below"][1])
     assert torch.allclose(m["path_length_m"], torch.tensor([0.4, 0.5], dtype=torch.float64))
     assert torch.allclose(m["final_d2_m"], torch.tensor([0.01, 0.3], dtype=torch.float64))
     assert m["contact_fraction"].tolist() == [0.5, 0.0]
@@ -57,9 +62,16 @@ def test_moving_goal_smoke_writes_metrics_and_figure(tmp_path):
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["metrics"] == json.loads(json.dumps(result["metrics"]))
-    assert set(saved["metrics"]) == {"rl", "es", "esdrl"}
-    for stats in saved["metrics"].values():
-        assert set(stats) == {"fraction_d2_below", "steps_to_d2_below", "path_length_m", "final_d2_m", "contact_fraction"}
-        assert stats["path_length_m"]["n"] == 2 and stats["path_length_m"]["mean"] > 0
+    assert set(saved["metrics"]) == {"rl", "es", "esdrl", "zero_action"}
+    for name, stats in saved["metrics"].items():
+        assert set(stats) == {"fraction_d2_below", "steps_to_d2_below", "steps_to_pushed_d2_below", "path_length_m",
+                              "final_d2_m", "contact_fraction"}
+        assert stats["final_d2_m"]["n"] == 2 and stats["final_d2_m"]["ci95"] is not None
+        assert (stats["path_length_m"]["mean"] > 0.05) == (name != "zero_action")  # a = 0: the gripper holds
+    assert set(saved["paired_vs_zero_action"]) == {"rl", "es", "esdrl"}
+    diff = saved["paired_vs_zero_action"]["es"]["final_d2_m"]["mean"]
+    per = saved["per_episode"]
+    expected = sum(a - b for a, b in zip(per["es"]["final_d2_m"], per["zero_action"]["final_d2_m"])) / 2
+    assert diff == pytest.approx(expected)
     png = tmp_path / "figures" / "fetch_moving_goal.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

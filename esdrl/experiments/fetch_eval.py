@@ -1,0 +1,40 @@
+"""Score a FetchPush actor on fresh stationary-goal episodes, beside the zero-action policy on the same episodes.
+
+``esdrl experiment=fetch_eval [experiment.actor=<actor.pt>] [experiment.episodes=N] [experiment.seed=S]`` — the
+shipped actor by default, so anyone can check its manifest's numbers on episodes of their own. Writes
+``metrics.json``: for the actor and for a = 0, the reach rate (some step with d1 < 0.05 m), the success rate
+(d2 < 0.05 m at the last step), the success-at-any-step rate and the mean final d1, d2.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from esdrl import keys
+from esdrl.experiments.fetch_train import evaluate_with_floor, load_actor
+from esdrl.experiments.metrics import write_metrics
+
+log = logging.getLogger(__name__)
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def actor_path(path: str) -> Path:
+    """An actor path as given, relative paths from the package's checkout (the shipped ``checkpoints/``)."""
+    given = Path(path)
+    return given if given.is_absolute() else REPO_ROOT / given
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    exp = cfg.experiment
+    path = actor_path(exp.actor)
+    actor = load_actor(path, out_key=keys.ACTION)
+    metrics = evaluate_with_floor(cfg.plant, actor, exp, progress=cfg.progress)
+    result = {"experiment": "fetch_eval", "actor": str(path), "episodes": int(exp.episodes), "steps": int(exp.steps),
+              "seed": int(exp.seed), "metrics": metrics}
+    write_metrics(run_dir / "metrics.json", result)
+    log.info("fetch_eval: %s", metrics)
+    return result

@@ -1,0 +1,21 @@
+import math
+
+import pytest
+import torch
+
+from esdrl.stats import ci_summary, mean_ci, t_975
+
+
+def test_t_interval_on_known_data():
+    # n = 4, mean 2.5, s = sqrt(5/3); t_0.975(3) = 3.182446
+    n, mean, half = mean_ci([1.0, 2.0, 3.0, 4.0])
+    assert (n, mean) == (4, 2.5)
+    assert half == pytest.approx(3.182446 * math.sqrt(5 / 3) / 2, rel=1e-6)
+    assert t_975(1000) == pytest.approx(1.962339, rel=1e-5)
+
+
+def test_nan_values_are_left_out_and_undefined_statistics_say_why():
+    assert ci_summary(torch.tensor([1.0, float("nan"), 3.0]))["n"] == 2
+    assert ci_summary([float("nan")]) == {"mean": None, "ci95": None, "n": 0, "why": "no finite value"}
+    one = ci_summary([2.0])
+    assert one["mean"] == 2.0 and one["ci95"] is None and "one finite value" in one["why"]
