@@ -1,6 +1,6 @@
 """Controllers as TensorDictModules: bounded ES, supervisors, and the hybrid ES-DRL policy."""
 
-from esdrl.control.es import BoundedES, ESConfig, NonFiniteCostError, dither_ratios
+from esdrl.control.es import BoundedES, ESConfig, NonFiniteCostError, NonFiniteStateError, dither_ratios
 from esdrl.control.hybrid import HybridPolicy, Mixer
 from esdrl.control.supervisors import AlwaysES, AlwaysRL, HandoffOnce, Supervisor, Threshold
 
@@ -13,6 +13,7 @@ __all__ = [
     "HybridPolicy",
     "Mixer",
     "NonFiniteCostError",
+    "NonFiniteStateError",
     "Supervisor",
     "Threshold",
     "dither_ratios",

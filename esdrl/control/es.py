@@ -25,17 +25,28 @@ from __future__ import annotations
 import math
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
+from esdrl.control.es_adaptive import amplitude, running_cost
+from esdrl.control.es_backend import NumpyIO, TorchIO
 from esdrl.hparams import ESConfig
+
+ES_AMPLITUDE = ("es", "amplitude")  # the dither factor A(t) of the last step (amplitude schedules)
+ES_COST_AVG = ("es", "cost_avg")  # the averaged cost c̄ that drives the adaptive amplitude
+ES_COST_STATS = ("es", "cost_stats")  # [count, mean, mean |c − mean|] of the running cost normalisation
+ES_COST_OK = ("es", "cost_ok")
 
 
 class NonFiniteCostError(ValueError):
     """The ES cost is NaN or infinite; ES never lets it propagate silently."""
+
+
+class NonFiniteStateError(ValueError):
+    """θ — stored, tracked from the plant, or warm-started — is NaN or infinite; ES would step from it."""
 
 
 def dither_ratios(n: int, spread: str = "linear", r_min: float = 1.0, r_max: float = 1.75) -> torch.Tensor:
@@ -77,12 +88,17 @@ def _primes(n: int) -> list[int]:
 class BoundedES(TensorDictModuleBase):
     """Bounded ES over a batch of envs (shape ``(*batch, n_params)``).
 
-    Reads ``cost_key`` (the plant's objective of the current state), ``beta`` (if present: ES is engaged where
-    β = 0; absent means always engaged) and ``init_key`` (warm start of θ, parameter form; absent: θ starts at 0;
-    the feedback form's output does not depend on θ — see the module docstring); writes
-    ``action_es`` and its state under ``("es", ...)``. With ``track_key`` (parameter form), θ(t) is read from the
-    plant's applied setting every step, so that a plant which overrides or rejects a setting (the LEBT keeps
-    the last feasible one after a failed solve) is followed rather than left behind.
+    Reads ``cost_key`` (the plant's objective of the current state, shape ``(*batch, 1)``), ``beta`` (if
+    present: ES is engaged where β = 0; absent means always engaged) and ``init_key`` (warm start of θ,
+    parameter form; absent: θ starts at 0; the feedback form's output does not depend on θ — see the module
+    docstring); writes ``action_es`` and its state under ``("es", ...)``. With ``track_key`` (parameter form),
+    θ(t) is read from the plant's applied setting every step, so that a plant which overrides or rejects a
+    setting (the LEBT keeps the last feasible one after a failed solve) is followed rather than left behind.
+
+    The options of :mod:`esdrl.control.es_adaptive` (``amplitude``, ``cost_norm``) add their state under
+    ``("es", ...)`` too; ``alpha_scale`` and ``normalize`` only change the per-parameter amplitudes √(α_i ω_i)
+    (times the half-range (high − low)/2 with ``normalize``). A single env on the CPU takes a lean path: the
+    same update on numpy views (:mod:`esdrl.control.es_backend`).
     """
 
     def __init__(
@@ -98,9 +114,10 @@ class BoundedES(TensorDictModuleBase):
         self.config = config
         self.cost_key, self.init_key, self.out_key, self.beta_key = cost_key, init_key, out_key, beta_key
         self.track_key = track_key
+        self.state_keys = [keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED] + list(self._option_specs())
         extra = [k for k in (init_key, track_key) if k is not None]
-        self.in_keys = [cost_key, keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED] + extra
-        self.out_keys = [out_key, keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED]
+        self.in_keys = [cost_key] + self.state_keys + extra
+        self.out_keys = [out_key] + self.state_keys
         n = int(config.n_params)
         ratios = (
             torch.tensor(list(config.ratios), dtype=torch.float64)
@@ -110,19 +127,61 @@ class BoundedES(TensorDictModuleBase):
         omegas = config.omega * ratios
         self.register_buffer("omegas", omegas)  # ω_i, float64 so the phase stays exact over long runs
         self.register_buffer("omega_dt", omegas * config.dt)
-        self.register_buffer("amplitudes", torch.sqrt(config.alpha * omegas).float())  # √(α ω_i)
         self.register_buffer("low", _bound("low", config.low, n, -math.inf))
         self.register_buffer("high", _bound("high", config.high, n, math.inf))
         if (self.low > self.high).any():
             raise ValueError(f"BoundedES: low={config.low!r} > high={config.high!r}; allowed: low ≤ high")
+        self.register_buffer("amplitudes", self._amplitudes(omegas))  # √(α_i ω_i), × half-range if normalize
         self.bounded = bool(torch.isfinite(self.low).any() or torch.isfinite(self.high).any())
         self.sign = -1.0 if config.maximize else 1.0
+        self._numpy_constants()
+
+    def _amplitudes(self, omegas: torch.Tensor) -> torch.Tensor:
+        cfg = self.config
+        if cfg.alpha_scale is None and not cfg.normalize:
+            return torch.sqrt(cfg.alpha * omegas).float()  # the paper's rule, bit for bit
+        alphas = cfg.alpha * torch.as_tensor(
+            [1.0] * len(omegas) if cfg.alpha_scale is None else list(cfg.alpha_scale), dtype=torch.float64
+        )
+        amplitudes = torch.sqrt(alphas * omegas)
+        if cfg.normalize:
+            half = (self.high.double() - self.low.double()) / 2
+            if not bool(torch.isfinite(half).all()):
+                raise ValueError(
+                    f"BoundedES: normalize=True with low={cfg.low!r}, high={cfg.high!r} is invalid; "
+                    "allowed: finite low and high for every parameter"
+                )
+            amplitudes = amplitudes * half
+        return amplitudes.float()
+
+    def _numpy_constants(self) -> None:
+        """Copies of the buffers for the lean path (the buffers depend on the config only)."""
+        self._np = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
+        self._np_ok = self.omega_dt.device.type == "cpu"
+
+    def _apply(self, fn, *args, **kwargs):
+        out = super()._apply(fn, *args, **kwargs)
+        self._numpy_constants()
+        return out
 
     @property
     def max_step(self) -> torch.Tensor:
-        """The guaranteed bound on one update: √(α ω_i) (feedback) or Δt·√(α ω_i) (parameter form)."""
+        """The guaranteed bound on one update: A_max·√(α_i ω_i) (feedback) or Δt·A_max·√(α_i ω_i) (parameter
+        form), A_max = amp_max with an amplitude schedule, else 1."""
         scale = self.config.dt if self.config.form == "parameter" else 1.0
+        if self.config.amplitude != "constant":
+            scale *= self.config.amp_max
         return self.amplitudes * scale
+
+    def _option_specs(self) -> dict:
+        cfg, specs = self.config, {}
+        if cfg.amplitude != "constant":
+            specs[ES_AMPLITUDE] = Unbounded(shape=(1,), dtype=torch.float32)
+        if cfg.amplitude == "adaptive":
+            specs[ES_COST_AVG] = Unbounded(shape=(1,), dtype=torch.float64)
+        if cfg.cost_norm == "running":
+            specs[ES_COST_STATS] = Unbounded(shape=(3,), dtype=torch.float64)
+        return specs
 
     def primer_specs(self) -> dict:
         """Unbatched specs of the ES state, for a ``TensorDictPrimer`` on the env."""
@@ -131,67 +190,120 @@ class BoundedES(TensorDictModuleBase):
             keys.ES_THETA: Unbounded(shape=(n,), dtype=torch.float32),
             keys.ES_STEP: Unbounded(shape=(1,), dtype=torch.int64),
             keys.ES_ENGAGED: Binary(n=1, shape=(1,), dtype=torch.bool),
+            **self._option_specs(),
         }
 
-    def _cost(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """The normalised cost y (float64) and, only if some cost is not finite, the per-env finite mask."""
-        cost = tensordict.get(self.cost_key).double()
-        if bool(torch.isfinite(cost).all()):
-            ok = None
-        else:
-            ok = torch.isfinite(cost).all(dim=-1, keepdim=True)
-            if self.config.on_nonfinite == "raise":
-                bad = (~ok).reshape(-1).nonzero().reshape(-1).tolist()
-                raise NonFiniteCostError(
-                    f"BoundedES: cost {self.cost_key!r} is not finite for envs {bad[:10]}"
-                    f"{' …' if len(bad) > 10 else ''}; fix the plant or set on_nonfinite='hold'"
-                )
-            cost = torch.where(ok, cost, torch.zeros_like(cost))
-        if self.config.cost_offset != 0.0 or self.config.cost_scale != 1.0:
-            cost = (cost - self.config.cost_offset) / self.config.cost_scale
-        return cost, ok
+    def _lean(self, tensordict: TensorDictBase) -> bool:
+        """A single env on the CPU, in a plain TensorDict: the numpy path."""
+        if type(tensordict) is not TensorDict or tensordict.batch_size.numel() != 1 or not self._np_ok:
+            return False
+        device = tensordict.device
+        return device is None or device.type == "cpu"
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        cfg = self.config
-        y, ok = self._cost(tensordict)
-        step = tensordict.get(keys.ES_STEP)
-        # phase_i = ω_i·n·Δt ± k·y, reduced mod 2π in float64 so long runs keep an exact dither
-        phase = torch.remainder(step * self.omega_dt, 2 * math.pi).add_(y, alpha=self.sign * cfg.k)
-        dither = torch.cos(phase).float().mul_(self.amplitudes)  # √(α ω_i) cos(ω_i t Δt ± k y)
-        if ok is not None:
-            dither = torch.where(ok, dither, torch.zeros_like(dither))
+        if self._lean(tensordict):
+            return self._update(tensordict, NumpyIO, self._np)
+        return self._update(tensordict, TorchIO, self._buffers)
 
-        engaged = self._engaged(tensordict, step)
-        theta = tensordict.get(keys.ES_THETA)
+    def _update(self, td: TensorDictBase, io, const: dict) -> TensorDictBase:
+        cfg, ops = self.config, io.ops
+        step = io.get(td, keys.ES_STEP)
+        raw, ok = self._cost(ops, io.get(td, self.cost_key), step.shape)
+        y, stats = raw, None
+        if cfg.cost_norm == "running":
+            y, stats = running_cost(ops, raw, io.get(td, ES_COST_STATS), cfg, ok)
+        elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
+            y = (raw - cfg.cost_offset) / cfg.cost_scale
+        # phase_i = ω_i·n·Δt ± k·y, reduced mod 2π in float64 so long runs keep an exact dither
+        phase = ops.axpy(ops.remainder(step * const["omega_dt"], 2 * math.pi), y, self.sign * cfg.k)
+        dither = ops.f32(ops.cos(phase)) * const["amplitudes"]  # √(α ω_i) cos(ω_i t Δt ± k y)
+        if ok is not None:
+            dither = ops.where(ok, dither, 0.0)
+
+        engaged = self._engaged(io, td, step)
+        just_engaged = None
+        if engaged is not None and (self.init_key is not None or cfg.amplitude != "constant"):
+            just_engaged = engaged & ~io.get(td, keys.ES_ENGAGED)
+        if cfg.amplitude != "constant":
+            amp_prev = io.get(td, ES_AMPLITUDE)
+            fresh = amp_prev == 0 if just_engaged is None else (amp_prev == 0) | just_engaged
+            avg_prev = io.get(td, ES_COST_AVG) if cfg.amplitude == "adaptive" else None
+            amp, avg = amplitude(ops, raw, amp_prev, avg_prev, fresh, cfg, ok)
+            dither = dither * amp
+
+        theta = io.get(td, keys.ES_THETA)
         if self.track_key is not None:  # θ(t) is the setting in force, whatever the plant did with θ's last value
-            theta = tensordict.get(self.track_key).to(theta.dtype)
+            theta = ops.like(io.get(td, self.track_key), theta)
         if self.init_key is not None:
-            just_engaged = engaged & ~tensordict.get(keys.ES_ENGAGED)
-            theta = torch.where(just_engaged, tensordict.get(self.init_key).to(theta.dtype), theta)
-            theta = self._clip(theta)
+            theta = ops.where(just_engaged, ops.like(io.get(td, self.init_key), theta), theta)
+            theta = self._clip(ops, const, theta)
+        if not ops.all(ops.isfinite(theta)):
+            self._raise_nonfinite_theta(io, td, just_engaged)
 
         if cfg.form == "feedback":
-            out = self._clip(dither)
+            out = self._clip(ops, const, dither)
         else:
-            stepped = self._clip(theta.add(dither, alpha=cfg.dt))
-            theta = stepped if engaged is None else torch.where(engaged, stepped, theta)
+            stepped = self._clip(ops, const, ops.axpy(theta, dither, cfg.dt))
+            theta = stepped if engaged is None else ops.where(engaged, stepped, theta)
             out = theta
-        tensordict.set(self.out_key, out)
-        tensordict.set(keys.ES_THETA, theta)
-        tensordict.set(keys.ES_STEP, step + 1)
-        tensordict.set(keys.ES_ENGAGED, torch.ones_like(step, dtype=torch.bool) if engaged is None else engaged)
+        io.set(td, self.out_key, out)
+        io.set(td, keys.ES_THETA, theta)
+        io.set(td, keys.ES_STEP, step + 1)
+        io.set(td, keys.ES_ENGAGED, ops.true_like(step) if engaged is None else engaged)
         if cfg.on_nonfinite == "hold":
-            tensordict.set(("es", "cost_ok"), torch.ones_like(step, dtype=torch.bool) if ok is None else ok)
-        return tensordict
+            io.set(td, ES_COST_OK, ops.true_like(step) if ok is None else ok)
+        if cfg.amplitude != "constant":
+            io.set(td, ES_AMPLITUDE, amp)
+            if avg is not None:
+                io.set(td, ES_COST_AVG, avg)
+        if stats is not None:
+            io.set(td, ES_COST_STATS, stats)
+        return td
 
-    def _clip(self, value: torch.Tensor) -> torch.Tensor:
-        return value.clamp(self.low, self.high) if self.bounded else value
+    def _cost(self, ops, cost, shape) -> tuple:
+        """The cost as float64 and, only if some cost is not finite, the per-env finite mask (those costs → 0)."""
+        if tuple(cost.shape) != tuple(shape):
+            raise ValueError(
+                f"BoundedES: cost {self.cost_key!r} of shape {tuple(cost.shape)} is invalid; allowed: "
+                f"{tuple(shape)} (the batch shape, then 1)"
+            )
+        cost = ops.f64(cost)
+        finite = ops.isfinite(cost)
+        if ops.all(finite):
+            return cost, None
+        if self.config.on_nonfinite == "raise":
+            bad = ops.where_all(~finite)
+            raise NonFiniteCostError(
+                f"BoundedES: cost {self.cost_key!r} is not finite for envs {bad[:10]}"
+                f"{' …' if len(bad) > 10 else ''}; fix the plant or set on_nonfinite='hold'"
+            )
+        return ops.where(finite, cost, 0.0), finite
 
-    def _engaged(self, tensordict: TensorDictBase, step: torch.Tensor) -> torch.Tensor | None:
+    def _raise_nonfinite_theta(self, io, td, just_engaged) -> None:
+        """Name where a non-finite θ came from: the warm start, the tracked setting, or the stored θ."""
+        ops = io.ops
+        source = self.track_key if self.track_key is not None else keys.ES_THETA
+        bad = ~ops.row_all(ops.isfinite(io.get(td, source)))
+        if self.init_key is not None:
+            warm = ~ops.row_all(ops.isfinite(io.get(td, self.init_key))) & just_engaged
+            if ops.all(~warm):
+                bad = bad & ~just_engaged  # those envs start from the warm start instead
+            else:
+                source, bad = self.init_key, warm
+        envs = ops.where_all(bad)
+        raise NonFiniteStateError(
+            f"BoundedES: {source!r} is not finite for envs {envs[:10]}{' …' if len(envs) > 10 else ''}; "
+            "allowed: finite values (ES steps θ from it)"
+        )
+
+    def _clip(self, ops, const: dict, value):
+        return ops.clip(value, const["low"], const["high"]) if self.bounded else value
+
+    def _engaged(self, io, td, step):
         """Where ES drives the plant (β = 0); ``None`` means everywhere (no supervisor in the chain)."""
-        beta = tensordict.get(self.beta_key, None)
+        beta = io.opt(td, self.beta_key)
         if beta is None:
-            return None if self.init_key is None else torch.ones_like(step, dtype=torch.bool)
+            return None if self.init_key is None else io.ops.true_like(step)
         return beta.reshape(step.shape) < 0.5
 
 

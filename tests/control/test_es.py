@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
 from esdrl import keys
-from esdrl.control.es import BoundedES, ESConfig, NonFiniteCostError, dither_ratios
+from esdrl.control.es import BoundedES, ESConfig, NonFiniteCostError, NonFiniteStateError, dither_ratios
 from esdrl.plants.scalar import ScalarTVEnv
 
 
@@ -170,3 +170,162 @@ def test_track_key_follows_the_setting_in_force():
     td.set(("plant", "applied"), torch.tensor([[1.0, 2.0]]))  # the plant rejected θ = 9 and kept (1, 2)
     out = es(td)
     assert (out[keys.ES_THETA] - torch.tensor([[1.0, 2.0]])).abs().max() <= es.max_step.max() + 1e-6
+
+
+# --- options beyond the paper's rule, validation, the lean batch-1 path -----------------------------------------
+
+OPTIONS = [
+    {},
+    {"amplitude": "adaptive", "amp_target": 1.0, "amp_rate": 0.2, "amp_max": 3.0},
+    {"amplitude": "decay", "amp_decay": 0.9, "amp_min": 0.2},
+    {"cost_norm": "running", "cost_rate": 0.1, "normalize": True, "alpha_scale": [1.0, 2.0, 0.5]},
+]
+
+
+def primed(es, n_env, cost=0.0, theta=None, step=0, engaged=False):
+    td = es_state(n_env, int(es.config.n_params), torch.full((n_env,), float(cost)), theta, step, engaged)
+    for key, spec in es.primer_specs().items():
+        if key not in td.keys(True):
+            td.set(key, spec.zero((n_env,)))
+    return td
+
+
+def run(es, td, costs):
+    for cost in costs:
+        td.set(keys.OBJECTIVE, cost.reshape(-1, 1).float())
+        td = es(td)
+    return td
+
+
+@pytest.mark.parametrize("options", OPTIONS)
+@pytest.mark.parametrize("form", ["parameter", "feedback"])
+def test_lean_single_env_path_equals_the_batched_path_bit_for_bit(options, form):
+    es = BoundedES(ESConfig(n_params=3, form=form, dt=0.1, omega=3.0, k=4.0, low=-2.0, high=2.0, **options))
+    costs = torch.rand(30, 4, generator=torch.Generator().manual_seed(1))
+    batched = run(es, primed(es, 4, engaged=True), costs)
+    singles = [run(es, primed(es, 1, engaged=True), costs[:, i]) for i in range(4)]
+    for key in es.out_keys:
+        assert torch.equal(torch.cat([s[key] for s in singles]), batched[key]), key
+
+
+@pytest.mark.parametrize("options", OPTIONS[1:])
+def test_option_state_resumes_exactly(options):
+    cfg = ESConfig(n_params=3, form="parameter", dt=0.1, omega=3.0, k=4.0, low=-2.0, high=2.0, **options)
+    costs = torch.rand(40, 2, generator=torch.Generator().manual_seed(2))
+    es = BoundedES(cfg)
+    straight = run(es, primed(es, 2, engaged=True), costs)
+    half = run(es, primed(es, 2, engaged=True), costs[:20])
+    saved = half.clone()  # what a checkpoint holds; a fresh module continues from it
+    resumed = run(BoundedES(cfg), saved, costs[20:])
+    for key in es.out_keys:
+        assert torch.equal(resumed[key], straight[key]), key
+    assert set(es.primer_specs()) - {keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED}  # the option has state
+
+
+@settings(max_examples=30, deadline=None)
+@given(scale=st.floats(1e-6, 1e9), seed=st.integers(0, 2**31 - 1), mode=st.sampled_from(["adaptive", "decay"]))
+def test_amplitude_schedules_keep_every_update_bounded(scale, seed, mode):
+    gen = torch.Generator().manual_seed(seed)
+    cfg = ESConfig(n_params=5, form="parameter", dt=0.5, alpha=0.3, omega=2.0, k=3.0, amplitude=mode, amp_max=2.5,
+                   cost_norm="running", alpha_scale=[1.0, 2.0, 3.0, 4.0, 5.0])
+    es = BoundedES(cfg)
+    td = primed(es, 8, engaged=True)
+    bound = es.max_step * (1 + 1e-5) + 1e-6
+    for _ in range(20):
+        before = td[keys.ES_THETA].clone()
+        td = run(es, td, [torch.randn(8, generator=gen, dtype=torch.float64) * scale])
+        assert ((td[keys.ES_THETA] - before).abs() <= bound).all()
+        assert ((td["es", "amplitude"] >= cfg.amp_min - 1e-6) & (td["es", "amplitude"] <= cfg.amp_max + 1e-6)).all()
+    assert torch.allclose(es.max_step, 0.5 * 2.5 * torch.sqrt(0.3 * torch.tensor([1.0, 2, 3, 4, 5]) * es.omegas).float())
+
+
+def test_normalize_and_alpha_scale_set_per_parameter_steps():
+    cfg = ESConfig(n_params=2, form="parameter", dt=0.1, alpha=0.5, omega=2.0, low=[0.0, -10.0], high=[1.0, 10.0],
+                   normalize=True, alpha_scale=[1.0, 4.0])
+    es = BoundedES(cfg)
+    expected = 0.1 * torch.sqrt(0.5 * torch.tensor([1.0, 4.0], dtype=torch.float64) * es.omegas) * torch.tensor([0.5, 10.0])
+    assert torch.allclose(es.max_step.double(), expected, rtol=1e-6)
+    with pytest.raises(ValueError, match="normalize=True .* is invalid; allowed: finite low and high"):
+        BoundedES(ESConfig(n_params=2, normalize=True, low=0.0))
+
+
+def test_adaptive_amplitude_is_large_far_from_the_target_and_small_near_it():
+    es = BoundedES(ESConfig(n_params=2, form="parameter", amplitude="adaptive", amp_target=1.0, amp_min=0.1,
+                            amp_max=4.0, amp_midpoint=0.3, amp_sensitivity=7.0))
+    far = es(primed(es, 1, cost=0.0, engaged=True))["es", "amplitude"].item()
+    near = es(primed(es, 1, cost=1.0, engaged=True))["es", "amplitude"].item()
+    sigmoid = lambda e: 0.1 + 3.9 / (1 + math.exp(-7.0 * (e - 0.3)))  # noqa: E731  (cernml's AdaptiveAmplitude)
+    assert far == pytest.approx(sigmoid(1.0), rel=1e-6) and near == pytest.approx(sigmoid(0.0), rel=1e-6)
+
+
+def test_decay_restarts_from_amp_max_when_es_engages_again():
+    es = BoundedES(ESConfig(n_params=1, form="parameter", amplitude="decay", amp_decay=0.5, amp_min=0.2, amp_max=2.0),
+                   init_key=keys.ACTION_RL)
+    td = primed(es, 1, engaged=False)
+    td.set(keys.ACTION_RL, torch.zeros(1, 1))
+    td.set(keys.BETA, torch.zeros(1, 1))
+    seen = []
+    for beta in (0, 0, 0, 0, 0, 1, 0):
+        td.set(keys.BETA, torch.full((1, 1), float(beta)))
+        td = es(td)
+        seen.append(td["es", "amplitude"].item())
+    assert seen == pytest.approx([2.0, 1.0, 0.5, 0.25, 0.2, 0.2, 2.0])
+
+
+@pytest.mark.parametrize("lean", [True, False])
+def test_nonfinite_theta_names_its_source(lean):
+    n_env = 1 if lean else 3
+    es = BoundedES(ESConfig(n_params=2, form="parameter"))
+    theta = torch.zeros(n_env, 2)
+    theta[-1, 1] = math.nan
+    with pytest.raises(NonFiniteStateError, match=rf"\('es', 'theta'\) is not finite for envs \[{n_env - 1}\]"):
+        es(primed(es, n_env, theta=theta, engaged=True))
+    tracked = BoundedES(ESConfig(n_params=2, form="parameter"), track_key=("plant", "applied"))
+    td = primed(tracked, n_env, engaged=True)
+    td.set(("plant", "applied"), theta)
+    with pytest.raises(NonFiniteStateError, match=r"\('plant', 'applied'\) is not finite"):
+        tracked(td)
+    warm = BoundedES(ESConfig(n_params=2, form="parameter"), init_key=keys.ACTION_RL)
+    td = primed(warm, n_env)
+    td.set(keys.ACTION_RL, theta)
+    td.set(keys.BETA, torch.zeros(n_env, 1))  # every env engages now: the NaN warm start would be used
+    with pytest.raises(NonFiniteStateError, match="'action_rl' is not finite"):
+        warm(td)
+    td = primed(warm, n_env)
+    td.set(keys.ACTION_RL, theta)
+    td.set(keys.BETA, torch.ones(n_env, 1))  # nobody engages: the RL action is not ES's to check
+    assert torch.isfinite(warm(td)[keys.ES_THETA]).all()
+
+
+def test_a_cost_of_the_wrong_shape_is_an_error():
+    es = BoundedES(ESConfig(n_params=3, form="parameter"))
+    td = primed(es, 3, engaged=True)
+    td.set(keys.OBJECTIVE, torch.rand(3))  # (n_env,) with n_env == n_params: was spread across parameters
+    with pytest.raises(ValueError, match=r"cost \('diag', 'objective'\) of shape \(3,\) is invalid; allowed: \(3, 1\)"):
+        es(td)
+
+
+def test_adaptive_state_primed_and_reset_with_the_env():
+    from esdrl.control import AlwaysES, HybridPolicy
+
+    es = BoundedES(ESConfig(n_params=1, dt=1e-3, amplitude="adaptive", amp_target=1.0, cost_norm="running"))
+    policy = HybridPolicy(AlwaysES(), es)
+    env = TransformedEnv(ScalarTVEnv(batch_size=2, seed=0, max_steps=None), policy.make_primer())
+    td = env.rollout(5, policy)
+    last = td[:, -1]["next"].clone()
+    assert (last["es", "amplitude"] > 0).all() and (last["es", "cost_stats"][:, 0] == 5).all()
+    last.set("_reset", torch.tensor([[True], [False]]))
+    out = env.reset(last)
+    assert out["es", "amplitude"].squeeze(-1)[0] == 0 and out["es", "cost_stats"][0, 0] == 0  # fresh again
+    assert out["es", "cost_stats"][1, 0] == 5
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [({"amplitude": "sigmoid"}, "amplitude"), ({"cost_norm": "ema"}, "cost_norm"), ({"amp_decay": 1.5}, "amp_decay"),
+     ({"amp_min": 2.0, "amp_max": 1.0}, "amp_max"), ({"alpha_scale": [1.0]}, "alpha_scale"),
+     ({"cost_rate": 0.0}, "cost_rate"), ({"amp_target": math.nan}, "amp_target")],
+)
+def test_bad_option_names_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=rf"{field}=.* is invalid; allowed"):
+        ESConfig(**{"n_params": 2, **kwargs})

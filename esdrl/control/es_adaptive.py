@@ -1,0 +1,68 @@
+"""Options of bounded ES beyond the paper's rule: a running cost normalisation and a dither-amplitude schedule.
+
+Both act only on *how much* of the bounded dither is applied and on the phase it is given, never on its form:
+with a factor A(t) ∈ [amp_min, amp_max] the parameter-form update (paper eq. ES) becomes
+
+    θ_i(t+1) = θ_i(t) + Δt · A(t) · √(α_i ω_i) · cos(ω_i t Δt + s·k·y(t))
+
+so |θ_i(t+1) − θ_i(t)| ≤ Δt · amp_max · √(α_i ω_i) whatever the cost — the paper's bound, scaled by amp_max.
+
+* Running cost normalisation: y = (c − m)/max(s, scale_min), with m and s the running mean and mean absolute
+  deviation of the cost c (a plain average over the first 1/rate samples, then an exponential one at ``rate``).
+  The phase swing k·y then counts in typical deviations of the cost, so one k serves plants whose costs differ
+  by orders of magnitude (the LEBT reward, −(d1 + d2), exp(−x²)). Only a slowly moving offset is removed, which
+  shifts the dither's phase slowly and leaves its averaged gradient step unchanged.
+* Adaptive amplitude (as cernml-extremum-seeking's ``AdaptiveAmplitude``): A = amp_min + (amp_max − amp_min) ·
+  σ(sensitivity · (|c̄ − target| − midpoint)), large far from the target cost and small near it, where c̄ is the
+  cost averaged at ``amp_rate`` (1: the measured cost) so that noise does not shake the amplitude.
+* Geometric decay: A(t) = max(amp_min, amp_max · decay^n), n counted from the start or the last engagement.
+
+Every function takes an ops backend (:mod:`esdrl.control.es_backend`) and works on batched arrays of shape
+``(*batch, 1)``; the state it returns lives in the tensordict, so a run resumes exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+from esdrl.hparams import ESConfig
+
+
+def stats_cap(rate: float) -> float:
+    """Samples after which the running average becomes an exponential one (the count saturates there)."""
+    return float(math.ceil(1.0 / rate))
+
+
+def running_cost(ops, cost, stats, cfg: ESConfig, ok=None):
+    """Normalised cost y and the new running statistics ``[count, mean, mean |c − mean|]`` (shape ``(*batch, 3)``).
+
+    The first sample gives y = 0 (its own mean). Envs whose cost is not finite (``ok`` False) keep their
+    statistics.
+    """
+    count, mean, dev = stats[..., 0:1], stats[..., 1:2], stats[..., 2:3]
+    rate = ops.clamp_min(1.0 / (count + 1.0), cfg.cost_rate)
+    mean = mean + rate * (cost - mean)
+    dev = dev + rate * (ops.abs(cost - mean) - dev)
+    new = ops.cat([ops.clamp_max(count + 1.0, stats_cap(cfg.cost_rate)), mean, dev])
+    if ok is not None:
+        new = ops.where(ok, new, stats)
+    return (cost - mean) / ops.clamp_min(dev, cfg.cost_scale_min), new
+
+
+def amplitude(ops, cost, amp, avg, fresh, cfg: ESConfig, ok=None):
+    """The dither factor A(t) (float32, ``(*batch, 1)``) and the new averaged cost c̄ (``None`` for "decay").
+
+    ``amp``/``avg`` are last step's A and c̄; ``fresh`` marks envs starting anew (their state is the primer's
+    zero, or ES just engaged): decay restarts from amp_max, the average from the cost itself.
+    """
+    if cfg.amplitude == "decay":
+        new = ops.where(fresh, cfg.amp_max, ops.clamp_min(amp * cfg.amp_decay, cfg.amp_min))
+        return (new if ok is None else ops.where(ok, new, amp)), None
+    avg_new = ops.where(fresh, cost, avg + cfg.amp_rate * (cost - avg))
+    error = ops.abs(avg_new - cfg.amp_target)
+    span = cfg.amp_max - cfg.amp_min
+    new = ops.f32(cfg.amp_min + span / (1.0 + ops.exp(-cfg.amp_sensitivity * (error - cfg.amp_midpoint))))
+    new = ops.clip(new, cfg.amp_min, cfg.amp_max)  # σ rounds to exactly 0 or 1 at the extremes; float32 may not
+    if ok is not None:
+        new, avg_new = ops.where(ok, new, amp), ops.where(ok, avg_new, avg)
+    return new, avg_new

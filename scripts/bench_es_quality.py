@@ -1,0 +1,399 @@
+"""Bounded-ES quality and speed against the public ES libraries, on a noisy, time-varying maximisation.
+
+The problem: maximise J(θ, t) = exp(−½ Σ_i ((θ_i − θ*_i(t)) / (w·h_i))²), measured with Gaussian noise, over
+``n`` parameters whose bounds have half-ranges h_i spread over two decades (magnet-like: different units and
+ranges), optimum width w = 0.3 of each half-range, start at J = 0.2. Scenarios (``--evals`` evaluations each):
+
+* static — θ* fixed;
+* drift  — θ* moves linearly by ~1 width per parameter over the middle third, then stops;
+* jump   — θ* jumps at mid-run so that J falls to ~0.3.
+
+Methods, each tuned by the same small grid search on the default problem (seeds 1000+, not the reported ones):
+the project's BoundedES with the paper's constant-amplitude rule ("es plain") and with the adaptive options
+("es adaptive": adaptive amplitude, running cost normalisation), cernml-extremum-seeking's ExtremumSeeker
+(plain and with AdaptiveAmplitude) and Xopt's ExtremumSeekingGenerator driven ask/tell. Every method gets the
+bounds and moves parameters in units of their half-range (BoundedES ``normalize``, cernml's per-parameter
+``oscillation_size``, Xopt's built-in normalisation).
+
+Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
+first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), RMS distance to θ* in widths during and after the
+drift, evaluations to recover J ≥ 0.9 after the jump; and µs per call at batch 1 and per env-step at batch 1024.
+
+Needs the ``bench`` extra (``pip install -e '.[bench]'``):
+
+    python scripts/bench_es_quality.py [--seeds 10] [--evals 1500] [--xopt-seeds 5] [--variants]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import platform
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from esdrl import keys
+from esdrl.control.es import BoundedES, ESConfig
+
+SCENARIOS = ("static", "drift", "jump")
+WIDTH = 0.3  # optimum width, in half-ranges
+REACH = 0.9
+
+
+@dataclass(frozen=True)
+class Problem:
+    n: int = 22
+    noise: float = 0.01
+    drift: float = 1.0  # widths per parameter moved during the drift third
+    evals: int = 1500
+
+    def instance(self, scenario: str, seed: int) -> "Instance":
+        return Instance(self, scenario, seed)
+
+
+class Instance:
+    """One seeded draw of the problem: bounds, optimum path, start point and the noise stream."""
+
+    def __init__(self, problem: Problem, scenario: str, seed: int):
+        n, self.problem, self.scenario = problem.n, problem, scenario
+        machine = np.random.default_rng(n)  # the bounds are the machine's: the same for every seed
+        self.half = 10.0 ** machine.permutation(np.linspace(-1.0, 1.0, n))  # half-ranges 0.1 … 10
+        self.centre = machine.uniform(-5.0, 5.0, n) * self.half
+        self.low, self.high = self.centre - self.half, self.centre + self.half
+        rng = np.random.default_rng(seed)
+        self.width = WIDTH * self.half
+        self.opt0 = self.centre + rng.uniform(-0.3, 0.3, n) * self.half
+        self.x0 = self.opt0 + self.width * _on_sphere(rng, n, math.sqrt(2 * math.log(1 / 0.2)))
+        self.move = self.width * _on_sphere(rng, n, problem.drift * math.sqrt(n))  # drift: ~drift widths each
+        self.jump = self.width * _on_sphere(rng, n, math.sqrt(2 * math.log(1 / 0.3)))
+        self.noise = np.random.default_rng(seed + 10**6).normal(0.0, problem.noise, problem.evals)
+        t = problem.evals
+        self.drift_window = (t // 3, 2 * t // 3)
+        self.jump_at = t // 2
+
+    def optimum(self, t: int) -> np.ndarray:
+        if self.scenario == "drift":
+            lo, hi = self.drift_window
+            return self.opt0 + self.move * min(max(t - lo, 0), hi - lo) / (hi - lo)
+        if self.scenario == "jump" and t >= self.jump_at:
+            return self.opt0 + self.jump
+        return self.opt0
+
+    def distance(self, theta: np.ndarray, t: int) -> np.ndarray:
+        """RMS over parameters of (θ − θ*)/width (θ of shape (..., n))."""
+        return np.sqrt((((theta - self.optimum(t)) / self.width) ** 2).mean(-1))
+
+    def value(self, theta: np.ndarray, t: int) -> np.ndarray:
+        return np.exp(-0.5 * (((theta - self.optimum(t)) / self.width) ** 2).sum(-1))
+
+
+def _on_sphere(rng, n: int, radius: float) -> np.ndarray:
+    v = rng.normal(size=n)
+    return radius * v / np.linalg.norm(v)
+
+
+# --- the methods: each returns the evaluated points, shape (evals, n), for one instance or a batch ----------
+
+def run_bounded_es(instances: list[Instance], params: dict) -> np.ndarray:
+    """All seeds in one batch of BoundedES (parameter form, θ in physical units, steps in half-ranges)."""
+    first, evals = instances[0], instances[0].problem.evals
+    n, batch = first.problem.n, len(instances)
+    cfg = ESConfig(n_params=n, form="parameter", dt=1.0, maximize=True, normalize=True,
+                   low=first.low.tolist(), high=first.high.tolist(), **params)
+    es = BoundedES(cfg, init_key=("start",))
+    td = TensorDict(
+        {
+            keys.OBJECTIVE: torch.zeros(batch, 1),
+            keys.ES_THETA: torch.zeros(batch, n),
+            keys.ES_STEP: torch.zeros(batch, 1, dtype=torch.int64),
+            keys.ES_ENGAGED: torch.zeros(batch, 1, dtype=torch.bool),
+            "start": torch.tensor(np.stack([i.x0 for i in instances]), dtype=torch.float32),
+        },
+        [batch],
+    )
+    for key, spec in es.primer_specs().items():
+        if key not in td.keys(True):
+            td.set(key, spec.zero((batch,)))
+    points = np.empty((evals, batch, n))
+    theta = td["start"].double().numpy()
+    for t in range(evals):
+        points[t] = theta
+        measured = np.array([inst.value(theta[b], t) + inst.noise[t] for b, inst in enumerate(instances)])
+        td.set(keys.OBJECTIVE, torch.tensor(measured, dtype=torch.float32).unsqueeze(-1))
+        td = es(td)
+        theta = td[keys.ES_THETA].double().numpy()
+    return points
+
+
+def run_cernml(inst: Instance, params: dict) -> np.ndarray:
+    import cernml.extremum_seeking as ces
+
+    params = dict(params)
+    adaptive = params.pop("adaptive", None)
+    seeker = ces.ExtremumSeeker(
+        gain=-params["gain"],  # negative gain: maximise
+        oscillation_size=params["osc"] * inst.half,
+        oscillation_sampling=params.get("sampling", 10),
+        adaptive_amplitude=None if adaptive is None else ces.AdaptiveAmplitude(cost_target=1.0, **adaptive),
+    )
+    step = ces.Step(np.asarray(inst.x0, dtype=float), bounds=(inst.low, inst.high))
+    points = np.empty((inst.problem.evals, inst.problem.n))
+    for t in range(inst.problem.evals):
+        points[t] = step.params
+        step = seeker.calc_next_step(step, cost=float(inst.value(step.params, t) + inst.noise[t]))
+    return points
+
+
+def run_xopt(inst: Instance, params: dict) -> np.ndarray:
+    import pandas as pd
+    from xopt.generators.sequential.extremumseeking import ExtremumSeekingGenerator
+    from xopt.vocs import VOCS
+
+    names = [f"x{i}" for i in range(inst.problem.n)]
+    vocs = VOCS(variables={k: [float(lo), float(hi)] for k, lo, hi in zip(names, inst.low, inst.high)},
+                objectives={"f": "MAXIMIZE"})
+    gen = ExtremumSeekingGenerator(vocs=vocs, k=params["k"], oscillation_size=params["osc"])
+    x = np.asarray(inst.x0, dtype=float)
+    points = np.empty((inst.problem.evals, inst.problem.n))
+    for t in range(inst.problem.evals):
+        points[t] = x
+        f = float(inst.value(x, t) + inst.noise[t])
+        gen.add_data(pd.DataFrame([{**dict(zip(names, x)), "f": f}]))
+        x = np.array([gen.generate(1)[0][k] for k in names])
+    return points
+
+
+# --- runs and metrics -----------------------------------------------------------------------------------------
+
+def trajectories(method: str, params: dict, problem: Problem, scenario: str, seeds: list[int]):
+    """Per seed: the noise-free J and the RMS distance (in widths) of each evaluated point."""
+    instances = [problem.instance(scenario, s) for s in seeds]
+    if method.startswith("es "):
+        points = run_bounded_es(instances, params).transpose(1, 0, 2)
+    elif method.startswith("cernml"):
+        points = [run_cernml(i, params) for i in instances]
+    else:
+        points = [run_xopt(i, params) for i in instances]
+    ts = np.arange(problem.evals)
+    value = np.stack([[inst.value(p[t], t) for t in ts] for inst, p in zip(instances, points)])
+    dist = np.stack([[inst.distance(p[t], t) for t in ts] for inst, p in zip(instances, points)])
+    return instances[0], value, dist
+
+
+def first_reach(value: np.ndarray, start: int = 0) -> np.ndarray:
+    """Evaluations from ``start`` to the first J ≥ 0.9 (NaN if never)."""
+    hit = value[:, start:] >= REACH
+    return np.where(hit.any(1), hit.argmax(1).astype(float), np.nan)
+
+
+def metrics(inst: Instance, value: np.ndarray, dist: np.ndarray) -> dict[str, np.ndarray]:
+    t = value.shape[1]
+    out = {"evals_to_0.9": first_reach(value), "mean_J": value.mean(1), "final_J": value[:, -t // 10:].mean(1)}
+    if inst.scenario == "drift":
+        lo, hi = inst.drift_window
+        out["rms_dist_drift"] = np.sqrt((dist[:, lo:hi] ** 2).mean(1))
+        out["rms_dist_after"] = np.sqrt((dist[:, hi:] ** 2).mean(1))
+    if inst.scenario == "jump":
+        out["recovery_evals"] = first_reach(value, inst.jump_at)
+    return out
+
+
+def ci95(x: np.ndarray) -> tuple[float, float, int]:
+    """Mean and half-width of the 95 % t-interval over seeds (NaN seeds — never reached — are dropped and
+    counted: the third value is how many seeds reached)."""
+    from scipy import stats
+
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return math.nan, math.nan, 0
+    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)) if len(x) > 1 else math.nan
+    return float(x.mean()), float(half), len(x)
+
+
+# --- tuning grids (the same size for the project's ES and cernml; Xopt's ask/tell costs ~ms a step) ----------
+
+PLAIN_GRIDS = {
+    "es plain": [dict(alpha=a, k=k, omega=1.0) for a, k in itertools.product((0.0001, 0.0004, 0.0016), (4.0, 12.0, 36.0))],
+    "cernml plain": [dict(gain=g, osc=o, sampling=4) for o, g in itertools.product((0.01, 0.02, 0.04), (4.0, 12.0, 36.0))],
+    "xopt": [dict(k=k, osc=o) for k, o in itertools.product((12.0, 36.0), (0.01, 0.02))],
+}
+
+
+def adaptive_grid(method: str, plain: dict) -> list[dict]:
+    """Around the tuned plain rule: a smaller base amplitude, and the adaptive range [amp_min, amp_max]."""
+    out = []
+    for shrink, top, bottom in itertools.product((1.0, 0.5), (2.0, 4.0), (0.25, 0.5)):
+        if method == "es adaptive":  # α scales the step's square: α/4 halves the amplitude
+            out.append({**plain, "alpha": plain["alpha"] * shrink**2, "amplitude": "adaptive", "amp_target": 1.0,
+                        "amp_min": bottom, "amp_max": top, "amp_rate": 0.1})
+        else:
+            out.append({**plain, "osc": plain["osc"] * shrink,
+                        "adaptive": dict(amplitude_min=bottom, amplitude_max=top)})
+    return out
+
+
+def score(method: str, params: dict, problem: Problem, seeds: list[int]) -> float:
+    """Mean J averaged over the three scenarios (the tuning criterion)."""
+    return float(np.mean([trajectories(method, params, problem, s, seeds)[1].mean() for s in SCENARIOS]))
+
+
+def tune(method: str, grid: list[dict], problem: Problem, seeds: list[int], pool) -> tuple[dict, float]:
+    """The grid point with the best score."""
+    scores = list(pool.map(score, [method] * len(grid), grid, [problem] * len(grid), [seeds] * len(grid)))
+    best = int(np.argmax(scores))
+    return grid[best], scores[best]
+
+
+# --- speed ----------------------------------------------------------------------------------------------------
+
+def best_of(fn, repeats: int, rounds: int = 5) -> float:
+    for _ in range(min(50, repeats)):
+        fn()
+    best = math.inf
+    for _ in range(rounds):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        best = min(best, (time.perf_counter() - start) / repeats)
+    return best
+
+
+def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, float]]:
+    """µs per call at batch 1, µs per env-step at batch 1024 (libraries: one instance per env)."""
+    import cernml.extremum_seeking as ces
+    import pandas as pd
+    from xopt.generators.sequential.extremumseeking import ExtremumSeekingGenerator
+    from xopt.vocs import VOCS
+
+    out = {}
+    for method in ("es plain", "es adaptive"):
+        cfg = ESConfig(n_params=n, form="parameter", dt=1.0, normalize=True, low=-1.0, high=1.0, **tuned[method])
+        es = BoundedES(cfg)
+        row = {}
+        for batch in (1, 1024):
+            td = TensorDict({keys.OBJECTIVE: torch.rand(batch, 1), keys.ES_THETA: torch.zeros(batch, n),
+                             keys.ES_STEP: torch.zeros(batch, 1, dtype=torch.int64),
+                             keys.ES_ENGAGED: torch.ones(batch, 1, dtype=torch.bool)}, [batch])
+            for key, spec in es.primer_specs().items():
+                if key not in td.keys(True):
+                    td.set(key, spec.zero((batch,)))
+            seconds = best_of(lambda: es(td), repeats if batch == 1 else max(20, repeats // 50))
+            row[f"us_per_call_b{batch}"] = seconds * 1e6
+            row[f"us_per_env_step_b{batch}"] = seconds * 1e6 / batch
+        out[method] = row
+    for method in ("cernml plain", "cernml adaptive"):
+        p = dict(tuned[method])
+        adaptive = p.pop("adaptive", None)
+        seeker = ces.ExtremumSeeker(gain=-p["gain"], oscillation_size=p["osc"], oscillation_sampling=p["sampling"],
+                                    adaptive_amplitude=None if adaptive is None else
+                                    ces.AdaptiveAmplitude(cost_target=1.0, **adaptive))
+        step = ces.Step(np.zeros(n), bounds=(-np.ones(n), np.ones(n)))
+        seconds = best_of(lambda: seeker.calc_next_step(step, cost=0.5), repeats)
+        out[method] = {"us_per_call_b1": seconds * 1e6, "us_per_env_step_b1024": seconds * 1e6}
+    names = [f"x{i}" for i in range(n)]
+    vocs = VOCS(variables={k: [-1.0, 1.0] for k in names}, objectives={"f": "MAXIMIZE"})
+    gen = ExtremumSeekingGenerator(vocs=vocs, **tuned["xopt"])
+    gen.add_data(pd.DataFrame([{**{k: 0.0 for k in names}, "f": 0.5}]))
+
+    def ask_tell():
+        candidate = gen.generate(1)[0]
+        gen.add_data(pd.DataFrame([{**candidate, "f": 0.5}]))
+
+    seconds = best_of(ask_tell, max(20, repeats // 100), rounds=3)
+    out["xopt"] = {"us_per_call_b1": seconds * 1e6, "us_per_env_step_b1024": seconds * 1e6}
+    return out
+
+
+# --- report ---------------------------------------------------------------------------------------------------
+
+def evaluate_one(method: str, params: dict, problem: Problem, scenario: str, seeds: list[int]) -> dict:
+    inst, value, dist = trajectories(method, params, problem, scenario, seeds)
+    return {m: ci95(v) for m, v in metrics(inst, value, dist).items()}
+
+
+def evaluate(tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[int], pool) -> dict:
+    tasks = [(scenario, method) for scenario in SCENARIOS for method in tuned]
+    rows = pool.map(evaluate_one, [m for _, m in tasks], [tuned[m] for _, m in tasks], [problem] * len(tasks),
+                    [s for s, _ in tasks], [xopt_seeds if m == "xopt" else seeds for _, m in tasks])
+    return dict(zip(tasks, rows))
+
+
+def print_table(title: str, table: dict) -> None:
+    print(f"\n## {title}")
+    for scenario in SCENARIOS:
+        rows = {m: r for (s, m), r in table.items() if s == scenario}
+        columns = list(next(iter(rows.values())))
+        print(f"\n{scenario:>8} | " + " | ".join(f"{c:>22}" for c in columns))
+        for method, row in rows.items():
+            cells = []
+            for c in columns:
+                mean, half, count = row[c]
+                seeds = "" if c not in ("evals_to_0.9", "recovery_evals") else f" [{count}]"
+                cells.append(f"{mean:9.3f} ± {half:7.3f}{seeds:>4}" if not math.isnan(mean) else f"{'never':>22}")
+            print(f"{method:>16} | " + " | ".join(cells))
+
+
+def cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--xopt-seeds", type=int, default=3, help="Xopt's ask/tell costs ~ms per step")
+    parser.add_argument("--tune-seeds", type=int, default=2)
+    parser.add_argument("--variant-seeds", type=int, default=5)
+    parser.add_argument("--evals", type=int, default=1500)
+    parser.add_argument("--variants", action="store_true", help="also the problems not tuned for")
+    parser.add_argument("--repeats", type=int, default=3000)
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes")
+    parser.add_argument("--json", default=None, help="write all numbers here")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    problem = Problem(evals=args.evals)
+    print(f"CPU: {cpu_name()}; torch threads 1; {problem}")
+    tune_seeds = list(range(1000, 1000 + args.tune_seeds))
+    with ProcessPoolExecutor(args.jobs) as pool:
+        tuned, scores = {}, {}
+        for method, grid in PLAIN_GRIDS.items():
+            tuned[method], scores[method] = tune(method, grid, problem, tune_seeds[:1] if method == "xopt" else tune_seeds, pool)
+        for method, plain in (("es adaptive", "es plain"), ("cernml adaptive", "cernml plain")):
+            tuned[method], scores[method] = tune(method, adaptive_grid(method, tuned[plain]), problem, tune_seeds, pool)
+        for method in tuned:
+            print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
+        seeds, xopt_seeds = list(range(args.seeds)), list(range(args.xopt_seeds))
+        report = {"problem": problem.__dict__, "tuned": tuned, "tables": {}}
+        table = evaluate(tuned, problem, seeds, xopt_seeds, pool)
+        print_table(f"tuned problem: n={problem.n}, noise={problem.noise}, drift={problem.drift} "
+                    f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)", table)
+        report["tables"]["tuned"] = {f"{s}/{m}": r for (s, m), r in table.items()}
+        if args.variants:
+            for variant in (replace(problem, n=10), replace(problem, n=40), replace(problem, noise=0.03),
+                            replace(problem, drift=2.0)):
+                table = evaluate(tuned, variant, seeds[: args.variant_seeds], xopt_seeds[:2], pool)
+                name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}"
+                print_table(f"not tuned for: {name} (seeds {args.variant_seeds}, xopt 2)", table)
+                report["tables"][name] = {f"{s}/{m}": r for (s, m), r in table.items()}
+    speeds = speed(tuned, problem.n, args.repeats)
+    print("\n## speed (same run; libraries: one instance per env)")
+    for method, row in speeds.items():
+        print(f"{method:>16}: " + ", ".join(f"{k} {v:.2f}" for k, v in row.items()))
+    report["speed"] = speeds
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1, default=str)
+
+
+if __name__ == "__main__":
+    main()

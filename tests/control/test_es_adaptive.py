@@ -1,0 +1,60 @@
+"""Running cost normalisation and the dither-amplitude schedules, on both backends."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from esdrl.control.es_adaptive import amplitude, running_cost, stats_cap
+from esdrl.control.es_backend import NumpyOps, TorchOps
+from esdrl.hparams import ESConfig
+
+BACKENDS = [(TorchOps, lambda x: torch.tensor(x, dtype=torch.float64)), (NumpyOps, lambda x: np.asarray(x, np.float64))]
+
+
+@pytest.mark.parametrize("ops, array", BACKENDS)
+def test_running_cost_is_a_plain_mean_then_an_exponential_one(ops, array):
+    cfg = ESConfig(n_params=1, cost_norm="running", cost_rate=0.5, cost_scale_min=1e-3)
+    stats = array([[0.0, 0.0, 0.0]])
+    y, stats = running_cost(ops, array([[4.0]]), stats, cfg)
+    assert float(y[0, 0]) == 0.0 and [float(v) for v in stats[0]] == [1.0, 4.0, 0.0]  # the first sample is its mean
+    y, stats = running_cost(ops, array([[8.0]]), stats, cfg)  # rate 1/2: mean 6, dev (0 + 2)/2 = 1
+    assert [float(v) for v in stats[0]] == [2.0, 6.0, 1.0] and float(y[0, 0]) == pytest.approx(2.0)
+    y, stats = running_cost(ops, array([[6.0]]), stats, cfg)  # count saturates at 1/rate = 2: rate stays 1/2
+    assert [float(v) for v in stats[0]] == [2.0, 6.0, 0.5] and float(y[0, 0]) == 0.0
+    assert stats_cap(0.01) == 100.0
+
+
+@pytest.mark.parametrize("ops, array", BACKENDS)
+def test_running_cost_keeps_its_statistics_where_the_cost_is_not_finite(ops, array):
+    cfg = ESConfig(n_params=1, cost_norm="running")
+    stats = array([[3.0, 1.0, 0.5], [3.0, 1.0, 0.5]])
+    ok = array([[1.0], [0.0]]) > 0.5
+    _, new = running_cost(ops, array([[2.0], [0.0]]), stats, cfg, ok)
+    assert [float(v) for v in new[1]] == [3.0, 1.0, 0.5] and float(new[0, 0]) == 4.0
+
+
+@pytest.mark.parametrize("ops, array", BACKENDS)
+def test_adaptive_amplitude_is_cernmls_sigmoid_of_the_averaged_cost(ops, array):
+    cfg = ESConfig(n_params=1, amplitude="adaptive", amp_target=1.0, amp_min=0.2, amp_max=3.0, amp_midpoint=0.3,
+                   amp_sensitivity=7.0, amp_rate=0.5)
+    fresh = array([[1.0]]) > 0.5
+    amp, avg = amplitude(ops, array([[0.4]]), array([[0.0]]), array([[0.0]]), fresh, cfg)
+    expected = 0.2 + 2.8 / (1 + math.exp(-7.0 * (0.6 - 0.3)))
+    assert float(avg[0, 0]) == 0.4 and float(amp[0, 0]) == pytest.approx(expected, rel=1e-6)
+    amp, avg = amplitude(ops, array([[1.0]]), amp, avg, ~fresh, cfg)  # averaged: c̄ = 0.4 + 0.5 (1 − 0.4) = 0.7
+    assert float(avg[0, 0]) == pytest.approx(0.7)
+    assert float(amp[0, 0]) == pytest.approx(0.2 + 2.8 / (1 + math.exp(-7.0 * (0.3 - 0.3))), rel=1e-6)
+
+
+@pytest.mark.parametrize("ops, array", BACKENDS)
+def test_decay_is_geometric_with_a_floor(ops, array):
+    cfg = ESConfig(n_params=1, amplitude="decay", amp_max=1.0, amp_min=0.3, amp_decay=0.5)
+    amp, fresh = array([[0.0]]).astype("float32") if ops is NumpyOps else torch.zeros(1, 1), None
+    seen = []
+    for i in range(4):
+        flag = array([[float(i == 0)]]) > 0.5
+        amp, avg = amplitude(ops, array([[0.0]]), amp, None, flag, cfg)
+        seen.append(float(amp[0, 0]))
+    assert avg is None and seen == pytest.approx([1.0, 0.5, 0.3, 0.3])

@@ -1,0 +1,31 @@
+"""The numpy backend and the lean tensordict access agree with torch and the public tensordict API."""
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from esdrl.control.es_backend import NumpyIO, NumpyOps, TorchIO, TorchOps
+
+
+def test_numpy_axpy_rounds_once_like_torchs_fused_add():
+    gen = torch.Generator().manual_seed(0)
+    a, b = torch.randn(10_000, generator=gen) * 30, torch.randn(10_000, generator=gen) * 1e-3
+    for alpha in (1.0, 0.1, 3e-4):
+        assert np.array_equal(NumpyOps.axpy(a.numpy(), b.numpy(), alpha), TorchOps.axpy(a, b, alpha).numpy())
+
+
+def test_numpy_io_reads_views_and_writes_new_leaves():
+    td = TensorDict({("es", "theta"): torch.arange(3.0).reshape(1, 3), "cost": torch.ones(1, 1)}, [1])
+    view = NumpyIO.get(td, ("es", "theta"))
+    assert np.shares_memory(view, td["es", "theta"].numpy()) and NumpyIO.opt(td, ("es", "missing")) is None
+    NumpyIO.set(td, ("es", "theta"), view + 1)
+    NumpyIO.set(td, ("new", "leaf"), np.zeros((1, 2)))  # a missing level goes through the public set
+    assert td["es", "theta"].tolist() == [[1.0, 2.0, 3.0]] and td["new", "leaf"].shape == (1, 2)
+    assert view.tolist() == [[0.0, 1.0, 2.0]]  # the old leaf is untouched (no in-place write)
+    assert NumpyIO.get(td, ("es", "missing")) is TorchIO.get(td, ("es", "missing"))  # as the public get answers
+    assert TorchIO.opt(td, "absent") is None
+
+
+def test_a_graph_carrying_input_is_read_detached():
+    td = TensorDict({"x": torch.ones(1, 2, requires_grad=True)}, [1])
+    assert NumpyIO.get(td, "x").tolist() == [[1.0, 1.0]]
