@@ -72,6 +72,8 @@ class ControllerConf:
     es: ESConfig = field(default_factory=lambda: ESConfig(n_params=1))
     init_key: Optional[str] = None
     track_key: Optional[str] = None
+    cost_key: Optional[str] = None  # what ES maximises (default: the plant's objective, diag.objective)
+    measurement: Dict[str, Any] = field(default_factory=dict)  # transform that writes cost_key ({_target_: ...})
     supervisors: Dict[str, SupervisorConf] = field(default_factory=dict)
 
 

@@ -67,7 +67,14 @@ def make_es(controller_cfg: DictConfig, init_key=None) -> BoundedES:
     """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement, following
     ``controller.track_key`` (if set) as its θ(t)."""
     es_cfg: ESConfig = OmegaConf.to_object(controller_cfg.es)
-    return BoundedES(es_cfg, init_key=init_key, track_key=as_key(controller_cfg.get("track_key")))
+    cost_key = as_key(controller_cfg.get("cost_key")) or keys.OBJECTIVE
+    return BoundedES(es_cfg, cost_key=cost_key, init_key=init_key, track_key=as_key(controller_cfg.get("track_key")))
+
+
+def make_measurement(controller_cfg: DictConfig) -> tuple:
+    """The transform that writes ``controller.cost_key`` (``controller.measurement``, a ``_target_``), if any."""
+    spec = controller_cfg.get("measurement")
+    return (instantiate(spec),) if spec else ()
 
 
 def make_controller(name: str, controller_cfg: DictConfig, actor: TensorDictModuleBase | None) -> HybridPolicy:

@@ -33,7 +33,7 @@ import torch
 from omegaconf import DictConfig
 
 from esdrl import keys
-from esdrl.experiments.build import make_controller, make_perturbations, with_transforms
+from esdrl.experiments.build import make_controller, make_measurement, make_perturbations, with_transforms
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_goal_tracking
 from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
@@ -103,7 +103,7 @@ def rollout(cfg: DictConfig, name: str, actor) -> dict:
         policy, primers = ZeroAction(), ()
     else:
         policy = make_controller(name, cfg.controller, actor)
-        primers = (policy.make_primer(),)
+        primers = (*make_measurement(cfg.controller), policy.make_primer())
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
     recorded = RECORD if name != FLOOR else tuple(k for k in RECORD if k != keys.BETA)
     trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=cfg.progress, desc=name,

@@ -4,28 +4,13 @@ hindsight goal relabelling (HER, Andrychowicz et al. 2017) through TorchRL's ``H
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable, NamedTuple
 
-import torch
-from tensordict import TensorDictBase
-from tensordict.utils import NestedKey
 from torchrl.data import HERReplayBuffer, LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 
 from esdrl import keys
 from esdrl.hparams import ReplayConfig
-
-
-class GoalRelabelling(NamedTuple):
-    """What a goal-conditioned plant tells HER: where the goal and the achieved goal are stored, and
-    ``relabel(td)``, which rewrites whatever else depends on the goal (observation, reward) in a sampled
-    transition whose ``goal_key`` already holds the new goal, and returns the new reward."""
-
-    goal_key: NestedKey
-    achieved_goal_key: NestedKey
-    relabel: Callable[[TensorDictBase], torch.Tensor]
-    reads: tuple = ()
-    """Every key ``relabel`` and the goal swap read, so the trainer stores them with the loss's keys."""
+from esdrl.plants.contract import GoalRelabelling  # re-exported: the trainer and HER take it from here
 
 
 def make_replay_buffer(

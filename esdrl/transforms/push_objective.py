@@ -1,0 +1,59 @@
+"""An ES objective on FetchPush that makes a local search push towards the goal (not in the paper).
+
+The paper's measured reward −(d1 + d2) gives bounded ES, which only follows the local gradient, no reason to go
+round the block: it drives the gripper straight at the block and pushes it along the gripper → block line, which
+points at the goal only by chance (measured: ES alone on −(d1 + d2) does not beat the zero-action policy on the
+moving goal). This objective keeps the paper's d2 term and replaces d1 by the distance to the *pre-push pose*, the
+point behind the block on the goal → block line,
+
+    J = −(‖p − p*‖ + d2),    p* = b − δ·ĝ,   ĝ = (g − b)_xy / ‖(g − b)_xy‖,   p*_z = b_z,
+
+with p the gripper, b the block, g the goal and δ the pusher offset (block half-size plus finger: 0.04 m). From
+p* a dither towards the block moves it along ĝ, which lowers d2; p* moves with the block, so ES follows it. All
+three positions are measured (the paper's reward already needs them), so this is an objective, not a model.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import Transform
+
+from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
+
+PUSH_OBJECTIVE_KEY = ("diag", "push_objective")
+
+
+def pre_push_pose(block: torch.Tensor, goal: torch.Tensor, offset: float) -> torch.Tensor:
+    """p* = b − δ·ĝ at the block's height, for positions of shape (..., 3); ĝ is (1, 0) where g = b in the plane."""
+    towards = goal[..., :2] - block[..., :2]
+    norm = torch.linalg.vector_norm(towards, dim=-1, keepdim=True)
+    unit = torch.where(norm > 1e-9, towards / norm.clamp_min(1e-9), torch.tensor([1.0, 0.0], dtype=block.dtype))
+    return torch.cat([block[..., :2] - offset * unit, block[..., 2:]], dim=-1)
+
+
+class PushPoseObjective(Transform):
+    """Writes J = −(‖p − p*‖ + d2) to ``("diag", "push_objective")`` on reset and after every step."""
+
+    def __init__(self, offset: float = 0.04):
+        super().__init__(in_keys=[], out_keys=[])
+        if not 0.0 <= offset < 0.5:
+            raise ValueError(f"PushPoseObjective: offset={offset!r} is invalid; allowed: a distance in [0, 0.5) m")
+        self.offset = float(offset)
+
+    def objective(self, td: TensorDictBase) -> torch.Tensor:
+        target = pre_push_pose(td.get(BLOCK_KEY), td.get(GOAL_KEY), self.offset)
+        return -(torch.linalg.vector_norm(td.get(GRIP_KEY) - target, dim=-1, keepdim=True) + td.get(D2_KEY))
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return next_tensordict.set(PUSH_OBJECTIVE_KEY, self.objective(next_tensordict))
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return tensordict_reset.set(PUSH_OBJECTIVE_KEY, self.objective(tensordict_reset))
+
+    def transform_observation_spec(self, observation_spec):
+        from torchrl.data import Unbounded
+
+        scalar = observation_spec[D2_KEY]
+        observation_spec[PUSH_OBJECTIVE_KEY] = Unbounded(shape=scalar.shape, dtype=scalar.dtype, device=scalar.device)
+        return observation_spec

@@ -1,0 +1,37 @@
+import pytest
+import torch
+from tensordict import TensorDict
+
+from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, FetchPushEnv
+from esdrl.transforms.push_objective import PUSH_OBJECTIVE_KEY, PushPoseObjective, pre_push_pose
+
+
+def test_pre_push_pose_is_behind_the_block_on_the_goal_line_at_block_height():
+    block = torch.tensor([[1.0, 1.0, 0.42]])
+    goal = torch.tensor([[1.0, 1.3, 0.42]])  # goal in +y: push from -y
+    assert torch.allclose(pre_push_pose(block, goal, 0.04), torch.tensor([[1.0, 0.96, 0.42]]))
+    assert torch.allclose(pre_push_pose(block, block, 0.04), torch.tensor([[0.96, 1.0, 0.42]]))  # g = b: any side
+
+
+def test_objective_is_zero_at_the_pre_push_pose_with_the_block_on_the_goal():
+    td = TensorDict({BLOCK_KEY: torch.tensor([[1.0, 1.0, 0.42], [1.0, 1.0, 0.42]]),
+                     GOAL_KEY: torch.tensor([[1.1, 1.0, 0.42], [1.1, 1.0, 0.42]]),
+                     GRIP_KEY: torch.tensor([[0.96, 1.0, 0.42], [0.96, 1.0, 0.52]]),
+                     D2_KEY: torch.tensor([[0.0], [0.1]])}, [2])
+    assert PushPoseObjective(0.04).objective(td).flatten().tolist() == pytest.approx([0.0, -0.2])
+
+
+def test_written_on_reset_and_step_of_a_real_env():
+    from torchrl.envs import TransformedEnv
+
+    env = TransformedEnv(FetchPushEnv(num_envs=2, seed=1), PushPoseObjective())
+    rollout = env.rollout(3)
+    env.close()
+    assert rollout[PUSH_OBJECTIVE_KEY].shape == (2, 3, 1)
+    assert rollout["next", PUSH_OBJECTIVE_KEY].shape == (2, 3, 1)
+    assert (rollout[PUSH_OBJECTIVE_KEY] <= 0).all()
+
+
+def test_offset_out_of_range_is_rejected():
+    with pytest.raises(ValueError, match="offset=-0.1"):
+        PushPoseObjective(-0.1)
