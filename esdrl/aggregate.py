@@ -17,14 +17,14 @@ from __future__ import annotations
 import argparse
 import csv
 import fnmatch
-import functools
 import json
 import math
-import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+
+from esdrl.stats import mean_ci
 
 SEED_NAMES = ("seed", "seeds")
 NOT_GROUPED = ("resume", "progress", "threads")
@@ -109,26 +109,6 @@ def grouping_keys(jobs: list[Job], seed_keys: tuple[str, ...] | None = None) -> 
     swept = [k for k in keys if len({job.overrides.get(k) for job in jobs}) > 1 and k not in NOT_GROUPED]
     is_seed = (lambda k: k in seed_keys) if seed_keys else (lambda k: k.rsplit(".", 1)[-1] in SEED_NAMES)
     return [k for k in swept if not is_seed(k)], [k for k in swept if is_seed(k)]
-
-
-@functools.lru_cache
-def t_975(dof: int) -> float:
-    """The 0.975 quantile of Student's t with ``dof`` degrees of freedom."""
-    from scipy.stats import t
-
-    return float(t.ppf(0.975, dof))
-
-
-def mean_ci(values: list[float]) -> tuple[int, float, float]:
-    """(n finite values, mean, 95 % CI half-width); NaN where undefined (no value; one value for the CI)."""
-    finite = [v for v in values if math.isfinite(v)]
-    n = len(finite)
-    if n == 0:
-        return 0, math.nan, math.nan
-    mean = statistics.fmean(finite)
-    if n == 1:
-        return 1, mean, math.nan
-    return n, mean, t_975(n - 1) * statistics.stdev(finite) / math.sqrt(n)
 
 
 def aggregate(jobs: list[Job], keys: list[str], patterns: tuple[str, ...] = ("*",)) -> list[dict]:

@@ -5,7 +5,7 @@ import math
 import pytest
 import yaml
 
-from esdrl.aggregate import aggregate, find_jobs, flat_metrics, grouping_keys, main, mean_ci, missing_jobs
+from esdrl.aggregate import aggregate, find_jobs, flat_metrics, grouping_keys, main, missing_jobs
 
 T_975_2 = 4.302652729749464  # Student t, 0.975 quantile, 2 degrees of freedom
 
@@ -50,14 +50,6 @@ def gain_sweep(tmp_path):
 def test_flat_metrics_takes_summaries_means_and_leaves_out_text():
     data = {"a": {"mean": 0.5, "std": 0.1, "n": 3}, "b": {"c": 2, "d": None, "e": "text", "f": [1, 2]}, "ok": True}
     assert flat_metrics(data) == {"a": 0.5, "b.c": 2.0, "b.d": pytest.approx(math.nan, nan_ok=True), "ok": 1.0}
-
-
-def test_mean_ci_is_student_t_over_the_finite_values():
-    n, mean, ci = mean_ci([1.0, 2.0, 3.0, math.nan])
-    assert (n, mean) == (3, 2.0)
-    assert ci == pytest.approx(T_975_2 * 1.0 / math.sqrt(3))
-    assert mean_ci([4.0])[:2] == (1, 4.0) and math.isnan(mean_ci([4.0])[2])
-    assert mean_ci([])[0] == 0
 
 
 def test_jobs_group_by_the_swept_keys_other_than_the_seed(tmp_path):
