@@ -121,7 +121,8 @@ def test_the_slurm_submission_carries_the_config_and_its_array_runs(tmp_path, ba
                     env={"PATH": f"{bin_dir}:{os.environ['PATH']}"})
     assert metrics == basic_metrics
     submitted = (bin_dir / "submitted.sh").read_text()
-    for flag in ("--partition=debugq", "--cpus-per-task=1", "--time=120", "--mem=8GB", "--array=0-1%2",  # at most array_parallelism, at most the jobs
+    # the array runs at most array_parallelism tasks at once, and no more than it has
+    for flag in ("--partition=debugq", "--cpus-per-task=1", "--time=120", "--mem=8GB", "--array=0-1%2",
                  "--gpus-per-node=0"):
         assert f"#SBATCH {flag}\n" in submitted, submitted
 
