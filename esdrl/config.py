@@ -11,8 +11,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Iterator, List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
@@ -147,6 +148,24 @@ class FetchSelectConf:
 
 
 @dataclass
+class FetchDemoConf:
+    """Demonstrations stored in the replay buffer before training (0 episodes: none): ``episodes`` stationary-goal
+    episodes of the hand-made pusher (esdrl.control.scripted) with N(0, ``noise_sigma``) action noise and a share
+    ``random_eps`` of uniformly random actions, seeded by ``seed``."""
+
+    episodes: int = 0
+    noise_sigma: float = 0.1
+    random_eps: float = 0.1
+    seed: int = 999
+
+    def __post_init__(self):
+        where = "FetchDemoConf"
+        _require(self.episodes >= 0, where, "episodes", self.episodes, "an integer ≥ 0")
+        _require(self.noise_sigma >= 0, where, "noise_sigma", self.noise_sigma, "≥ 0")
+        _require(0 <= self.random_eps <= 1, where, "random_eps", self.random_eps, "a number in [0, 1]")
+
+
+@dataclass
 class FetchTrainExperimentConf:
     """DDPG on the stationary-goal FetchPush task (esdrl.experiments.fetch_train)."""
 
@@ -161,6 +180,7 @@ class FetchTrainExperimentConf:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: FetchEvalConf = field(default_factory=FetchEvalConf)
     select: FetchSelectConf = field(default_factory=lambda: FetchSelectConf())
+    demos: FetchDemoConf = field(default_factory=lambda: FetchDemoConf())
     ship_to: Optional[str] = None
     ship_note: Optional[str] = None  # free text for the manifest (e.g. how the shipped checkpoint was chosen)
 
@@ -356,6 +376,18 @@ def _named(err: ValueError, node: DictConfig, path: str) -> ConfigError:
     return ConfigError(f"{_key_of_field(node, schema, name, rest, path)}={rest}")
 
 
+@contextmanager
+def config_errors(node: DictConfig, path: str) -> Iterator[None]:
+    """Inside, a ``ValueError`` raised by an object built from ``node`` (``"ScalarTVEnv: x_max=..."``) becomes a
+    :class:`ConfigError` naming the config key under ``path`` (``plant.x_max``)."""
+    try:
+        yield
+    except ConfigError:
+        raise
+    except ValueError as err:
+        raise _named(err, node, path) from err
+
+
 def unknown_keys(node: DictConfig, path: str = "") -> list[str]:
     """Dotted keys under ``node`` that its schema does not have (``+experiment.seedz=3``: Hydra's ``+`` adds a key
     even to a typed node). Nodes without a dataclass schema (free dicts: supervisors, transforms) take any key."""
@@ -415,10 +447,8 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"{bad[0][0]}={bad[0][1]!r} is invalid; allowed: a finite number")
     built = {}
     for group in ("agent", "buffer", "experiment", "logging", "controller"):
-        try:
+        with config_errors(cfg[group], group):
             built[group] = OmegaConf.to_object(cfg[group])
-        except ValueError as err:
-            raise _named(err, cfg[group], group) from err
     controller = built["controller"]
     for name, sup in controller.supervisors.items():
         if sup.kind not in SUPERVISOR_KINDS:

@@ -23,11 +23,16 @@ d1_weight: 1.0       # (dense reward only)
 train:
   total_frames: 200000
   frames_per_batch: 100     # one 50-step episode per sim per batch, so a stored piece is a whole episode
-  init_random_frames: 1000
+  init_random_frames: 0     # the demonstrations fill the buffer instead of random actions
   updates_per_batch: 40     # 0.4 updates per env step (the recipe's 40 updates per 2 x 50 steps)
   checkpoint_every: 10000
-  collection: sync          # one core: the other one is left to whatever else runs (pipelined: both)
+  collection: pipelined     # the sims step in a worker process one batch ahead of the updates (two cores)
   progress: ${progress}
+demos:               # hand-made pusher episodes (esdrl/control/scripted.py) stored in the buffer before training
+  episodes: 200      # 10k transitions. HER alone (demos.episodes=0) at 0.4 updates per step had held-out success
+  noise_sigma: 0.1   # 0.04 (= the zero-action policy's) after 50k frames and 37 min here: too slow for 2 cores
+  random_eps: 0.1
+  seed: 999
 select:
   every: 10000       # held-out success every 10k frames; the best ships
   episodes: 50

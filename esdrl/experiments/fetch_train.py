@@ -33,6 +33,7 @@ from torchrl.data import Bounded
 from torchrl.envs import EnvBase, ObservationNorm, TransformedEnv
 
 from esdrl import keys
+from esdrl.control.scripted import ScriptedPusher
 from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, OBS_DIM, SUCCESS_KEY
@@ -95,6 +96,30 @@ def observation_stats(plant_cfg: DictConfig, frames: int, seed: int, num_envs: i
     return ObsNorm(obs.mean(0).float(), obs.std(0).clamp_min(1e-2).float())
 
 
+@torch.no_grad()
+def demonstrations(plant_cfg: DictConfig, train_exp: DictConfig, fixed: ObsNorm | None):
+    """``train_exp.demos.episodes`` stationary-goal episodes of the hand-made pusher (:class:`ScriptedPusher`) with
+    Gaussian action noise and uniformly random actions mixed in, on the training env (its reward and
+    normalisation), as one ``[episodes, time]`` tensordict; ``None`` without demos. Deterministic given the seed."""
+    demos = train_exp.demos
+    if not demos.episodes:
+        return None
+    plant = make_fetch_plant(plant_cfg, demos.episodes, demos.seed, max_steps=train_exp.episode_steps, num_workers=1)
+    env = with_training_transforms(plant, train_exp, fixed)
+    pusher, generator = ScriptedPusher(), torch.Generator().manual_seed(int(demos.seed))
+
+    def noisy_pusher(td):
+        action = pusher(td).get(keys.ACTION)
+        action = action + demos.noise_sigma * torch.randn(action.shape, generator=generator)
+        pick = torch.rand(*action.shape[:-1], 1, generator=generator) < demos.random_eps
+        uniform = torch.rand(action.shape, generator=generator) * 2 - 1
+        return td.set(keys.ACTION, torch.where(pick, uniform, action).clamp(-1.0, 1.0))
+
+    data = env.rollout(int(train_exp.episode_steps), noisy_pusher, break_when_any_done=False)
+    env.close()
+    return data
+
+
 def deployed_norm(agent: DDPGAgent, fixed: ObsNorm | None) -> ObsNorm | None:
     """The input normalisation the actor was trained behind: the agent's running one (frozen), else ``fixed``."""
     if agent.obs_norm is not None:
@@ -146,10 +171,13 @@ def evaluate_stationary(plant_cfg: DictConfig, actor: TensorDictModuleBase, epis
 
 def evaluate_with_floor(plant_cfg: DictConfig, policy: TensorDictModuleBase, eval_cfg: DictConfig,
                         progress: bool = False) -> dict:
-    """``policy`` and the zero-action policy on the same ``eval_cfg`` episodes."""
+    """``policy``, the zero-action policy and the hand-made pusher (:class:`ScriptedPusher`) on the same
+    ``eval_cfg`` episodes."""
     args = (eval_cfg.episodes, eval_cfg.steps, eval_cfg.seed)
     return {"actor": evaluate_stationary(plant_cfg, policy, *args, progress=progress, desc="eval actor"),
-            "zero_action": evaluate_stationary(plant_cfg, ZeroAction(), *args, progress=progress, desc="eval zero")}
+            "zero_action": evaluate_stationary(plant_cfg, ZeroAction(), *args, progress=progress, desc="eval zero"),
+            "scripted_pusher": evaluate_stationary(plant_cfg, ScriptedPusher(), *args, progress=progress,
+                                                   desc="eval scripted")}
 
 
 def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
@@ -183,6 +211,7 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
         agent, summary = train_agent(
             env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
             run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling, hooks=hooks,
+            demonstrations=demonstrations(cfg.plant, train_exp, fixed),  # used by a fresh start only
         )
     finally:
         if env is not env_fn:
@@ -201,6 +230,11 @@ def training_env(plant_cfg: DictConfig, train_exp: DictConfig, norm: ObsNorm | N
     (:class:`TrainingReward`, unless it is the paper's) and, with ``norm``, s_t normalised (picklable with
     ``functools.partial``, for ``train.collection=pipelined``)."""
     plant = make_fetch_plant(plant_cfg, train_exp.train_envs, train_exp.seed, max_steps=train_exp.episode_steps)
+    return with_training_transforms(plant, train_exp, norm)
+
+
+def with_training_transforms(plant: EnvBase, train_exp: DictConfig, norm: ObsNorm | None) -> EnvBase:
+    """``plant`` with the training reward and, with ``norm``, s_t normalised."""
     env = TransformedEnv(plant)
     spec = reward_spec(train_exp)
     if not spec.is_paper:

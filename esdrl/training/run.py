@@ -30,6 +30,7 @@ def train_agent(
     resume: bool = False,
     relabelling: GoalRelabelling | None = None,
     hooks: tuple[TrainerHook, ...] = (),
+    demonstrations=None,
 ) -> tuple[DDPGAgent, dict]:
     """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
 
@@ -37,7 +38,8 @@ def train_agent(
     only the keys the loss (and HER) read: the plants' diagnostics would cost memory and sampling time.
 
     ``hooks``: :class:`~esdrl.training.trainer.TrainerHook` objects called after every batch (their state is
-    checkpointed), e.g. a curriculum.
+    checkpointed), e.g. a curriculum. ``demonstrations``: episodes (``[episodes, time]``) stored in the buffer before
+    the first batch of a fresh run.
 
     ``env`` may be a picklable callable that builds the env (``train_cfg.collection="pipelined"`` needs one: the
     env is built again in the worker process; one built here sizes the agent, and is closed)."""
@@ -51,6 +53,7 @@ def train_agent(
                                 relabelling=relabelling)
     her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()
     store_keys = (*agent.stored_keys, keys.SEGMENT_END, *her_keys)
-    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys, hooks=hooks)
+    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys, hooks=hooks,
+                          demonstrations=demonstrations)
     summary = trainer.train(resume=resume)
     return agent, summary

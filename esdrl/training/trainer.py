@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 
 from esdrl import keys
 from esdrl.hparams import TrainConfig
-from esdrl.training import checkpoint
+from esdrl.training import buffer_state, checkpoint
 from esdrl.training.ddpg import DDPGAgent
 from esdrl.training.pipeline import PipelinedCollector, env_state, restore_env_state
 from esdrl.training.rng import rng_state, set_rng_state
@@ -101,6 +101,7 @@ class DDPGTrainer:
         logger=None,
         store_keys: Sequence[NestedKey] | None = None,
         hooks: Sequence[TrainerHook] = (),
+        demonstrations: TensorDictBase | None = None,
     ):
         pipelined = config.collection == "pipelined"
         if pipelined == isinstance(env, EnvBase):
@@ -117,6 +118,8 @@ class DDPGTrainer:
         if len(set(names)) != len(names):
             raise ValueError(f"DDPGTrainer: hooks={names} is invalid; allowed: hooks with distinct names")
         self.stop_requested = False
+        self.demonstrations = demonstrations
+        self.demo_frames = 0
         self.frames = 0
         self.dropped = 0
         self.wall_time = 0.0
@@ -127,11 +130,12 @@ class DDPGTrainer:
         pipelined = isinstance(collector, PipelinedCollector)
         return {
             "agent": self.agent.state_dict(),
-            "buffer": self.buffer.state_dict(),
+            "buffer": buffer_state.compact(self.buffer.state_dict(), int(self.buffer._storage.max_size)),
             "rng": rng_state(),
             "collector": collector.state_dict() if pipelined else env_state(collector, self.env),
             "frames": self.frames,
             "dropped": self.dropped,
+            "demo_frames": self.demo_frames,
             "wall_time": self.wall_time,
             "history": self.history,
             "hooks": {hook.name: hook.state_dict() for hook in self.hooks},
@@ -142,7 +146,7 @@ class DDPGTrainer:
 
     def _restore(self, state: dict, collector: Collector | PipelinedCollector) -> None:
         self.agent.load_state_dict(state["agent"])
-        self.buffer.load_state_dict(state["buffer"])
+        self.buffer.load_state_dict(buffer_state.expand(state["buffer"]))
         set_rng_state(state["rng"])
         if isinstance(collector, PipelinedCollector):
             collector.load_state_dict(state["collector"])
@@ -162,6 +166,7 @@ class DDPGTrainer:
 
     def _restore_counters(self, state: dict) -> None:
         self.frames, self.dropped = int(state["frames"]), int(state["dropped"])
+        self.demo_frames = int(state.get("demo_frames", 0))
         self.wall_time, self.history = float(state["wall_time"]), list(state["history"])
 
     def _check_collection(self, state: dict) -> None:
@@ -195,6 +200,8 @@ class DDPGTrainer:
                 self._restore(saved, collector)
                 rewind_csv_curves(self.logger, self.frames)
                 log.info("resumed from %s at %d frames", self.checkpoint_path, self.frames)
+            elif self.demonstrations is not None:
+                self._store_demonstrations()
             next_checkpoint = self._next_checkpoint()
             saved_at = self.frames if saved else None
             start = time.perf_counter()  # wall time counts collection and updates alike
@@ -236,6 +243,15 @@ class DDPGTrainer:
         every = self.config.checkpoint_every
         return None if every == 0 else (self.frames // every + 1) * every
 
+    def _store_demonstrations(self) -> None:
+        """Put the demonstration episodes (``[episodes, time]``, as a collector's batch) into the buffer before the
+        first batch; they count as ``demo_frames``, not as training frames, and a resume finds them in the buffer."""
+        start = time.perf_counter()
+        self._store(self.demonstrations.clone())
+        self.demo_frames = int(self.demonstrations.numel())
+        self.wall_time += time.perf_counter() - start
+        log.info("stored %d demonstration transitions", self.demo_frames)
+
     def _store(self, data: TensorDictBase) -> None:
         segment_end = data.get(("next", "done")).clone()
         segment_end[..., -1, :] = True  # the collector's batch is [*env batch, time]
@@ -269,4 +285,5 @@ class DDPGTrainer:
     def summary(self) -> dict:
         last = self.history[-10:]
         mean_reward = sum(r["reward"] for r in last) / max(len(last), 1)
-        return {"frames": self.frames, "updates": self.agent.updates, "recent_reward": mean_reward, "dropped": self.dropped}
+        return {"frames": self.frames, "updates": self.agent.updates, "recent_reward": mean_reward, "dropped": self.dropped,
+                "demo_frames": self.demo_frames}

@@ -9,8 +9,11 @@ point behind the block on the goal → block line,
     J = −(‖p − p*‖ + d2),    p* = b − δ·ĝ,   ĝ = (g − b)_xy / ‖(g − b)_xy‖,   p*_z = b_z,
 
 with p the gripper, b the block, g the goal and δ the pusher offset (block half-size plus finger: 0.04 m). From
-p* a dither towards the block moves it along ĝ, which lowers d2; p* moves with the block, so ES follows it. All
-three positions are measured (the paper's reward already needs them), so this is an objective, not a model.
+p* a dither towards the block moves it along ĝ, which lowers d2; p* moves with the block, so ES follows it.
+With ``approach_height`` h > 0 the pose is raised while the gripper is far from it in the table plane,
+p*_z = b_z + h·min(1, ‖(p − p*)_xy‖ / ``approach_radius``), so that the straight path ES takes towards p* passes
+over the block instead of knocking it. All three positions are measured (the paper's reward already needs them),
+so this is an objective, not a model.
 """
 
 from __future__ import annotations
@@ -35,15 +38,23 @@ def pre_push_pose(block: torch.Tensor, goal: torch.Tensor, offset: float) -> tor
 class PushPoseObjective(Transform):
     """Writes J = −(‖p − p*‖ + d2) to ``("diag", "push_objective")`` on reset and after every step."""
 
-    def __init__(self, offset: float = 0.04):
+    def __init__(self, offset: float = 0.04, approach_height: float = 0.0, approach_radius: float = 0.05):
         super().__init__(in_keys=[], out_keys=[])
-        if not 0.0 <= offset < 0.5:
-            raise ValueError(f"PushPoseObjective: offset={offset!r} is invalid; allowed: a distance in [0, 0.5) m")
-        self.offset = float(offset)
+        for name, value in (("offset", offset), ("approach_height", approach_height)):
+            if not 0.0 <= value < 0.5:
+                raise ValueError(f"PushPoseObjective: {name}={value!r} is invalid; allowed: a distance in [0, 0.5) m")
+        if not approach_radius > 0:
+            raise ValueError(f"PushPoseObjective: approach_radius={approach_radius!r} is invalid; allowed: > 0 m")
+        self.offset, self.approach_height, self.approach_radius = float(offset), float(approach_height), float(approach_radius)
 
     def objective(self, td: TensorDictBase) -> torch.Tensor:
+        grip = td.get(GRIP_KEY)
         target = pre_push_pose(td.get(BLOCK_KEY), td.get(GOAL_KEY), self.offset)
-        return -(torch.linalg.vector_norm(td.get(GRIP_KEY) - target, dim=-1, keepdim=True) + td.get(D2_KEY))
+        if self.approach_height > 0:
+            far = torch.linalg.vector_norm((grip - target)[..., :2], dim=-1, keepdim=True) / self.approach_radius
+            lift = self.approach_height * far.clamp(max=1.0)
+            target = torch.cat([target[..., :2], target[..., 2:] + lift], dim=-1)
+        return -(torch.linalg.vector_norm(grip - target, dim=-1, keepdim=True) + td.get(D2_KEY))
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         return next_tensordict.set(PUSH_OBJECTIVE_KEY, self.objective(next_tensordict))

@@ -21,6 +21,16 @@ def test_objective_is_zero_at_the_pre_push_pose_with_the_block_on_the_goal():
     assert PushPoseObjective(0.04).objective(td).flatten().tolist() == pytest.approx([0.0, -0.2])
 
 
+def test_approach_height_raises_the_pose_while_far_in_the_plane():
+    base = {BLOCK_KEY: torch.tensor([[1.0, 1.0, 0.42]]), GOAL_KEY: torch.tensor([[1.1, 1.0, 0.42]]),
+            D2_KEY: torch.tensor([[0.0]])}
+    objective = PushPoseObjective(0.04, approach_height=0.05, approach_radius=0.05)
+    far = TensorDict({**base, GRIP_KEY: torch.tensor([[0.76, 1.0, 0.47]])}, [1])  # 0.2 m behind, 5 cm up
+    assert objective.objective(far).item() == pytest.approx(-0.2)
+    there = TensorDict({**base, GRIP_KEY: torch.tensor([[0.96, 1.0, 0.42]])}, [1])
+    assert objective.objective(there).item() == pytest.approx(0.0)
+
+
 def test_written_on_reset_and_step_of_a_real_env():
     from torchrl.envs import TransformedEnv
 
