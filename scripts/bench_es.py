@@ -6,7 +6,7 @@ module's overhead is visible. Rows: the paper's rule in both forms, and the para
 options (adaptive amplitude, running cost normalisation, steps normalised to the bounds). The libraries' speed,
 measured in the same run as their quality, is in ``scripts/bench_es_quality.py``.
 
-    python scripts/bench_es.py [--repeats 2000] [--threads 1]
+    python scripts/bench_es.py [--repeats 200] [--threads 1]
 """
 
 from __future__ import annotations
@@ -36,9 +36,10 @@ def state(batch: int, n: int) -> TensorDict:
     )
 
 
-def best_of(fn, repeats: int, rounds: int = 5) -> float:
-    """Best mean seconds per call over ``rounds`` rounds of ``repeats`` calls (robust to a noisy machine)."""
-    for _ in range(50):
+def best_of(fn, repeats: int, rounds: int = 40) -> float:
+    """Best mean seconds per call over ``rounds`` short rounds of ``repeats`` calls: a loaded machine's
+    preemptions fall into some rounds and drop out of the minimum."""
+    for _ in range(min(50, repeats)):
         fn()
     best = math.inf
     for _ in range(rounds):
@@ -51,7 +52,7 @@ def best_of(fn, repeats: int, rounds: int = 5) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--params", type=int, default=22)
     args = parser.parse_args()

@@ -8,7 +8,8 @@ ranges), optimum width w = 0.3 of each half-range, start at J = 0.2. Scenarios (
 * drift  — θ* moves linearly by ~1 width per parameter over the middle third, then stops;
 * jump   — θ* jumps at mid-run so that J falls to ~0.3.
 
-Methods, each tuned by the same small grid search on the default problem (seeds 1000+, not the reported ones):
+Methods, tuned by grid searches of equal size on the default problem (seeds 1000+, not the reported ones;
+Xopt, at ~ms per ask/tell, gets cernml's tuned gain and size — its update is the same rule):
 the project's BoundedES with the paper's constant-amplitude rule ("es plain") and with the adaptive options
 ("es adaptive": adaptive amplitude, running cost normalisation), cernml-extremum-seeking's ExtremumSeeker
 (plain and with AdaptiveAmplitude) and Xopt's ExtremumSeekingGenerator driven ask/tell. Every method gets the
@@ -30,8 +31,6 @@ import argparse
 import itertools
 import json
 import math
-import platform
-import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -41,6 +40,9 @@ from tensordict import TensorDict
 
 from esdrl import keys
 from esdrl.control.es import BoundedES, ESConfig
+from esdrl.provenance import cpu_model
+
+from bench_es import best_of  # scripts/ is on sys.path when a script runs
 
 SCENARIOS = ("static", "drift", "jump")
 WIDTH = 0.3  # optimum width, in half-ranges
@@ -220,10 +222,15 @@ def ci95(x: np.ndarray) -> tuple[float, float, int]:
 # --- tuning grids (the same size for the project's ES and cernml; Xopt's ask/tell costs ~ms a step) ----------
 
 PLAIN_GRIDS = {
-    "es plain": [dict(alpha=a, k=k, omega=1.0) for a, k in itertools.product((0.0001, 0.0004, 0.0016), (4.0, 12.0, 36.0))],
-    "cernml plain": [dict(gain=g, osc=o, sampling=4) for o, g in itertools.product((0.01, 0.02, 0.04), (4.0, 12.0, 36.0))],
-    "xopt": [dict(k=k, osc=o) for k, o in itertools.product((12.0, 36.0), (0.01, 0.02))],
+    "es plain": [dict(alpha=a, k=k, omega=1.0) for a, k in itertools.product((0.0002, 0.0008), (4.0, 12.0, 36.0))],
+    "cernml plain": [dict(gain=g, osc=o, sampling=4) for o, g in itertools.product((0.01, 0.02), (4.0, 12.0, 36.0))],
 }
+
+
+def xopt_params(cernml_plain: dict) -> dict:
+    """Xopt's update is cernml's plain rule (in half-ranges, cos/sin pairs sharing a frequency) at a fixed 10
+    samples per period; at ~ms per ask/tell it is not grid-searched but given cernml's tuned gain and size."""
+    return dict(k=cernml_plain["gain"], osc=cernml_plain["osc"])
 
 
 def adaptive_grid(method: str, plain: dict) -> list[dict]:
@@ -253,18 +260,6 @@ def tune(method: str, grid: list[dict], problem: Problem, seeds: list[int], pool
 
 # --- speed ----------------------------------------------------------------------------------------------------
 
-def best_of(fn, repeats: int, rounds: int = 5) -> float:
-    for _ in range(min(50, repeats)):
-        fn()
-    best = math.inf
-    for _ in range(rounds):
-        start = time.perf_counter()
-        for _ in range(repeats):
-            fn()
-        best = min(best, (time.perf_counter() - start) / repeats)
-    return best
-
-
 def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, float]]:
     """µs per call at batch 1, µs per env-step at batch 1024 (libraries: one instance per env)."""
     import cernml.extremum_seeking as ces
@@ -284,7 +279,7 @@ def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, f
             for key, spec in es.primer_specs().items():
                 if key not in td.keys(True):
                     td.set(key, spec.zero((batch,)))
-            seconds = best_of(lambda: es(td), repeats if batch == 1 else max(20, repeats // 50))
+            seconds = best_of(lambda: es(td), repeats if batch == 1 else max(3, repeats // 100))
             row[f"us_per_call_b{batch}"] = seconds * 1e6
             row[f"us_per_env_step_b{batch}"] = seconds * 1e6 / batch
         out[method] = row
@@ -306,7 +301,7 @@ def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, f
         candidate = gen.generate(1)[0]
         gen.add_data(pd.DataFrame([{**candidate, "f": 0.5}]))
 
-    seconds = best_of(ask_tell, max(20, repeats // 100), rounds=3)
+    seconds = best_of(ask_tell, max(3, repeats // 100), rounds=10)
     out["xopt"] = {"us_per_call_b1": seconds * 1e6, "us_per_env_step_b1024": seconds * 1e6}
     return out
 
@@ -340,36 +335,41 @@ def print_table(title: str, table: dict) -> None:
             print(f"{method:>16} | " + " | ".join(cells))
 
 
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        return platform.processor() or platform.machine()
+def print_speed(speeds: dict) -> None:
+    print("\n## speed (same run; libraries: one instance per env; best of 40 short rounds)")
+    for method, row in speeds.items():
+        print(f"{method:>16}: " + ", ".join(f"{k} {v:.2f}" for k, v in row.items()))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--xopt-seeds", type=int, default=3, help="Xopt's ask/tell costs ~ms per step")
-    parser.add_argument("--tune-seeds", type=int, default=2)
-    parser.add_argument("--variant-seeds", type=int, default=5)
-    parser.add_argument("--evals", type=int, default=1500)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--xopt-seeds", type=int, default=2, help="Xopt's ask/tell costs ~ms per step")
+    parser.add_argument("--tune-seeds", type=int, default=1)
+    parser.add_argument("--variant-seeds", type=int, default=3)
+    parser.add_argument("--evals", type=int, default=800)
     parser.add_argument("--variants", action="store_true", help="also the problems not tuned for")
-    parser.add_argument("--repeats", type=int, default=3000)
+    parser.add_argument("--repeats", type=int, default=200, help="calls per timing round (speed)")
+    parser.add_argument("--speed-only", default=None, metavar="JSON", help="only the speed, with the tuned "
+                        "parameters of an earlier --json report")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--json", default=None, help="write all numbers here")
     args = parser.parse_args()
     torch.set_num_threads(1)
     problem = Problem(evals=args.evals)
-    print(f"CPU: {cpu_name()}; torch threads 1; {problem}")
+    print(f"CPU: {cpu_model()}; torch threads 1; {problem}")
+    if args.speed_only:
+        with open(args.speed_only) as f:
+            print_speed(speed(json.load(f)["tuned"], problem.n, args.repeats))
+        return
     tune_seeds = list(range(1000, 1000 + args.tune_seeds))
     with ProcessPoolExecutor(args.jobs) as pool:
         tuned, scores = {}, {}
         for method, grid in PLAIN_GRIDS.items():
-            tuned[method], scores[method] = tune(method, grid, problem, tune_seeds[:1] if method == "xopt" else tune_seeds, pool)
+            tuned[method], scores[method] = tune(method, grid, problem, tune_seeds, pool)
         for method, plain in (("es adaptive", "es plain"), ("cernml adaptive", "cernml plain")):
             tuned[method], scores[method] = tune(method, adaptive_grid(method, tuned[plain]), problem, tune_seeds, pool)
+        tuned["xopt"], scores["xopt"] = xopt_params(tuned["cernml plain"]), math.nan
         for method in tuned:
             print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
         seeds, xopt_seeds = list(range(args.seeds)), list(range(args.xopt_seeds))
@@ -381,15 +381,13 @@ def main() -> None:
         if args.variants:
             for variant in (replace(problem, n=10), replace(problem, n=40), replace(problem, noise=0.03),
                             replace(problem, drift=2.0)):
-                table = evaluate(tuned, variant, seeds[: args.variant_seeds], xopt_seeds[:2], pool)
+                methods = {m: p for m, p in tuned.items() if m != "xopt"}  # Xopt: ~ms per ask/tell
+                table = evaluate(methods, variant, seeds[: args.variant_seeds], xopt_seeds, pool)
                 name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}"
-                print_table(f"not tuned for: {name} (seeds {args.variant_seeds}, xopt 2)", table)
+                print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
                 report["tables"][name] = {f"{s}/{m}": r for (s, m), r in table.items()}
-    speeds = speed(tuned, problem.n, args.repeats)
-    print("\n## speed (same run; libraries: one instance per env)")
-    for method, row in speeds.items():
-        print(f"{method:>16}: " + ", ".join(f"{k} {v:.2f}" for k, v in row.items()))
-    report["speed"] = speeds
+    report["speed"] = speeds = speed(tuned, problem.n, args.repeats)
+    print_speed(speeds)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=1, default=str)
