@@ -14,7 +14,10 @@ Either way the setting is saturated to the actuator limits (also stated in the a
 written by transforms: ``("plant", "quad_override")`` (NaN = not overridden; the magnet perturbation) and
 ``("plant", "quad_shift")`` (the geometric drift of quad entrances, m).
 
-A failed solve (beam lost, under-resolved waist, numerical failure) never passes garbage on: the step gets the
+Actions outside the action spec are clipped to it and counted per env in ``("diag", "action_clipped")``; a
+non-finite action (NaN/±inf in any quad) fails its env (status ``NONFINITE_ACTION``), whatever the other envs do.
+
+A failed solve (beam lost, under-resolved waist, numerical failure, non-finite action) never passes garbage on: the step gets the
 ``failure_reward`` penalty, terminates, keeps the last feasible setting in force and observes it (re-solved
 under the current exogenous inputs); the next reset of that env starts from the last feasible setting instead
 of the nominal one (paper: "reset to the last feasible setting").
@@ -46,6 +49,9 @@ OVERRIDE_KEY = ("plant", "quad_override")
 SHIFT_KEY = ("plant", "quad_shift")
 X_MEAN_KEY, Y_MEAN_KEY = ("diag", "x_mean"), ("diag", "y_mean")
 EXIT_KEY, FAIL_Z_KEY = ("diag", "exit"), ("diag", "fail_z")
+CLIPPED_KEY = ("diag", "action_clipped")  # action components clipped to the action spec this step
+NO_FAILURE_Z = -1.0
+"""``("diag", "fail_z")`` of an env whose solve succeeded (outside [0, z_max]; never NaN)."""
 
 ACTION_MODES = ("absolute", "relative")
 INITIAL_CONDITIONS = ("fixed", "random")
@@ -121,6 +127,7 @@ class LEBTEnv(EnvBase):
                 Y_MEAN_KEY: vec(),
                 EXIT_KEY: vec((*n, 4)),
                 FAIL_Z_KEY: vec(),
+                CLIPPED_KEY: vec(dtype=torch.int64),
                 SETTING_KEY: Bounded(lo, hi, shape=per_quad, dtype=torch.float32),
                 APPLIED_ACTION_KEY: vec(per_quad),
             },
@@ -177,7 +184,7 @@ class LEBTEnv(EnvBase):
             X_MEAN_KEY: col(result.x_mean),
             Y_MEAN_KEY: col(result.y_mean),
             EXIT_KEY: torch.from_numpy(result.exit.astype(np.float32)),
-            FAIL_Z_KEY: col(result.fail_z),
+            FAIL_Z_KEY: col(np.where(ok, NO_FAILURE_Z, result.fail_z)),
         }
 
     # --- EnvBase --------------------------------------------------------------------------------------------
@@ -209,6 +216,7 @@ class LEBTEnv(EnvBase):
             {
                 **solved,
                 keys.OBJECTIVE: reward,
+                CLIPPED_KEY: torch.zeros(n, 1, dtype=torch.int64),
                 keys.PLANT_STEP: torch.zeros(n, 1, dtype=torch.int64),
                 SETTING_KEY: initial.float(),
                 APPLIED_ACTION_KEY: self.applied_action(initial, initial).float(),
@@ -234,10 +242,13 @@ class LEBTEnv(EnvBase):
         initial = tensordict.get(INITIAL_SETTING_KEY)
         override, shift = tensordict.get(OVERRIDE_KEY), tensordict.get(SHIFT_KEY)
         beam_init = tensordict.get(INIT_KEY)
-        setting = self.setting_from_action(tensordict.get(keys.ACTION), initial, override)
+        action, finite, clipped = self._checked_action(tensordict.get(keys.ACTION))
+        setting = self.setting_from_action(action, initial, override)
         solved = self.solve(setting, beam_init, shift)
-        ok = solved.pop("ok")
-        reward = solved.pop(keys.REWARD)
+        ok = solved.pop("ok") & finite
+        reward = torch.where(finite, solved.pop(keys.REWARD), self.failure_reward)
+        solved[keys.STATUS] = torch.where(finite, solved[keys.STATUS], int(KVStatus.NONFINITE_ACTION))
+        solved[FAIL_Z_KEY] = torch.where(finite, solved[FAIL_Z_KEY], 0.0)
         in_force = torch.where(ok, setting, tensordict.get(LAST_FEASIBLE_KEY))
         if not bool(ok.all()):
             solved = self._fallback_observation(solved, ~ok[:, 0], in_force, beam_init, shift)
@@ -249,6 +260,7 @@ class LEBTEnv(EnvBase):
                 **solved,
                 keys.REWARD: reward,
                 keys.OBJECTIVE: reward,
+                CLIPPED_KEY: clipped,
                 keys.PLANT_STEP: step,
                 SETTING_KEY: in_force.float(),
                 APPLIED_ACTION_KEY: self.applied_action(in_force, initial).float(),
@@ -264,6 +276,15 @@ class LEBTEnv(EnvBase):
             batch_size=self.batch_size,
             device=self.device,
         )
+
+    def _checked_action(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The action clipped to the action spec (non-finite entries zeroed: that env fails anyway), whether each
+        env's action is finite (B, 1), and how many finite components were clipped (B, 1)."""
+        low, high = self.action_spec.space.low, self.action_spec.space.high
+        finite = torch.isfinite(action)
+        clipped = (finite & ((action < low) | (action > high))).sum(-1, keepdim=True)
+        safe = torch.where(finite, action, torch.zeros_like(action)).clamp(low, high)
+        return safe, finite.all(-1, keepdim=True), clipped.to(torch.int64)
 
     def _fallback_observation(self, solved: dict, failed: torch.Tensor, in_force, beam_init, shift) -> dict:
         """For failed envs, observe the setting kept in force (the last feasible one) under the current inputs,

@@ -63,6 +63,7 @@ class KVStatus(IntEnum):
     BEAM_LOST = 1  # X or Y > r_max
     UNDER_RESOLVED = 2  # X^2 <= c eps_x h or Y^2 <= c eps_y h: a waist tighter than the step resolves
     NUMERICAL = 3  # non-finite value, X <= 0 or Y <= 0
+    NONFINITE_ACTION = 4  # set by the env, never by the solver: a NaN/inf action, the setting kept
 
 
 @dataclass

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from scipy import constants
 
 DEFAULT_LATTICE_PATH = Path(__file__).resolve().parents[3] / "conf/lebt/lattice.yaml"
 
@@ -44,6 +45,12 @@ class Lattice:
     quad_sigma: np.ndarray
     quad_nominal: np.ndarray
 
+    def __post_init__(self):
+        for name in ("brho", "eps_x", "eps_y", "r_max"):
+            _positive(getattr(self, name), f"Lattice.{name}")
+        if not np.isfinite(self.K) or self.K < 0.0:
+            raise ValueError(f"Lattice.K: must be finite and >= 0, got {self.K!r}")
+
     @property
     def z_max(self) -> float:
         return float(self.z[-1])
@@ -66,6 +73,29 @@ class Lattice:
             return self.quad_names.index(name)
         except ValueError:
             raise ValueError(f"quads: no quad named {name!r}; names are {', '.join(self.quad_names)}") from None
+
+
+SPECIES = {"H+": ("proton mass energy equivalent in MeV", 1)}
+"""Ion species: (scipy.constants name of the rest energy, charge in units of e)."""
+
+
+def beam_constants(species: str, kinetic_energy_MeV: float, current_A: float) -> tuple[float, float]:
+    """(Bρ [T m], K) of a beam: Bρ = γβ m c / (q e) and K = 4 I / (I0 β³ γ³) with I0 = 4π ε0 m c³ / (q e) — the
+    coefficient of K/(X + Y) in eq. kvx/kvy, twice Reiser's generalised perveance (physical constants from
+    ``scipy.constants``)."""
+    if species not in SPECIES:
+        raise ValueError(f"beam.species: {species!r} is not known; allowed: {sorted(SPECIES)}")
+    rest_name, charge = SPECIES[species]
+    rest_MeV = constants.physical_constants[rest_name][0]
+    mass = rest_MeV * 1e6 * constants.e / constants.c**2
+    gamma = 1.0 + _positive(kinetic_energy_MeV, "beam.kinetic_energy_MeV") / rest_MeV
+    beta = np.sqrt(1.0 - 1.0 / gamma**2)
+    brho = gamma * beta * mass * constants.c / (charge * constants.e)
+    current = float(current_A)
+    if not np.isfinite(current) or current < 0.0:
+        raise ValueError(f"beam.current_A: must be finite and >= 0, got {current_A!r}")
+    i0 = 4.0 * np.pi * constants.epsilon_0 * mass * constants.c**3 / (charge * constants.e)
+    return float(brho), float(4.0 * current / (i0 * beta**3 * gamma**3))
 
 
 def _field(mapping: Any, key: str, where: str) -> Any:
@@ -144,9 +174,8 @@ def lattice_from_dict(cfg: dict[str, Any]) -> Lattice:
     n_points = _field(grid, "n_points", "grid")
     if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 2:
         raise ValueError(f"grid.n_points: must be an integer >= 2, got {n_points!r}")
-    K = float(_field(beam, "perveance_K", "beam"))
-    if not np.isfinite(K) or K < 0.0:
-        raise ValueError(f"beam.perveance_K: must be finite and >= 0, got {beam['perveance_K']!r}")
+    brho, K = beam_constants(str(_field(beam, "species", "beam")), _field(beam, "kinetic_energy_MeV", "beam"),
+                             _field(beam, "current_A", "beam"))
     limits = _field(cfg, "gradient_limits_T_per_m", "lattice")
     if (not isinstance(limits, (list, tuple)) or len(limits) != 2 or not all(np.isfinite(limits))
             or not 0.0 <= limits[0] < limits[1]):
@@ -154,7 +183,7 @@ def lattice_from_dict(cfg: dict[str, Any]) -> Lattice:
     limits = (float(limits[0]), float(limits[1]))
     nominal, low, high = _parse_initial_condition(_field(cfg, "initial_condition", "lattice"))
     return Lattice(
-        brho=_positive(_field(beam, "brho_Tm", "beam"), "beam.brho_Tm"),
+        brho=brho,
         K=K,
         eps_x=_positive(_field(beam, "emittance_x_m_rad", "beam"), "beam.emittance_x_m_rad"),
         eps_y=_positive(_field(beam, "emittance_y_m_rad", "beam"), "beam.emittance_y_m_rad"),
@@ -190,6 +219,22 @@ def _per_env(a: Any, n: int, name: str, batch: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
+def _check_shifted(lattice: Lattice, q_start: np.ndarray, q_end: np.ndarray) -> None:
+    """Shifted quads must stay on the grid [0, z_max] and in order without overlapping."""
+    off = (q_start < 0.0) | (q_end > lattice.z_max)
+    overlap = q_start[:, 1:] < q_end[:, :-1]
+    if off.any():
+        env, i = map(int, np.argwhere(off)[0])
+        raise ValueError(f"quad_shift: env {env} moves {lattice.quad_names[i]} to [{q_start[env, i]:.4f}, "
+                         f"{q_end[env, i]:.4f}] m; allowed: shifts that keep every quad inside [0, {lattice.z_max}] m")
+    if overlap.any():
+        env, i = map(int, np.argwhere(overlap)[0])
+        a, b = lattice.quad_names[i], lattice.quad_names[i + 1]
+        raise ValueError(f"quad_shift: env {env} makes {a} [{q_start[env, i]:.4f}, {q_end[env, i]:.4f}] m and {b} "
+                         f"[{q_start[env, i + 1]:.4f}, {q_end[env, i + 1]:.4f}] m overlap; allowed: shifts that "
+                         "keep the quads in order and apart")
+
+
 def quad_focusing(lattice: Lattice, gradients: Any, quad_shift: Any = None) -> tuple[np.ndarray, ...]:
     """Per-env quad edges and focusing strengths for the integrator (eq. G-map with kappa = G/(B rho)).
 
@@ -204,6 +249,8 @@ def quad_focusing(lattice: Lattice, gradients: Any, quad_shift: Any = None) -> t
              else _per_env(quad_shift, lattice.n_quads, "quad_shift", batch=b))
     q_start = lattice.quad_start[None, :] + shift
     q_end = q_start + lattice.quad_length[None, :]
+    if quad_shift is not None:
+        _check_shifted(lattice, q_start, q_end)
     kx = u * (lattice.quad_sigma / lattice.brho)[None, :]
     return q_start, q_end, kx, np.ascontiguousarray(-kx)
 

@@ -137,3 +137,32 @@ def test_decimated_observation():
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         LEBTEnv(**kwargs)
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_a_nonfinite_action_fails_only_its_env_with_the_failure_reward(bad):
+    """The rule: a non-finite action fails its env (status NONFINITE_ACTION, failure_reward, setting kept); finite
+    actions outside the spec are clipped to it and counted."""
+    env = LEBTEnv(batch_size=3, failure_reward=-7.0)
+    td = env.reset()
+    action = torch.zeros(3, 22)
+    action[1, 4] = bad
+    action[2, :3] = torch.tensor([5.0, -5.0, 0.5])  # two components beyond relative_range = 1
+    td.set(keys.ACTION, action)
+    out = env.step(td)["next"]
+    assert out[keys.STATUS][:, 0].tolist() == [KVStatus.OK, KVStatus.NONFINITE_ACTION, KVStatus.OK]
+    assert out[keys.REWARD][1, 0] == -7.0 and out[keys.REWARD][0, 0] > 0 and out["terminated"][:, 0].tolist() == [
+        False, True, False]
+    assert torch.equal(out[SETTING_KEY][1], td[SETTING_KEY][1])  # the setting in force is kept
+    assert out["diag", "action_clipped"][:, 0].tolist() == [0, 0, 2]
+    nominal = torch.tensor(env.lattice.quad_nominal, dtype=torch.float32)
+    assert torch.allclose(out[SETTING_KEY][2, :3], nominal[:3] + torch.tensor([1.0, -1.0, 0.5]))
+    for key in (keys.OBSERVATION, X_MEAN_KEY, ("diag", "fail_z"), ("diag", "exit")):
+        assert torch.isfinite(out[key]).all(), key
+
+
+def test_fail_z_is_finite_for_a_successful_solve(env):
+    td = env.reset()
+    out = env.step(zero_action(td))["next"]
+    assert (out[keys.STATUS] == KVStatus.OK).all() and (out["diag", "fail_z"] == -1.0).all()
+    assert (td["diag", "fail_z"] == -1.0).all()

@@ -68,9 +68,11 @@ def _broken(cfg, edit):
     (lambda c: c["quads"][1].__setitem__(0, "Q1"), r"quads\[1\].name: duplicate name 'Q1'"),
     (lambda c: c["quads"][2].__setitem__(4, 7.0), r"quads\[2\] \(Q3\).nominal: must lie in gradient_limits"),
     (lambda c: c["quads"].__setitem__(4, [1, 2, 3]), r"quads\[4\]: must be \[name, start_m"),
-    (lambda c: c["beam"].pop("brho_Tm"), r"beam.brho_Tm: missing"),
+    (lambda c: c["beam"].pop("kinetic_energy_MeV"), r"beam.kinetic_energy_MeV: missing"),
+    (lambda c: c["beam"].__setitem__("kinetic_energy_MeV", float("nan")), r"beam.kinetic_energy_MeV: must be a finite"),
+    (lambda c: c["beam"].__setitem__("species", "He++"), r"beam.species: 'He\+\+' is not known; allowed: \['H\+'\]"),
     (lambda c: c["beam"].__setitem__("emittance_x_m_rad", -1e-5), r"beam.emittance_x_m_rad: must be a finite"),
-    (lambda c: c["beam"].__setitem__("perveance_K", float("nan")), r"beam.perveance_K"),
+    (lambda c: c["beam"].__setitem__("current_A", float("nan")), r"beam.current_A: must be finite"),
     (lambda c: c.__setitem__("aperture_r_max_m", 0.0), r"aperture_r_max_m: must be a finite number > 0"),
     (lambda c: c["initial_condition"].__setitem__("low", [5e-3, 1.5e-3, -1e-2, -1e-2]), r"low <= nominal <= high"),
     (lambda c: c["initial_condition"].__setitem__("high", [1, 2, 3]), r"initial_condition.high: must be 4"),
@@ -117,3 +119,33 @@ def test_gradient_profile_is_the_g_map(lat):
     shift[q10] = 0.15
     g = gradient_profile(lat, lat.quad_nominal, [mid[q10], mid[q10] + 0.15], shift)
     np.testing.assert_allclose(g, [0.0, -3.5])
+
+
+def test_brho_and_perveance_come_from_the_beam_and_match_the_stated_values(lat):
+    """0.75 MeV H+ at 15 mA: B rho = 0.125163 T m and K = 2.9974e-5 as stated (rounded) in the lattice file."""
+    from esdrl.plants.lebt.lattice import beam_constants
+
+    assert lat.brho == pytest.approx(0.125163, rel=1e-6) and lat.K == pytest.approx(2.9974e-5, rel=2e-5)
+    assert (lat.brho, lat.K) == beam_constants("H+", 0.75, 0.015)
+    brho2, k2 = beam_constants("H+", 3.0, 0.030)  # K ~ I / (beta gamma)^3: twice the current, ~8x less per beta^3
+    assert brho2 == pytest.approx(2 * lat.brho, rel=1e-3) and k2 == pytest.approx(2 * lat.K / 8, rel=5e-3)
+
+
+@pytest.mark.parametrize("field, value", [("r_max", float("nan")), ("eps_x", 0.0), ("K", -1.0), ("brho", float("inf"))])
+def test_beam_constants_are_checked_on_any_lattice(lat, field, value):
+    import dataclasses
+
+    with pytest.raises(ValueError, match=f"Lattice.{field}"):
+        dataclasses.replace(lat, **{field: value})
+
+
+@pytest.mark.parametrize("quad, shift, message", [
+    (9, 0.85, r"env 1 makes Q10 \[5.2950, 5.3750\] m and Q11 \[5.3380, 5.4180\] m overlap"),
+    (0, -0.20, r"env 1 moves Q1 to \[-0.0470, 0.0530\] m; allowed: shifts that keep every quad inside"),
+    (21, 0.40, r"env 1 moves Q22 to"),
+])
+def test_a_shift_that_overlaps_quads_or_leaves_the_grid_is_rejected(lat, quad, shift, message):
+    shifts = np.zeros((2, 22))
+    shifts[1, quad] = shift
+    with pytest.raises(ValueError, match=message):
+        quad_focusing(lat, np.tile(lat.quad_nominal, (2, 1)), shifts)
