@@ -113,7 +113,7 @@ def grouping_keys(jobs: list[Job], seed_keys: tuple[str, ...] | None = None) -> 
 
 def aggregate(jobs: list[Job], keys: list[str], patterns: tuple[str, ...] = ("*",)) -> list[dict]:
     """One row per (group, metric) over the jobs with metrics: the group's key values, ``metric``, ``jobs``
-    (jobs in the group), ``n``, ``mean``, ``ci95`` (half-width), ``low``, ``high``."""
+    (the group's jobs with metrics), ``n``, ``mean``, ``ci95`` (half-width), ``low``, ``high``."""
     done = [job for job in jobs if job.metrics is not None]
     groups: dict[tuple, list[Job]] = {}
     for job in done:
@@ -156,7 +156,8 @@ def fmt(x: float) -> str:
 def write_markdown(rows: list[dict], keys: list[str], failed: list[str], seed_keys: list[str], path: Path) -> Path:
     """The rows as a Markdown table (mean ± 95 % CI, n of jobs), then the failed jobs."""
     over = ", ".join(seed_keys) if seed_keys else "jobs"
-    lines = [f"Mean ± 95 % CI over {over} (Student t); n: jobs with a finite value / jobs in the group.", "",
+    lines = [f"Mean ± 95 % CI over {over} (Student t); n: jobs with a finite value / the group's jobs with metrics.",
+             "",
              "| " + " | ".join([*keys, "metric", "mean ± 95 % CI", "n"]) + " |",
              "|" + "---|" * (len(keys) + 3)]
     for row in rows:
