@@ -7,11 +7,18 @@ defaults:
 # the state the action is taken in, so the optimal policy is greedy and gamma only rescales the critic's target
 # (x100 at 0.99) and makes it bootstrap; at 0 the critic regresses R(s, a) directly.
 gamma: 0.0
-# x10 the paper's rates: at 1e-5 / 1e-4 the actor moved ~1e-3 T/m per 1k updates in the smoke; the budget
-# here is ~1e5 updates in total.
+# x10 the paper's rates, for a budget of ~2e4 updates (the shipped run: 23024); the paper's rates were not tried here.
 actor_lr: 1.0e-4
 critic_lr: 1.0e-3
 batch_size: 128
 tau: 0.005
 noise_sigma: 0.1          # the paper's N(0, 0.1) (x the 1 T/m half-range of the relative action)
-network: {width: 256, depth: 3}   # 3x256 instead of 3x512: half the update cost (NOTES: 26 vs 49 ms at 4x100, 1 thread)
+# action_l2 stays 0 (the shipped actor's recipe). Measured: the shipped run's actor ran to the tanh bounds early in
+# stages (Phase II: 1069 of 1069 episodes failed; Phase III: 22765 failures in 76544 steps); a second run with
+# action_l2=0.05 and half the Phase I/II budgets failed less (Phase II 197 of 526, Phase III 15722 in 76032) but
+# scored lower on the 100 evaluation beams (median 0.67 / p10 0.45 of the optimum vs 0.72 / 0.60).
+action_l2: 0.0
+# 3x128 instead of 3x512: on this shared 2-core machine the 3x256 run did ~2400 env steps (600 updates) per minute
+# (~100 ms per update with the cores shared), so ~130k steps in the hour; the shipped 3x128 run did 92096 steps in
+# 19.5 min (~4700 per minute).
+network: {width: 128, depth: 3}

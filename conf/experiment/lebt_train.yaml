@@ -18,14 +18,14 @@ curriculum:
   # seven longitudinally contiguous groups of the 22 quads (0-based; the paper gives no boundaries)
   groups: [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17], [18, 19, 20, 21]]
   budgets:
-    I: {min_episodes: 400, max_episodes: 1600}
-    II: {min_episodes: 1600, max_episodes: 6400}
-    III: {min_episodes: 50000, max_episodes: null}   # most of the budget: the evaluation is on Phase III beams
-  # mean per-step episode reward over the last 400 episodes improves by < 0.002 on the 400 before
-  saturation: {window: 400, epsilon: 0.002}
-  max_wall_s: 3300   # a safety stop inside the 60-minute budget
+    I: {min_episodes: 200, max_episodes: 800}
+    II: {min_episodes: 800, max_episodes: 3200}
+    III: {min_episodes: 30000, max_episodes: null}   # most of the budget: the evaluation is on Phase III beams
+  # mean per-step episode reward over the last 200 episodes improves by < 0.002 on the 200 before
+  saturation: {window: 200, epsilon: 0.002}
+  max_wall_s: 3300   # stop at 55 min whatever the stage: the shipped recipe must train within 60 min here
 train:
-  total_frames: 400000
+  total_frames: 240000
   frames_per_batch: 64      # 4 steps of the 16 envs
   init_random_frames: 0     # no random warm-up: uniform +-1 T/m actions fail 80 % of solves (NOTES)
   updates_per_batch: 16     # 0.25 updates per env step

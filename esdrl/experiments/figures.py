@@ -13,7 +13,7 @@ import torch  # noqa: E402
 from esdrl import keys  # noqa: E402
 from esdrl.plants.scalar import B_KEY  # noqa: E402
 
-LABELS = {"drl": "DRL", "es": "ES", "es_warm": "ES (warm-started)", "esdrl": "ES-DRL", "hold": "no control (Q(0) held)"}
+LABELS = {"drl": "DRL", "es": "ES", "es_warm": "ES (warm-started)", "esdrl": "ES-DRL", "esdrl_reward": "ES-DRL (reward supervisor)", "hold": "no control (Q(0) held)"}
 
 
 def mean_with_band(ax, t: torch.Tensor, values: torch.Tensor, label: str) -> None:
@@ -52,8 +52,9 @@ def plot_scalar_tv(traces: dict, dt: float, f_values: list[float], path: Path) -
     return save(fig, path)
 
 
-def plot_lebt_robustness(traces: dict, path: Path) -> Path:
-    """Perturbations (Q1, Q10 and ΔL_9-10 over the steps) above reward(t) per controller (mean, band min..max)."""
+def plot_lebt_robustness(traces: dict, path: Path, es_mode: torch.Tensor | None = None, es_label: str | None = None) -> Path:
+    """Perturbations (Q1, Q10 and ΔL_9-10 over the steps) above reward(t) per controller (mean, band min..max);
+    ``es_mode`` (envs × steps, bool): the fraction of envs in ES mode, shaded from the bottom of the reward axes."""
     from esdrl.plants.lebt.env import SETTING_KEY, SHIFT_KEY
 
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -71,6 +72,9 @@ def plot_lebt_robustness(traces: dict, path: Path) -> Path:
     twin.legend(loc="upper right", fontsize=8)
     for name, trace in traces.items():
         mean_with_band(bottom, steps, trace[keys.OBJECTIVE][..., 0], LABELS.get(name, name))
+    if es_mode is not None:
+        bottom.fill_between(steps, 0, es_mode.double().mean(0), step="mid", color="grey", alpha=0.25, lw=0,
+                            transform=bottom.get_xaxis_transform(), label=f"{LABELS.get(es_label, es_label)}: ES mode (fraction of runs)")
     bottom.set_ylabel("reward R = 1/(1+P)")
     bottom.set_xlabel("step")
     bottom.legend(loc="lower left", fontsize=8)

@@ -36,16 +36,22 @@ log = logging.getLogger(__name__)
 
 
 @dataclass
-class LEBTEvalExperimentConf:
-    """``esdrl experiment=lebt_eval``: ``actor`` checkpoint, ``beams`` drawn from ``seed``, optimiser budget."""
+class LEBTEvalConf:
+    """``beams`` drawn from ``seed``; the optimiser's budget (``generations`` of ``lam`` candidates per beam)."""
 
-    name: str = "lebt_eval"
-    actor: str = "checkpoints/lebt/actor.pt"
     beams: int = 100
     seed: int = 2024
     generations: int = 300
     lam: int = 64
     optimiser_seed: int = 0
+
+
+@dataclass
+class LEBTEvalExperimentConf(LEBTEvalConf):
+    """``esdrl experiment=lebt_eval``: the ``actor`` checkpoint measured as :class:`LEBTEvalConf` says."""
+
+    name: str = "lebt_eval"
+    actor: str = "checkpoints/lebt/actor.pt"
 
 
 def beam_rewards(plant: LEBTEnv, settings: np.ndarray, beams: np.ndarray) -> np.ndarray:

@@ -1,24 +1,33 @@
-"""LEBT robustness under magnet perturbation and geometric drift (paper, "Simulation Results").
+"""LEBT robustness under magnet perturbation and geometric drift (paper, "Simulation Results", Fig. combined).
 
 Q1 and Q10 are driven exogenously (``MagnetPerturbation``: Q_j(t) = Q_j* + A(t) sin(νt)) and Q10 is moved
-(``GeometricDrift``: ΔL_9-10(t)), so the controllers act through the other 20 quadrupoles. Each controller of
-``experiment.controllers`` runs ``experiment.steps`` steps in one batched env (one env per seed), after the
-``hold`` baseline (the initial setting held: no control). This issue's scope runs bounded ES alone (parameter
-form, eq. ES); the DRL-based controllers need a trained actor.
+(``GeometricDrift``: ΔL_9-10(t)), so the controllers act through the other 20 quadrupoles: the actor still outputs
+22 values and the plant overrides the two. Each controller of ``experiment.controllers`` runs ``experiment.steps``
+steps in one batched env (one env per seed, each a random beam from the Phase III box), after the ``hold``
+baseline (the initial setting held: no control). The controllers are one hybrid chain each (conf/controller/lebt.yaml):
 
-Writes ``metrics.json`` (per controller, mean ± std over seeds: mean reward, mean reward on the drift plateau,
-minimum and final reward, fraction of steps with R > 0.6, solver failures, steps in ES mode) and
-``figures/lebt_robustness.png`` (the perturbation schedules above, reward(t) below).
+* ``drl``: the DDPG actor alone (the shipped one, ``experiment.actor``; ``experiment.retrain=true`` trains one
+  with ``experiment.training``, the lebt_train preset);
+* ``es``: bounded ES alone (parameter form, eq. ES, k = 15), from the setting in force;
+* ``es_warm``: ES engaged from step 1, warm-started from the RL setting;
+* ``esdrl``: the paper's supervisor (eq. beta: RL while both mean envelopes are below 0.7 r_max, ES when either
+  reaches it), ES warm-started from the RL action at each hand-off; ``esdrl_reward``: the second supervisor
+  option (ES while the reward is low, with hysteresis).
+
+Writes ``metrics.json`` (per controller, mean ± std and the 95 % confidence half-width over seeds: mean reward,
+mean reward on the drift plateau and on ``experiment.windows``, minimum and final reward, fraction of steps with
+R > 0.6, solver failures, steps in ES mode, RL → ES hand-offs and the first ES step) and
+``figures/lebt_robustness.png`` (the perturbation schedules above, reward(t) of every run below, ES-DRL's ES mode
+shaded).
 """
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
@@ -26,13 +35,17 @@ from esdrl import keys
 from esdrl.experiments.build import make_controller, make_perturbations, make_plant, with_transforms
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.figures import plot_lebt_robustness
-from esdrl.experiments.metrics import mean_std
+from esdrl.experiments.metrics import failed, mean_std, write_metrics
+from esdrl.stats import ci_summary
+from esdrl.experiments.lebt_train import load_actor, policy_actor, train
 from esdrl.plants.lebt.env import INITIAL_SETTING_KEY, SETTING_KEY, SHIFT_KEY
+from esdrl.training.networks import actor_net
 from esdrl.training.rng import seed_everything
 
 log = logging.getLogger(__name__)
 
-RECORD = (keys.OBJECTIVE, SETTING_KEY, SHIFT_KEY, ("diag", "x_mean"), ("diag", "y_mean"), keys.STATUS, keys.BETA)
+X_MEAN, Y_MEAN = ("diag", "x_mean"), ("diag", "y_mean")
+RECORD = (keys.OBJECTIVE, SETTING_KEY, SHIFT_KEY, X_MEAN, Y_MEAN, keys.STATUS, keys.BETA)
 
 
 HOLD = "hold"  # baseline: no controller, the episode's initial setting held (perturbed magnets still move)
@@ -53,25 +66,51 @@ class HoldInitialSetting(TensorDictModuleBase):
         return tensordict
 
 
-def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float) -> dict[str, torch.Tensor]:
-    """Per-env summary of one controller's run (rows = envs)."""
+def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float,
+                       windows: list[list[int]] = ()) -> dict[str, torch.Tensor]:
+    """Per-env summary of one controller's run (rows = envs); step t of a window [a, b) is the reward after the
+    (t+1)-th control step."""
     r = trace[keys.OBJECTIVE][..., 0].double()
     lo, hi = plateau
-    return {
+    es = trace[keys.BETA][..., 0] < 0.5
+    handoff = es[:, 1:] & ~es[:, :-1]
+    first_es = torch.where(es.any(-1), es.double().argmax(-1) + 1.0, torch.tensor(float("nan")))
+    out = {
         "mean_reward": r.mean(-1),
         "plateau_mean_reward": r[:, lo:hi].mean(-1),
         "min_reward": r.min(-1).values,
         "final_reward": r[:, -1],
         "fraction_reward_above": (r > good).double().mean(-1),
         "solver_failures": (trace[keys.STATUS][..., 0] != 0).double().sum(-1),
-        "steps_in_es_mode": (trace[keys.BETA][..., 0] < 0.5).double().sum(-1),
+        "steps_in_es_mode": es.double().sum(-1),
+        "handoffs_to_es": handoff.double().sum(-1) + es[:, 0].double(),
+        "first_es_step": first_es,
+        # what the paper's supervisor watches (eq. beta): the larger mean envelope, at its worst step [mm]
+        "max_mean_envelope_mm": 1e3 * torch.maximum(trace[X_MEAN][..., 0], trace[Y_MEAN][..., 0]).double().amax(-1),
     }
+    for a, b in windows:
+        out[f"mean_reward_steps_{a}_{b}"] = r[:, a:b].mean(-1)
+    return out
+
+
+def rl_actor(cfg: DictConfig, run_dir: Path):
+    """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now."""
+    exp = cfg.experiment
+    if not exp.retrain:
+        return load_actor(exp.actor)
+    training = OmegaConf.create(OmegaConf.to_container(exp.training, resolve=True))
+    agent, summary, _, pre = train(cfg, training, run_dir / "train")
+    log.info("retrained the actor: %s", summary)
+    return policy_actor(actor_net(agent.actor), pre, float(cfg.plant.relative_range)).eval()
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     exp = cfg.experiment
     seeds = list(exp.seeds)
+    uses_rl = [c for c in exp.controllers if cfg.controller.supervisors[c].kind != "always_es"]
+    actor = rl_actor(cfg, run_dir) if uses_rl else None
     traces, metrics = {}, {}
+    windows = [list(w) for w in exp.windows]
     for name in ([HOLD] if exp.hold_baseline else []) + list(exp.controllers):
         seed_everything(int(seeds[0]))
         plant = make_plant(cfg.plant, batch_size=len(seeds), seed=int(seeds[0]), initial_condition=exp.initial_condition)
@@ -80,13 +119,19 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             policy = HoldInitialSetting(relative=plant.action_mode == "relative")
             env = with_transforms(plant, *make_perturbations(cfg.perturbation))
         else:
-            policy = make_controller(name, cfg.controller, actor=None)
+            policy = make_controller(name, cfg.controller, actor=actor if name in uses_rl else None)
             env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
         traces[name] = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=name)
-        per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward)
-        metrics[name] = {m: mean_std(v) for m, v in per_env.items()}
-    result = {"experiment": "lebt_robustness", "seeds": seeds, "steps": int(exp.steps), "metrics": metrics}
-    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
-    figure = plot_lebt_robustness(traces, run_dir / "figures" / "lebt_robustness.png")
-    log.info("wrote %s and %s", run_dir / "metrics.json", figure)
+        per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward, windows)
+        metrics[name] = {m: {**mean_std(v), **ci_summary(v)} for m, v in per_env.items()}  # + ci95
+        metrics[name]["failed_fraction"] = float(failed(traces[name][keys.STATUS][..., 0]).double().mean())
+    result = {"experiment": "lebt_robustness", "seeds": seeds, "steps": int(exp.steps), "metrics": metrics,
+              "actor": None if actor is None else ("retrained" if exp.retrain else str(exp.actor))}
+    result = write_metrics(run_dir / "metrics.json", result)
+    shade = next((n for n in ("esdrl", "esdrl_reward") if n in traces), None)
+    es_mode = None if shade is None else (traces[shade][keys.BETA][..., 0] < 0.5)
+    figure = plot_lebt_robustness(traces, run_dir / "figures" / "lebt_robustness.png", es_mode=es_mode,
+                                  es_label=shade)
+    torch.save({name: {str(k): v for k, v in t.items()} for name, t in traces.items()}, run_dir / "traces.pt")
+    log.info("wrote %s, %s and traces.pt", run_dir / "metrics.json", figure)
     return result

@@ -36,7 +36,7 @@ from torchrl.envs import Compose, ObservationNorm, TransformedEnv
 from esdrl import keys
 from esdrl.experiments.build import make_logger, make_plant
 from esdrl.provenance import cpu_model, git_commit
-from esdrl.experiments.lebt_eval import evaluate_actor, meets_target
+from esdrl.experiments.lebt_eval import LEBTEvalConf, evaluate_actor, meets_target
 from esdrl.hparams import DDPGConfig, NetworkConfig, ReplayConfig, TrainConfig
 from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
@@ -51,6 +51,8 @@ log = logging.getLogger(__name__)
 
 ACTOR_FILE = "actor.pt"
 MANIFEST_FILE = "manifest.json"
+REPO_ROOT = Path(__file__).resolve().parents[2]
+"""Relative actor paths (``checkpoints/lebt/actor.pt``) are read from the repository root."""
 PROFILE_KEY = "profile"
 """Where the shipped actor writes the decimated, standardised profile its MLP reads."""
 
@@ -61,14 +63,6 @@ class CurriculumConf:
     budgets: Dict[str, Any] = field(default_factory=dict)  # {I|II|III: {min_episodes, max_episodes}}
     saturation: Dict[str, float] = field(default_factory=lambda: {"window": 200, "epsilon": 0.002})
     max_wall_s: Optional[float] = None
-
-
-@dataclass
-class LEBTEvalConf:
-    beams: int = 100
-    seed: int = 2024
-    generations: int = 300
-    lam: int = 64
 
 
 @dataclass
@@ -182,7 +176,7 @@ def save_actor(net: FlatMLP, network: NetworkConfig, pre: ProfilePreprocess, act
 
 def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
     """The deterministic actor saved by :func:`save_actor`, on the raw observation, writing ``out_key``."""
-    path = Path(path)
+    path = Path(path) if Path(path).is_absolute() else REPO_ROOT / path
     if not path.exists():
         raise ValueError(f"actor checkpoint {str(path)!r} does not exist; train one with experiment=lebt_train")
     state = torch.load(path, map_location="cpu", weights_only=True)
@@ -199,7 +193,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     action_range = float(cfg.plant.relative_range)
     policy = policy_actor(actor_net(agent.actor), pre, action_range, out_key=keys.ACTION)
     ev = exp.eval
-    metrics = evaluate_actor(cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam)
+    metrics = evaluate_actor(cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed)
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
@@ -213,7 +207,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
 def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:
     """``manifest.json`` beside the shipped actor: command, config, commit, CPU, seed, frames, wall time, the
-    curriculum's log and the quality metrics (without the per-beam lists; metrics.json of the run has them)."""
+    curriculum's log, the quality metrics and the actor's per-beam rewards (metrics.json of the run has the rest)."""
     state = checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)
     manifest = {
         "command": " ".join(["esdrl", *sys.argv[1:]]),
@@ -226,6 +220,7 @@ def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict,
         "wall_time_s": float(state["wall_time"]),
         "curriculum": summary["curriculum"],
         "metrics": {k: v for k, v in metrics.items() if k != "per_beam"},
+        "per_beam_actor_reward": metrics["per_beam"]["actor_reward"],  # on eval.beams beams from eval.seed, in order
         "note": cfg.experiment.get("ship_note"),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }

@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+import pytest
+import torch
 from hydra import compose, initialize_config_dir
 
 from esdrl.cli import run_experiment
@@ -17,7 +19,8 @@ def compose_cfg(overrides):
 
 def test_es_alone_under_schedules_writes_metrics_and_figure(tmp_path):
     cfg = compose_cfg(["experiment=lebt_robustness", "experiment.seeds=[0,1]", "experiment.steps=130",
-                       "experiment.plateau=[100,130]", "progress=false"])
+                       "experiment.plateau=[100,130]", "experiment.windows=[[0,100]]", "experiment.controllers=[es]",
+                       "progress=false"])
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     es = saved["metrics"]["es"]
@@ -35,3 +38,48 @@ def test_kv_figure_of_the_nominal_setting(tmp_path):
     assert result["status"] == "OK"
     assert 10.0 < result["y_peak_mm"] < 11.5  # the lattice's nominal peak is 10.85 mm
     assert (tmp_path / "figures" / "kv_solution.png").exists()
+
+
+def tiny_actor(path):
+    """An untrained 1 x 8 actor on a 4 x 10 profile, saved as lebt_train ships one."""
+    from esdrl.experiments import lebt_train
+
+    torch.manual_seed(0)
+    net = lebt_train.FlatMLP([torch.Size([4, 10])], 22, lebt_train.NetworkConfig(8, 1))
+    pre = lebt_train.ProfilePreprocess(400, torch.zeros(4, 10), torch.full((4, 10), 1e-2))
+    return lebt_train.save_actor(net, lebt_train.NetworkConfig(8, 1), pre, 0.05, path)
+
+
+def test_four_controllers_and_the_reward_supervisor_with_an_untrained_actor(tmp_path):
+    actor = tiny_actor(tmp_path / "actor.pt")
+    steps = 40
+    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.seeds=[0,1]", f"experiment.steps={steps}",
+                       "experiment.plateau=[10,20]", "experiment.windows=[[0,10],[10,40]]", f"experiment.actor={actor}",
+                       "progress=false"])
+    result = run_experiment(cfg, tmp_path / "run")
+    m = result["metrics"]
+    assert set(m) == {"hold", "drl", "es", "es_warm", "esdrl", "esdrl_reward"}
+    assert m["drl"]["steps_in_es_mode"]["mean"] == 0
+    assert m["es"]["steps_in_es_mode"]["mean"] == steps
+    assert m["es_warm"]["steps_in_es_mode"]["mean"] == steps - 1  # RL at step 0, then ES for good
+    assert m["es_warm"]["handoffs_to_es"]["mean"] == 1 and m["es_warm"]["first_es_step"]["mean"] == 2
+    # a tiny beam: the paper's envelope supervisor stays in RL mode; the reward one fires where R <= 0.6
+    assert m["esdrl"]["steps_in_es_mode"]["mean"] == 0 and m["esdrl"]["first_es_step"]["mean"] is None
+    r = m["drl"]["mean_reward_steps_0_10"]
+    assert r["n"] == 2 and r["ci95"] > 0 and 0 < r["mean"] <= 1
+    assert (tmp_path / "run" / "figures" / "lebt_robustness.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
+    from esdrl.experiments.lebt_eval import evaluate_actor
+    from esdrl.experiments.lebt_train import REPO_ROOT, load_actor
+
+    manifest = json.loads((REPO_ROOT / "checkpoints" / "lebt" / "manifest.json").read_text())
+    cfg = compose_cfg(["experiment=lebt_eval"])
+    ev = manifest["config"]["experiment"]["eval"]
+    beams = 8
+    m = evaluate_actor(cfg.plant, load_actor("checkpoints/lebt/actor.pt", out_key="action"), beams, ev["seed"],
+                       generations=1, lam=2)
+    assert m["per_beam"]["actor_reward"] == pytest.approx(manifest["per_beam_actor_reward"][:beams], abs=1e-5)
+    assert manifest["wall_time_s"] <= 3600

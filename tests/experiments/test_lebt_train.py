@@ -1,0 +1,69 @@
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from esdrl import keys
+from esdrl.cli import CONF_DIR
+from esdrl.experiments import lebt_train
+from esdrl.plants.lebt.env import LEBTEnv
+from esdrl.training.networks import actor_net
+
+TINY = ["experiment=lebt_train", "progress=false", "logging.backend=none", "agent.batch_size=4",
+        "agent.network.width=8", "experiment.train_envs=2", "experiment.episode_steps=2", "experiment.stats_beams=8",
+        "experiment.train.frames_per_batch=4", "experiment.train.updates_per_batch=1",
+        "experiment.train.init_random_frames=0", "buffer.size=200",
+        "experiment.curriculum.groups=[[0,1,2,3,4,5,6,7,8,9,10],[11,12,13,14,15,16,17,18,19,20,21]]",
+        "experiment.curriculum.budgets.I={min_episodes:2,max_episodes:4}",
+        "experiment.curriculum.budgets.II={min_episodes:2,max_episodes:4}",
+        "experiment.curriculum.budgets.III={min_episodes:100,max_episodes:null}",
+        "experiment.curriculum.saturation.window=1"]
+
+
+def compose_cfg(overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=TINY + overrides)
+
+
+def train(tmp_path, overrides, resume=False):
+    cfg = compose_cfg(overrides + [f"resume={str(resume).lower()}"])
+    return lebt_train.train(cfg, lebt_train.experiment_conf(cfg.experiment), tmp_path)
+
+
+def test_full_resolution_training_step_runs_on_cpu(tmp_path):
+    agent, summary, cur, pre = train(tmp_path, ["experiment.decimation=1", "experiment.train.total_frames=4",
+                                                "agent.batch_size=2"])
+    assert actor_net(agent.actor).body[0].in_features == 4 * 4000  # the paper's 4 x 4000 profile
+    assert agent.updates == 1 and summary["frames"] == 4
+    assert pre.loc.shape == (4, 4000)
+
+
+def test_killed_run_resumes_exactly_where_the_curriculum_was(tmp_path):
+    common = ["experiment.decimation=400", "experiment.train.checkpoint_every=8"]
+    straight, s_sum, s_cur, _ = train(tmp_path / "a", common + ["experiment.train.total_frames=40"])
+    train(tmp_path / "b", common + ["experiment.train.total_frames=20"])  # "killed" at 20 frames
+    resumed, r_sum, r_cur, _ = train(tmp_path / "b", common + ["experiment.train.total_frames=40"], resume=True)
+    assert len(s_cur.transitions) >= 2  # the run crossed stages (Phase I groups, II, ...)
+    assert r_cur.state_dict()["transitions"] == s_cur.state_dict()["transitions"]
+    assert r_cur.stage == s_cur.stage and r_cur.episodes == s_cur.episodes and r_cur.scores == s_cur.scores
+    assert torch.equal(r_cur.running_sum, s_cur.running_sum)
+    for a, b in zip(actor_net(straight.actor).parameters(), actor_net(resumed.actor).parameters()):
+        assert torch.equal(a, b)
+
+
+def test_saved_actor_reads_the_raw_profile_and_round_trips(tmp_path):
+    cfg = compose_cfg(["experiment.decimation=400"])
+    loc, scale = lebt_train.observation_stats(cfg.plant, 400, 8, seed=1)
+    assert loc.shape == (4, 10) and bool((scale > 0).all())
+    net = lebt_train.FlatMLP([loc.shape], 22, lebt_train.NetworkConfig(8, 1))
+    pre = lebt_train.ProfilePreprocess(400, loc, scale)
+    path = lebt_train.save_actor(net, lebt_train.NetworkConfig(8, 1), pre, 0.5, tmp_path / "actor.pt")
+    td = LEBTEnv(batch_size=3, seed=0, initial_condition="random").reset()
+    mine = lebt_train.policy_actor(net, pre, 0.5, out_key=keys.ACTION)(td.clone()).get(keys.ACTION)
+    loaded = lebt_train.load_actor(path, out_key=keys.ACTION)(td.clone()).get(keys.ACTION)
+    assert torch.equal(mine, loaded) and float(loaded.abs().max()) <= 0.5
+
+
+def test_unknown_experiment_key_is_named():
+    cfg = compose_cfg(["+experiment.decimations=3"])
+    with pytest.raises(Exception, match="decimations"):
+        lebt_train.experiment_conf(cfg.experiment)
