@@ -7,7 +7,8 @@ r_t = −(d1 + d2) + 2·1[d2 < 0.05] (:mod:`.reward`), and the contact flag c_t 
 Keys (batch ``[N]``; scalars have shape (N, 1)):
 
 - ``"observation"`` (N, 28) float32; ``"action"`` (N, 4) in [−1, 1]; ``"reward"``;
-  ``"done"``/``"terminated"``/``"truncated"`` — FetchPush never terminates, it is truncated after ``max_steps``.
+  ``"done"``/``"terminated"``/``"truncated"`` — FetchPush is truncated after ``max_steps``; it terminates only on a
+  non-finite action (status ``NONFINITE_ACTION``: the sim is held, reward and objective ``FAILURE_REWARD``).
 - ``("diag", "objective")``: r of the current state (also on reset; equals ``"reward"`` on a step) — the ES
   objective, to be maximised; ``("diag", "status")`` int64 :class:`FetchStatus`.
 - ``("diag", "contact" | "success")`` bool; ``("diag", "d1" | "d2")``; ``("diag", "grip_pos" | "block_pos")`` (N, 3).
@@ -59,11 +60,17 @@ GRIP_KEY = ("diag", "grip_pos")
 BLOCK_KEY = ("diag", "block_pos")
 
 
+FAILURE_REWARD = -10.0
+"""Reward and objective of a step with a non-finite action: below any −(d1 + d2) on the table (each distance is
+under 2 m), so a diverged policy never scores well."""
+
+
 class FetchStatus(IntEnum):
     """Per-env status of the FetchPush plant."""
 
     OK = 0
     SIM_WARNING = 1  # MuJoCo raised a warning during the step (e.g. bad qacc, after which it resets the sim)
+    NONFINITE_ACTION = 2  # a NaN/inf action: the sim is not stepped (held), the env terminates
 
 
 def _require(condition: bool, field: str, allowed: str, value) -> None:
@@ -164,9 +171,14 @@ class FetchPushEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = tensordict.get(keys.ACTION).detach().cpu().numpy()
         goals = tensordict.get(GOAL_KEY).detach().cpu().numpy().astype(np.float64)
+        finite = np.isfinite(actions).all(-1)
         obs = []
         for i, sim in enumerate(self.sims):
             sim.goal = goals[i].copy()
+            if not finite[i]:  # MuJoCo would reset the sim on the NaN (or clip ±inf into a valid action)
+                self._touched[i], self._status[i] = False, FetchStatus.NONFINITE_ACTION
+                obs.append(sim._get_obs())
+                continue
             warnings_before = sim.data.warning.number.sum()
             o, self._touched[i] = step_detecting_contact(sim, actions[i], self._contact)
             warned = sim.data.warning.number.sum() > warnings_before
@@ -174,11 +186,14 @@ class FetchPushEnv(EnvBase):
             obs.append(o)
         self._step_count += 1
         out, terms = self._observe(obs)
-        out.set(keys.REWARD, terms.reward)
+        failed = torch.tensor(~finite, device=self.device).unsqueeze(-1)
+        out.set(keys.OBJECTIVE, torch.where(failed, FAILURE_REWARD, out.get(keys.OBJECTIVE)))
+        out.set(SUCCESS_KEY, out.get(SUCCESS_KEY) & ~failed)
+        out.set(keys.REWARD, torch.where(failed, FAILURE_REWARD, terms.reward))
         truncated = torch.tensor(self._step_count >= self.max_steps, device=self.device).unsqueeze(-1)
-        out.set("terminated", torch.zeros_like(truncated))
-        out.set("truncated", truncated)
-        out.set("done", truncated.clone())
+        out.set("terminated", failed)
+        out.set("truncated", truncated & ~failed)
+        out.set("done", truncated | failed)
         return out
 
     def _observe(self, obs: list[dict]) -> tuple[TensorDict, PushTerms]:

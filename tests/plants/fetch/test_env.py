@@ -211,3 +211,23 @@ def test_plant_state_carries_a_run_on_in_another_env_bit_for_bit():
 def test_plant_state_of_another_size_is_rejected():
     with pytest.raises(ValueError, match="num_envs=1"):
         FetchPushEnv(1).load_plant_state(FetchPushEnv(2).plant_state())
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_a_nonfinite_action_holds_the_sim_and_fails_the_env_with_the_worst_reward(bad):
+    """MuJoCo would reset the sim on a NaN (the gripper jumps) and np.clip makes inf a valid action."""
+    from esdrl import keys
+    from esdrl.plants.fetch.env import FAILURE_REWARD, FetchStatus, GRIP_KEY, SUCCESS_KEY
+
+    env = FetchPushEnv(num_envs=2, seed=0)
+    td = env.reset()
+    action = torch.zeros(2, 4)
+    action[1, 0] = bad
+    td.set(keys.ACTION, action)
+    out = env.step(td)["next"]
+    assert out[keys.STATUS][:, 0].tolist() == [FetchStatus.OK, FetchStatus.NONFINITE_ACTION]
+    assert out[keys.REWARD][1, 0] == FAILURE_REWARD == out[keys.OBJECTIVE][1, 0] and not out[SUCCESS_KEY][1, 0]
+    assert out[keys.REWARD][0, 0] > FAILURE_REWARD
+    assert out["terminated"][:, 0].tolist() == [False, True] and out["done"][1, 0]
+    assert torch.equal(out[GRIP_KEY][1], td[GRIP_KEY][1])  # held, not reset by MuJoCo
+    assert torch.isfinite(out[keys.OBSERVATION]).all()
