@@ -17,6 +17,7 @@ from esdrl.provenance import cpu_model
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "checkpoints" / "fetch"
 TINY = ["agent.network.width=16", "agent.network.depth=1", "buffer.size=2000", "logging.backend=none"]
+DEMOS = ["experiment.demos.episodes=2"]  # the shipped recipe stores 200 pusher episodes first
 
 
 def compose_cfg(overrides, experiment="fetch_train"):
@@ -27,21 +28,22 @@ def compose_cfg(overrides, experiment="fetch_train"):
 def test_tiny_her_training_selects_on_held_out_episodes_and_ships_a_loadable_actor(tmp_path):
     ship = tmp_path / "ship"
     cfg = compose_cfg([
-        *TINY, "experiment.train.total_frames=300", "experiment.train.frames_per_batch=50",
+        *TINY, *DEMOS, "experiment.train.total_frames=300", "experiment.train.frames_per_batch=50",
         "experiment.train.init_random_frames=100", "experiment.train.updates_per_batch=10",
         "experiment.train.checkpoint_every=100", "experiment.select.every=100", "experiment.select.episodes=2",
         "experiment.select.steps=10", "experiment.eval.episodes=3", "experiment.eval.steps=10",
         f"experiment.ship_to={ship}",
     ])
     result = run_experiment(cfg, tmp_path)
-    assert result["train"]["frames"] == 300
+    assert result["train"]["frames"] == 300 and result["train"]["demo_frames"] == 2 * 50
     assert result["train"]["updates"] == 40  # 10 per batch after the first 100 (random) frames: batches 3-6
     rows = (tmp_path / "heldout.csv").read_text().splitlines()
     assert rows[0].startswith("frames,wall_time_s,") and [r.split(",")[0] for r in rows[1:]] == ["100", "200", "300"]
     assert (tmp_path / "heldout.png").stat().st_size > 0
     assert result["train"]["selected"]["by"] == "held-out success_rate"
     saved = json.loads((tmp_path / "metrics.json").read_text())
-    assert saved["metrics"]["actor"]["episodes"] == saved["metrics"]["zero_action"]["episodes"] == 3
+    assert {m["episodes"] for m in saved["metrics"].values()} == {3}
+    assert set(saved["metrics"]) == {"actor", "zero_action", "scripted_pusher"}
     manifest = json.loads((ship / "manifest.json").read_text())
     assert manifest["frames"] == 300 and manifest["seed"] == 0 and manifest["wall_time_s"] > 0
     assert manifest["cpu"] == cpu_model()
@@ -73,7 +75,7 @@ def test_a_resumed_run_matches_the_uninterrupted_one(tmp_path, collection):
     the checkpoint."""
     def run(folder, frames, resume=False):
         cfg = compose_cfg([
-            *TINY, f"experiment.train.total_frames={frames}", "experiment.train.frames_per_batch=40",
+            *TINY, *DEMOS, f"experiment.train.total_frames={frames}", "experiment.train.frames_per_batch=40",
             "experiment.train.init_random_frames=40", "experiment.train.checkpoint_every=80",
             "experiment.train.updates_per_batch=8", "experiment.select.every=80", "experiment.select.episodes=2",
             "experiment.select.steps=5", "experiment.eval.episodes=2", "experiment.eval.steps=5",
