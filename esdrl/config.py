@@ -340,9 +340,9 @@ PLANTS = {
 EXPERIMENT_PLANT = {
     "scalar_tv": "scalar",
     "lebt_robustness": "lebt", "lebt_kv": "lebt", "lebt_train": "lebt", "lebt_eval": "lebt",
-    "fetch_train": "fetch", "fetch_moving_goal": "fetch",
+    "fetch_train": "fetch", "fetch_moving_goal": "fetch", "fetch_eval": "fetch",
 }
-"""The plant option each experiment runs on."""
+"""The plant option each experiment runs on (every name of ``esdrl.experiments.EXPERIMENTS``)."""
 
 _CHECK_MESSAGE = re.compile(r"^(\w+): (\w+)=(.*)$", re.S)
 

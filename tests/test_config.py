@@ -123,3 +123,10 @@ def test_lebt_robustness_ranges_name_the_key(override, message):
 def test_a_fetch_training_check_names_the_nested_key():
     with pytest.raises(ConfigError, match=r"^experiment\.training\.eval\.episodes=0 is invalid"):
         validate(load(["experiment=fetch_moving_goal", "experiment.training.eval.episodes=0"]))
+
+
+def test_every_experiment_names_its_plant():
+    from esdrl.config import EXPERIMENT_PLANT, PLANTS
+    from esdrl.experiments import EXPERIMENTS
+
+    assert set(EXPERIMENT_PLANT) == set(EXPERIMENTS) and set(EXPERIMENT_PLANT.values()) <= set(PLANTS.values())

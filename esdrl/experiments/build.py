@@ -8,10 +8,11 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
+from torchrl.data import Bounded
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import SUPERVISOR_KINDS, SupervisorConf
+from esdrl.config import SUPERVISOR_KINDS, ConfigError, SupervisorConf
 from esdrl.control import AlwaysES, AlwaysRL, BoundedES, HandoffOnce, HybridPolicy, Supervisor, Threshold
 from esdrl.control.es import ESConfig
 
@@ -90,6 +91,35 @@ def make_controller(name: str, controller_cfg: DictConfig, actor: TensorDictModu
         raise ValueError(f"controller {name!r} (supervisor kind {sup_cfg.kind!r}) needs a trained actor")
     es = make_es(controller_cfg, init_key=keys.ACTION_RL if uses_rl else as_key(controller_cfg.get("init_key")))
     return HybridPolicy(supervisor, es, actor if uses_rl else None)
+
+
+def check_controller(name: str, controller_cfg: DictConfig, env: EnvBase) -> None:
+    """Build controller ``name``'s supervisor and ES (their own checks), and check that a threshold supervisor can
+    switch both ways on ``env``: for a watched key with bounded values (the scalar plant's V ∈ [0, 1]) the
+    threshold and the return point (threshold ± hysteresis) must lie inside the bounds, else ES latches on (or
+    never engages)."""
+    sup_cfg = controller_cfg.supervisors[name]
+    supervisor = make_supervisor(sup_cfg)
+    make_es(controller_cfg)
+    if not isinstance(supervisor, Threshold):
+        return
+    below = sup_cfg.es_when == "below"
+    back = supervisor.threshold + (supervisor.hysteresis if below else -supervisor.hysteresis)
+    for key in supervisor.watch:
+        spec = env.full_observation_spec.get(key, None)
+        if not isinstance(spec, Bounded):
+            continue
+        dotted = key if isinstance(key, str) else ".".join(key)
+        low, high = float(spec.space.low.min()), float(spec.space.high.max())
+        if not low < supervisor.threshold < high:
+            raise ConfigError(f"controller.supervisors.{name}.threshold={supervisor.threshold!r} is invalid: "
+                              f"{dotted} lies in [{low:g}, {high:g}]; allowed: a threshold inside it")
+        if not (back < high if below else back > low):
+            raise ConfigError(
+                f"controller.supervisors.{name}.hysteresis={supervisor.hysteresis!r} is invalid: ES hands back to "
+                f"RL only once {dotted} {'>' if below else '<'} {back:g}, outside [{low:g}, {high:g}], so ES "
+                f"stays on for good; allowed: hysteresis < "
+                f"{(high - supervisor.threshold) if below else (supervisor.threshold - low):g}")
 
 
 def make_logger(logging_cfg: DictConfig, run_dir: Path, exp_name: str):

@@ -17,7 +17,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl import keys
-from esdrl.experiments.build import make_controller, make_logger, make_perturbations, make_plant, with_transforms
+from esdrl.config import config_errors
+from esdrl.experiments.build import (
+    check_controller, make_controller, make_logger, make_perturbations, make_plant, with_transforms,
+)
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 from esdrl.experiments.figures import plot_scalar_tv
 from esdrl.experiments.metrics import failed, mean_std, tracking_metrics, write_metrics
@@ -90,8 +93,26 @@ def evaluate(cfg: DictConfig, actors: list) -> tuple[dict, dict]:
     return traces, metrics
 
 
+def preflight(cfg: DictConfig) -> None:
+    """Build every object the study will use — the training and evaluation plants with their drifts at
+    ``train_f`` and every ``f_values``, each controller's supervisor and ES — on one env each, before any training,
+    so a bad value fails in seconds, named by its config key."""
+    exp = cfg.experiment
+    with config_errors(cfg.plant, "plant"):
+        plant = make_plant(cfg.plant, batch_size=1, seed=0)
+    with config_errors(cfg.perturbation, "perturbation"):
+        for f in (exp.train_f, *exp.f_values):
+            drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": float(f)}})
+    env = with_transforms(plant, *drift)
+    with config_errors(cfg.controller, "controller"):
+        for name in exp.controllers:
+            check_controller(name, cfg.controller, env)
+
+
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Train, evaluate, and write metrics.json and the figure into ``run_dir``."""
+    """Check every object (:func:`preflight`), train, evaluate, and write metrics.json and the figure into
+    ``run_dir``."""
+    preflight(cfg)
     needs_rl = any(cfg.controller.supervisors[c].kind != "always_es" for c in cfg.experiment.controllers)
     actors = train_actors(cfg, run_dir) if needs_rl else []
     traces, metrics = evaluate(cfg, actors)

@@ -3,11 +3,36 @@
 import json
 from pathlib import Path
 
+import pytest
 from hydra import compose, initialize_config_dir
 
 from esdrl.cli import run_experiment
+from esdrl.config import ConfigError, validate
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+def reject_nan(constant):
+    raise ValueError(f"metrics.json is not strict JSON: {constant}")
+
+
+def compose_cfg(overrides):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("controller.supervisors.esdrl.hysteresis=0.5",
+     r"controller.supervisors.esdrl.hysteresis=0.5 is invalid: ES hands back to RL only once diag.objective > 1.49"),
+    ("controller.supervisors.esdrl.threshold=1.5", r"controller.supervisors.esdrl.threshold=1.5 is invalid"),
+    ("plant.x0_high=20", r"plant.x_max=10.0 is invalid"),
+])
+def test_every_object_is_checked_before_any_training(tmp_path, override, message):
+    cfg = compose_cfg([override, "progress=false"])
+    validate(cfg)  # the config alone is fine: the plant and the supervisor's range are what fail
+    with pytest.raises(ConfigError, match=message):
+        run_experiment(cfg, tmp_path)
+    assert not (tmp_path / "train").exists()
 
 
 def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
@@ -25,8 +50,9 @@ def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose(config_name="config", overrides=overrides)
     result = run_experiment(cfg, tmp_path)
-    saved = json.loads((tmp_path / "metrics.json").read_text())
+    saved = json.loads((tmp_path / "metrics.json").read_text(), parse_constant=reject_nan)
     assert saved["metrics"] == json.loads(json.dumps(result["metrics"]))
+    assert all(stats["failed_fraction"] == 0.0 for per_f in saved["metrics"].values() for stats in per_f.values())
     assert set(saved["metrics"]) == {"drl", "es", "es_warm", "esdrl"}
     for per_f in saved["metrics"].values():
         assert set(per_f) == {"f=0.05", "f=5"}
