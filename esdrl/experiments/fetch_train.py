@@ -212,6 +212,7 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
             env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
             run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling, hooks=hooks,
             demonstrations=demonstrations(cfg.plant, train_exp, fixed),  # used by a fresh start only
+            run_config=cfg,
         )
     finally:
         if env is not env_fn:

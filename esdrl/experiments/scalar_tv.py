@@ -54,6 +54,7 @@ def train_actors(cfg: DictConfig, run_dir: Path) -> list:
             seed_dir,
             logger=logger,
             resume=bool(cfg.resume),
+            run_config=cfg,
         )
         log.info("seed %s trained: %s", seed, summary)
         spec = env.action_spec_unbatched

@@ -12,9 +12,10 @@ from typing import Any, Iterable, Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
-RESUME_MAY_CHANGE = ("total_frames", "progress", "logging", "threads", "resume")
+RESUME_MAY_CHANGE = ("total_frames", "progress", "logging", "threads", "resume", "eval", "ship_to", "ship_note")
 """Config keys that may differ on resume: a key is exempt when any part of its dotted name is one of these
-(``experiment.train.total_frames``, ``logging.backend``, ``experiment.train.progress``)."""
+(``experiment.train.total_frames``, ``logging.backend``, ``experiment.train.progress``; the final evaluation and
+the shipping of an actor happen after training, ``experiment.eval.*``, ``experiment.ship_to``)."""
 
 
 def config_snapshot(cfg: DictConfig | Mapping) -> dict:

@@ -31,6 +31,7 @@ def train_agent(
     relabelling: GoalRelabelling | None = None,
     hooks: tuple[TrainerHook, ...] = (),
     demonstrations=None,
+    run_config=None,
 ) -> tuple[DDPGAgent, dict]:
     """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
 
@@ -39,7 +40,8 @@ def train_agent(
 
     ``hooks``: :class:`~esdrl.training.trainer.TrainerHook` objects called after every batch (their state is
     checkpointed), e.g. a curriculum. ``demonstrations``: episodes (``[episodes, time]``) stored in the buffer before
-    the first batch of a fresh run.
+    the first batch of a fresh run. ``run_config``: the composed config, stored in every checkpoint; a resume under
+    other settings is refused (:mod:`esdrl.training.resume_guard`).
 
     ``env`` may be a picklable callable that builds the env (``train_cfg.collection="pipelined"`` needs one: the
     env is built again in the worker process; one built here sizes the agent, and is closed)."""
@@ -54,6 +56,6 @@ def train_agent(
     her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()
     store_keys = (*agent.stored_keys, keys.SEGMENT_END, *her_keys)
     trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys, hooks=hooks,
-                          demonstrations=demonstrations)
+                          demonstrations=demonstrations, run_config=run_config)
     summary = trainer.train(resume=resume)
     return agent, summary

@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 
 from esdrl import keys
 from esdrl.hparams import TrainConfig
-from esdrl.training import buffer_state, checkpoint
+from esdrl.training import buffer_state, checkpoint, resume_guard
 from esdrl.training.ddpg import DDPGAgent
 from esdrl.training.pipeline import PipelinedCollector, env_state, restore_env_state
 from esdrl.training.rng import rng_state, set_rng_state
@@ -102,6 +102,7 @@ class DDPGTrainer:
         store_keys: Sequence[NestedKey] | None = None,
         hooks: Sequence[TrainerHook] = (),
         demonstrations: TensorDictBase | None = None,
+        run_config=None,
     ):
         pipelined = config.collection == "pipelined"
         if pipelined == isinstance(env, EnvBase):
@@ -119,6 +120,7 @@ class DDPGTrainer:
             raise ValueError(f"DDPGTrainer: hooks={names} is invalid; allowed: hooks with distinct names")
         self.stop_requested = False
         self.demonstrations = demonstrations
+        self.run_config = None if run_config is None else resume_guard.config_snapshot(run_config)
         self.demo_frames = 0
         self.frames = 0
         self.dropped = 0
@@ -139,6 +141,7 @@ class DDPGTrainer:
             "wall_time": self.wall_time,
             "history": self.history,
             "hooks": {hook.name: hook.state_dict() for hook in self.hooks},
+            "config": self.run_config,
         }
 
     def save(self, collector: Collector | PipelinedCollector) -> Path:
@@ -180,11 +183,14 @@ class DDPGTrainer:
 
     # --- loop -----------------------------------------------------------------------------------------------
     def train(self, resume: bool = False) -> dict:
-        """Run until ``total_frames``; with ``resume`` continue from the last checkpoint if there is one."""
+        """Run until ``total_frames``; with ``resume`` continue from the last checkpoint, which must exist and (with
+        ``run_config``) have been written under the same settings but for :data:`resume_guard.RESUME_MAY_CHANGE`."""
         cfg = self.config
-        saved = checkpoint.load(self.checkpoint_path) if resume and self.checkpoint_path.exists() else None
+        saved = checkpoint.load(checkpoint.require_checkpoint(self.checkpoint_path)) if resume else None
         if saved:
             self._check_collection(saved)
+            if self.run_config is not None:
+                resume_guard.check_resume_config(saved.get("config"), self.run_config, self.checkpoint_path)
         done_frames = int(saved["frames"]) if saved else 0
         remaining = cfg.total_frames - done_frames
         if remaining <= 0:

@@ -209,3 +209,26 @@ def test_a_resumed_run_drops_the_curve_rows_logged_after_the_checkpoint(tmp_path
     run(80, resume=True)
     steps = [int(row.split(",")[0]) for row in curve.read_text().splitlines()]
     assert steps == [20, 40, 60, 80]
+
+
+def test_resume_without_a_checkpoint_names_the_path(tmp_path):
+    from esdrl.training.checkpoint import CheckpointError
+
+    with pytest.raises(CheckpointError, match=str(tmp_path / "checkpoints" / "last.pt")):
+        train(tmp_path, total=40, resume=True)
+
+
+def test_resume_under_other_settings_is_refused_naming_the_keys(tmp_path):
+    seed_everything(0)
+
+    def run(total, lr, resume):
+        env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)
+        cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=1,
+                          checkpoint_every=20, progress=False)
+        config = {"agent": {"actor_lr": lr}, "experiment": {"train": {"total_frames": total}}}
+        return train_agent(env, AGENT, BUFFER, cfg, tmp_path, resume=resume, run_config=config)
+
+    run(40, 1e-3, False)
+    run(60, 1e-3, True)  # total_frames may change
+    with pytest.raises(ValueError, match=r"agent.actor_lr: 0.001 -> 0.5"):
+        run(80, 0.5, True)
