@@ -12,7 +12,7 @@ defaults:
   - _self_
 name: fetch_moving_goal
 seed: 0
-episodes: 10         # one sim per episode, seeds env_seeds(seed, episodes)
+episodes: 30         # one sim per episode, seeds env_seeds(seed, episodes)
 steps: 400           # two periods of the goal
 controllers: [rl, es, esdrl]
 actor: checkpoints/fetch/actor.pt
