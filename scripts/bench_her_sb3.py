@@ -109,24 +109,10 @@ def run_sb3(args) -> list[dict]:
 
 
 def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib
+    from esdrl.training.monitor import plot_curve
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (by_frames, by_time) = plt.subplots(1, 2, figsize=(9, 3.2), sharey=True)
-    for row in dict.fromkeys(r["row"] for r in rows):
-        mine = [r for r in rows if r["row"] == row]
-        by_frames.plot([r["frames"] for r in mine], [r["success_rate"] for r in mine], marker=".", label=row)
-        by_time.plot([r["wall_time_s"] / 60 for r in mine], [r["success_rate"] for r in mine], marker=".", label=row)
-    by_frames.set(xlabel="env steps", ylabel="held-out success (50 episodes)")
-    by_time.set(xlabel="wall-clock time (min)")
-    for ax in (by_frames, by_time):
-        ax.grid(alpha=0.3)
-    by_frames.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    series = {row: [r for r in rows if r["row"] == row] for row in dict.fromkeys(r["row"] for r in rows)}
+    plot_curve(series, "success_rate", path, ylabel=f"held-out success ({SELECT_EPISODES} episodes)")
 
 
 def main() -> None:

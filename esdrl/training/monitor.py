@@ -71,7 +71,7 @@ class HeldOutEvaluation:
         writer.writeheader()
         writer.writerows(self.rows)
         checkpoint.write_text_atomic(self.out_dir / "heldout.csv", text.getvalue())
-        plot_curve(self.rows, self.score, self.out_dir / "heldout.png")
+        plot_curve({"esdrl": self.rows}, self.score, self.out_dir / "heldout.png")
 
     def state_dict(self) -> dict:
         return {"rows": [dict(r) for r in self.rows], "best": self.best}
@@ -80,18 +80,20 @@ class HeldOutEvaluation:
         self.rows, self.best = [dict(r) for r in state["rows"]], float(state["best"])
 
 
-def plot_curve(rows: list[dict], score: str, path: Path, label: str = "esdrl") -> Path:
-    """``score`` against frames (left) and wall-clock minutes (right)."""
+def plot_curve(series: dict[str, list[dict]], score: str, path: Path, ylabel: str | None = None) -> Path:
+    """``score`` against frames (left) and wall-clock minutes (right), one line per ``series`` label (rows with
+    ``frames``, ``wall_time_s`` and ``score``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (by_frames, by_time) = plt.subplots(1, 2, figsize=(9, 3.2), sharey=True)
-    values = [r[score] for r in rows]
-    by_frames.plot([r["frames"] for r in rows], values, marker=".", label=label)
-    by_time.plot([r["wall_time_s"] / 60 for r in rows], values, marker=".", label=label)
-    by_frames.set(xlabel="env steps", ylabel=f"held-out {score}")
+    for label, rows in series.items():
+        values = [r[score] for r in rows]
+        by_frames.plot([r["frames"] for r in rows], values, marker=".", label=label)
+        by_time.plot([r["wall_time_s"] / 60 for r in rows], values, marker=".", label=label)
+    by_frames.set(xlabel="env steps", ylabel=ylabel or f"held-out {score}")
     by_time.set(xlabel="wall-clock time (min)")
     for ax in (by_frames, by_time):
         ax.grid(alpha=0.3)
