@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Iterator, List, Optional
 
 from hydra.core.config_store import ConfigStore
+from hydra.errors import InstantiationException
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from esdrl.errors import UserError
@@ -386,6 +387,10 @@ def config_errors(node: DictConfig, path: str) -> Iterator[None]:
         raise
     except ValueError as err:
         raise _named(err, node, path) from err
+    except InstantiationException as err:  # hydra.utils.instantiate wraps the object's own error
+        if isinstance(err.__cause__, ValueError) and not isinstance(err.__cause__, ConfigError):
+            raise _named(err.__cause__, node, path) from err
+        raise
 
 
 def unknown_keys(node: DictConfig, path: str = "") -> list[str]:
