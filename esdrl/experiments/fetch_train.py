@@ -21,7 +21,6 @@ step, FetchPush's ``is_success``), success at any step, final d1 and d2 — writ
 from __future__ import annotations
 
 import functools
-import json
 import logging
 from pathlib import Path
 
@@ -36,6 +35,7 @@ from esdrl import keys
 from esdrl.control.scripted import ScriptedPusher
 from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
+from esdrl.experiments.metrics import write_metrics
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, OBS_DIM, SUCCESS_KEY
 from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, TrainingRewardSpec
@@ -252,7 +252,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     agent, summary, fixed = train(cfg, exp, run_dir)
     metrics = evaluate_with_floor(cfg.plant, deployed_policy(agent, fixed), exp.eval, progress=cfg.progress)
     result = {"experiment": "fetch_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
-    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2, allow_nan=False))
+    result = write_metrics(run_dir / "metrics.json", result)
     log.info("fetch_train: %s", result)
     if exp.ship_to:
         out = Path(exp.ship_to)
