@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import time
 from collections.abc import Sequence
 
 import torch
@@ -40,6 +42,9 @@ class GroupedActor(TensorDictModuleBase):
         return tensordict
 
 
+log = logging.getLogger(__name__)
+
+
 @torch.no_grad()
 def run_closed_loop(
     env: EnvBase,
@@ -61,11 +66,13 @@ def run_closed_loop(
         td = env.reset()
         for key in from_reset:
             traces[key].append(td.get(key).clone())
-        for _ in trange(steps, disable=not progress, desc=desc, leave=False):
+        start = time.perf_counter()
+        for _ in trange(steps, disable=not progress, desc=desc):
             td = env.step(policy(td))
             nxt = td.get("next")
             for key in record:
                 value = nxt.get(key, None)
                 traces[key].append((value if value is not None else td.get(key)).clone())
             td = step_mdp(td, keep_other=True)
+        log.info("%s: %d steps of %d envs done in %.1f s", desc, steps, td.numel(), time.perf_counter() - start)
     return {k: torch.stack(v, dim=len(env.batch_size)) for k, v in traces.items()}

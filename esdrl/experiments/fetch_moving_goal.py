@@ -106,7 +106,7 @@ def rollout(cfg: DictConfig, name: str, actor) -> dict:
         primers = (*make_measurement(cfg.controller), policy.make_primer())
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
     recorded = RECORD if name != FLOOR else tuple(k for k in RECORD if k != keys.BETA)
-    trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=cfg.progress, desc=name,
+    trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=cfg.progress, desc=f"fetch_moving_goal {name}",
                             from_reset=(GRIP_KEY, BLOCK_KEY))  # paths and start markers from the reset position
     env.close()
     return trace

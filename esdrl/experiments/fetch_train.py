@@ -213,6 +213,7 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
             run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling, hooks=hooks,
             demonstrations=demonstrations(cfg.plant, train_exp, fixed),  # used by a fresh start only
             run_config=cfg,
+            label="DDPG fetch_train",
         )
     finally:
         if env is not env_fn:

@@ -121,7 +121,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         else:
             policy = make_controller(name, cfg.controller, actor=actor if name in uses_rl else None)
             env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
-        traces[name] = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=name)
+        traces[name] = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
         per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward, windows)
         metrics[name] = {m: {**mean_std(v), **ci_summary(v)} for m, v in per_env.items()}  # + ci95
         metrics[name]["failed_fraction"] = float(failed(traces[name][keys.STATUS][..., 0]).double().mean())

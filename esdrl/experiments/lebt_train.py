@@ -151,7 +151,8 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path):
     logger = make_logger(cfg.logging, run_dir, "lebt_train")
     try:
         agent, summary = train_agent(env, agent_cfg, buffer_cfg, train_cfg, run_dir, logger=logger,
-                                     resume=bool(cfg.resume), hooks=(curriculum,), run_config=cfg)
+                                     resume=bool(cfg.resume), hooks=(curriculum,), run_config=cfg,
+                                     label="DDPG lebt_train")
     finally:
         env.close()
     summary["curriculum"] = curriculum.summary()

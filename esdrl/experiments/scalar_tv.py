@@ -55,6 +55,7 @@ def train_actors(cfg: DictConfig, run_dir: Path) -> list:
             logger=logger,
             resume=bool(cfg.resume),
             run_config=cfg,
+            label=f"DDPG scalar_tv seed {seed}",
         )
         log.info("seed %s trained: %s", seed, summary)
         spec = env.action_spec_unbatched
@@ -79,7 +80,7 @@ def evaluate(cfg: DictConfig, actors: list) -> tuple[dict, dict]:
         policy = make_controller(name, cfg.controller, actor)
         drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": f_per_env}})
         env = with_transforms(plant, *drift, policy.make_primer())
-        rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=name)
+        rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=f"scalar_tv {name}")
         traces[name] = {k: v.reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()}
         per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(len(f_per_env), steps), cfg.plant.dt, exp.v_threshold)
         why = {"time_to_v_above": f"no seed reached V > {exp.v_threshold:g} within horizon_s={exp.horizon_s:g}"}

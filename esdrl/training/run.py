@@ -32,6 +32,7 @@ def train_agent(
     hooks: tuple[TrainerHook, ...] = (),
     demonstrations=None,
     run_config=None,
+    label: str = "DDPG",
 ) -> tuple[DDPGAgent, dict]:
     """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
 
@@ -56,6 +57,6 @@ def train_agent(
     her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()
     store_keys = (*agent.stored_keys, keys.SEGMENT_END, *her_keys)
     trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys, hooks=hooks,
-                          demonstrations=demonstrations, run_config=run_config)
+                          demonstrations=demonstrations, run_config=run_config, label=label)
     summary = trainer.train(resume=resume)
     return agent, summary

@@ -103,6 +103,7 @@ class DDPGTrainer:
         hooks: Sequence[TrainerHook] = (),
         demonstrations: TensorDictBase | None = None,
         run_config=None,
+        label: str = "DDPG",
     ):
         pipelined = config.collection == "pipelined"
         if pipelined == isinstance(env, EnvBase):
@@ -120,6 +121,7 @@ class DDPGTrainer:
             raise ValueError(f"DDPGTrainer: hooks={names} is invalid; allowed: hooks with distinct names")
         self.stop_requested = False
         self.demonstrations = demonstrations
+        self.label = label
         self.run_config = None if run_config is None else resume_guard.config_snapshot(run_config)
         self.demo_frames = 0
         self.frames = 0
@@ -145,7 +147,9 @@ class DDPGTrainer:
         }
 
     def save(self, collector: Collector | PipelinedCollector) -> Path:
-        return checkpoint.save_atomic(self._state(collector), self.checkpoint_path)
+        path = checkpoint.save_atomic(self._state(collector), self.checkpoint_path)
+        log.info("%s: checkpoint at %d frames written to %s", self.label, self.frames, path)
+        return path
 
     def _restore(self, state: dict, collector: Collector | PipelinedCollector) -> None:
         self.agent.load_state_dict(state["agent"])
@@ -200,7 +204,7 @@ class DDPGTrainer:
             return self.summary()
         collector = self._collector(remaining, max(0, cfg.init_random_frames - done_frames))
         updates = cfg.updates_per_batch if cfg.updates_per_batch is not None else cfg.frames_per_batch
-        bar = tqdm(total=cfg.total_frames, initial=done_frames, disable=not cfg.progress, desc="DDPG", unit="step")
+        bar = tqdm(total=cfg.total_frames, initial=done_frames, disable=not cfg.progress, desc=self.label, unit="step")
         try:
             if saved:
                 self._restore(saved, collector)

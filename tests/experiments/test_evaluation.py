@@ -34,3 +34,13 @@ def test_grouped_actor_applies_actor_k_to_group_k():
                            group=torch.tensor([1, 0, 1]))
     out = grouped(TensorDict({keys.OBSERVATION: torch.zeros(3, 1)}, [3]))
     assert out[keys.ACTION_RL][:, 0].tolist() == [2.0, 1.0, 2.0]
+
+
+def test_a_finished_rollout_is_logged_with_its_label(caplog):
+    import logging
+
+    env = ScalarTVEnv(batch_size=3, seed=0)
+    policy = lambda td: td.set("action", torch.zeros(3, 1))
+    with caplog.at_level(logging.INFO, logger="esdrl.experiments.evaluation"):
+        run_closed_loop(env, policy, 5, ("observation",), progress=False, desc="study es seed 0")
+    assert any(r.getMessage().startswith("study es seed 0: 5 steps of 3 envs done in") for r in caplog.records)

@@ -232,3 +232,17 @@ def test_resume_under_other_settings_is_refused_naming_the_keys(tmp_path):
     run(60, 1e-3, True)  # total_frames may change
     with pytest.raises(ValueError, match=r"agent.actor_lr: 0.001 -> 0.5"):
         run(80, 0.5, True)
+
+
+def test_every_checkpoint_write_is_logged_with_the_run_label(tmp_path, caplog):
+    import logging
+
+    seed_everything(0)
+    env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)
+    cfg = TrainConfig(total_frames=40, frames_per_batch=20, init_random_frames=20, updates_per_batch=1,
+                      checkpoint_every=20, progress=False)
+    with caplog.at_level(logging.INFO, logger="esdrl.training.trainer"):
+        train_agent(env, AGENT, BUFFER, cfg, tmp_path, label="DDPG seed 7")
+    lines = [r.getMessage() for r in caplog.records if "checkpoint at" in r.getMessage()]
+    assert lines == [f"DDPG seed 7: checkpoint at {n} frames written to {tmp_path / 'checkpoints' / 'last.pt'}"
+                     for n in (20, 40)]
