@@ -10,7 +10,7 @@ defaults:
   - experiment: scalar_tv
   - _self_
 
-threads: 1       # torch intra-op threads: 1 is fastest for small networks on 2 shared cores
+threads: 1       # torch intra-op and numba threads of this job: 1 is fastest for small networks on 2 shared cores
 resume: false    # continue training from the run folder's last checkpoint (an error if it has none)
 progress: true   # progress bars
 
