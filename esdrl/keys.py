@@ -1,4 +1,4 @@
-"""Tensordict keys shared by plants, transforms and controllers (DESIGN.md, "Keys").
+"""Tensordict keys shared by plants, transforms and controllers (ARCHITECTURE.md, "One control step").
 
 A plant writes its observation, its objective and diagnostics; transforms write exogenous inputs under
 ``("plant", ...)``; controllers read and write only these keys.

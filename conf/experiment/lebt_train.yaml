@@ -27,7 +27,7 @@ curriculum:
 train:
   total_frames: 240000
   frames_per_batch: 64      # 4 steps of the 16 envs
-  init_random_frames: 0     # no random warm-up: uniform +-1 T/m actions fail 80 % of solves (NOTES)
+  init_random_frames: 0     # no random warm-up: uniform +-1 T/m actions fail 80 % of solves (measured)
   updates_per_batch: 16     # 0.25 updates per env step
   checkpoint_every: 20000
   collection: sync          # the curriculum changes the env between batches

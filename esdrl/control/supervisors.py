@@ -1,6 +1,6 @@
 """Safety supervisors: TensorDictModules that write the switch β ∈ {0, 1} (1 = RL, 0 = ES).
 
-The paper's four controllers are one hybrid chain with four supervisors (DESIGN.md):
+The paper's four controllers are one hybrid chain with four supervisors (ARCHITECTURE.md):
 
 ==========================  =====================================================================
 controller                  supervisor

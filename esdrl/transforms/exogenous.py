@@ -1,6 +1,6 @@
 """Base transform for exogenous plant inputs that follow a schedule in time.
 
-Time variation is a transform (DESIGN.md): the nominal plant reads an exogenous input key (for instance
+Time variation is a transform (ARCHITECTURE.md): the nominal plant reads an exogenous input key (for instance
 ``("plant", "b")``) and keeps it constant; a subclass of :class:`ExogenousSchedule` overwrites that key before
 every step from the plant's step counter, so any plant becomes time-varying from config.
 """

@@ -10,7 +10,7 @@ The physics core (``integrate_envelopes``) takes generic arrays: a uniform grid 
 Edges. kappa is piecewise constant with jumps at element edges that do not lie on the grid. Every RK4 step that
 contains an edge is split at the edge(s) into sub-steps of constant kappa, so RK4 keeps 4th order (~1e-8 relative
 error at N = 4000 on the nominal LEBT, below the float32 trajectory's 6e-8 rounding; sampling kappa at the stage
-points would be first order, see NOTES).
+points would be first order: 15–67 % max relative envelope error at N = 4000).
 
 Speed. Envs are integrated in chunks of ``CHUNK``; within a chunk the per-step loop runs over contiguous env
 slots and LLVM vectorises it across envs (AVX-512 here); chunks run on numba threads. fastmath stays off, so
@@ -32,8 +32,8 @@ Under-resolution criterion. Near a waist the emittance term dominates and the en
 ``X^2 / eps`` (in a drift ``X^2 = X_w^2 + (eps/X_w)^2 (z - z_w)^2``). A grid point with ``X^2 <= c eps h``
 (h = grid step, c = ``waist_resolution``) is flagged: the waist spans fewer than c steps. RK4's max relative
 envelope error grows as ~c^-4 (scripts/kv_accuracy.py: ~1e-4 at c = 4, ~2e-5 at c = 6, ~3e-6 at c = 9; unstable
-below c ~ 1). The default c = 6 puts the thresholds at X = 0.42 mm, Y = 0.46 mm on the LEBT grid (NOTES: "below
-~0.45 mm under-resolved"); they scale as sqrt(h). c = 0 disables the check.
+below c ~ 1). The default c = 6 puts the thresholds at X = 0.42 mm, Y = 0.46 mm on the LEBT grid (RK4 at this step
+is under-resolved below X ~ 0.45 mm and unstable below ~0.15 mm); they scale as sqrt(h). c = 0 disables the check.
 """
 from __future__ import annotations
 
