@@ -211,7 +211,8 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
         agent, summary = train_agent(
             env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
             run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling, hooks=hooks,
-            demonstrations=demonstrations(cfg.plant, train_exp, fixed),  # used by a fresh start only
+            # a resume finds them in the checkpoint's buffer (resume=true needs a checkpoint): not generated again
+            demonstrations=None if cfg.resume else demonstrations(cfg.plant, train_exp, fixed),
             run_config=cfg,
             label="DDPG fetch_train",
         )
