@@ -42,6 +42,7 @@ from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, TrainingRewardSpec
 from esdrl.provenance import write_manifest
 from esdrl.training import checkpoint
 from esdrl.training.ddpg import DDPGAgent
+from esdrl.training.exploration import UniformActionMixing
 from esdrl.training.monitor import HeldOutEvaluation
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import ObsNorm, load_actor as load_policy, policy_actor, save_actor
@@ -107,13 +108,12 @@ def demonstrations(plant_cfg: DictConfig, train_exp: DictConfig, fixed: ObsNorm 
     plant = make_fetch_plant(plant_cfg, demos.episodes, demos.seed, max_steps=train_exp.episode_steps, num_workers=1)
     env = with_training_transforms(plant, train_exp, fixed)
     pusher, generator = ScriptedPusher(), torch.Generator().manual_seed(int(demos.seed))
+    mixing = UniformActionMixing(action_spec(), demos.random_eps, generator=generator)
 
     def noisy_pusher(td):
         action = pusher(td).get(keys.ACTION)
-        action = action + demos.noise_sigma * torch.randn(action.shape, generator=generator)
-        pick = torch.rand(*action.shape[:-1], 1, generator=generator) < demos.random_eps
-        uniform = torch.rand(action.shape, generator=generator) * 2 - 1
-        return td.set(keys.ACTION, torch.where(pick, uniform, action).clamp(-1.0, 1.0))
+        td.set(keys.ACTION, action + demos.noise_sigma * torch.randn(action.shape, generator=generator))
+        return td.set(keys.ACTION, mixing(td).get(keys.ACTION).clamp(-1.0, 1.0))
 
     data = env.rollout(int(train_exp.episode_steps), noisy_pusher, break_when_any_done=False)
     env.close()

@@ -13,21 +13,22 @@ from esdrl import keys
 
 
 class UniformActionMixing(TensorDictModuleBase):
-    """Replaces ``"action"`` by a uniform draw from ``spec``'s box in each env with probability ``eps`` (one draw
-    of the global torch generator per env and step, so the checkpointed RNG state makes it reproducible)."""
+    """Replaces ``"action"`` by a uniform draw from ``spec``'s box in each env with probability ``eps`` (draws from
+    ``generator``, by default the global torch generator, whose state the trainer checkpoints)."""
 
-    def __init__(self, spec: Bounded, eps: float):
+    def __init__(self, spec: Bounded, eps: float, generator: torch.Generator | None = None):
         super().__init__()
         if not 0.0 <= eps <= 1.0:
             raise ValueError(f"UniformActionMixing: eps={eps!r} is invalid; allowed: a number in [0, 1]")
         self.in_keys, self.out_keys = [keys.ACTION], [keys.ACTION]
-        self.eps = float(eps)
+        self.eps, self.generator = float(eps), generator
         self.register_buffer("low", spec.space.low.reshape(-1).clone())
         self.register_buffer("high", spec.space.high.reshape(-1).clone())
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(keys.ACTION)
         batch = action.shape[:-1]
-        pick = torch.rand(*batch, 1, device=action.device) < self.eps
-        uniform = self.low + (self.high - self.low) * torch.rand(action.shape, device=action.device)
+        pick = torch.rand(*batch, 1, device=action.device, generator=self.generator) < self.eps
+        uniform = self.low + (self.high - self.low) * torch.rand(action.shape, device=action.device,
+                                                                 generator=self.generator)
         return tensordict.set(keys.ACTION, torch.where(pick, uniform.to(action.dtype), action))
