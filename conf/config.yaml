@@ -7,7 +7,7 @@ defaults:
   - agent: ddpg_scalar
   - buffer: tensor
   - logging: csv
-  - experiment: scalar_tv
+  - experiment: paper   # the whole paper; experiment=<study> runs one study
   - _self_
 
 threads: 1       # torch intra-op and numba threads of this job: 1 is fastest for small networks on 2 shared cores

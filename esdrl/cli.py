@@ -2,9 +2,10 @@
 
 Examples::
 
-    esdrl                                    # Fig. 1 at the default budget
-    esdrl experiment.seeds=[0,1,2,3,4]       # more seeds
-    esdrl -m 'experiment.f_values=[0.05],[5.0]' 'experiment.seeds=[0],[1],[2]'   # 6 jobs
+    esdrl                                    # the whole paper: every study, then report.md
+    esdrl experiment=scalar_tv               # Fig. 1 alone
+    esdrl experiment=scalar_tv experiment.seeds=[0,1]        # fewer seeds
+    esdrl -m experiment=scalar_tv 'experiment.f_values=[0.05],[5.0]' 'experiment.seeds=[0],[1],[2]'   # 6 jobs
     esdrl -m hydra/launcher=esdrl_slurm ...  # the same sweep on a Slurm cluster (conf/hydra/launcher/)
     esdrl logging=wandb                      # wandb, offline
 
@@ -30,7 +31,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from esdrl.config import register_configs, validate
+from esdrl.config import CONF_DIR, register_configs, validate
 from esdrl.errors import UserError
 from esdrl.experiments import runner
 from esdrl.job import prepare_process
@@ -60,10 +61,6 @@ def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
     return run(cfg, run_dir)
 
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-"""The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
-would otherwise make Hydra look for a Python package ``conf``."""
-
 PARALLEL_LAUNCHER = "hydra/launcher=esdrl_joblib"
 
 
@@ -91,6 +88,8 @@ def hydra_main(cfg: DictConfig) -> None:
     print(f"esdrl: {cfg.experiment.name} done; results in {run_dir}")
     if "metrics" in result:
         print(OmegaConf.to_yaml(OmegaConf.create(result["metrics"])))
+    if "report" in result:  # the main job: the report's path is the last line
+        print(result["report"])
 
 
 def main() -> None:

@@ -12,6 +12,7 @@ import dataclasses
 import math
 import re
 from contextlib import contextmanager
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterator, List, Optional
 
@@ -21,6 +22,10 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from esdrl.errors import UserError
 from esdrl.hparams import DDPGConfig, ESConfig, ReplayConfig, TrainConfig
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+"""The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
+would otherwise make Hydra look for a Python package ``conf``."""
 
 
 @dataclass
@@ -89,15 +94,19 @@ class LoggingConf:
 
 @dataclass
 class ScalarTVExperimentConf:
-    """Fig. 1: train DDPG on the stationary plant, evaluate controllers at a low and a high f."""
+    """Fig. 1: DDPG actors trained on the stationary plant (shipped, or trained now), controllers evaluated at a low
+    and a high f."""
 
     name: str = "scalar_tv"
-    seeds: List[int] = field(default_factory=lambda: [0, 1, 2])
+    seeds: List[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     f_values: List[float] = field(default_factory=lambda: [0.05, 5.0])
     train_f: float = 0.0
     horizon_s: float = 20.0
     controllers: List[str] = field(default_factory=lambda: ["drl", "es", "esdrl"])
     v_threshold: float = 0.9
+    actors: str = "checkpoints/scalar"  # the shipped DDPG actors, one seed<n>.pt per seed (relative: the checkout)
+    retrain: bool = False  # train one actor per seed now (with ``train``) instead of loading ``actors``
+    ship_to: Optional[str] = None  # with retrain: save the trained actors and a manifest into this folder
     train: TrainConfig = field(default_factory=TrainConfig)
     train_envs: int = 4
 
@@ -267,6 +276,8 @@ class LEBTRobustnessExperimentConf:
                  list(self.plateau), f"[first, last) steps with 0 ≤ first < last ≤ steps = {self.steps}")
         _require(len(self.controllers) >= 1 or self.hold_baseline, where, "controllers", list(self.controllers),
                  "one or more names (or hold_baseline=true)")
+        _require(all(len(w) == 2 and 0 <= w[0] < w[1] <= self.steps for w in self.windows), where, "windows",
+                 [list(w) for w in self.windows], f"[first, last) step ranges with 0 ≤ first < last ≤ steps = {self.steps}")
 
 
 @dataclass
@@ -275,6 +286,27 @@ class LEBTKVExperimentConf:
 
     name: str = "lebt_kv"
     scale: float = 1.0
+
+
+@dataclass
+class PaperExperimentConf:
+    """The main job: the studies of ``studies`` in order, then report.md (esdrl.experiments.paper)."""
+
+    name: str = "paper"
+    studies: List[str] = field(default_factory=lambda: ["scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal"])
+    # study → Hydra overrides of that study (``experiment.overrides.scalar_tv=[experiment.seeds=[0,1]]``)
+    overrides: Dict[str, List[str]] = field(default_factory=lambda: {
+        "scalar_tv": [], "lebt_kv": [], "lebt_robustness": [], "fetch_moving_goal": []})
+
+    def __post_init__(self):
+        where = "PaperExperimentConf"
+        allowed = sorted(EXPERIMENT_PLANT)
+        _require(len(self.studies) >= 1 and len(set(self.studies)) == len(self.studies)
+                 and all(s in EXPERIMENT_PLANT for s in self.studies), where, "studies", list(self.studies),
+                 f"one or more distinct names of {allowed}")
+        idle = sorted(name for name, given in self.overrides.items() if given and name not in self.studies)
+        _require(not idle, where, "overrides", {k: list(v) for k, v in self.overrides.items() if v},
+                 f"override lists for studies of experiment.studies={list(self.studies)} (not for {idle})")
 
 
 LOGGING_BACKENDS = ("csv", "wandb", "none")
@@ -311,6 +343,7 @@ def register_configs() -> None:
     cs.store(group="plant", name="lebt_schema", node=LEBTPlantConf)
     cs.store(group="experiment", name="lebt_robustness_schema", node=LEBTRobustnessExperimentConf)
     cs.store(group="experiment", name="lebt_kv_schema", node=LEBTKVExperimentConf)
+    cs.store(group="experiment", name="paper_schema", node=PaperExperimentConf)
     cs.store(group="plant", name="fetch_schema", node=FetchPlantConf)
     cs.store(group="experiment", name="fetch_train_schema", node=FetchTrainExperimentConf)
     cs.store(group="experiment", name="fetch_moving_goal_schema", node=FetchMovingGoalExperimentConf)

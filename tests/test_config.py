@@ -14,8 +14,10 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def load(overrides=()):
+    """The composed config; Fig. 1's study unless ``overrides`` name an experiment (the default is the main job)."""
+    study = [] if any(o.startswith("experiment=") for o in overrides) else ["experiment=scalar_tv"]
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(config_name="config", overrides=list(overrides))
+        return compose(config_name="config", overrides=[*study, *overrides])
 
 
 def options(group):

@@ -2,7 +2,7 @@
 
 from esdrl.control.es import BoundedES, ESConfig, NonFiniteCostError, NonFiniteStateError, dither_ratios
 from esdrl.control.hybrid import HybridPolicy, Mixer
-from esdrl.control.supervisors import AlwaysES, AlwaysRL, HandoffOnce, Supervisor, Threshold
+from esdrl.control.supervisors import AlwaysES, AlwaysRL, HandoffOnce, Supervisor, SupervisorBank, Threshold
 
 __all__ = [
     "AlwaysES",
@@ -15,6 +15,7 @@ __all__ = [
     "NonFiniteCostError",
     "NonFiniteStateError",
     "Supervisor",
+    "SupervisorBank",
     "Threshold",
     "dither_ratios",
 ]

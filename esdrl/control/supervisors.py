@@ -134,3 +134,30 @@ class Threshold(Supervisor):
             rl = rl & ~stay_es
             tensordict.set(keys.SUPERVISOR_ES_MODE, ~rl)
         return rl
+
+
+class SupervisorBank(Supervisor):
+    """Supervisor k decides β for the envs whose group index is k: several controllers of the hybrid chain, which
+    differ only in their supervisor, in one batched env (one env step for all of them).
+
+    Each supervisor decides on the whole batch (they are cheap) and each env keeps its own supervisor's decision.
+    Their state keys must differ (two supervisors writing one key would mix their state), and so the bank holds at
+    most one supervisor of each stateful kind."""
+
+    def __init__(self, supervisors: Sequence[Supervisor], group: torch.Tensor):
+        state = [k for s in supervisors for k in s.primer_specs()]
+        shared = sorted({str(k) for k in state if state.count(k) > 1})
+        if shared:
+            raise ValueError(f"SupervisorBank: supervisors share the state keys {shared}; allowed: supervisors "
+                             "whose state keys differ (run the others in their own env)")
+        inputs = [k for s in supervisors for k in s.in_keys if k not in state]
+        super().__init__(in_keys=list(dict.fromkeys(inputs)), state_keys=state)
+        self.supervisors = torch.nn.ModuleList(supervisors)
+        self.register_buffer("group", group.long().reshape(-1, 1))
+
+    def primer_specs(self) -> dict:
+        return {k: v for s in self.supervisors for k, v in s.primer_specs().items()}
+
+    def decide(self, tensordict):
+        decisions = torch.stack([s.decide(tensordict) for s in self.supervisors])  # (k, *batch, 1)
+        return decisions.gather(0, self.group.expand_as(decisions[:1]))[0]

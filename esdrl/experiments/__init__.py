@@ -1,5 +1,6 @@
 """The paper's studies, one module each; ``EXPERIMENTS`` maps ``experiment.name`` to the module whose
-``run(cfg, run_dir)`` runs it.
+``run(cfg, run_dir)`` runs it, and whose ``preflight(cfg)`` (if it has one) builds and checks every object the
+study will use, in seconds, before any work (the main job checks every study before it starts the first).
 
 A module is imported only when its study runs (:func:`runner`): each pulls in torch, TorchRL and its plant, and a
 sweep job, ``esdrl --help`` or ``--cfg job`` should not pay for the studies it does not run.
@@ -19,6 +20,7 @@ EXPERIMENTS = {
     "lebt_kv": "esdrl.experiments.lebt_kv",
     "lebt_train": "esdrl.experiments.lebt_train",
     "lebt_eval": "esdrl.experiments.lebt_eval",
+    "paper": "esdrl.experiments.paper",
 }
 
 
@@ -27,3 +29,10 @@ def runner(name: str) -> Callable:
     if name not in EXPERIMENTS:
         raise ValueError(f"experiment.name={name!r} is invalid; allowed: {sorted(EXPERIMENTS)}")
     return importlib.import_module(EXPERIMENTS[name]).run
+
+
+def preflight(name: str) -> Callable:
+    """The ``preflight(cfg)`` of experiment ``name`` (one that checks nothing if the study has none)."""
+    if name not in EXPERIMENTS:
+        raise ValueError(f"experiment.name={name!r} is invalid; allowed: {sorted(EXPERIMENTS)}")
+    return getattr(importlib.import_module(EXPERIMENTS[name]), "preflight", lambda cfg: None)

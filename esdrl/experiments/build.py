@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable, Sequence
 
 import torch
 from hydra.utils import instantiate
@@ -12,8 +13,10 @@ from torchrl.data import Bounded
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import SUPERVISOR_KINDS, ConfigError, SupervisorConf
-from esdrl.control import AlwaysES, AlwaysRL, BoundedES, HandoffOnce, HybridPolicy, Supervisor, Threshold
+from esdrl.config import SUPERVISOR_KINDS, ConfigError, SupervisorConf, config_errors
+from esdrl.control import (
+    AlwaysES, AlwaysRL, BoundedES, HandoffOnce, HybridPolicy, Supervisor, SupervisorBank, Threshold,
+)
 from esdrl.control.es import ESConfig
 
 
@@ -93,6 +96,30 @@ def make_controller(name: str, controller_cfg: DictConfig, actor: TensorDictModu
     return HybridPolicy(supervisor, es, actor if uses_rl else None)
 
 
+def check_bankable(controller_cfg: DictConfig) -> None:
+    """Controllers can share one ES (:func:`make_controller_bank`) only in the feedback form at constant amplitude."""
+    es_cfg = controller_cfg.es
+    if es_cfg.form != "feedback" or es_cfg.get("amplitude", "constant") != "constant":
+        raise ConfigError(f"controller.es.form={es_cfg.form!r} (amplitude {es_cfg.get('amplitude')!r}) is invalid "
+                          "for controllers batched in one env; allowed: form=feedback with amplitude=constant")
+
+
+def make_controller_bank(names: Sequence[str], controller_cfg: DictConfig, actor: TensorDictModuleBase | None,
+                         group: torch.Tensor) -> HybridPolicy:
+    """Controllers ``names`` in one hybrid chain: env i runs the supervisor of ``names[group[i]]``
+    (:class:`~esdrl.control.SupervisorBank`), so they all step in one batched env.
+
+    They share one ES, which is exact only where ES's output does not depend on its warm start: the feedback form
+    with a constant amplitude (the 1-D plant's ES)."""
+    check_bankable(controller_cfg)
+    supervisors = [make_supervisor(controller_cfg.supervisors[name]) for name in names]
+    rl = any(not isinstance(s, AlwaysES) for s in supervisors)
+    if rl and actor is None:
+        raise ValueError(f"controllers {list(names)} need a trained actor")
+    es = make_es(controller_cfg, init_key=keys.ACTION_RL if rl else as_key(controller_cfg.get("init_key")))
+    return HybridPolicy(SupervisorBank(supervisors, group), es, actor if rl else None)
+
+
 def check_controller(name: str, controller_cfg: DictConfig, env: EnvBase) -> None:
     """Build controller ``name``'s supervisor and ES (their own checks), and check that a threshold supervisor can
     switch both ways on ``env``: for a watched key with bounded values (the scalar plant's V ∈ [0, 1]) the
@@ -120,6 +147,36 @@ def check_controller(name: str, controller_cfg: DictConfig, env: EnvBase) -> Non
                 f"RL only once {dotted} {'>' if below else '<'} {back:g}, outside [{low:g}, {high:g}], so ES "
                 f"stays on for good; allowed: hysteresis < "
                 f"{(high - supervisor.threshold) if below else (supervisor.threshold - low):g}")
+
+
+def uses_rl(controller_cfg: DictConfig, names: Sequence[str]) -> bool:
+    """Whether any controller of ``names`` ever runs the DDPG actor (its supervisor is not ``always_es``)."""
+    return any(controller_cfg.supervisors[name].kind != "always_es" for name in names)
+
+
+def check_study(cfg: DictConfig, build_plant: Callable[[], EnvBase],
+                perturbation_overrides: Sequence[dict | None] = (None,)) -> None:
+    """A study's preflight: build its plant (``build_plant``, one env), its perturbations (once per entry of
+    ``perturbation_overrides``), the controller's measurement, and every controller of ``experiment.controllers``
+    on that env (:func:`check_controller`), so a bad value fails in seconds, named by its config key."""
+    with config_errors(cfg.plant, "plant"):
+        plant = build_plant()
+    with config_errors(cfg.perturbation, "perturbation"):
+        drifts = [make_perturbations(cfg.perturbation, overrides) for overrides in perturbation_overrides]
+    with config_errors(cfg.controller, "controller"):
+        env = with_transforms(plant, *drifts[-1], *make_measurement(cfg.controller))
+        for name in cfg.experiment.get("controllers", []):
+            check_controller(name, cfg.controller, env)
+    env.close()
+
+
+def require_files(key: str, value, paths: Sequence[Path], alternative: str) -> None:
+    """Every path of ``paths`` (what config ``key`` = ``value`` names) exists, else a :class:`ConfigError` naming
+    the key, the first missing file and ``alternative``."""
+    missing = [Path(p) for p in paths if not Path(p).exists()]
+    if missing:
+        raise ConfigError(f"{key}={value!r} is invalid: {missing[0]} does not exist"
+                          f"{f' ({len(missing)} files missing)' if len(missing) > 1 else ''}; allowed: {alternative}")
 
 
 def make_logger(logging_cfg: DictConfig, run_dir: Path, exp_name: str):

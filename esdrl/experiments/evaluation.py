@@ -10,36 +10,74 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
+from torchrl.data import Bounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm.auto import trange
 
 from esdrl import keys
+from esdrl.training.networks import FlatMLP
 
 
 class GroupedActor(TensorDictModuleBase):
-    """Applies actor k to the envs whose group index is k (one trained actor per seed, one batched env)."""
+    """Network k on the envs whose group index is k, tanh-scaled to ``action_spec`` (as TorchRL's ``TanhModule``
+    of :func:`~esdrl.training.networks.make_actor`): one trained actor per seed in one batched env.
 
-    def __init__(self, actors: Sequence[TensorDictModuleBase], group: torch.Tensor, out_key: NestedKey = keys.ACTION_RL):
+    The K networks (:class:`~esdrl.training.networks.FlatMLP` of one architecture) are stacked into one batched
+    network: each layer is a single batched matrix product over all K on the whole batch, and each env keeps its
+    own network's output — per step a few tensor ops, whatever K (K modules on K parts of the batch cost ~1 ms
+    each in module and tensordict overhead)."""
+
+    def __init__(self, nets: Sequence[FlatMLP], action_spec: Bounded, group: torch.Tensor,
+                 obs_key: NestedKey = keys.OBSERVATION, out_key: NestedKey = keys.ACTION_RL):
         super().__init__()
-        self.actors = torch.nn.ModuleList(actors)
+        self.kinds = []
+        for i, (kind, weight, bias) in enumerate(stacked_layers(nets)):
+            self.kinds.append(kind)
+            self.register_buffer(f"weight{i}", weight)
+            self.register_buffer(f"bias{i}", bias)
         self.register_buffer("group", group.long())
-        self.in_keys = list(actors[0].in_keys)
-        self.out_keys = [out_key]
-        self.out_key = out_key
+        self.register_buffer("low", action_spec.space.low.clone().float())
+        self.register_buffer("high", action_spec.space.high.clone().float())
+        self.in_keys, self.out_keys = [obs_key], [out_key]
+        self.obs_key, self.out_key = obs_key, out_key
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        outputs = None
-        for k, actor in enumerate(self.actors):
-            rows = (self.group == k).nonzero().reshape(-1)
-            if rows.numel() == 0:
-                continue
-            part = actor(tensordict[rows].select(*self.in_keys).clone(False)).get(self.out_key)
-            if outputs is None:
-                outputs = part.new_zeros((*tensordict.batch_size, *part.shape[1:]))
-            outputs[rows] = part
-        tensordict.set(self.out_key, outputs)
+        k, _, features = self.weight0.shape
+        x = tensordict.get(self.obs_key).reshape(1, -1, features).expand(k, -1, -1)  # (K, envs, features)
+        for i, kind in enumerate(self.kinds):
+            weight, bias = getattr(self, f"weight{i}"), getattr(self, f"bias{i}")
+            if kind == "linear":
+                x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+            elif kind == "layer_norm":
+                x = torch.nn.functional.layer_norm(x, x.shape[-1:]) * weight.unsqueeze(1) + bias.unsqueeze(1)
+            else:
+                x = torch.relu(x)
+        index = self.group.reshape(1, -1, 1).expand(1, -1, x.shape[-1])
+        raw = x.gather(0, index)[0].reshape(*tensordict.batch_size, x.shape[-1])
+        tensordict.set(self.out_key, self.low + (self.high - self.low) * (raw.tanh() + 1) / 2)  # TanhModule's map
         return tensordict
+
+
+def stacked_layers(nets: Sequence[FlatMLP]) -> list[tuple[str, torch.Tensor | None, torch.Tensor | None]]:
+    """The layers of K MLPs of one architecture as (kind, weights stacked over K, biases stacked over K)."""
+    bodies = [net.body for net in nets]
+    if any(getattr(net, "bf16_hidden", False) for net in nets) or len({len(b) for b in bodies}) != 1:
+        raise ValueError("GroupedActor: nets must be float32 FlatMLPs of one architecture")
+    layers = []
+    for modules in zip(*bodies):
+        first = modules[0]
+        if isinstance(first, torch.nn.Linear):
+            layers.append(("linear", torch.stack([m.weight.detach() for m in modules]),
+                           torch.stack([m.bias.detach() for m in modules])))
+        elif isinstance(first, torch.nn.LayerNorm):
+            layers.append(("layer_norm", torch.stack([m.weight.detach() for m in modules]),
+                           torch.stack([m.bias.detach() for m in modules])))
+        elif isinstance(first, torch.nn.ReLU):
+            layers.append(("relu", None, None))
+        else:
+            raise ValueError(f"GroupedActor: layer {type(first).__name__} is invalid; allowed: Linear, LayerNorm, ReLU")
+    return layers
 
 
 log = logging.getLogger(__name__)

@@ -16,21 +16,13 @@ from omegaconf import DictConfig
 from esdrl import keys
 from esdrl.experiments.fetch_train import evaluate_with_floor, load_actor
 from esdrl.experiments.metrics import write_metrics
+from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-
-
-def actor_path(path: str) -> Path:
-    """An actor path as given, relative paths from the package's checkout (the shipped ``checkpoints/``)."""
-    given = Path(path)
-    return given if given.is_absolute() else REPO_ROOT / given
-
-
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     exp = cfg.experiment
-    path = actor_path(exp.actor)
+    path = shipped_path(exp.actor)
     actor = load_actor(path, out_key=keys.ACTION)
     metrics = evaluate_with_floor(cfg.plant, actor, exp, progress=cfg.progress)
     result = {"experiment": "fetch_eval", "actor": str(path), "episodes": int(exp.episodes), "steps": int(exp.steps),

@@ -24,7 +24,6 @@ table plane per controller.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from pathlib import Path
@@ -33,7 +32,9 @@ import torch
 from omegaconf import DictConfig
 
 from esdrl import keys
-from esdrl.experiments.build import make_controller, make_measurement, make_perturbations, with_transforms
+from esdrl.experiments.build import (
+    check_study, make_controller, make_measurement, make_perturbations, require_files, uses_rl, with_transforms,
+)
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_goal_tracking
 from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
@@ -42,12 +43,12 @@ from esdrl.experiments.metrics import write_metrics
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, env_seeds
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
 from esdrl.stats import ci_summary
+from esdrl.training.policies import shipped_path
 from esdrl.training.rng import seed_everything
 
 log = logging.getLogger(__name__)
 
 RECORD = (D1_KEY, D2_KEY, CONTACT_KEY, GRIP_KEY, BLOCK_KEY, GOAL_KEY, keys.BETA, keys.OBJECTIVE)
-REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 FLOOR = "zero_action"
@@ -85,8 +86,7 @@ def rl_actor(cfg: DictConfig, run_dir: Path):
     """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now."""
     exp = cfg.experiment
     if not exp.retrain:
-        path = Path(exp.actor)
-        return load_actor(path if path.is_absolute() else REPO_ROOT / path)
+        return load_actor(exp.actor)
     agent, summary, fixed = train(cfg, exp.training, run_dir / "train")
     log.info("retrained the actor: %s", summary)
     return deployed_policy(agent, fixed, out_key=keys.ACTION_RL)
@@ -112,11 +112,22 @@ def rollout(cfg: DictConfig, name: str, actor) -> dict:
     return trace
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Every controller of ``experiment.controllers`` on the moving goal; metrics.json and the figure."""
+def preflight(cfg: DictConfig) -> None:
+    """Build the plant (one sim), the goal drift, the push measurement and every controller, and find the shipped
+    actor, before any work."""
     exp = cfg.experiment
-    needs_rl = any(cfg.controller.supervisors[c].kind != "always_es" for c in exp.controllers)
-    actor = rl_actor(cfg, run_dir) if needs_rl else None
+    check_study(cfg, lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
+    if uses_rl(cfg.controller, exp.controllers) and not exp.retrain:
+        require_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
+                      "an actor saved by experiment=fetch_train, or experiment.retrain=true")
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Check every object (:func:`preflight`), then every controller of ``experiment.controllers`` and the floor on
+    the moving goal; metrics.json and the figure."""
+    preflight(cfg)
+    exp = cfg.experiment
+    actor = rl_actor(cfg, run_dir) if uses_rl(cfg.controller, exp.controllers) else None
     names = [*exp.controllers, *([FLOOR] if exp.floor else [])]
     traces, per_episode, metrics = {}, {}, {}
     for name in names:

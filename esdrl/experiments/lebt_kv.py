@@ -30,6 +30,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         "y_peak_mm": float(traj[1].max() * 1e3),
         "x_mean_mm": float(result.x_mean[0] * 1e3),
         "y_mean_mm": float(result.y_mean[0] * 1e3),
+        "r_max_mm": float(lattice.r_max * 1e3),
     }
     summary = write_metrics(run_dir / "metrics.json", summary)
     log.info("wrote %s", figure)

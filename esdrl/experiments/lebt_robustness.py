@@ -14,8 +14,9 @@ baseline (the initial setting held: no control). The controllers are one hybrid 
   reaches it), ES warm-started from the RL action at each hand-off; ``esdrl_reward``: the second supervisor
   option (ES while the reward is low, with hysteresis).
 
-Writes ``metrics.json`` (per controller, mean ± std and the 95 % confidence half-width over seeds: mean reward,
-mean reward on the drift plateau and on ``experiment.windows``, minimum and final reward, fraction of steps with
+Writes ``metrics.json`` (per controller, mean ± std, the 95 % confidence half-width over seeds and the per-seed
+values: mean reward, mean reward on the drift plateau, mean and minimum reward on ``experiment.windows``, minimum
+and final reward, fraction of steps with
 R > 0.6, solver failures, steps in ES mode, RL → ES hand-offs and the first ES step) and
 ``figures/lebt_robustness.png`` (the perturbation schedules above, reward(t) of every run below, ES-DRL's ES mode
 shaded).
@@ -32,7 +33,9 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from esdrl import keys
-from esdrl.experiments.build import make_controller, make_perturbations, make_plant, with_transforms
+from esdrl.experiments.build import (
+    check_study, make_controller, make_perturbations, make_plant, require_files, uses_rl, with_transforms,
+)
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.figures import plot_lebt_robustness
 from esdrl.experiments.metrics import failed, mean_std, write_metrics
@@ -40,6 +43,7 @@ from esdrl.stats import ci_summary
 from esdrl.experiments.lebt_train import load_actor, policy_actor, train
 from esdrl.plants.lebt.env import INITIAL_SETTING_KEY, SETTING_KEY, SHIFT_KEY
 from esdrl.training.networks import actor_net
+from esdrl.training.policies import shipped_path
 from esdrl.training.rng import seed_everything
 
 log = logging.getLogger(__name__)
@@ -90,6 +94,7 @@ def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float,
     }
     for a, b in windows:
         out[f"mean_reward_steps_{a}_{b}"] = r[:, a:b].mean(-1)
+        out[f"min_reward_steps_{a}_{b}"] = r[:, a:b].amin(-1)
     return out
 
 
@@ -104,11 +109,24 @@ def rl_actor(cfg: DictConfig, run_dir: Path):
     return policy_actor(actor_net(agent.actor), pre, float(cfg.plant.relative_range)).eval()
 
 
+def preflight(cfg: DictConfig) -> None:
+    """Build the plant (one env, the study's initial condition), the perturbations and every controller, and find
+    the shipped actor, before any work."""
+    exp = cfg.experiment
+    check_study(cfg, lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition))
+    if uses_rl(cfg.controller, exp.controllers) and not exp.retrain:
+        require_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
+                      "an actor saved by experiment=lebt_train, or experiment.retrain=true")
+
+
 def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Check every object (:func:`preflight`), then run the hold baseline and every controller; metrics.json, the
+    figure and the traces."""
+    preflight(cfg)
     exp = cfg.experiment
     seeds = list(exp.seeds)
-    uses_rl = [c for c in exp.controllers if cfg.controller.supervisors[c].kind != "always_es"]
-    actor = rl_actor(cfg, run_dir) if uses_rl else None
+    rl_users = [c for c in exp.controllers if cfg.controller.supervisors[c].kind != "always_es"]
+    actor = rl_actor(cfg, run_dir) if rl_users else None
     traces, metrics = {}, {}
     windows = [list(w) for w in exp.windows]
     for name in ([HOLD] if exp.hold_baseline else []) + list(exp.controllers):
@@ -119,11 +137,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             policy = HoldInitialSetting(relative=plant.action_mode == "relative")
             env = with_transforms(plant, *make_perturbations(cfg.perturbation))
         else:
-            policy = make_controller(name, cfg.controller, actor=actor if name in uses_rl else None)
+            policy = make_controller(name, cfg.controller, actor=actor if name in rl_users else None)
             env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
         traces[name] = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
         per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward, windows)
-        metrics[name] = {m: {**mean_std(v), **ci_summary(v)} for m, v in per_env.items()}  # + ci95
+        metrics[name] = {m: {**mean_std(v), **ci_summary(v), "per_seed": v.tolist()} for m, v in per_env.items()}
         metrics[name]["failed_fraction"] = float(failed(traces[name][keys.STATUS][..., 0]).double().mean())
     result = {"experiment": "lebt_robustness", "seeds": seeds, "steps": int(exp.steps), "metrics": metrics,
               "actor": None if actor is None else ("retrained" if exp.retrain else str(exp.actor))}

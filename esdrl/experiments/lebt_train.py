@@ -41,6 +41,7 @@ from esdrl.hparams import DDPGConfig, NetworkConfig, ReplayConfig, TrainConfig
 from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
 from esdrl.training.networks import FlatMLP, actor_net, make_actor
+from esdrl.training.policies import shipped_path
 from esdrl.training.rng import seed_everything
 from esdrl.training.run import train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
@@ -51,8 +52,6 @@ log = logging.getLogger(__name__)
 
 ACTOR_FILE = "actor.pt"
 MANIFEST_FILE = "manifest.json"
-REPO_ROOT = Path(__file__).resolve().parents[2]
-"""Relative actor paths (``checkpoints/lebt/actor.pt``) are read from the repository root."""
 PROFILE_KEY = "profile"
 """Where the shipped actor writes the decimated, standardised profile its MLP reads."""
 
@@ -177,7 +176,7 @@ def save_actor(net: FlatMLP, network: NetworkConfig, pre: ProfilePreprocess, act
 
 def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
     """The deterministic actor saved by :func:`save_actor`, on the raw observation, writing ``out_key``."""
-    path = Path(path) if Path(path).is_absolute() else REPO_ROOT / path
+    path = shipped_path(path)
     if not path.exists():
         raise ValueError(f"actor checkpoint {str(path)!r} does not exist; train one with experiment=lebt_train")
     state = torch.load(path, map_location="cpu", weights_only=True)

@@ -1,9 +1,11 @@
 """Fig. 1 of the paper: maximising V(x) = exp(−x²) on ẋ = a·x + b(t)·u with b(t) = b0·cos(2πft).
 
 DDPG is trained on the stationary plant (b ≡ b0: the usual practice of training on the nominal model, which
-is exactly what the time variation then breaks), one agent per seed. Each controller — DRL, ES and,
-as an extra, ES-DRL with a threshold supervisor — then runs at every f of ``experiment.f_values`` in one
-batched env (envs = seeds × f). Writes ``metrics.json`` (per controller and f: mean V over the last half,
+is exactly what the time variation then breaks), one agent per seed: the shipped actors
+(``checkpoints/scalar/seed<n>.pt``, their recipe in its ``manifest.json``) by default, or trained now with
+``experiment.retrain=true`` (``experiment.ship_to`` saves them and a manifest). The controllers — DRL, ES and, as an
+extra, ES-DRL with a threshold supervisor — then run at every f of ``experiment.f_values`` side by side in one
+batched env (envs = controllers × seeds × f; one supervisor per controller, one actor per seed). Writes ``metrics.json`` (per controller and f: mean V over the last half,
 time to first V > 0.9, fraction of time with V > 0.9; mean ± std over seeds; the fraction of envs whose plant
 failed — diverged or a non-finite action) and ``figures/fig1_scalar_tv.png``.
 """
@@ -15,17 +17,21 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from torchrl.data import Bounded
 
 from esdrl import keys
-from esdrl.config import config_errors
 from esdrl.experiments.build import (
-    check_controller, make_controller, make_logger, make_perturbations, make_plant, with_transforms,
+    check_bankable, check_study, make_controller_bank, make_logger, make_perturbations, make_plant, require_files, uses_rl,
+    with_transforms,
 )
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 from esdrl.experiments.figures import plot_scalar_tv
 from esdrl.experiments.metrics import failed, mean_std, tracking_metrics, write_metrics
 from esdrl.plants.scalar import B_KEY
-from esdrl.training.networks import actor_net, make_actor
+from esdrl.provenance import write_manifest
+from esdrl.training.networks import actor_net
+from esdrl.training.policies import load_parts, save_actor, shipped_path
+from esdrl.stats import ci_summary
 from esdrl.training.rng import seed_everything
 from esdrl.training.run import train_agent
 
@@ -35,10 +41,24 @@ RECORD = (keys.OBJECTIVE, B_KEY, ("diag", "x"), keys.BETA, keys.STATUS)
 DRIFT = "control_direction"  # the perturbation whose f the study sweeps
 
 
-def train_actors(cfg: DictConfig, run_dir: Path) -> list:
-    """One DDPG actor per seed, trained on the plant at ``experiment.train_f`` (0: stationary)."""
+def actor_file(folder: str | Path, seed: int) -> Path:
+    """Where seed ``seed``'s actor lives in a folder of shipped scalar actors."""
+    return shipped_path(folder) / f"seed{int(seed)}.pt"
+
+
+def shipped_actors(exp: DictConfig) -> tuple[list, Bounded]:
+    """The shipped network of every seed of ``experiment.seeds`` (from ``experiment.actors``) and the action bounds."""
+    hint = "train it with experiment.retrain=true (experiment.ship_to=<folder> saves it)"
+    parts = [load_parts(actor_file(exp.actors, seed), train_hint=hint) for seed in exp.seeds]
+    return [net for net, _ in parts], parts[0][1]
+
+
+def train_actors(cfg: DictConfig, run_dir: Path) -> tuple[list, Bounded]:
+    """One DDPG actor per seed, trained on the plant at ``experiment.train_f`` (0: stationary); with
+    ``experiment.ship_to``, each saved there (``seed<n>.pt``) beside a manifest of the recipe. Returns their
+    networks and the action bounds."""
     exp = cfg.experiment
-    actors = []
+    nets, summaries = [], {}
     for seed in exp.seeds:
         seed_everything(int(seed))
         plant = make_plant(cfg.plant, batch_size=exp.train_envs, seed=int(seed))
@@ -59,35 +79,51 @@ def train_actors(cfg: DictConfig, run_dir: Path) -> list:
         )
         log.info("seed %s trained: %s", seed, summary)
         spec = env.action_spec_unbatched
-        obs_shape = env.observation_spec_unbatched[keys.OBSERVATION].shape
-        actors.append(make_actor(obs_shape, spec, agent.config.network, out_key=keys.ACTION_RL, net=actor_net(agent.actor)))
-    return actors
+        nets.append(actor_net(agent.actor))
+        summaries[int(seed)] = summary
+        if exp.ship_to:
+            save_actor(actor_net(agent.actor), agent.config.network, spec, None, actor_file(exp.ship_to, seed))
+    if exp.ship_to:
+        write_manifest(shipped_path(exp.ship_to), {
+            "seeds": [int(s) for s in exp.seeds], "train": summaries,
+            "config": OmegaConf.to_container(cfg, resolve=True),
+        })
+        log.info("shipped %d actors to %s", len(nets), shipped_path(exp.ship_to))
+    return nets, spec
 
 
-def evaluate(cfg: DictConfig, actors: list) -> tuple[dict, dict]:
-    """Run every controller on envs = seeds × f; returns traces and metrics."""
+def rl_actors(cfg: DictConfig, run_dir: Path) -> tuple[list, Bounded]:
+    """The per-seed DDPG actors' networks and action bounds: trained now (``experiment.retrain``) or shipped."""
+    return train_actors(cfg, run_dir) if cfg.experiment.retrain else shipped_actors(cfg.experiment)
+
+
+def evaluate(cfg: DictConfig, actors: tuple[list, Bounded] | None) -> tuple[dict, dict]:
+    """Run every controller in one batched env — envs = controllers × seeds × f, one supervisor per controller
+    (:func:`~esdrl.experiments.build.make_controller_bank`), one actor per seed, each controller's envs starting
+    from the same x(0) per (seed, f) — and return traces and metrics per controller."""
     exp = cfg.experiment
-    seeds, fs = list(exp.seeds), list(exp.f_values)
-    f_per_env = torch.tensor([f for _ in seeds for f in fs], dtype=torch.float64)
-    group = torch.tensor([i for i in range(len(seeds)) for _ in fs])
+    seeds, fs, names = list(exp.seeds), list(exp.f_values), list(exp.controllers)
+    n = len(seeds) * len(fs)  # envs per controller
+    f_per_env = torch.tensor([f for _ in names for _ in seeds for f in fs], dtype=torch.float64)
+    seed_group = torch.tensor([i for _ in names for i in range(len(seeds)) for _ in fs])
     steps = int(round(exp.horizon_s / cfg.plant.dt))
-    actor = GroupedActor(actors, group) if actors else None
+    actor = GroupedActor(*actors, seed_group) if actors else None
+    seed_everything(int(seeds[0]))
+    plant = make_plant(cfg.plant, batch_size=len(f_per_env), seed=int(seeds[0]) + 10_000, paired_starts=n)
+    plant.max_steps = None  # evaluation runs the whole horizon
+    policy = make_controller_bank(names, cfg.controller, actor, torch.arange(len(names)).repeat_interleave(n))
+    drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": f_per_env}})
+    env = with_transforms(plant, *drift, policy.make_primer())
+    rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=f"scalar_tv {', '.join(names)}")
     traces, metrics = {}, {}
-    for name in exp.controllers:
-        seed_everything(int(seeds[0]))
-        plant = make_plant(cfg.plant, batch_size=len(f_per_env), seed=int(seeds[0]) + 10_000)
-        plant.max_steps = None  # evaluation runs the whole horizon
-        policy = make_controller(name, cfg.controller, actor)
-        drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": f_per_env}})
-        env = with_transforms(plant, *drift, policy.make_primer())
-        rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=f"scalar_tv {name}")
-        traces[name] = {k: v.reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()}
-        per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(len(f_per_env), steps), cfg.plant.dt, exp.v_threshold)
-        why = {"time_to_v_above": f"no seed reached V > {exp.v_threshold:g} within horizon_s={exp.horizon_s:g}"}
-        env_failed = failed(traces[name][keys.STATUS].reshape(len(f_per_env), steps)).reshape(len(seeds), len(fs))
+    why = {"time_to_v_above": f"no seed reached V > {exp.v_threshold:g} within horizon_s={exp.horizon_s:g}"}
+    for c, name in enumerate(names):
+        traces[name] = {k: v[c * n:(c + 1) * n].reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()}
+        per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(n, steps), cfg.plant.dt, exp.v_threshold)
+        env_failed = failed(traces[name][keys.STATUS].reshape(n, steps)).reshape(len(seeds), len(fs))
         metrics[name] = {
             f"f={f:g}": {
-                **{m: mean_std(vals.reshape(len(seeds), len(fs))[:, j], why.get(m)) for m, vals in per_env.items()},
+                **{m: seed_summary(vals.reshape(len(seeds), len(fs))[:, j], why.get(m)) for m, vals in per_env.items()},
                 "failed_fraction": float(env_failed[:, j].double().mean()),
             }
             for j, f in enumerate(fs)
@@ -95,28 +131,28 @@ def evaluate(cfg: DictConfig, actors: list) -> tuple[dict, dict]:
     return traces, metrics
 
 
+def seed_summary(values: torch.Tensor, undefined_why: str | None = None) -> dict:
+    """Mean ± std and the 95 % t-interval over seeds, and the per-seed values (``None`` where undefined)."""
+    return {**mean_std(values, undefined_why), **ci_summary(values, undefined_why), "per_seed": values.tolist()}
+
+
 def preflight(cfg: DictConfig) -> None:
-    """Build every object the study will use — the training and evaluation plants with their drifts at
-    ``train_f`` and every ``f_values``, each controller's supervisor and ES — on one env each, before any training,
-    so a bad value fails in seconds, named by its config key."""
+    """Build every object the study will use — the plant with its drift at ``train_f`` and every ``f_values``,
+    each controller's supervisor and ES — on one env, and find the shipped actors, before any training."""
     exp = cfg.experiment
-    with config_errors(cfg.plant, "plant"):
-        plant = make_plant(cfg.plant, batch_size=1, seed=0)
-    with config_errors(cfg.perturbation, "perturbation"):
-        for f in (exp.train_f, *exp.f_values):
-            drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": float(f)}})
-    env = with_transforms(plant, *drift)
-    with config_errors(cfg.controller, "controller"):
-        for name in exp.controllers:
-            check_controller(name, cfg.controller, env)
+    fs = (exp.train_f, *exp.f_values)
+    check_study(cfg, lambda: make_plant(cfg.plant, batch_size=1, seed=0), [{DRIFT: {"f": float(f)}} for f in fs])
+    check_bankable(cfg.controller)
+    if uses_rl(cfg.controller, exp.controllers) and not exp.retrain:
+        require_files("experiment.actors", exp.actors, [actor_file(exp.actors, s) for s in exp.seeds],
+                      "a folder with seed<n>.pt for every seed of experiment.seeds, or experiment.retrain=true")
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     """Check every object (:func:`preflight`), train, evaluate, and write metrics.json and the figure into
     ``run_dir``."""
     preflight(cfg)
-    needs_rl = any(cfg.controller.supervisors[c].kind != "always_es" for c in cfg.experiment.controllers)
-    actors = train_actors(cfg, run_dir) if needs_rl else []
+    actors = rl_actors(cfg, run_dir) if uses_rl(cfg.controller, cfg.experiment.controllers) else None
     traces, metrics = evaluate(cfg, actors)
     result = {
         "experiment": "scalar_tv",

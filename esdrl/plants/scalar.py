@@ -54,6 +54,9 @@ class ScalarTVEnv(EnvBase):
         x_max: divergence bound; beyond it the env terminates with status DIVERGED.
         max_steps: episode length (truncation), ``None`` for none.
         batch_size: number of parallel envs N.
+        paired_starts: if set (a divisor of N), x(0) is drawn for the first ``paired_starts`` envs only and env i
+            starts where env i mod ``paired_starts`` does: controllers compared side by side in one batch start
+            alike (and as the first ``paired_starts`` envs of a batch of that size would).
     """
 
     def __init__(
@@ -71,6 +74,7 @@ class ScalarTVEnv(EnvBase):
         batch_size: int = 1,
         seed: int | None = None,
         device: str = "cpu",
+        paired_starts: int | None = None,
     ):
         _require(method in INTEGRATORS, "method", f"one of {INTEGRATORS}", method)
         _require(dt > 0 and math.isfinite(dt), "dt", "a positive finite number", dt)
@@ -80,6 +84,9 @@ class ScalarTVEnv(EnvBase):
         _require(x_max > max(abs(x0_low), abs(x0_high)), "x_max", "> |x0| bounds", x_max)
         _require(max_steps is None or max_steps >= 1, "max_steps", "an integer ≥ 1 or None", max_steps)
         _require(int(batch_size) >= 1, "batch_size", "an integer ≥ 1", batch_size)
+        _require(paired_starts is None or (int(paired_starts) >= 1 and int(batch_size) % int(paired_starts) == 0),
+                 "paired_starts", f"None or a divisor of batch_size={batch_size}", paired_starts)
+        self.paired_starts = None if paired_starts is None else int(paired_starts)
         super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
         self.a, self.b0, self.dt = float(a), float(b0), float(dt)
         self.method, self.substeps = method, int(substeps)
@@ -139,7 +146,8 @@ class ScalarTVEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         n = self.batch_size[0]
-        draw = torch.rand((n, 1), generator=self.rng, dtype=torch.float64, device=self.device)
+        draw = torch.rand((self.paired_starts or n, 1), generator=self.rng, dtype=torch.float64, device=self.device)
+        draw = draw.repeat(n // draw.shape[0], 1)
         x0 = self.x0_low + (self.x0_high - self.x0_low) * draw
         step = torch.zeros((n, 1), dtype=torch.int64, device=self.device)
         status = torch.zeros((n, 1), dtype=torch.int64, device=self.device)

@@ -18,6 +18,16 @@ from esdrl import keys
 from esdrl.hparams import NetworkConfig
 from esdrl.training.networks import FlatMLP, make_actor
 
+REPO_ROOT = Path(__file__).resolve().parents[2]
+"""The package's checkout: shipped actors (``checkpoints/``) are found from here, not from the current folder."""
+
+
+def shipped_path(path: str | Path) -> Path:
+    """``path`` as given if absolute, else relative to :data:`REPO_ROOT` (``checkpoints/fetch/actor.pt``)."""
+    given = Path(path)
+    return given if given.is_absolute() else REPO_ROOT / given
+
+
 NORMALISED_OBS = "observation_normalised"
 """Where a policy's input normalisation writes ŝ before the MLP reads it."""
 
@@ -64,12 +74,12 @@ def save_actor(net: FlatMLP, network: NetworkConfig, action_spec: Bounded, norm:
     return path
 
 
-def load_actor(path: str | Path, out_key=keys.ACTION_RL, default_action_spec: Bounded | None = None,
-               train_hint: str = "train one") -> TensorDictModuleBase:
-    """The deterministic actor μ(s) saved by :func:`save_actor`, reading the raw observation, writing ``out_key``.
-
-    ``default_action_spec``: the bounds for a file written before they were stored in it."""
-    path = Path(path)
+def load_parts(path: str | Path, default_action_spec: Bounded | None = None,
+               train_hint: str = "train one") -> tuple[torch.nn.Module, Bounded]:
+    """The network saved by :func:`save_actor` — the MLP behind its input normalisation, on raw observations, before
+    the tanh — and its action bounds. ``default_action_spec``: the bounds for a file written before they were
+    stored in it. A relative ``path`` is found from the package's checkout (:func:`shipped_path`)."""
+    path = shipped_path(path)
     if not path.exists():
         raise ValueError(f"actor checkpoint {str(path)!r} does not exist; {train_hint}")
     state = torch.load(path, map_location="cpu", weights_only=True)
@@ -82,5 +92,16 @@ def load_actor(path: str | Path, out_key=keys.ACTION_RL, default_action_spec: Bo
     net = FlatMLP([torch.Size([state["obs_dim"]])], spec.shape[-1], NetworkConfig(**state["network"]))
     net.load_state_dict(state["state_dict"])
     saved_norm = state["obs_norm"]
-    norm = None if saved_norm is None else ObsNorm(saved_norm["loc"], saved_norm["scale"], saved_norm.get("clip"))
+    if saved_norm is None:
+        return net.eval(), spec
+    norm = ObsNorm(saved_norm["loc"], saved_norm["scale"], saved_norm.get("clip"))
+    return torch.nn.Sequential(norm, net).eval(), spec
+
+
+def load_actor(path: str | Path, out_key=keys.ACTION_RL, default_action_spec: Bounded | None = None,
+               train_hint: str = "train one") -> TensorDictModuleBase:
+    """The deterministic actor μ(s) saved by :func:`save_actor` (:func:`load_parts` behind the tanh scaled to the
+    action bounds), reading the raw observation, writing ``out_key``."""
+    network, spec = load_parts(path, default_action_spec, train_hint)
+    net, norm = (network[1], network[0]) if isinstance(network, torch.nn.Sequential) else (network, None)
     return policy_actor(net, spec, norm, out_key=out_key).eval()

@@ -1,11 +1,15 @@
 """Closed-loop evaluation: recorded shapes, values from the reset, input-side keys; the grouped actor's routing."""
 
+import pytest
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
 from esdrl import keys
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
+from esdrl.hparams import NetworkConfig
+from esdrl.training.networks import FlatMLP, make_actor
+from torchrl.data import Bounded
 from esdrl.plants.scalar import ScalarTVEnv
 
 X = ("plant", "step")
@@ -29,11 +33,19 @@ def test_traces_are_stacked_per_step_and_from_reset_starts_at_the_reset():
     assert torch.equal(trace[keys.ACTION], torch.full((2, 5, 1), 0.1))  # read from the input: not in "next"
 
 
-def test_grouped_actor_applies_actor_k_to_group_k():
-    grouped = GroupedActor([ConstantAction(1.0, keys.ACTION_RL), ConstantAction(2.0, keys.ACTION_RL)],
-                           group=torch.tensor([1, 0, 1]))
-    out = grouped(TensorDict({keys.OBSERVATION: torch.zeros(3, 1)}, [3]))
-    assert out[keys.ACTION_RL][:, 0].tolist() == [2.0, 1.0, 2.0]
+@pytest.mark.parametrize("layer_norm", [True, False])
+def test_grouped_actor_gives_each_env_its_own_actors_action(layer_norm):
+    torch.manual_seed(0)
+    spec = Bounded(-2.0, 2.0, shape=(2,), dtype=torch.float32)
+    config = NetworkConfig(width=8, depth=2, layer_norm=layer_norm)
+    nets = [FlatMLP([torch.Size([3])], 2, config) for _ in range(3)]
+    group = torch.tensor([2, 0, 1, 2, 0])
+    obs = torch.randn(5, 3)
+    out = GroupedActor(nets, spec, group)(TensorDict({keys.OBSERVATION: obs}, [5]))[keys.ACTION_RL]
+    for env, k in enumerate(group.tolist()):
+        alone = make_actor(torch.Size([3]), spec, config, out_key=keys.ACTION_RL, net=nets[k])
+        expected = alone(TensorDict({keys.OBSERVATION: obs[env:env + 1]}, [1]))[keys.ACTION_RL][0]
+        torch.testing.assert_close(out[env], expected, rtol=1e-5, atol=1e-6)
 
 
 def test_a_finished_rollout_is_logged_with_its_label(caplog):

@@ -73,7 +73,8 @@ def test_four_controllers_and_the_reward_supervisor_with_an_untrained_actor(tmp_
 @pytest.mark.slow
 def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
     from esdrl.experiments.lebt_eval import evaluate_actor
-    from esdrl.experiments.lebt_train import REPO_ROOT, load_actor
+    from esdrl.experiments.lebt_train import load_actor
+    from esdrl.training.policies import REPO_ROOT
 
     manifest = json.loads((REPO_ROOT / "checkpoints" / "lebt" / "manifest.json").read_text())
     cfg = compose_cfg(["experiment=lebt_eval"])

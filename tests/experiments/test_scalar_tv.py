@@ -18,7 +18,7 @@ def reject_nan(constant):
 
 def compose_cfg(overrides):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(config_name="config", overrides=overrides)
+        return compose(config_name="config", overrides=["experiment=scalar_tv", *overrides])
 
 
 @pytest.mark.parametrize("override, message", [
@@ -37,6 +37,9 @@ def test_every_object_is_checked_before_any_training(tmp_path, override, message
 
 def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
     overrides = [
+        "experiment=scalar_tv",
+        "experiment.retrain=true",
+        f"experiment.ship_to={tmp_path / 'shipped'}",
         "experiment.seeds=[0,1]",
         "experiment.horizon_s=1.0",
         "experiment.controllers=[drl,es,es_warm,esdrl]",
@@ -66,3 +69,18 @@ def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
     for seed in (0, 1):
         assert (tmp_path / "train" / f"seed{seed}" / "checkpoints" / "last.pt").exists()
         assert list((tmp_path / "train" / f"seed{seed}").glob("*/scalars/train_*.csv"))
+    # the shipped actors act exactly as the trained ones did: a run from them gives the same DRL numbers
+    again = compose_cfg(["experiment.seeds=[0,1]", "experiment.horizon_s=1.0", "experiment.controllers=[drl]",
+                         f"experiment.actors={tmp_path / 'shipped'}", "progress=false"])
+    from_shipped = run_experiment(again, tmp_path / "from_shipped")
+    assert from_shipped["metrics"]["drl"] == saved["metrics"]["drl"]
+    manifest = json.loads((tmp_path / "shipped" / "manifest.json").read_text())
+    assert manifest["seeds"] == [0, 1] and manifest["config"]["experiment"]["train"]["total_frames"] == 400
+
+
+def test_missing_shipped_actors_fail_before_any_work(tmp_path):
+    cfg = compose_cfg([f"experiment.actors={tmp_path / 'none'}", "experiment.seeds=[0,7]", "progress=false"])
+    with pytest.raises(ConfigError, match=r"experiment.actors=.* is invalid: .*seed0.pt does not exist \(2 files "
+                                          r"missing\); allowed: .*experiment.retrain=true"):
+        run_experiment(cfg, tmp_path / "run")
+    assert not (tmp_path / "run" / "metrics.json").exists()

@@ -9,7 +9,7 @@ from esdrl.training.resume_guard import changed_keys, check_resume_config, confi
 
 def composed(*overrides):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name="config", overrides=list(overrides))
+        return compose(config_name="config", overrides=["experiment=scalar_tv", *overrides])
 
 
 def test_the_snapshot_survives_a_weights_only_checkpoint(tmp_path):

@@ -1,0 +1,81 @@
+"""The main job (``esdrl`` with no arguments): every study of the paper in order, from the shipped actors, then one
+report — each claim of the paper with its measured value (mean ± 95 % CI) and whether it holds here.
+
+Each study is composed exactly as ``esdrl experiment=<study>`` would compose it (plus the root switches of this run
+and ``experiment.overrides.<study>``), all of them are validated and checked (:func:`esdrl.experiments.preflight`)
+before the first one starts, and each runs into ``<run dir>/<study>``. Writes ``report.md``
+(:mod:`esdrl.experiments.report`), ``metrics.json`` (every study's results and the claims) and ``timings.json``
+(wall time per study, also printed at the end, with the report's path as the last line).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig
+
+from esdrl.config import CONF_DIR, validate
+from esdrl.experiments import preflight, runner
+from esdrl.experiments.claims import judge_all
+from esdrl.experiments.metrics import write_metrics
+from esdrl.experiments.report import write_report
+from esdrl.provenance import cpu_model, git_commit
+
+log = logging.getLogger(__name__)
+
+ROOT_SWITCHES = ("threads", "progress", "resume")
+"""Root keys of the main job handed to every study (and the ``logging`` group)."""
+
+
+@contextmanager
+def hydra_context() -> Iterator[None]:
+    """Hydra's config search path: the running app's (``esdrl``), or the project's ``conf/`` when called as a library."""
+    if GlobalHydra.instance().is_initialized():
+        yield
+        return
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        yield
+
+
+def study_config(cfg: DictConfig, name: str) -> DictConfig:
+    """Study ``name`` composed as ``esdrl experiment=<name>`` with ``experiment.overrides.<name>``, under this run's
+    root switches and logging."""
+    overrides = [f"experiment={name}", *(f"{k}={str(cfg[k]).lower()}" for k in ROOT_SWITCHES),
+                 *cfg.experiment.overrides.get(name, [])]
+    with hydra_context():
+        study = compose(config_name="config", overrides=overrides)
+    study.logging = cfg.logging
+    return study
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Compose, check, then run every study of ``experiment.studies``; write the report, metrics and timings."""
+    exp = cfg.experiment
+    studies = {name: study_config(cfg, name) for name in exp.studies}
+    for name, study in studies.items():  # every study's config and objects, before any of them starts
+        validate(study)
+        preflight(name)(study)
+    results, timings = {}, {}
+    for name, study in studies.items():
+        log.info("paper: %s (%d of %d)", name, len(results) + 1, len(studies))
+        start = time.perf_counter()
+        out = Path(run_dir) / name
+        out.mkdir(parents=True, exist_ok=True)
+        results[name] = runner(name)(study, out)
+        timings[name] = time.perf_counter() - start
+    rows = judge_all(results)
+    header = {"commit": git_commit(), "cpu": cpu_model(), "threads": int(cfg.threads)}
+    report = write_report(run_dir, rows, results, header)
+    write_metrics(Path(run_dir) / "metrics.json", {"experiment": "paper", **header, "claims": rows, "studies": results})
+    timings["total"] = sum(timings.values())
+    (Path(run_dir) / "timings.json").write_text(json.dumps(timings, indent=2))
+    for name, seconds in timings.items():
+        print(f"esdrl: {name:<20s} {seconds:7.1f} s")
+    return {"experiment": "paper", "claims": rows, "timings": timings, "report": str(report)}

@@ -1,0 +1,43 @@
+"""The report's text, and the README's "What reproduces" table checked against the committed report it came from."""
+
+import json
+from pathlib import Path
+
+from esdrl.experiments.claims import judge_all
+from esdrl.experiments.report import README_BEGIN, README_END, claims_table, readme_block, render
+
+ROOT = Path(__file__).resolve().parents[2]
+COMMITTED = ROOT / "docs" / "report"
+
+
+def row(**fields):
+    return {"id": "x", "study": "s", "section": "Sec", "claim": "a | b", "value": "1 ± 2 (n=3)", "verdict": "holds",
+            "why": "because", **fields}
+
+
+def test_the_claims_table_escapes_cells_and_bolds_the_verdict():
+    table = claims_table([row(), row(verdict="does not hold", why="line\nbreak")])
+    lines = table.splitlines()
+    assert lines[0] == "| claim (paper section) | measured | verdict | why |"
+    assert lines[2] == "| a \\| b (Sec) | 1 ± 2 (n=3) | **holds** | because |"
+    assert lines[3].endswith("| **does not hold** | line break |")
+
+
+def test_the_report_counts_the_verdicts_and_links_every_figure():
+    text = render([row(), row(verdict="not comparable")], {"lebt_kv": {
+        "status": "OK", "x_peak_mm": 10.0, "y_peak_mm": 11.0, "x_mean_mm": 5.0, "y_mean_mm": 5.5, "r_max_mm": 25.4}},
+        {"lebt_kv": ["lebt_kv/figures/kv_solution.png"]}, {"commit": "abc", "cpu": "cpu", "threads": 1})
+    assert "1 of 2 claims hold, 0 do not, 1 are not comparable." in text
+    assert "![kv_solution](lebt_kv/figures/kv_solution.png)" in text
+    assert "| OK | 10 | 11 | 5 | 5.5 | 25.4 |" in text
+
+
+def test_the_readme_quotes_the_committed_report_and_the_report_follows_from_its_metrics():
+    saved = json.loads((COMMITTED / "metrics.json").read_text())
+    # every verdict and value in the committed report is what the claims give on its studies' own numbers
+    assert judge_all(saved["studies"]) == saved["claims"]
+    assert claims_table(saved["claims"]) in (COMMITTED / "report.md").read_text()
+    readme = (ROOT / "README.md").read_text()
+    start, end = readme.index(README_BEGIN), readme.index(README_END) + len(README_END)
+    assert readme[start:end] == readme_block(saved["claims"]), \
+        "README's claims table is stale: python scripts/update_readme_claims.py docs/report"
