@@ -131,4 +131,5 @@ def test_every_experiment_names_its_plant():
     from esdrl.config import EXPERIMENT_PLANT, PLANTS
     from esdrl.experiments import EXPERIMENTS
 
-    assert set(EXPERIMENT_PLANT) == set(EXPERIMENTS) and set(EXPERIMENT_PLANT.values()) <= set(PLANTS.values())
+    assert set(EXPERIMENT_PLANT) == set(EXPERIMENTS) - {"paper"}  # the main job runs the others
+    assert set(EXPERIMENT_PLANT.values()) <= set(PLANTS.values())

@@ -32,6 +32,7 @@ from torchrl.data import Bounded
 from torchrl.envs import EnvBase, ObservationNorm, TransformedEnv
 
 from esdrl import keys
+from esdrl.config import ConfigError, config_errors
 from esdrl.control.scripted import ScriptedPusher
 from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
@@ -47,7 +48,7 @@ from esdrl.training.monitor import HeldOutEvaluation
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import ObsNorm, load_actor as load_policy, policy_actor, save_actor
 from esdrl.training.rng import seed_everything
-from esdrl.training.run import train_agent
+from esdrl.training.run import agent_for, train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
 from esdrl.transforms.training_reward import TrainingReward
 
@@ -180,6 +181,29 @@ def evaluate_with_floor(plant_cfg: DictConfig, policy: TensorDictModuleBase, eva
                                                    desc="eval scripted")}
 
 
+def check_collection(plant_cfg: DictConfig, collection: str) -> None:
+    """Pipelined collection steps the sims in a worker process, which cannot start a ``ParallelEnv``'s own."""
+    if collection == "pipelined" and int(plant_cfg.get("num_workers", 1)) > 1:
+        raise ConfigError(f"plant.num_workers={plant_cfg.num_workers} is invalid with "
+                          "experiment.train.collection=pipelined (its worker process cannot start a ParallelEnv's); "
+                          "allowed: plant.num_workers=1, or experiment.train.collection=sync")
+
+
+def preflight(cfg: DictConfig) -> None:
+    """Build the training env (one sim, the training reward), its goal relabelling and the agent, and check the
+    collection mode, before the observation statistics, the demonstrations or any training."""
+    exp = cfg.experiment
+    check_collection(cfg.plant, exp.train.collection)
+    with config_errors(cfg.plant, "plant"):
+        plant = make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.episode_steps, num_workers=1)
+    with config_errors(exp, "experiment"):
+        env = with_training_transforms(plant, exp, None)
+        fetch_goal_relabelling(None, None, reward_spec(exp))
+    with config_errors(cfg.agent, "agent"):
+        agent_for(env, OmegaConf.to_object(cfg.agent))
+    env.close()
+
+
 def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     """DDPG on the stationary goal as ``train_exp`` (a fetch_train experiment config) says, with ``cfg``'s plant,
     agent, buffer and logging, into ``run_dir`` (checkpoints under ``run_dir/checkpoints``).
@@ -189,10 +213,7 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     Returns the agent, the trainer's summary (plus ``selected``) and that fixed normalisation (``None`` if off).
     """
     train_cfg = OmegaConf.to_object(train_exp.train)
-    if train_cfg.collection == "pipelined" and int(cfg.plant.get("num_workers", 1)) > 1:
-        raise ValueError(f"fetch_train: plant.num_workers={cfg.plant.num_workers} is invalid with "
-                         "train.collection=pipelined (its worker process cannot start a ParallelEnv's); allowed: "
-                         "plant.num_workers=1, or train.collection=sync")
+    check_collection(cfg.plant, train_cfg.collection)
     fixed = observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
     seed_everything(int(train_exp.seed))
     env_fn = functools.partial(training_env, cfg.plant, train_exp, fixed)
@@ -250,6 +271,7 @@ def with_training_transforms(plant: EnvBase, train_exp: DictConfig, norm: ObsNor
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     """Train, evaluate beside the zero-action policy on fresh stationary-goal episodes, write metrics.json (and ship
     the actor if asked)."""
+    preflight(cfg)
     exp = cfg.experiment
     agent, summary, fixed = train(cfg, exp, run_dir)
     metrics = evaluate_with_floor(cfg.plant, deployed_policy(agent, fixed), exp.eval, progress=cfg.progress)

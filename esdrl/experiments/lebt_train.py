@@ -34,7 +34,9 @@ from torchrl.data import Bounded
 from torchrl.envs import Compose, ObservationNorm, TransformedEnv
 
 from esdrl import keys
+from esdrl.config import ConfigError, config_errors
 from esdrl.experiments.build import make_logger, make_plant
+from esdrl.experiments.metrics import write_metrics
 from esdrl.provenance import cpu_model, git_commit
 from esdrl.experiments.lebt_eval import LEBTEvalConf, evaluate_actor, meets_target
 from esdrl.hparams import DDPGConfig, NetworkConfig, ReplayConfig, TrainConfig
@@ -43,7 +45,7 @@ from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_s
 from esdrl.training.networks import FlatMLP, actor_net, make_actor
 from esdrl.training.policies import shipped_path
 from esdrl.training.rng import seed_everything
-from esdrl.training.run import train_agent
+from esdrl.training.run import agent_for, train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
 from esdrl.transforms.action_groups import ActionGroupMask
 from esdrl.transforms.decimation import ObservationDecimation
@@ -113,13 +115,15 @@ def observation_stats(plant_cfg: DictConfig, k: int, beams: int, seed: int, nois
     return obs.mean(0).float(), std.clamp_min(1e-2 * float(std.mean())).float()
 
 
-def make_training_env(cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor):
-    """The batched plant → action-group mask → decimation → standardisation; returns (env, mask)."""
-    plant = make_plant(cfg.plant, batch_size=int(exp.train_envs), seed=int(exp.seed), initial_condition="fixed",
-                       max_steps=int(exp.episode_steps))
+def make_training_env(cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor,
+                      envs: int | None = None):
+    """The batched plant (``experiment.train_envs`` envs, or ``envs``) → action-group mask → decimation →
+    standardisation; returns (env, mask)."""
+    plant = make_plant(cfg.plant, batch_size=int(envs or exp.train_envs), seed=int(exp.seed),
+                       initial_condition="fixed", max_steps=int(exp.episode_steps))
     if plant.action_mode != "relative":
-        raise ValueError(f"lebt_train: plant.action_mode={plant.action_mode!r} is invalid; allowed: 'relative' "
-                         "(Phase I holds the other groups at Q(0) with a zero action)")
+        raise ConfigError(f"plant.action_mode={plant.action_mode!r} is invalid with experiment=lebt_train; allowed: "
+                          "'relative' (Phase I holds the other groups at Q(0) with a zero action)")
     mask = ActionGroupMask(plant.lattice.n_quads, exp.curriculum.groups)
     norm = ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True)
     return TransformedEnv(plant, Compose(mask, ObservationDecimation(int(exp.decimation)), norm)), mask
@@ -136,6 +140,20 @@ def make_curriculum(exp: DictConfig, env: TransformedEnv, mask: ActionGroupMask)
         env.base_env.initial_condition = stage.initial_condition
 
     return Curriculum(stages, sat, apply, max_wall_s=cur.max_wall_s)
+
+
+def preflight(cfg: DictConfig) -> None:
+    """Build the training env on one env (plant, action groups, decimation), the curriculum and the agent, before
+    the observation statistics or any training."""
+    exp = experiment_conf(cfg.experiment)
+    with config_errors(cfg.plant, "plant"):
+        make_plant(cfg.plant, batch_size=1, seed=0).close()
+    with config_errors(cfg.experiment, "experiment"):
+        env, mask = make_training_env(cfg, exp, torch.zeros(()), torch.ones(()), envs=1)
+        make_curriculum(exp, env, mask)
+    with config_errors(cfg.agent, "agent"):
+        agent_for(env, OmegaConf.to_object(cfg.agent))
+    env.close()
 
 
 def train(cfg: DictConfig, exp: DictConfig, run_dir: Path):
@@ -187,7 +205,9 @@ def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Train, measure against the per-beam optimiser, write metrics.json (and ship the actor if asked)."""
+    """Check every object (:func:`preflight`), train, measure against the per-beam optimiser, write metrics.json
+    (and ship the actor if asked)."""
+    preflight(cfg)
     exp = experiment_conf(cfg.experiment)
     agent, summary, _, pre = train(cfg, exp, run_dir)
     action_range = float(cfg.plant.relative_range)
@@ -196,7 +216,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     metrics = evaluate_actor(cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed)
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
-    (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    write_metrics(run_dir / "metrics.json", result)
     log.info("lebt_train: ratios %s, failures %d", metrics["ratio_actor_to_optimiser"], metrics["actor_failures"])
     if exp.ship_to:
         save_actor(actor_net(agent.actor), agent.config.network, pre, action_range, Path(exp.ship_to) / ACTOR_FILE)
@@ -225,6 +245,6 @@ def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict,
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
     path = out_dir / MANIFEST_FILE
-    path.write_text(json.dumps(manifest, indent=2))
+    path.write_text(json.dumps(manifest, indent=2, allow_nan=False))
     log.info("shipped the actor to %s", out_dir)
     return path

@@ -4,7 +4,6 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 
 from esdrl.cli import run_experiment
-from esdrl.experiments.fetch_eval import actor_path
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -20,9 +19,3 @@ def test_scores_the_shipped_actor_beside_the_zero_action_policy(tmp_path):
         assert saved["metrics"][policy]["episodes"] == 3 and saved["metrics"][policy]["steps"] == 8
     assert saved["metrics"]["zero_action"]["reach_rate"] == 0.0
     assert saved["actor"] == str(ROOT / "checkpoints" / "fetch" / "actor.pt")
-
-
-def test_relative_actor_paths_are_found_from_the_package_not_the_cwd(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    assert actor_path("checkpoints/fetch/actor.pt") == ROOT / "checkpoints" / "fetch" / "actor.pt"
-    assert actor_path(str(tmp_path / "a.pt")) == tmp_path / "a.pt"

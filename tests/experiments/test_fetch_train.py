@@ -11,6 +11,7 @@ from tensordict import TensorDict
 
 from esdrl import keys
 from esdrl.cli import run_experiment
+from esdrl.config import ConfigError
 from esdrl.experiments.fetch_train import ACTOR_FILE, ZeroAction, evaluate_stationary, load_actor
 from esdrl.provenance import cpu_model
 
@@ -92,8 +93,9 @@ def test_a_resumed_run_matches_the_uninterrupted_one(tmp_path, collection):
 
 def test_pipelined_collection_with_a_parallel_env_is_rejected_by_name(tmp_path):
     cfg = compose_cfg(["plant.num_workers=2", "experiment.train.collection=pipelined", "logging.backend=none"])
-    with pytest.raises(ValueError, match="plant.num_workers=2 is invalid with train.collection=pipelined"):
+    with pytest.raises(ConfigError, match="plant.num_workers=2 is invalid with experiment.train.collection=pipelined"):
         run_experiment(cfg, tmp_path)
+    assert not list(tmp_path.iterdir())  # refused before the observation statistics or any training
 
 
 def test_missing_actor_file_names_the_path(tmp_path):

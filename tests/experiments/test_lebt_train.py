@@ -67,3 +67,16 @@ def test_unknown_experiment_key_is_named():
     cfg = compose_cfg(["+experiment.decimations=3"])
     with pytest.raises(Exception, match="decimations"):
         lebt_train.experiment_conf(cfg.experiment)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("experiment.curriculum.groups=[[0,1],[1,2]]", r"^experiment\."),
+    ("plant.action_mode=absolute", r"^plant\.action_mode='absolute' is invalid with experiment=lebt_train"),
+])
+def test_bad_training_objects_fail_before_any_work(tmp_path, override, message):
+    from esdrl.cli import run_experiment
+    from esdrl.config import ConfigError
+
+    with pytest.raises(ConfigError, match=message):
+        run_experiment(compose_cfg([override]), tmp_path)
+    assert not list(tmp_path.iterdir())

@@ -72,3 +72,19 @@ def test_unknown_studies_and_overrides_are_refused_by_name():
     with pytest.raises(ConfigError, match=r"experiment.overrides=.* is invalid; allowed: override lists for studies "
                                           r"of .* \(not for \['fetch_moving_goal', 'lebt_robustness'\]\)"):
         run_experiment(paper_cfg(TINY, ["experiment.studies=[scalar_tv]"]), Path("/nonexistent"))
+
+
+@pytest.mark.slow
+def test_the_default_main_job_prints_its_time_per_study_and_ends_with_the_report(tmp_path):
+    import subprocess
+    import sys
+
+    script = Path(sys.executable).parent / "esdrl"
+    out = subprocess.run([str(script), "progress=false", f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
+                         timeout=1800)
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = out.stdout.strip().splitlines()
+    assert lines[-1] == str(tmp_path / "report.md")
+    timed = {line.split()[1]: float(line.split()[2]) for line in lines if line.startswith("esdrl: ") and line.endswith(" s")}
+    assert set(timed) == {"scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal", "total"}
+    assert timed["total"] <= 15 * 60

@@ -32,3 +32,12 @@ def test_obs_norm_clips():
 def test_a_missing_file_names_the_path_and_the_hint(tmp_path):
     with pytest.raises(ValueError, match="none.pt.*train it"):
         load_actor(tmp_path / "none.pt", train_hint="train it")
+
+
+def test_relative_actor_paths_are_found_from_the_package_not_the_cwd(tmp_path, monkeypatch):
+    from esdrl.training.policies import REPO_ROOT, shipped_path
+
+    monkeypatch.chdir(tmp_path)
+    assert shipped_path("checkpoints/fetch/actor.pt") == REPO_ROOT / "checkpoints" / "fetch" / "actor.pt"
+    assert (REPO_ROOT / "pyproject.toml").exists()
+    assert shipped_path(str(tmp_path / "a.pt")) == tmp_path / "a.pt"
