@@ -244,7 +244,7 @@ class LEBTPlantConf:
     action_mode: str = "relative"
     relative_range: float = 1.0
     initial_condition: str = "fixed"
-    weights: Dict[str, float] = field(default_factory=dict)
+    weights: Optional[Dict[str, float]] = None  # None: the reward's documented weights (RewardWeights)
     failure_reward: float = -1.0
     max_steps: Optional[int] = 50
     waist_resolution: float = 6.0

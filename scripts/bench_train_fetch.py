@@ -34,7 +34,7 @@ from esdrl.plants.fetch.env import GYM_ID, make_fetch_env
 from esdrl.training.ddpg import DDPGConfig
 from esdrl.training.networks import NetworkConfig
 from esdrl.training.replay import ReplayConfig
-from esdrl.training.rng import seed_everything
+from esdrl.rng import seed_everything
 from esdrl.training.run import train_agent
 from esdrl.training.trainer import TrainConfig
 

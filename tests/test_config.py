@@ -1,5 +1,6 @@
 """Every config group option composes; bad values fail at start with a message naming the field."""
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -133,3 +134,41 @@ def test_every_experiment_names_its_plant():
 
     assert set(EXPERIMENT_PLANT) == set(EXPERIMENTS) - {"paper"}  # the main job runs the others
     assert set(EXPERIMENT_PLANT.values()) <= set(PLANTS.values())
+
+
+def _defaults(fn):
+    import inspect
+
+    signature = inspect.signature(fn.__init__ if isinstance(fn, type) else fn)  # a class: its __init__, not a metaclass
+    return {n: p.default for n, p in signature.parameters.items() if p.default is not inspect.Parameter.empty}
+
+
+def _schema_defaults(schema):
+    return {f.name: f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            for f in dataclasses.fields(schema)
+            if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+
+
+@pytest.mark.parametrize("schema", ["ScalarPlantConf", "LEBTPlantConf", "FetchPlantConf"])
+def test_each_plant_default_lives_in_one_place(schema):
+    """A plant's schema and its constructor agree on every default they both state (the YAML presets then choose)."""
+    import importlib
+
+    from esdrl import config
+
+    node = _schema_defaults(getattr(config, schema))
+    module, _, name = node["_target_"].rpartition(".")
+    ctor = _defaults(getattr(importlib.import_module(module), name))
+    shared = set(node) & set(ctor)
+    assert shared
+    assert {k: node[k] for k in shared} == {k: ctor[k] for k in shared}
+
+
+def test_the_supervisor_schema_and_classes_agree_on_their_defaults():
+    from esdrl.config import SupervisorConf
+    from esdrl.control import HandoffOnce, Threshold
+
+    node = _schema_defaults(SupervisorConf)
+    assert _defaults(HandoffOnce)["handoff_step"] == node["handoff_step"]
+    threshold = _defaults(Threshold)
+    assert (threshold["hysteresis"], threshold["es_when"]) == (node["hysteresis"], node["es_when"])

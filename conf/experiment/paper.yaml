@@ -6,8 +6,8 @@ defaults:
   - _self_
 name: paper
 studies: [scalar_tv, lebt_kv, lebt_robustness, fetch_moving_goal]
-# Hydra overrides of one study, as on its own command line (quote values that contain "="), e.g.
-#   esdrl "experiment.overrides.scalar_tv=['experiment.seeds=[0,1]']" "experiment.overrides.fetch_moving_goal=[experiment.episodes=10]"
+# Hydra overrides of one study, as on its own command line (each quoted: it contains "="), e.g.
+#   esdrl "experiment.overrides.scalar_tv=['experiment.seeds=[0,1]']" "experiment.overrides.fetch_moving_goal=['experiment.episodes=10']"
 overrides:
   scalar_tv: []
   lebt_kv: []

@@ -156,6 +156,17 @@ def fetch_values(result: dict, controller: str, metric: str) -> list[float]:
         raise MissingMetric(f"fetch_moving_goal has no {metric} of {controller}") from err
 
 
+NAMES = {"drl": "DRL", "rl": "RL", "es": "ES", "es_warm": "ES warm", "esdrl": "ES-DRL", "zero_action": "zero action"}
+"""How the claims name each controller of the studies' results."""
+
+
+def versus_each(result: dict, values: Callable, subject: str, metric: str, others: Sequence[str], what: str,
+                higher_is_claimed: bool, unit: str = "") -> Finding:
+    """``subject`` beats each of ``others`` on ``metric`` (``values(result, controller, metric)``, paired)."""
+    return all_hold([paired_finding(values(result, subject, metric), values(result, other, metric), NAMES[subject],
+                                    NAMES[other], what, higher_is_claimed, unit) for other in others])
+
+
 # --- the claims -----------------------------------------------------------------------------------------------
 
 FIG1 = "Motivating Example (Fig. 1)"
@@ -236,15 +247,11 @@ def warm_start_transient(r: dict) -> Finding:
 
 
 def esdrl_highest(r: dict) -> Finding:
-    return all_hold([paired_finding(lebt_values(r, "esdrl", "mean_reward"), lebt_values(r, other, "mean_reward"),
-                                    "ES-DRL", name, "mean reward", True)
-                     for other, name in (("drl", "DRL"), ("es", "ES"), ("es_warm", "ES warm"))])
+    return versus_each(r, lebt_values, "esdrl", "mean_reward", ("drl", "es", "es_warm"), "mean reward", True)
 
 
 def esdrl_most_stable(r: dict) -> Finding:
-    return all_hold([paired_finding(lebt_values(r, "esdrl", "min_reward"), lebt_values(r, other, "min_reward"),
-                                    "ES-DRL", name, "minimum reward", True)
-                     for other, name in (("drl", "DRL"), ("es", "ES"), ("es_warm", "ES warm"))])
+    return versus_each(r, lebt_values, "esdrl", "min_reward", ("drl", "es", "es_warm"), "minimum reward", True)
 
 
 def rl_stagnates_away(r: dict) -> Finding:
@@ -263,16 +270,12 @@ def es_longer_path(r: dict) -> Finding:
 
 
 def esdrl_reaches_sooner(r: dict) -> Finding:
-    return all_hold([paired_finding(fetch_values(r, "esdrl", "steps_to_pushed_d2_below"),
-                                    fetch_values(r, other, "steps_to_pushed_d2_below"), "ES-DRL", name,
-                                    "steps to the first pushed d2 < 5 cm (episodes where both got there)", False)
-                     for other, name in (("rl", "RL"), ("es", "ES"))])
+    return versus_each(r, fetch_values, "esdrl", "steps_to_pushed_d2_below", ("rl", "es"),
+                       "steps to the first pushed d2 < 5 cm (episodes where both got there)", False)
 
 
 def esdrl_beats_both(r: dict) -> Finding:
-    return all_hold([paired_finding(fetch_values(r, "esdrl", "final_d2_m"), fetch_values(r, other, "final_d2_m"),
-                                    "ES-DRL", name, "final d2", False, " m")
-                     for other, name in (("rl", "RL"), ("es", "ES"))])
+    return versus_each(r, fetch_values, "esdrl", "final_d2_m", ("rl", "es"), "final d2", False, " m")
 
 
 CLAIMS: tuple[Claim, ...] = (

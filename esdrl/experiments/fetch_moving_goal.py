@@ -44,7 +44,7 @@ from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
 from esdrl.stats import ci_summary
 from esdrl.training.policies import shipped_path
-from esdrl.training.rng import seed_everything
+from esdrl.rng import seed_everything
 
 log = logging.getLogger(__name__)
 

@@ -47,7 +47,7 @@ from esdrl.training.exploration import UniformActionMixing
 from esdrl.training.monitor import HeldOutEvaluation
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import ObsNorm, load_actor as load_policy, policy_actor, save_actor
-from esdrl.training.rng import seed_everything
+from esdrl.rng import seed_everything
 from esdrl.training.run import agent_for, train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
 from esdrl.transforms.training_reward import TrainingReward

@@ -44,7 +44,7 @@ from esdrl.experiments.lebt_train import load_actor, policy_actor, train
 from esdrl.plants.lebt.env import INITIAL_SETTING_KEY, SETTING_KEY, SHIFT_KEY
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import shipped_path
-from esdrl.training.rng import seed_everything
+from esdrl.rng import seed_everything
 
 log = logging.getLogger(__name__)
 

@@ -44,7 +44,7 @@ from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
 from esdrl.training.networks import FlatMLP, actor_net, make_actor
 from esdrl.training.policies import shipped_path
-from esdrl.training.rng import seed_everything
+from esdrl.rng import seed_everything
 from esdrl.training.run import agent_for, train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
 from esdrl.transforms.action_groups import ActionGroupMask

@@ -32,7 +32,7 @@ from esdrl.provenance import write_manifest
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import load_parts, save_actor, shipped_path
 from esdrl.stats import ci_summary
-from esdrl.training.rng import seed_everything
+from esdrl.rng import seed_everything
 from esdrl.training.run import train_agent
 
 log = logging.getLogger(__name__)

@@ -21,7 +21,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
-from esdrl.training.rng import rng_state, seed_everything, set_rng_state
+from esdrl.rng import rng_state, seed_everything, set_rng_state
 
 POLL_SECONDS = 5.0
 

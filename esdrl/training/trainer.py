@@ -31,7 +31,7 @@ from esdrl.hparams import TrainConfig
 from esdrl.training import buffer_state, checkpoint, resume_guard
 from esdrl.training.ddpg import DDPGAgent
 from esdrl.training.pipeline import PipelinedCollector, env_state, restore_env_state
-from esdrl.training.rng import rng_state, set_rng_state
+from esdrl.rng import rng_state, set_rng_state
 
 log = logging.getLogger(__name__)
 

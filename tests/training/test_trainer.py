@@ -9,7 +9,7 @@ from esdrl.plants.scalar import ScalarTVEnv
 from esdrl.training.ddpg import DDPGAgent, DDPGConfig
 from esdrl.training.networks import NetworkConfig
 from esdrl.training.replay import ReplayConfig, make_replay_buffer
-from esdrl.training.rng import seed_everything
+from esdrl.rng import seed_everything
 from esdrl.training.run import train_agent
 from esdrl.training.trainer import DDPGTrainer, TrainConfig, valid_transitions
 
