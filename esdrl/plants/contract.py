@@ -11,8 +11,9 @@ A plant is a TorchRL ``EnvBase`` subclass with
   never a good one;
 - partial reset through the ``"_reset"`` mask (:func:`esdrl.plants.batching.reset_mask`);
 - for exact resume, everything its next step depends on outside the tensordict: ``plant_state()`` /
-  ``load_plant_state(state)`` (FetchPush: MuJoCo's state, the sims' generators), or a ``torch.Generator`` named
-  ``rng`` (the 1-D plant, the LEBT) whose state the trainer checkpoints.
+  ``load_plant_state(state)`` (FetchPush: MuJoCo's state, the sims' generators; the LEBT: its generator and the
+  last feasible settings), or a ``torch.Generator`` named ``rng`` (the 1-D plant) whose state the trainer
+  checkpoints.
 
 Goal-conditioned plants also say how hindsight relabelling rewrites a stored transition for another goal
 (:class:`GoalRelabelling`; FetchPush's is :func:`esdrl.plants.fetch.hindsight.fetch_goal_relabelling`).

@@ -26,7 +26,7 @@ def fetch():
     return FetchPushEnv(num_envs=3, seed=0)
 
 
-@pytest.mark.parametrize("make,holder", [(scalar, "rng"), (lebt, "rng"), (fetch, "plant_state")])
+@pytest.mark.parametrize("make,holder", [(scalar, "rng"), (lebt, "plant_state"), (fetch, "plant_state")])
 def test_plant_keeps_the_contract(make, holder):
     env = make()
     try:

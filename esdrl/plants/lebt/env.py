@@ -106,6 +106,11 @@ class LEBTEnv(EnvBase):
         self.failure_reward, self.max_steps = float(failure_reward), max_steps
         self.waist_resolution = float(waist_resolution)
         self.rng = torch.Generator(device=device)
+        # per env, the latest setting whose solve succeeded and whether the last step failed: kept by the plant, not
+        # read from the tensordict, because TorchRL's collectors reset a done env with only its "_reset" flag
+        n, nq = int(batch_size), self.lattice.n_quads
+        self.last_feasible = torch.from_numpy(np.array(self.lattice.quad_nominal, dtype=np.float32)).expand(n, nq).clone()
+        self.failed = torch.zeros(n, 1, dtype=torch.bool)
         self._make_specs()
         if seed is not None:
             self.set_seed(seed)
@@ -130,13 +135,13 @@ class LEBTEnv(EnvBase):
                 CLIPPED_KEY: vec(dtype=torch.int64),
                 SETTING_KEY: Bounded(lo, hi, shape=per_quad, dtype=torch.float32),
                 APPLIED_ACTION_KEY: vec(per_quad),
+                LAST_FEASIBLE_KEY: vec(per_quad),  # the plant's own memory (``last_feasible``), for diagnostics
             },
             shape=n,
         )
         self.state_spec = Composite(
             {
                 INITIAL_SETTING_KEY: vec(per_quad),
-                LAST_FEASIBLE_KEY: vec(per_quad),
                 INIT_KEY: vec((*n, 4), torch.float64),
                 OVERRIDE_KEY: vec(per_quad),
                 SHIFT_KEY: vec(per_quad),
@@ -199,10 +204,7 @@ class LEBTEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         n, nq = self.batch_size[0], self.lattice.n_quads
         nominal = torch.from_numpy(np.array(self.lattice.quad_nominal, dtype=np.float32)).expand(n, nq).clone()
-        initial = nominal
-        if tensordict is not None and LAST_FEASIBLE_KEY in tensordict.keys(True):
-            failed = tensordict.get(keys.STATUS, torch.zeros(n, 1, dtype=torch.long)) != int(KVStatus.OK)
-            initial = torch.where(failed, tensordict.get(LAST_FEASIBLE_KEY), nominal)
+        initial = torch.where(self.failed, self.last_feasible, nominal)  # a failed env restarts where it last solved
         override = self._input(tensordict, OVERRIDE_KEY, torch.full((n, nq), float("nan")))
         shift = self._input(tensordict, SHIFT_KEY, torch.zeros(n, nq))
         initial = self.with_override(initial, override)
@@ -229,7 +231,21 @@ class LEBTEnv(EnvBase):
             batch_size=self.batch_size,
             device=self.device,
         )
-        return keep_unreset(fresh, tensordict, reset_mask(tensordict, self.batch_size))
+        mask = reset_mask(tensordict, self.batch_size)
+        rows = slice(None) if mask is None else mask.reshape(-1)
+        self.last_feasible[rows] = initial.float()[rows]
+        self.failed[rows] = False
+        return keep_unreset(fresh, tensordict, mask)
+
+    def plant_state(self) -> dict:
+        """What the next step depends on outside the tensordict (exact resume): the generator and the memory of
+        the last feasible settings."""
+        return {"rng": self.rng.get_state(), "last_feasible": self.last_feasible.clone(), "failed": self.failed.clone()}
+
+    def load_plant_state(self, state: dict) -> None:
+        self.rng.set_state(state["rng"])
+        self.last_feasible.copy_(state["last_feasible"])
+        self.failed.copy_(state["failed"])
 
     @staticmethod
     def _input(tensordict: TensorDictBase | None, key, default: torch.Tensor) -> torch.Tensor:
@@ -249,12 +265,13 @@ class LEBTEnv(EnvBase):
         reward = torch.where(finite, solved.pop(keys.REWARD), self.failure_reward)
         solved[keys.STATUS] = torch.where(finite, solved[keys.STATUS], int(KVStatus.NONFINITE_ACTION))
         solved[FAIL_Z_KEY] = torch.where(finite, solved[FAIL_Z_KEY], 0.0)
-        in_force = torch.where(ok, setting, tensordict.get(LAST_FEASIBLE_KEY))
+        in_force = torch.where(ok, setting, self.last_feasible)
         if not bool(ok.all()):
             solved = self._fallback_observation(solved, ~ok[:, 0], in_force, beam_init, shift)
         step = tensordict.get(keys.PLANT_STEP) + 1
         truncated = step >= self.max_steps if self.max_steps is not None else torch.zeros_like(ok)
         failed = ~ok
+        self.last_feasible, self.failed = in_force.float().clone(), failed.clone()
         return TensorDict(
             {
                 **solved,

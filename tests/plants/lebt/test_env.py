@@ -7,7 +7,7 @@ from torchrl.envs.utils import check_env_specs
 from esdrl import keys
 from esdrl.control.supervisors import Threshold
 from esdrl.plants.lebt.env import (
-    APPLIED_ACTION_KEY, INIT_KEY, LAST_FEASIBLE_KEY, OVERRIDE_KEY, SETTING_KEY, SHIFT_KEY, X_MEAN_KEY, Y_MEAN_KEY, LEBTEnv,
+    APPLIED_ACTION_KEY, INIT_KEY, INITIAL_SETTING_KEY, LAST_FEASIBLE_KEY, OVERRIDE_KEY, SETTING_KEY, SHIFT_KEY, X_MEAN_KEY, Y_MEAN_KEY, LEBTEnv,
 )
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
 from esdrl.plants.lebt.reward import RewardWeights, penalty
@@ -89,6 +89,25 @@ def test_failure_penalised_terminated_and_reset_to_last_feasible():
     assert torch.allclose(reset["plant", "initial_setting"][1], good)  # not the nominal
     assert reset[keys.STATUS][1].item() == KVStatus.OK and reset[keys.PLANT_STEP][1].item() == 0
     assert reset[keys.PLANT_STEP][0].item() == 2  # the other env kept going
+
+
+def test_a_collector_step_resets_a_failed_env_to_its_last_feasible_setting():
+    """TorchRL's step_and_maybe_reset (what the collectors call) resets a done env with only its "_reset" flag: the
+    plant itself remembers where each env last solved, and a failed env restarts there."""
+    env = LEBTEnv(batch_size=2, action_mode="absolute")
+    nominal = torch.tensor(env.lattice.quad_nominal, dtype=torch.float32)
+    good = nominal * 1.02
+    td = env.reset().set(keys.ACTION, torch.stack([good, good]))
+    _, td = env.step_and_maybe_reset(td)
+    assert torch.allclose(td[LAST_FEASIBLE_KEY], good.expand(2, -1))
+    td.set(keys.ACTION, torch.stack([good, torch.zeros(22)]))  # env 1 loses the beam and is reset
+    _, td = env.step_and_maybe_reset(td)
+    assert td[keys.PLANT_STEP].squeeze(-1).tolist() == [2, 0]
+    assert torch.allclose(td[INITIAL_SETTING_KEY][1], good)  # not the nominal of the first reset
+    state = env.plant_state()
+    again = LEBTEnv(batch_size=2, action_mode="absolute")
+    again.load_plant_state(state)
+    assert torch.equal(again.last_feasible, env.last_feasible) and torch.equal(again.failed, env.failed)
 
 
 def test_random_initial_conditions_from_the_paper_box():
