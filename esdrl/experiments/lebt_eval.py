@@ -29,6 +29,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from esdrl import keys
 from esdrl.experiments.build import make_plant
+from esdrl.experiments.lebt_actor import load_actor
 from esdrl.plants.lebt import penalty, solve_kv
 from esdrl.plants.lebt.env import INIT_KEY, LEBTEnv
 
@@ -127,7 +128,6 @@ def meets_target(metrics: dict, median: float = 0.9, p10: float = 0.8) -> bool:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    from esdrl.experiments.lebt_train import load_actor
 
     exp = OmegaConf.merge(OmegaConf.structured(LEBTEvalExperimentConf),
                           OmegaConf.to_container(cfg.experiment, resolve=True))

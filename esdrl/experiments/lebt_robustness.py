@@ -40,7 +40,8 @@ from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.figures import plot_lebt_robustness
 from esdrl.experiments.metrics import failed, mean_std, write_metrics
 from esdrl.stats import ci_summary
-from esdrl.experiments.lebt_train import load_actor, policy_actor, train
+from esdrl.experiments.lebt_actor import load_actor, policy_actor
+from esdrl.experiments.lebt_train import train
 from esdrl.plants.lebt.env import INITIAL_SETTING_KEY, SETTING_KEY, SHIFT_KEY
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import shipped_path

@@ -19,7 +19,6 @@ as a constant. The shipped actor carries both (``load_actor`` takes the full-res
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import sys
@@ -29,8 +28,6 @@ from typing import Any, Dict, List, Optional
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
-from torchrl.data import Bounded
 from torchrl.envs import Compose, ObservationNorm, TransformedEnv
 
 from esdrl import keys
@@ -38,12 +35,12 @@ from esdrl.config import ConfigError, config_errors
 from esdrl.experiments.build import make_logger, make_plant
 from esdrl.experiments.metrics import write_metrics
 from esdrl.provenance import cpu_model, git_commit
+from esdrl.experiments.lebt_actor import ProfilePreprocess, policy_actor, save_actor
 from esdrl.experiments.lebt_eval import LEBTEvalConf, evaluate_actor, meets_target
-from esdrl.hparams import DDPGConfig, NetworkConfig, ReplayConfig, TrainConfig
+from esdrl.hparams import DDPGConfig, ReplayConfig, TrainConfig
 from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
-from esdrl.training.networks import FlatMLP, actor_net, make_actor
-from esdrl.training.policies import shipped_path
+from esdrl.training.networks import actor_net
 from esdrl.rng import seed_everything
 from esdrl.training.run import agent_for, train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
@@ -54,8 +51,6 @@ log = logging.getLogger(__name__)
 
 ACTOR_FILE = "actor.pt"
 MANIFEST_FILE = "manifest.json"
-PROFILE_KEY = "profile"
-"""Where the shipped actor writes the decimated, standardised profile its MLP reads."""
 
 
 @dataclass
@@ -86,19 +81,6 @@ class LEBTTrainExperimentConf:
 def experiment_conf(exp: DictConfig) -> DictConfig:
     """``exp`` checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type fails, named)."""
     return OmegaConf.merge(OmegaConf.structured(LEBTTrainExperimentConf), OmegaConf.to_container(exp, resolve=True))
-
-
-class ProfilePreprocess(torch.nn.Module):
-    """obs ↦ (obs[..., ::k] − loc) / scale: the decimation and standardisation the actor was trained behind."""
-
-    def __init__(self, k: int, loc: torch.Tensor, scale: torch.Tensor):
-        super().__init__()
-        self.k = int(k)
-        self.register_buffer("loc", loc.clone())
-        self.register_buffer("scale", scale.clone())
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return (obs[..., :: self.k] - self.loc) / self.scale
 
 
 @torch.no_grad()
@@ -174,34 +156,6 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path):
         env.close()
     summary["curriculum"] = curriculum.summary()
     return agent, summary, curriculum, ProfilePreprocess(int(exp.decimation), loc, scale)
-
-
-def policy_actor(net: FlatMLP, pre: ProfilePreprocess, action_range: float, out_key=keys.ACTION_RL):
-    """μ(s) on the raw full-resolution observation: decimate, standardise, the MLP, tanh to ±action_range."""
-    spec = Bounded(-action_range, action_range, shape=(net.body[-1].out_features,), dtype=torch.float32)
-    actor = make_actor(pre.loc.shape, spec, NetworkConfig(), obs_key=PROFILE_KEY, out_key=out_key, net=net)
-    head = TensorDictModule(pre, in_keys=[keys.OBSERVATION], out_keys=[PROFILE_KEY])
-    return TensorDictSequential(head, actor, selected_out_keys=[out_key])
-
-
-def save_actor(net: FlatMLP, network: NetworkConfig, pre: ProfilePreprocess, action_range: float, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"network": dataclasses.asdict(network), "decimation": pre.k, "loc": pre.loc, "scale": pre.scale,
-                "action_range": float(action_range), "n_actions": int(net.body[-1].out_features),
-                "state_dict": net.state_dict()}, path)
-    return path
-
-
-def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
-    """The deterministic actor saved by :func:`save_actor`, on the raw observation, writing ``out_key``."""
-    path = shipped_path(path)
-    if not path.exists():
-        raise ValueError(f"actor checkpoint {str(path)!r} does not exist; train one with experiment=lebt_train")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    pre = ProfilePreprocess(state["decimation"], state["loc"], state["scale"])
-    net = FlatMLP([pre.loc.shape], int(state["n_actions"]), NetworkConfig(**state["network"]))
-    net.load_state_dict(state["state_dict"])
-    return policy_actor(net, pre, float(state["action_range"]), out_key=out_key).eval()
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:

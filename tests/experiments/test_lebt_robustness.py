@@ -42,12 +42,14 @@ def test_kv_figure_of_the_nominal_setting(tmp_path):
 
 def tiny_actor(path):
     """An untrained 1 x 8 actor on a 4 x 10 profile, saved as lebt_train ships one."""
-    from esdrl.experiments import lebt_train
+    from esdrl.experiments.lebt_actor import ProfilePreprocess, save_actor
+    from esdrl.hparams import NetworkConfig
+    from esdrl.training.networks import FlatMLP
 
     torch.manual_seed(0)
-    net = lebt_train.FlatMLP([torch.Size([4, 10])], 22, lebt_train.NetworkConfig(8, 1))
-    pre = lebt_train.ProfilePreprocess(400, torch.zeros(4, 10), torch.full((4, 10), 1e-2))
-    return lebt_train.save_actor(net, lebt_train.NetworkConfig(8, 1), pre, 0.05, path)
+    net = FlatMLP([torch.Size([4, 10])], 22, NetworkConfig(8, 1))
+    pre = ProfilePreprocess(400, torch.zeros(4, 10), torch.full((4, 10), 1e-2))
+    return save_actor(net, NetworkConfig(8, 1), pre, 0.05, path)
 
 
 def test_four_controllers_and_the_reward_supervisor_with_an_untrained_actor(tmp_path):
@@ -73,7 +75,7 @@ def test_four_controllers_and_the_reward_supervisor_with_an_untrained_actor(tmp_
 @pytest.mark.slow
 def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
     from esdrl.experiments.lebt_eval import evaluate_actor
-    from esdrl.experiments.lebt_train import load_actor
+    from esdrl.experiments.lebt_actor import load_actor
     from esdrl.training.policies import REPO_ROOT
 
     manifest = json.loads((REPO_ROOT / "checkpoints" / "lebt" / "manifest.json").read_text())

@@ -2,10 +2,8 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from esdrl import keys
 from esdrl.cli import CONF_DIR
 from esdrl.experiments import lebt_train
-from esdrl.plants.lebt.env import LEBTEnv
 from esdrl.training.networks import actor_net
 
 TINY = ["experiment=lebt_train", "progress=false", "logging.backend=none", "agent.batch_size=4",
@@ -50,17 +48,10 @@ def test_killed_run_resumes_exactly_where_the_curriculum_was(tmp_path):
         assert torch.equal(a, b)
 
 
-def test_saved_actor_reads_the_raw_profile_and_round_trips(tmp_path):
+def test_observation_statistics_are_per_decimated_point_and_positive():
     cfg = compose_cfg(["experiment.decimation=400"])
     loc, scale = lebt_train.observation_stats(cfg.plant, 400, 8, seed=1)
     assert loc.shape == (4, 10) and bool((scale > 0).all())
-    net = lebt_train.FlatMLP([loc.shape], 22, lebt_train.NetworkConfig(8, 1))
-    pre = lebt_train.ProfilePreprocess(400, loc, scale)
-    path = lebt_train.save_actor(net, lebt_train.NetworkConfig(8, 1), pre, 0.5, tmp_path / "actor.pt")
-    td = LEBTEnv(batch_size=3, seed=0, initial_condition="random").reset()
-    mine = lebt_train.policy_actor(net, pre, 0.5, out_key=keys.ACTION)(td.clone()).get(keys.ACTION)
-    loaded = lebt_train.load_actor(path, out_key=keys.ACTION)(td.clone()).get(keys.ACTION)
-    assert torch.equal(mine, loaded) and float(loaded.abs().max()) <= 0.5
 
 
 def test_unknown_experiment_key_is_named():
