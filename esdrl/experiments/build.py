@@ -89,11 +89,18 @@ def make_controller(name: str, controller_cfg: DictConfig, actor: TensorDictModu
     """
     sup_cfg = controller_cfg.supervisors[name]
     supervisor = make_supervisor(sup_cfg)
-    uses_rl = not isinstance(supervisor, AlwaysES)
-    if uses_rl and actor is None:
-        raise ValueError(f"controller {name!r} (supervisor kind {sup_cfg.kind!r}) needs a trained actor")
-    es = make_es(controller_cfg, init_key=keys.ACTION_RL if uses_rl else as_key(controller_cfg.get("init_key")))
-    return HybridPolicy(supervisor, es, actor if uses_rl else None)
+    rl = not isinstance(supervisor, AlwaysES)
+    return _hybrid(supervisor, rl, controller_cfg, actor, f"controller {name!r} (supervisor kind {sup_cfg.kind!r})")
+
+
+def _hybrid(supervisor: Supervisor, rl: bool, controller_cfg: DictConfig, actor: TensorDictModuleBase | None,
+            what: str) -> HybridPolicy:
+    """The chain around ``supervisor``: with the actor and ES warm-started from its action where RL ever drives
+    (``rl``), else ES alone from ``controller.init_key``."""
+    if rl and actor is None:
+        raise ValueError(f"{what} needs a trained actor")
+    es = make_es(controller_cfg, init_key=keys.ACTION_RL if rl else as_key(controller_cfg.get("init_key")))
+    return HybridPolicy(supervisor, es, actor if rl else None)
 
 
 def check_bankable(controller_cfg: DictConfig) -> None:
@@ -114,10 +121,7 @@ def make_controller_bank(names: Sequence[str], controller_cfg: DictConfig, actor
     check_bankable(controller_cfg)
     supervisors = [make_supervisor(controller_cfg.supervisors[name]) for name in names]
     rl = any(not isinstance(s, AlwaysES) for s in supervisors)
-    if rl and actor is None:
-        raise ValueError(f"controllers {list(names)} need a trained actor")
-    es = make_es(controller_cfg, init_key=keys.ACTION_RL if rl else as_key(controller_cfg.get("init_key")))
-    return HybridPolicy(SupervisorBank(supervisors, group), es, actor if rl else None)
+    return _hybrid(SupervisorBank(supervisors, group), rl, controller_cfg, actor, f"controllers {list(names)}")
 
 
 def check_controller(name: str, controller_cfg: DictConfig, env: EnvBase) -> None:
