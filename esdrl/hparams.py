@@ -149,6 +149,10 @@ class DDPGConfig:
     ``action_l2`` (not in the paper; 0 = plain DDPG) adds λ·mean(tanh output²) to the actor loss, as OpenAI
     baselines' DDPG for the Fetch tasks does (λ = 1): it keeps the actor off the tanh bounds, where the critic
     extrapolates and overestimates.
+    ``held_l2`` (not in the paper; 0 = off) adds λ_h·mean over batch and components of 1[i held]·(tanh output_i)² for
+    the action components the env currently holds (Phase I's held quads, :attr:`DDPGAgent.active_actions`): the env
+    overrides them, so the critic never sees the actor's value there and, unpenalised, those outputs drift anywhere
+    and are applied as they are once the hold lifts (Phase II).
     ``obs_norm`` (not in the paper): actor and critic see s normalised by running statistics of the stored
     observations and clipped to ±``obs_clip`` (:mod:`esdrl.training.normalization`); ``random_eps`` (not in the
     paper): probability of a uniformly random exploratory action (:mod:`esdrl.training.exploration`). Both are
@@ -162,6 +166,7 @@ class DDPGConfig:
     tau: float = 0.005
     noise_sigma: float = 0.1
     action_l2: float = 0.0
+    held_l2: float = 0.0
     obs_norm: bool = False
     obs_clip: float = 5.0
     random_eps: float = 0.0
@@ -176,11 +181,12 @@ class DDPGConfig:
             "tau": 0 < self.tau <= 1,
             "noise_sigma": self.noise_sigma >= 0 and math.isfinite(self.noise_sigma),
             "action_l2": self.action_l2 >= 0 and math.isfinite(self.action_l2),
+            "held_l2": self.held_l2 >= 0 and math.isfinite(self.held_l2),
             "obs_clip": self.obs_clip > 0 and math.isfinite(self.obs_clip),
             "random_eps": 0 <= self.random_eps <= 1,
         }
         allowed = {"gamma": "[0, 1)", "tau": "(0, 1]", "noise_sigma": "≥ 0", "batch_size": "≥ 1", "action_l2": "≥ 0",
-                   "obs_clip": "a finite number > 0", "random_eps": "[0, 1]"}
+                   "held_l2": "≥ 0", "obs_clip": "a finite number > 0", "random_eps": "[0, 1]"}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(

@@ -151,7 +151,7 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path):
     try:
         agent, summary = train_agent(env, agent_cfg, buffer_cfg, train_cfg, run_dir, logger=logger,
                                      resume=bool(cfg.resume), hooks=(curriculum,), run_config=cfg,
-                                     label="DDPG lebt_train")
+                                     label="DDPG lebt_train", active_actions=mask.mask)
     finally:
         env.close()
     summary["curriculum"] = curriculum.summary()

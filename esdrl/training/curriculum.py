@@ -9,7 +9,7 @@ has a known cost); the last stage's end stops training.
 
 An episode's score is its mean per-step reward (episodes end early on a solver failure, so the sum would mix
 length and quality). The test compares the moving average of the last ``window`` scores with the ``window``
-before: it fires when the improvement is below ``epsilon``.
+before: it fires when the change is below ``epsilon`` in size (a plateau; a collapse is not saturation).
 
 The state — stage, episodes and frames in it, the scores window, the per-env running episode sums, failures
 per phase, the transitions so far — goes into every checkpoint, so a run killed mid-stage resumes exactly.
@@ -61,7 +61,7 @@ class Stage:
 
 @dataclass(frozen=True)
 class SaturationTest:
-    """Fires when mean(last ``window`` scores) − mean(the ``window`` before) < ``epsilon``."""
+    """Fires when |mean(last ``window`` scores) − mean(the ``window`` before)| < ``epsilon``."""
 
     window: int
     epsilon: float
@@ -81,8 +81,10 @@ class SaturationTest:
         return sum(recent) / w - sum(before) / w
 
     def fired(self, scores: Sequence[float]) -> bool:
+        """A plateau: |improvement| < ``epsilon``. A falling reward (improvement ≤ −epsilon) is not saturation —
+        the stage goes on (to its ``max_episodes`` cap at worst) instead of handing a collapse to the next stage."""
         gain = self.improvement(scores)
-        return gain is not None and gain < self.epsilon
+        return gain is not None and abs(gain) < self.epsilon
 
 
 def paper_stages(groups: Sequence[Sequence[int]], budgets: dict) -> list[Stage]:

@@ -86,6 +86,10 @@ class DDPGAgent:
         """μ(s) on the raw observation (deterministic: evaluation, the hybrid chain)."""
         self.exploration_policy = TensorDictSequential(*prefix, self.actor, self.noise, *mixing)
         self._actor_net = actor_net(self.actor)
+        self.active_actions: torch.Tensor | None = None
+        """Which action components the env applies (bool, one per component), for ``config.held_l2``; the env's
+        own mask (e.g. :class:`~esdrl.transforms.action_groups.ActionGroupMask`'s, shared, so it follows the
+        curriculum), or None: every component is applied."""
         self.updates = 0
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
@@ -106,10 +110,19 @@ class DDPGAgent:
         self.updates += 1
         return {"loss_value": float(value_loss.detach()), "loss_actor": float(actor_loss.detach())}
 
+    def _held_weights(self) -> torch.Tensor | None:
+        """``held_l2`` where the env holds the component (``active_actions`` False), 0 elsewhere; None when no
+        component is held or ``held_l2`` is 0."""
+        if self.config.held_l2 == 0 or self.active_actions is None or bool(self.active_actions.all()):
+            return None
+        return self.config.held_l2 * (~self.active_actions).float()
+
     def _actor_loss(self, batch: TensorDictBase) -> torch.Tensor:
-        """``DDPGLoss.loss_actor`` plus λ·mean(tanh output²) on the actor output that loss computed (read by a
-        forward hook, so the penalty costs no second actor pass)."""
-        if self.config.action_l2 == 0:
+        """``DDPGLoss.loss_actor`` plus λ·mean(tanh output²) (``action_l2``) plus mean(w·tanh output²) with w from
+        :meth:`_held_weights` (``held_l2``), on the actor output that loss computed (read by a forward hook, so
+        the penalties cost no second actor pass)."""
+        held = self._held_weights()
+        if self.config.action_l2 == 0 and held is None:
             return self.loss.loss_actor(batch)[0]
         outputs = []
         hook = self._actor_net.register_forward_hook(lambda module, args, out: outputs.append(out))
@@ -117,7 +130,10 @@ class DDPGAgent:
             actor_loss, _ = self.loss.loss_actor(batch)
         finally:
             hook.remove()
-        return actor_loss + self.config.action_l2 * outputs[0].tanh().pow(2).mean()
+        squared = outputs[0].tanh().pow(2)
+        if self.config.action_l2 != 0:
+            actor_loss = actor_loss + self.config.action_l2 * squared.mean()
+        return actor_loss if held is None else actor_loss + (squared * held).mean()
 
     @property
     def stored_keys(self) -> tuple:

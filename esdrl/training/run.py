@@ -33,6 +33,7 @@ def train_agent(
     demonstrations=None,
     run_config=None,
     label: str = "DDPG",
+    active_actions: torch.Tensor | None = None,
 ) -> tuple[DDPGAgent, dict]:
     """Train into ``run_dir`` (checkpoints under ``run_dir/checkpoints``); returns the agent and a summary.
 
@@ -42,12 +43,14 @@ def train_agent(
     ``hooks``: :class:`~esdrl.training.trainer.TrainerHook` objects called after every batch (their state is
     checkpointed), e.g. a curriculum. ``demonstrations``: episodes (``[episodes, time]``) stored in the buffer before
     the first batch of a fresh run. ``run_config``: the composed config, stored in every checkpoint; a resume under
-    other settings is refused (:mod:`esdrl.training.resume_guard`).
+    other settings is refused (:mod:`esdrl.training.resume_guard`). ``active_actions``: the env's live mask of the
+    action components it applies (:attr:`DDPGAgent.active_actions`, for ``agent_cfg.held_l2``).
 
     ``env`` may be a picklable callable that builds the env (``train_cfg.collection="pipelined"`` needs one: the
     env is built again in the worker process; one built here sizes the agent, and is closed)."""
     probe = env if isinstance(env, EnvBase) else env()
     agent = agent_for(probe, agent_cfg)
+    agent.active_actions = active_actions
     if train_cfg.collection != "pipelined":
         env = probe
     elif probe is not env:

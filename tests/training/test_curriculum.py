@@ -35,6 +35,8 @@ def test_saturation_test_compares_two_windows():
     assert sat.improvement([0.1, 0.3, 0.5, 0.7]) == pytest.approx(0.4)
     assert not sat.fired([0.1, 0.3, 0.5, 0.7])
     assert sat.fired([0.5, 0.6, 0.55, 0.56])  # +0.005 < 0.01
+    assert sat.fired([0.56, 0.55, 0.6, 0.5])  # -0.005: a plateau either way
+    assert not sat.fired([0.7, 0.5, 0.3, 0.1])  # a collapse is not saturation
 
 
 def test_paper_stages_one_per_group_then_all_fixed_then_all_random():

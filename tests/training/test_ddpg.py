@@ -121,3 +121,39 @@ def test_action_penalty_is_added_to_the_actor_loss_of_the_updated_critic():
     raw = twin.actor[0].module(batch["observation"])
     expected = twin.loss.loss_actor(batch)[0] + 0.7 * raw.tanh().pow(2).mean()
     assert agent.update(batch)["loss_actor"] == pytest.approx(float(expected), rel=1e-5)
+
+
+def test_held_penalty_weighs_only_the_components_the_env_holds():
+    agent = make_agent(action_l2=0.7, held_l2=3.0)
+    agent.active_actions = torch.tensor([True, False])  # the env holds component 1
+    batch = fixed_batch()
+    twin = make_agent(action_l2=0.7, held_l2=3.0)
+    value_loss, _ = twin.loss.loss_value(batch)
+    twin.critic_optim.zero_grad()
+    value_loss.backward()
+    twin.critic_optim.step()
+    squared = twin.actor[0].module(batch["observation"]).tanh().pow(2)
+    expected = twin.loss.loss_actor(batch)[0] + 0.7 * squared.mean() + (squared * torch.tensor([0.0, 3.0])).mean()
+    assert agent.update(batch)["loss_actor"] == pytest.approx(float(expected), rel=1e-5)
+
+
+def test_held_penalty_pulls_the_held_output_to_zero_and_follows_the_mask():
+    mask = torch.tensor([True, False])
+    agents = {w: make_agent(held_l2=w) for w in (0.0, 5.0)}
+    batch = fixed_batch()
+    for agent in agents.values():
+        agent.active_actions = mask  # shared: the env's own mask tensor
+        with torch.no_grad():  # start both far off zero in the held component
+            agent.actor[0].module.body[-1].bias.copy_(torch.tensor([0.0, 1.5]))
+        for _ in range(400):
+            agent.update(batch)
+    held = {w: agent.actor[0].module(batch["observation"])[:, 1].tanh().abs().mean() for w, agent in agents.items()}
+    assert held[5.0] < 0.5 < held[0.0], held
+    mask.fill_(True)  # the hold lifts (Phase II): no penalty, the loss is DDPG's own
+    agent = agents[5.0]
+    assert agent._held_weights() is None
+
+
+def test_held_penalty_must_be_non_negative():
+    with pytest.raises(ValueError, match="held_l2"):
+        DDPGConfig(held_l2=-1.0)
