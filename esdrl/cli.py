@@ -53,12 +53,12 @@ register_configs()
 
 
 def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
-    """Validate ``cfg`` and run its experiment into ``run_dir``."""
-    validate(cfg)
+    """Validate ``cfg`` and run its experiment into ``run_dir`` with the typed configs validation returned."""
+    settings = validate(cfg)
     prepare_process(cfg.threads)
     run = runner(cfg.experiment.name)
     run_dir.mkdir(parents=True, exist_ok=True)
-    return run(cfg, run_dir)
+    return run(cfg, run_dir, settings)
 
 
 PARALLEL_LAUNCHER = "hydra/launcher=esdrl_joblib"

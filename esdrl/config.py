@@ -1,9 +1,16 @@
 """Structured configs (Hydra schemas) for every config group, and validation at start.
 
 Each YAML option in ``conf/<group>/`` extends a schema stored here, so an unknown key or a wrong type fails
-when Hydra composes the config; :func:`validate` then builds the runtime dataclasses, whose checks reject
-out-of-range values with a message naming the field. Groups: plant, perturbation, controller, agent, buffer,
-logging, experiment (none collides with TorchRL's own ConfigStore groups).
+when Hydra composes the config; :func:`validate` then builds the typed configs (:class:`Settings`), whose checks
+reject out-of-range values with a message naming the field, and returns them for the experiment to use. Groups:
+plant, perturbation, controller, agent, buffer, logging, experiment (none collides with TorchRL's own ConfigStore
+groups).
+
+How objects are built (ARCHITECTURE.md): by ``hydra.utils.instantiate`` from a ``_target_`` node. The YAML writes
+the node where anyone may add a class (plants, perturbation transforms, ES measurements); where the set of classes
+is closed (supervisors, loggers) the YAML names a member (``kind``, ``backend``) and this module's table of the set
+(:data:`SUPERVISORS`, :data:`LOGGERS`) turns it into the node. Tensordict keys are written with dots
+(``diag.x_mean``, :func:`esdrl.keys.from_dotted`).
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ from hydra.core.config_store import ConfigStore
 from hydra.errors import InstantiationException
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
+from esdrl import keys
 from esdrl.errors import UserError
 from esdrl.hparams import DDPGConfig, ESConfig, ReplayConfig, TrainConfig
 
@@ -52,18 +60,43 @@ class PerturbationConf:
     transforms: Dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class SupervisorKind:
+    """A supervisor class (``target``, a dotted path), its constructor arguments as ``{argument: SupervisorConf
+    field}``, and whether a controller with it ever runs the DDPG actor."""
+
+    target: str
+    arguments: Dict[str, str]
+    uses_rl: bool = True
+
+
+SUPERVISORS = {
+    "always_rl": SupervisorKind("esdrl.control.supervisors.AlwaysRL", {}),
+    "always_es": SupervisorKind("esdrl.control.supervisors.AlwaysES", {}, uses_rl=False),
+    "handoff_once": SupervisorKind("esdrl.control.supervisors.HandoffOnce", {"handoff_step": "handoff_step"}),
+    "threshold": SupervisorKind("esdrl.control.supervisors.Threshold", {
+        "keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when"}),
+}
+"""Every supervisor kind (``controller.supervisors.<name>.kind``): the one list of them."""
+SUPERVISOR_KINDS = tuple(SUPERVISORS)
+
+
 @dataclass
 class SupervisorConf:
-    """One supervisor: ``kind`` ∈ always_rl, always_es, handoff_once, threshold (see esdrl.control.supervisors)."""
+    """One supervisor: ``kind``, a key of :data:`SUPERVISORS` (classes in esdrl.control.supervisors); ``keys``:
+    the diagnostics a threshold watches, dotted (``diag.x_mean``)."""
 
     kind: str = MISSING
     handoff_step: int = 1
-    keys: List[List[str]] = field(default_factory=list)
+    keys: List[str] = field(default_factory=list)
     threshold: float = 0.0
     hysteresis: float = 0.0
     es_when: str = "above"
 
     def __post_init__(self):
+        _require(self.kind in SUPERVISORS, "SupervisorConf", "kind", self.kind, f"{SUPERVISOR_KINDS}")
+        _require(all(keys.is_dotted(k) for k in self.keys), "SupervisorConf", "keys", list(self.keys),
+                 f"a list of keys, {keys.DOTTED}")
         _require(self.handoff_step >= 0, "SupervisorConf", "handoff_step", self.handoff_step, "an integer ≥ 0")
         _require(self.es_when in ES_WHEN, "SupervisorConf", "es_when", self.es_when, f"one of {ES_WHEN}")
         # back to RL only once the value is hysteresis clear of the threshold: beyond |threshold| a value that
@@ -71,25 +104,67 @@ class SupervisorConf:
         _require(0 <= self.hysteresis <= abs(self.threshold), "SupervisorConf", "hysteresis", self.hysteresis,
                  f"0 ≤ hysteresis ≤ |threshold| = {abs(self.threshold):g} (a larger one latches ES on for good)")
 
+    @property
+    def uses_rl(self) -> bool:
+        """Whether a controller with this supervisor ever runs the DDPG actor."""
+        return SUPERVISORS[self.kind].uses_rl
+
+    def target(self) -> dict:
+        """The ``_target_`` node ``hydra.utils.instantiate`` builds this supervisor from."""
+        kind = SUPERVISORS[self.kind]
+        values = {"keys": [keys.from_dotted(k) for k in self.keys]}
+        return {"_target_": kind.target, "_convert_": "all",
+                **{arg: values.get(name, getattr(self, name)) for arg, name in kind.arguments.items()}}
+
 
 @dataclass
 class ControllerConf:
     """Bounded-ES parameters and the named supervisors that make the paper's controllers."""
 
     es: ESConfig = field(default_factory=lambda: ESConfig(n_params=1))
-    init_key: Optional[str] = None
+    init_key: Optional[str] = None  # tensordict keys, dotted (plant.applied_action)
     track_key: Optional[str] = None
     cost_key: Optional[str] = None  # what ES maximises (default: the plant's objective, diag.objective)
     measurement: Dict[str, Any] = field(default_factory=dict)  # transform that writes cost_key ({_target_: ...})
     supervisors: Dict[str, SupervisorConf] = field(default_factory=dict)
 
+    def __post_init__(self):
+        for name in ("init_key", "track_key", "cost_key"):
+            value = getattr(self, name)
+            _require(value is None or keys.is_dotted(value), "ControllerConf", name, value, f"null or a key, {keys.DOTTED}")
+
+    def key(self, name: str):
+        """The tensordict key of ``init_key``, ``track_key`` or ``cost_key`` (``None`` where unset)."""
+        value = getattr(self, name)
+        return None if value is None else keys.from_dotted(value)
+
+
+LOGGERS = {
+    "csv": lambda conf, run_dir, exp_name: {
+        "_target_": "torchrl.record.loggers.CSVLogger", "exp_name": exp_name, "log_dir": str(run_dir)},
+    "wandb": lambda conf, run_dir, exp_name: {
+        "_target_": "torchrl.record.loggers.WandbLogger", "exp_name": exp_name, "offline": True,
+        "save_dir": str(run_dir), "project": conf.project},
+    "none": lambda conf, run_dir, exp_name: None,
+}
+"""Every logging backend (``logging.backend``) and the ``_target_`` node of its TorchRL logger (``None``: no
+logger): the one list of them."""
+LOGGING_BACKENDS = tuple(LOGGERS)
+
 
 @dataclass
 class LoggingConf:
-    """``backend``: csv (default), wandb (offline: no network, no account) or none."""
+    """``backend``: csv (default), wandb (offline: no network, no account) or none (:data:`LOGGERS`)."""
 
     backend: str = "csv"
     project: str = "esdrl"
+
+    def __post_init__(self):
+        _require(self.backend in LOGGERS, "LoggingConf", "backend", self.backend, f"{LOGGING_BACKENDS}")
+
+    def target(self, run_dir: Path, exp_name: str) -> dict | None:
+        """The ``_target_`` node of a logger writing into ``run_dir`` (``None`` for backend none)."""
+        return LOGGERS[self.backend](self, run_dir, exp_name)
 
 
 @dataclass
@@ -309,9 +384,6 @@ class PaperExperimentConf:
                  f"override lists for studies of experiment.studies={list(self.studies)} (not for {idle})")
 
 
-LOGGING_BACKENDS = ("csv", "wandb", "none")
-
-
 @dataclass
 class RootConf:
     """The root of ``conf/config.yaml``: one node per group (typed by the group's own schema) and the run's
@@ -470,10 +542,23 @@ def check_plant_fits(cfg: DictConfig) -> None:
     )
 
 
-def validate(cfg: DictConfig) -> None:
+@dataclass(frozen=True)
+class Settings:
+    """The typed configs of a validated run (:func:`validate`), which the experiment builds its objects from. The
+    plant and the perturbations stay ``_target_`` nodes of the composed config (``cfg.plant``), built where the
+    experiment knows their batch and seed."""
+
+    agent: DDPGConfig
+    buffer: ReplayConfig
+    controller: ControllerConf
+    logging: LoggingConf
+    experiment: Any  # the experiment's schema (ScalarTVExperimentConf, ...)
+
+
+def validate(cfg: DictConfig) -> Settings:
     """Check ``cfg`` before any work: every key known to its schema, every float finite, the plant the experiment
-    was written for, and every runtime dataclass built (their range checks). Raises :class:`ConfigError` naming
-    the config key (``agent.actor_lr``), whatever object checked it."""
+    was written for, and every typed config built (their range checks); returns them. Raises :class:`ConfigError`
+    naming the config key (``agent.actor_lr``), whatever object checked it."""
     extra = unknown_keys(cfg)
     if extra:
         raise ConfigError(f"{extra[0]}={OmegaConf.select(cfg, extra[0])!r} is invalid: no such key; allowed: the "
@@ -488,11 +573,6 @@ def validate(cfg: DictConfig) -> None:
         with config_errors(cfg[group], group):
             built[group] = OmegaConf.to_object(cfg[group])
     controller = built["controller"]
-    for name, sup in controller.supervisors.items():
-        if sup.kind not in SUPERVISOR_KINDS:
-            raise ConfigError(f"controller.supervisors.{name}.kind={sup.kind!r} is invalid; allowed: {SUPERVISOR_KINDS}")
-    if cfg.logging.backend not in LOGGING_BACKENDS:
-        raise ConfigError(f"logging.backend={cfg.logging.backend!r} is invalid; allowed: {LOGGING_BACKENDS}")
     unknown = [c for c in cfg.experiment.get("controllers", []) if c not in controller.supervisors]
     if unknown:
         raise ConfigError(
@@ -502,6 +582,7 @@ def validate(cfg: DictConfig) -> None:
     dt, horizon = cfg.plant.get("dt"), cfg.experiment.get("horizon_s")
     if dt is not None and horizon is not None:
         _require_root(horizon >= dt, "experiment.horizon_s", horizon, f"≥ plant.dt = {dt:g} s (one control step)")
+    return Settings(**built)
 
 
 def _require_root(ok: bool, key: str, value: Any, allowed: str) -> None:
@@ -509,5 +590,4 @@ def _require_root(ok: bool, key: str, value: Any, allowed: str) -> None:
         raise ConfigError(f"{key}={value!r} is invalid; allowed: {allowed}")
 
 
-SUPERVISOR_KINDS = ("always_rl", "always_es", "handoff_once", "threshold")
 ES_WHEN = ("above", "below")

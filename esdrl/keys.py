@@ -29,3 +29,22 @@ SUPERVISOR_ES_MODE = ("supervisor", "es_mode")
 SEGMENT_END = ("next", "segment_end")
 """Set by the trainer on the last stored step of each env's piece of a collected batch (or at an episode end):
 stored pieces of one env are not adjacent in the buffer, so whatever walks along episodes (HER) stops there."""
+
+
+DOTTED = "names joined by dots, each a letter or _ then letters, digits or _ (diag.x_mean, observation)"
+"""How a config writes a tensordict key (what :func:`from_dotted` reads)."""
+
+
+def is_dotted(text) -> bool:
+    """Whether ``text`` is a key as a config writes it (:data:`DOTTED`)."""
+    names = text.split(".") if isinstance(text, str) else [""]
+    return all(n and (n[0].isalpha() or n[0] == "_") and all(c.isalnum() or c == "_" for c in n) for n in names)
+
+
+def from_dotted(text: str):
+    """The tensordict key a config writes as ``text``: ``"diag.x_mean"`` → ``("diag", "x_mean")``, a single name
+    stays a string (``"observation"``). Every config key of the project is written this way."""
+    if not is_dotted(text):
+        raise ValueError(f"key={text!r} is invalid; allowed: {DOTTED}")
+    names = tuple(text.split("."))
+    return names[0] if len(names) == 1 else names

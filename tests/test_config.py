@@ -172,3 +172,27 @@ def test_the_supervisor_schema_and_classes_agree_on_their_defaults():
     assert _defaults(HandoffOnce)["handoff_step"] == node["handoff_step"]
     threshold = _defaults(Threshold)
     assert (threshold["hysteresis"], threshold["es_when"]) == (node["hysteresis"], node["es_when"])
+
+
+def test_validate_returns_the_typed_configs_the_study_builds_from():
+    from esdrl.config import ControllerConf, ScalarTVExperimentConf, Settings
+    from esdrl.hparams import DDPGConfig, ESConfig, ReplayConfig, TrainConfig
+
+    settings = validate(load())
+    assert isinstance(settings, Settings)
+    assert isinstance(settings.agent, DDPGConfig) and isinstance(settings.buffer, ReplayConfig)
+    assert isinstance(settings.controller, ControllerConf) and isinstance(settings.controller.es, ESConfig)
+    assert isinstance(settings.experiment, ScalarTVExperimentConf) and isinstance(settings.experiment.train, TrainConfig)
+    assert settings.controller.es.low == -20.0  # interpolations resolved (${neg:${plant.action_bound}})
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [("controller.init_key=plant..applied", r"controller.init_key='plant..applied' is invalid; allowed: null or a "
+                                            r"key, names joined by dots"),
+     ("controller.supervisors.esdrl.keys=[diag.]", r"controller.supervisors.esdrl.keys=\['diag.'\] is invalid; "
+                                                   r"allowed: a list of keys, names joined by dots")],
+)
+def test_a_malformed_nested_key_names_its_config_key(override, message):
+    with pytest.raises(ConfigError, match=f"^{message}"):
+        validate(load([override]))

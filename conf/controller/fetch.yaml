@@ -25,4 +25,4 @@ supervisors:
   rl: {kind: always_rl}
   es: {kind: always_es}
   # eq. (fetch_switch): beta = 1 (RL) while c_t = 0, beta = 0 (ES) while the gripper touches the block
-  esdrl: {kind: threshold, keys: [[diag, contact]], threshold: 0.5, es_when: above}
+  esdrl: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above}

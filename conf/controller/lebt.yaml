@@ -20,8 +20,8 @@ supervisors:
   es: {kind: always_es}
   es_warm: {kind: handoff_once, handoff_step: 1}
   # RL while both mean envelopes stay below 0.7 r_max = 17.78 mm; ES when EITHER reaches it (the paper's text).
-  esdrl: {kind: threshold, keys: [[diag, x_mean], [diag, y_mean]], threshold: 0.01778, es_when: above}
+  esdrl: {kind: threshold, keys: [diag.x_mean, diag.y_mean], threshold: 0.01778, es_when: above}
   # The second option (not the paper's): ES while the reward the setting in force earns is <= 0.6 (the study's
   # "good" level), back to RL once it is >= 0.7 (hysteresis 0.1). The envelope rule above may never fire: the mean
   # envelopes of a controlled beam stay far below 17.78 mm (see the study's hand-off counts).
-  esdrl_reward: {kind: threshold, keys: [[diag, objective]], threshold: 0.6, hysteresis: 0.1, es_when: below}
+  esdrl_reward: {kind: threshold, keys: [diag.objective], threshold: 0.6, hysteresis: 0.1, es_when: below}

@@ -19,4 +19,4 @@ supervisors:
   es_warm: {kind: handoff_once, handoff_step: 1}
   # ES takes over as soon as V drops to 0.99 (|x| >= 0.1) and hands back only once V > 0.999. A later hand-off
   # (V <= 0.9) comes too late at low f: RL fails exactly as b crosses zero, where no controller has authority.
-  esdrl: {kind: threshold, keys: [[diag, objective]], threshold: 0.99, es_when: below, hysteresis: 0.009}
+  esdrl: {kind: threshold, keys: [diag.objective], threshold: 0.99, es_when: below, hysteresis: 0.009}

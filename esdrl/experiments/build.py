@@ -1,4 +1,10 @@
-"""Wiring from config to objects: plants, transforms, controllers, loggers. Experiments call only these."""
+"""Wiring from config to objects: plants, transforms, controllers, loggers. Experiments call only these.
+
+One rule builds every object the config chooses the class of: ``hydra.utils.instantiate`` on a ``_target_`` node,
+written in the YAML (plants, transforms, measurements) or made by the typed schema from the name of a closed set's
+member (``SupervisorConf.target``, ``LoggingConf.target``). Hyperparameters come typed from
+:func:`esdrl.config.validate` (:class:`~esdrl.config.Settings`) and go to the one class that takes them.
+"""
 
 from __future__ import annotations
 
@@ -13,11 +19,8 @@ from torchrl.data import Bounded
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import SUPERVISOR_KINDS, ConfigError, SupervisorConf, config_errors
-from esdrl.control import (
-    AlwaysES, AlwaysRL, BoundedES, HandoffOnce, HybridPolicy, Supervisor, SupervisorBank, Threshold,
-)
-from esdrl.control.es import ESConfig
+from esdrl.config import ConfigError, ControllerConf, LoggingConf, SupervisorConf, config_errors
+from esdrl.control import BoundedES, HybridPolicy, Supervisor, SupervisorBank, Threshold
 
 
 def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int, **overrides) -> EnvBase:
@@ -44,94 +47,74 @@ def with_transforms(env: EnvBase, *transforms: Transform) -> TransformedEnv:
     return TransformedEnv(env, Compose(*transforms)) if transforms else TransformedEnv(env)
 
 
-def make_supervisor(conf: SupervisorConf | DictConfig) -> Supervisor:
-    """A supervisor from its config (``kind`` picks the class; see esdrl.control.supervisors)."""
-    kind = conf.kind
-    builders = {
-        "always_rl": lambda: AlwaysRL(),
-        "always_es": lambda: AlwaysES(),
-        "handoff_once": lambda: HandoffOnce(conf.handoff_step),
-        "threshold": lambda: Threshold(
-            [tuple(k) for k in conf["keys"]], conf.threshold, conf.hysteresis, es_when=conf.es_when
-        ),
-    }
-    if kind not in builders:
-        raise ValueError(f"supervisor kind={kind!r} is invalid; allowed: {SUPERVISOR_KINDS}")
-    return builders[kind]()
+def make_supervisor(conf: SupervisorConf) -> Supervisor:
+    """A supervisor from its config (``kind``: :data:`esdrl.config.SUPERVISORS` names the class)."""
+    return instantiate(conf.target())
 
 
-def as_key(dotted: str | None):
-    """``"diag.x_mean"`` → ``("diag", "x_mean")``; plain names stay strings."""
-    if dotted is None or "." not in dotted:
-        return dotted
-    return tuple(dotted.split("."))
-
-
-def make_es(controller_cfg: DictConfig, init_key=None) -> BoundedES:
+def make_es(controller: ControllerConf, init_key=None) -> BoundedES:
     """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement, following
     ``controller.track_key`` (if set) as its θ(t)."""
-    es_cfg: ESConfig = OmegaConf.to_object(controller_cfg.es)
-    cost_key = as_key(controller_cfg.get("cost_key")) or keys.OBJECTIVE
-    return BoundedES(es_cfg, cost_key=cost_key, init_key=init_key, track_key=as_key(controller_cfg.get("track_key")))
+    cost_key = controller.key("cost_key") or keys.OBJECTIVE
+    return BoundedES(controller.es, cost_key=cost_key, init_key=init_key, track_key=controller.key("track_key"))
 
 
-def make_measurement(controller_cfg: DictConfig) -> tuple:
+def make_measurement(controller: ControllerConf) -> tuple:
     """The transform that writes ``controller.cost_key`` (``controller.measurement``, a ``_target_``), if any."""
-    spec = controller_cfg.get("measurement")
+    spec = controller.measurement
     return (instantiate(spec),) if spec else ()
 
 
-def make_controller(name: str, controller_cfg: DictConfig, actor: TensorDictModuleBase | None) -> HybridPolicy:
+def make_controller(name: str, controller: ControllerConf, actor: TensorDictModuleBase | None) -> HybridPolicy:
     """The hybrid chain for controller ``name`` (a key of ``controller.supervisors``).
 
     Controllers that ever use RL need ``actor`` (writing ``action_rl``); the warm start of ES then reads the
     RL action at every RL → ES handoff.
     """
-    sup_cfg = controller_cfg.supervisors[name]
-    supervisor = make_supervisor(sup_cfg)
-    rl = not isinstance(supervisor, AlwaysES)
-    return _hybrid(supervisor, rl, controller_cfg, actor, f"controller {name!r} (supervisor kind {sup_cfg.kind!r})")
+    sup_cfg = controller.supervisors[name]
+    return _hybrid(make_supervisor(sup_cfg), sup_cfg.uses_rl, controller, actor,
+                   f"controller {name!r} (supervisor kind {sup_cfg.kind!r})")
 
 
-def _hybrid(supervisor: Supervisor, rl: bool, controller_cfg: DictConfig, actor: TensorDictModuleBase | None,
+def _hybrid(supervisor: Supervisor, rl: bool, controller: ControllerConf, actor: TensorDictModuleBase | None,
             what: str) -> HybridPolicy:
     """The chain around ``supervisor``: with the actor and ES warm-started from its action where RL ever drives
     (``rl``), else ES alone from ``controller.init_key``."""
     if rl and actor is None:
         raise ValueError(f"{what} needs a trained actor")
-    es = make_es(controller_cfg, init_key=keys.ACTION_RL if rl else as_key(controller_cfg.get("init_key")))
+    es = make_es(controller, init_key=keys.ACTION_RL if rl else controller.key("init_key"))
     return HybridPolicy(supervisor, es, actor if rl else None)
 
 
-def check_bankable(controller_cfg: DictConfig) -> None:
+def check_bankable(controller: ControllerConf) -> None:
     """Controllers can share one ES (:func:`make_controller_bank`) only in the feedback form at constant amplitude."""
-    es_cfg = controller_cfg.es
-    if es_cfg.form != "feedback" or es_cfg.get("amplitude", "constant") != "constant":
-        raise ConfigError(f"controller.es.form={es_cfg.form!r} (amplitude {es_cfg.get('amplitude')!r}) is invalid "
+    es_cfg = controller.es
+    if es_cfg.form != "feedback" or es_cfg.amplitude != "constant":
+        raise ConfigError(f"controller.es.form={es_cfg.form!r} (amplitude {es_cfg.amplitude!r}) is invalid "
                           "for controllers batched in one env; allowed: form=feedback with amplitude=constant")
 
 
-def make_controller_bank(names: Sequence[str], controller_cfg: DictConfig, actor: TensorDictModuleBase | None,
+def make_controller_bank(names: Sequence[str], controller: ControllerConf, actor: TensorDictModuleBase | None,
                          group: torch.Tensor) -> HybridPolicy:
     """Controllers ``names`` in one hybrid chain: env i runs the supervisor of ``names[group[i]]``
     (:class:`~esdrl.control.SupervisorBank`), so they all step in one batched env.
 
     They share one ES, which is exact only where ES's output does not depend on its warm start: the feedback form
     with a constant amplitude (the 1-D plant's ES)."""
-    check_bankable(controller_cfg)
-    supervisors = [make_supervisor(controller_cfg.supervisors[name]) for name in names]
-    rl = any(not isinstance(s, AlwaysES) for s in supervisors)
-    return _hybrid(SupervisorBank(supervisors, group), rl, controller_cfg, actor, f"controllers {list(names)}")
+    check_bankable(controller)
+    supervisors = [make_supervisor(controller.supervisors[name]) for name in names]
+    return _hybrid(SupervisorBank(supervisors, group), uses_rl(controller, names), controller, actor,
+                   f"controllers {list(names)}")
 
 
-def check_controller(name: str, controller_cfg: DictConfig, env: EnvBase) -> None:
+def check_controller(name: str, controller: ControllerConf, env: EnvBase) -> None:
     """Build controller ``name``'s supervisor and ES (their own checks), and check that a threshold supervisor can
     switch both ways on ``env``: for a watched key with bounded values (the scalar plant's V ∈ [0, 1]) the
     threshold and the return point (threshold ± hysteresis) must lie inside the bounds, else ES latches on (or
     never engages)."""
-    sup_cfg = controller_cfg.supervisors[name]
+    sup_cfg = controller.supervisors[name]
     supervisor = make_supervisor(sup_cfg)
-    make_es(controller_cfg)
+    make_es(controller)
     if not isinstance(supervisor, Threshold):
         return
     below = sup_cfg.es_when == "below"
@@ -153,24 +136,25 @@ def check_controller(name: str, controller_cfg: DictConfig, env: EnvBase) -> Non
                 f"{(high - supervisor.threshold) if below else (supervisor.threshold - low):g}")
 
 
-def uses_rl(controller_cfg: DictConfig, names: Sequence[str]) -> bool:
-    """Whether any controller of ``names`` ever runs the DDPG actor (its supervisor is not ``always_es``)."""
-    return any(controller_cfg.supervisors[name].kind != "always_es" for name in names)
+def uses_rl(controller: ControllerConf, names: Sequence[str]) -> bool:
+    """Whether any controller of ``names`` ever runs the DDPG actor (:attr:`SupervisorConf.uses_rl`)."""
+    return any(controller.supervisors[name].uses_rl for name in names)
 
 
-def check_study(cfg: DictConfig, build_plant: Callable[[], EnvBase],
+def check_study(cfg: DictConfig, controller: ControllerConf, build_plant: Callable[[], EnvBase],
                 perturbation_overrides: Sequence[dict | None] = (None,)) -> None:
     """A study's preflight: build its plant (``build_plant``, one env), its perturbations (once per entry of
-    ``perturbation_overrides``), the controller's measurement, and every controller of ``experiment.controllers``
-    on that env (:func:`check_controller`), so a bad value fails in seconds, named by its config key."""
+    ``perturbation_overrides``), the controller's measurement (``controller``: ``Settings.controller``), and every
+    controller of ``experiment.controllers`` on that env (:func:`check_controller`), so a bad value fails in
+    seconds, named by its config key."""
     with config_errors(cfg.plant, "plant"):
         plant = build_plant()
     with config_errors(cfg.perturbation, "perturbation"):
         drifts = [make_perturbations(cfg.perturbation, overrides) for overrides in perturbation_overrides]
     with config_errors(cfg.controller, "controller"):
-        env = with_transforms(plant, *drifts[-1], *make_measurement(cfg.controller))
+        env = with_transforms(plant, *drifts[-1], *make_measurement(controller))
         for name in cfg.experiment.get("controllers", []):
-            check_controller(name, cfg.controller, env)
+            check_controller(name, controller, env)
     env.close()
 
 
@@ -183,15 +167,8 @@ def require_files(key: str, value, paths: Sequence[Path], alternative: str) -> N
                           f"{f' ({len(missing)} files missing)' if len(missing) > 1 else ''}; allowed: {alternative}")
 
 
-def make_logger(logging_cfg: DictConfig, run_dir: Path, exp_name: str):
-    """A TorchRL logger writing into ``run_dir`` (``None`` for backend ``none``)."""
-    backend = logging_cfg.backend
-    if backend == "none":
-        return None
-    if backend == "csv":
-        from torchrl.record.loggers import CSVLogger
-
-        return CSVLogger(exp_name=exp_name, log_dir=str(run_dir))
-    from torchrl.record.loggers import WandbLogger
-
-    return WandbLogger(exp_name=exp_name, offline=True, save_dir=str(run_dir), project=logging_cfg.project)
+def make_logger(logging_cfg: LoggingConf | DictConfig, run_dir: Path, exp_name: str):
+    """A TorchRL logger writing into ``run_dir`` (``None`` for backend ``none``; :data:`esdrl.config.LOGGERS`)."""
+    conf = logging_cfg if isinstance(logging_cfg, LoggingConf) else OmegaConf.to_object(logging_cfg)
+    node = conf.target(run_dir, exp_name)
+    return None if node is None else instantiate(node)

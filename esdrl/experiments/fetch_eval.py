@@ -14,14 +14,15 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from esdrl import keys
+from esdrl.config import Settings
 from esdrl.experiments.fetch_train import evaluate_with_floor, load_actor
 from esdrl.experiments.metrics import write_metrics
 from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
-    exp = cfg.experiment
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
+    exp = settings.experiment
     path = shipped_path(exp.actor)
     actor = load_actor(path, out_key=keys.ACTION)
     metrics = evaluate_with_floor(cfg.plant, actor, exp, progress=cfg.progress)

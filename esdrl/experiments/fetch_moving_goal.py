@@ -32,6 +32,7 @@ import torch
 from omegaconf import DictConfig
 
 from esdrl import keys
+from esdrl.config import Settings
 from esdrl.experiments.build import (
     check_study, make_controller, make_measurement, make_perturbations, require_files, uses_rl, with_transforms,
 )
@@ -82,17 +83,17 @@ def push_metrics(trace: dict, moved_m: float = 0.02) -> dict[str, torch.Tensor]:
     }
 
 
-def rl_actor(cfg: DictConfig, run_dir: Path):
+def rl_actor(cfg: DictConfig, settings: Settings, run_dir: Path):
     """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now."""
     exp = cfg.experiment
     if not exp.retrain:
         return load_actor(exp.actor)
-    agent, summary, fixed = train(cfg, exp.training, run_dir / "train")
+    agent, summary, fixed = train(cfg, settings, exp.training, settings.experiment.training.train, run_dir / "train")
     log.info("retrained the actor: %s", summary)
     return deployed_policy(agent, fixed, out_key=keys.ACTION_RL)
 
 
-def rollout(cfg: DictConfig, name: str, actor) -> dict:
+def rollout(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
     """Controller ``name`` (or :data:`FLOOR`, the zero-action policy) on the moving goal: ``episodes`` sims ×
     ``steps`` steps, recorded keys ``RECORD`` (the end effector and the block from the reset on)."""
     exp = cfg.experiment
@@ -102,8 +103,8 @@ def rollout(cfg: DictConfig, name: str, actor) -> dict:
     if name == FLOOR:
         policy, primers = ZeroAction(), ()
     else:
-        policy = make_controller(name, cfg.controller, actor)
-        primers = (*make_measurement(cfg.controller), policy.make_primer())
+        policy = make_controller(name, settings.controller, actor)
+        primers = (*make_measurement(settings.controller), policy.make_primer())
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
     recorded = RECORD if name != FLOOR else tuple(k for k in RECORD if k != keys.BETA)
     trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=cfg.progress, desc=f"fetch_moving_goal {name}",
@@ -112,26 +113,27 @@ def rollout(cfg: DictConfig, name: str, actor) -> dict:
     return trace
 
 
-def preflight(cfg: DictConfig) -> None:
+def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the plant (one sim), the goal drift, the push measurement and every controller, and find the shipped
     actor, before any work."""
     exp = cfg.experiment
-    check_study(cfg, lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
-    if uses_rl(cfg.controller, exp.controllers) and not exp.retrain:
+    check_study(cfg, settings.controller,
+                lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
+    if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
         require_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
                       "an actor saved by experiment=fetch_train, or experiment.retrain=true")
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), then every controller of ``experiment.controllers`` and the floor on
     the moving goal; metrics.json and the figure."""
-    preflight(cfg)
+    preflight(cfg, settings)
     exp = cfg.experiment
-    actor = rl_actor(cfg, run_dir) if uses_rl(cfg.controller, exp.controllers) else None
+    actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
     names = [*exp.controllers, *([FLOOR] if exp.floor else [])]
     traces, per_episode, metrics = {}, {}, {}
     for name in names:
-        traces[name] = rollout(cfg, name, actor)
+        traces[name] = rollout(cfg, settings, name, actor)
         per_episode[name] = push_metrics(traces[name], float(exp.moved_m))
         metrics[name] = {m: ci_summary(v, "no episode got there") for m, v in per_episode[name].items()}
         for m in ("steps_to_d2_below", "steps_to_pushed_d2_below"):

@@ -32,11 +32,12 @@ from torchrl.data import Bounded
 from torchrl.envs import EnvBase, ObservationNorm, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import ConfigError, config_errors
+from esdrl.config import ConfigError, Settings, config_errors
 from esdrl.control.scripted import ScriptedPusher
 from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.metrics import write_metrics
+from esdrl.hparams import TrainConfig
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, OBS_DIM, SUCCESS_KEY
 from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, TrainingRewardSpec
@@ -189,7 +190,7 @@ def check_collection(plant_cfg: DictConfig, collection: str) -> None:
                           "allowed: plant.num_workers=1, or experiment.train.collection=sync")
 
 
-def preflight(cfg: DictConfig) -> None:
+def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the training env (one sim, the training reward), its goal relabelling and the agent, and check the
     collection mode, before the observation statistics, the demonstrations or any training."""
     exp = cfg.experiment
@@ -200,24 +201,24 @@ def preflight(cfg: DictConfig) -> None:
         env = with_training_transforms(plant, exp, None)
         fetch_goal_relabelling(None, None, reward_spec(exp))
     with config_errors(cfg.agent, "agent"):
-        agent_for(env, OmegaConf.to_object(cfg.agent))
+        agent_for(env, settings.agent)
     env.close()
 
 
-def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
-    """DDPG on the stationary goal as ``train_exp`` (a fetch_train experiment config) says, with ``cfg``'s plant,
-    agent, buffer and logging, into ``run_dir`` (checkpoints under ``run_dir/checkpoints``).
+def train(cfg: DictConfig, settings: Settings, train_exp: DictConfig, train_cfg: TrainConfig, run_dir: Path) -> tuple:
+    """DDPG on the stationary goal as ``train_exp`` (a fetch_train experiment config; ``train_cfg``: its typed
+    ``train``) says, with ``cfg``'s plant and ``settings``' agent, buffer and logging, into ``run_dir``
+    (checkpoints under ``run_dir/checkpoints``).
 
     With ``train_exp.obs_norm_frames`` > 0 the env normalises s_t by :func:`observation_stats` (recomputed
     identically on resume); with ``train_exp.select.every`` > 0 the best held-out actor is restored at the end.
     Returns the agent, the trainer's summary (plus ``selected``) and that fixed normalisation (``None`` if off).
     """
-    train_cfg = OmegaConf.to_object(train_exp.train)
     check_collection(cfg.plant, train_cfg.collection)
     fixed = observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
     seed_everything(int(train_exp.seed))
     env_fn = functools.partial(training_env, cfg.plant, train_exp, fixed)
-    logger = make_logger(cfg.logging, run_dir, exp_name="fetch_train")
+    logger = make_logger(settings.logging, run_dir, exp_name="fetch_train")
     loc, scale = (fixed.loc, fixed.scale) if fixed is not None else (None, None)
     relabelling = fetch_goal_relabelling(loc, scale, reward_spec(train_exp))
     select = train_exp.select
@@ -230,7 +231,7 @@ def train(cfg: DictConfig, train_exp: DictConfig, run_dir: Path) -> tuple:
     env = env_fn if train_cfg.collection == "pipelined" else env_fn()
     try:
         agent, summary = train_agent(
-            env, OmegaConf.to_object(cfg.agent), OmegaConf.to_object(cfg.buffer), train_cfg,
+            env, settings.agent, settings.buffer, train_cfg,
             run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling, hooks=hooks,
             # a resume finds them in the checkpoint's buffer (resume=true needs a checkpoint): not generated again
             demonstrations=None if cfg.resume else demonstrations(cfg.plant, train_exp, fixed),
@@ -268,12 +269,12 @@ def with_training_transforms(plant: EnvBase, train_exp: DictConfig, norm: ObsNor
     return env
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Train, evaluate beside the zero-action policy on fresh stationary-goal episodes, write metrics.json (and ship
     the actor if asked)."""
-    preflight(cfg)
+    preflight(cfg, settings)
     exp = cfg.experiment
-    agent, summary, fixed = train(cfg, exp, run_dir)
+    agent, summary, fixed = train(cfg, settings, exp, settings.experiment.train, run_dir)
     metrics = evaluate_with_floor(cfg.plant, deployed_policy(agent, fixed), exp.eval, progress=cfg.progress)
     result = {"experiment": "fetch_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
     result = write_metrics(run_dir / "metrics.json", result)

@@ -28,6 +28,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from esdrl import keys
+from esdrl.config import Settings
 from esdrl.experiments.build import make_plant
 from esdrl.experiments.lebt_actor import load_actor
 from esdrl.plants.lebt import penalty, solve_kv
@@ -127,7 +128,7 @@ def meets_target(metrics: dict, median: float = 0.9, p10: float = 0.8) -> bool:
     return q["median"] >= median and q["p10"] >= p10 and metrics["actor_failures"] == 0
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
 
     exp = OmegaConf.merge(OmegaConf.structured(LEBTEvalExperimentConf),
                           OmegaConf.to_container(cfg.experiment, resolve=True))

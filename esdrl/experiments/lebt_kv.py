@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 
+from esdrl.config import Settings
 from esdrl.experiments.metrics import write_metrics
 from esdrl.plants.lebt.figures import plot_kv_solution
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
@@ -16,10 +17,10 @@ from esdrl.plants.lebt.lattice import load_lattice
 log = logging.getLogger(__name__)
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Solve the nominal setting (scaled by ``experiment.scale``) and plot it into ``figures/kv_solution.png``."""
     lattice = load_lattice(cfg.plant.get("lattice"))
-    gradients = np.asarray(lattice.quad_nominal) * float(cfg.experiment.scale)
+    gradients = np.asarray(lattice.quad_nominal) * float(settings.experiment.scale)
     result = solve_kv(lattice, gradients)
     figure = plot_kv_solution(lattice, gradients, lattice.init_nominal, run_dir / "figures" / "kv_solution.png")
     traj = result.traj[0]

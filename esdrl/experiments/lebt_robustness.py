@@ -33,6 +33,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from esdrl import keys
+from esdrl.config import Settings
 from esdrl.experiments.build import (
     check_study, make_controller, make_perturbations, make_plant, require_files, uses_rl, with_transforms,
 )
@@ -110,23 +111,24 @@ def rl_actor(cfg: DictConfig, run_dir: Path):
     return policy_actor(actor_net(agent.actor), pre, float(cfg.plant.relative_range)).eval()
 
 
-def preflight(cfg: DictConfig) -> None:
+def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the plant (one env, the study's initial condition), the perturbations and every controller, and find
     the shipped actor, before any work."""
     exp = cfg.experiment
-    check_study(cfg, lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition))
-    if uses_rl(cfg.controller, exp.controllers) and not exp.retrain:
+    check_study(cfg, settings.controller,
+                lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition))
+    if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
         require_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
                       "an actor saved by experiment=lebt_train, or experiment.retrain=true")
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), then run the hold baseline and every controller; metrics.json, the
     figure and the traces."""
-    preflight(cfg)
+    preflight(cfg, settings)
     exp = cfg.experiment
     seeds = list(exp.seeds)
-    rl_users = [c for c in exp.controllers if cfg.controller.supervisors[c].kind != "always_es"]
+    rl_users = [c for c in exp.controllers if settings.controller.supervisors[c].uses_rl]
     actor = rl_actor(cfg, run_dir) if rl_users else None
     traces, metrics = {}, {}
     windows = [list(w) for w in exp.windows]
@@ -138,7 +140,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             policy = HoldInitialSetting(relative=plant.action_mode == "relative")
             env = with_transforms(plant, *make_perturbations(cfg.perturbation))
         else:
-            policy = make_controller(name, cfg.controller, actor=actor if name in rl_users else None)
+            policy = make_controller(name, settings.controller, actor=actor if name in rl_users else None)
             env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
         traces[name] = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
         per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward, windows)

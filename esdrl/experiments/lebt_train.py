@@ -31,7 +31,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import Compose, ObservationNorm, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import ConfigError, config_errors
+from esdrl.config import ConfigError, Settings, config_errors
 from esdrl.experiments.build import make_logger, make_plant
 from esdrl.experiments.metrics import write_metrics
 from esdrl.provenance import cpu_model, git_commit
@@ -124,7 +124,7 @@ def make_curriculum(exp: DictConfig, env: TransformedEnv, mask: ActionGroupMask)
     return Curriculum(stages, sat, apply, max_wall_s=cur.max_wall_s)
 
 
-def preflight(cfg: DictConfig) -> None:
+def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the training env on one env (plant, action groups, decimation), the curriculum and the agent, before
     the observation statistics or any training."""
     exp = experiment_conf(cfg.experiment)
@@ -134,7 +134,7 @@ def preflight(cfg: DictConfig) -> None:
         env, mask = make_training_env(cfg, exp, torch.zeros(()), torch.ones(()), envs=1)
         make_curriculum(exp, env, mask)
     with config_errors(cfg.agent, "agent"):
-        agent_for(env, OmegaConf.to_object(cfg.agent))
+        agent_for(env, settings.agent)
     env.close()
 
 
@@ -158,10 +158,10 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path):
     return agent, summary, curriculum, ProfilePreprocess(int(exp.decimation), loc, scale)
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), train, measure against the per-beam optimiser, write metrics.json
     (and ship the actor if asked)."""
-    preflight(cfg)
+    preflight(cfg, settings)
     exp = experiment_conf(cfg.experiment)
     agent, summary, _, pre = train(cfg, exp, run_dir)
     action_range = float(cfg.plant.relative_range)

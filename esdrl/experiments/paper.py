@@ -21,7 +21,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig
 
-from esdrl.config import CONF_DIR, validate
+from esdrl.config import CONF_DIR, Settings, validate
 from esdrl.experiments import preflight, runner
 from esdrl.experiments.claims import judge_all
 from esdrl.experiments.metrics import write_metrics
@@ -55,20 +55,20 @@ def study_config(cfg: DictConfig, name: str) -> DictConfig:
     return study
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Compose, check, then run every study of ``experiment.studies``; write the report, metrics and timings."""
-    exp = cfg.experiment
-    studies = {name: study_config(cfg, name) for name in exp.studies}
+    studies = {name: study_config(cfg, name) for name in settings.experiment.studies}
+    typed = {}
     for name, study in studies.items():  # every study's config and objects, before any of them starts
-        validate(study)
-        preflight(name)(study)
+        typed[name] = validate(study)
+        preflight(name)(study, typed[name])
     results, timings = {}, {}
     for name, study in studies.items():
         log.info("paper: %s (%d of %d)", name, len(results) + 1, len(studies))
         start = time.perf_counter()
         out = Path(run_dir) / name
         out.mkdir(parents=True, exist_ok=True)
-        results[name] = runner(name)(study, out)
+        results[name] = runner(name)(study, out, typed[name])
         timings[name] = time.perf_counter() - start
     rows = judge_all(results)
     header = {"commit": git_commit(), "cpu": cpu_model(), "threads": int(cfg.threads)}

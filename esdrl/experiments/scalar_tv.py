@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.data import Bounded
 
 from esdrl import keys
+from esdrl.config import Settings
 from esdrl.experiments.build import (
     check_bankable, check_study, make_controller_bank, make_logger, make_perturbations, make_plant, require_files, uses_rl,
     with_transforms,
@@ -53,7 +54,7 @@ def shipped_actors(exp: DictConfig) -> tuple[list, Bounded]:
     return [net for net, _ in parts], parts[0][1]
 
 
-def train_actors(cfg: DictConfig, run_dir: Path) -> tuple[list, Bounded]:
+def train_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[list, Bounded]:
     """One DDPG actor per seed, trained on the plant at ``experiment.train_f`` (0: stationary); with
     ``experiment.ship_to``, each saved there (``seed<n>.pt``) beside a manifest of the recipe. Returns their
     networks and the action bounds."""
@@ -65,12 +66,12 @@ def train_actors(cfg: DictConfig, run_dir: Path) -> tuple[list, Bounded]:
         drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": float(exp.train_f)}}) if exp.train_f > 0 else []
         env = with_transforms(plant, *drift)
         seed_dir = run_dir / "train" / f"seed{seed}"
-        logger = make_logger(cfg.logging, seed_dir, exp_name=f"train_seed{seed}")
+        logger = make_logger(settings.logging, seed_dir, exp_name=f"train_seed{seed}")
         agent, summary = train_agent(
             env,
-            OmegaConf.to_object(cfg.agent),
-            OmegaConf.to_object(cfg.buffer),
-            OmegaConf.to_object(exp.train),
+            settings.agent,
+            settings.buffer,
+            settings.experiment.train,
             seed_dir,
             logger=logger,
             resume=bool(cfg.resume),
@@ -92,12 +93,12 @@ def train_actors(cfg: DictConfig, run_dir: Path) -> tuple[list, Bounded]:
     return nets, spec
 
 
-def rl_actors(cfg: DictConfig, run_dir: Path) -> tuple[list, Bounded]:
+def rl_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[list, Bounded]:
     """The per-seed DDPG actors' networks and action bounds: trained now (``experiment.retrain``) or shipped."""
-    return train_actors(cfg, run_dir) if cfg.experiment.retrain else shipped_actors(cfg.experiment)
+    return train_actors(cfg, settings, run_dir) if cfg.experiment.retrain else shipped_actors(cfg.experiment)
 
 
-def evaluate(cfg: DictConfig, actors: tuple[list, Bounded] | None) -> tuple[dict, dict]:
+def evaluate(cfg: DictConfig, settings: Settings, actors: tuple[list, Bounded] | None) -> tuple[dict, dict]:
     """Run every controller in one batched env — envs = controllers × seeds × f, one supervisor per controller
     (:func:`~esdrl.experiments.build.make_controller_bank`), one actor per seed, each controller's envs starting
     from the same x(0) per (seed, f) — and return traces and metrics per controller."""
@@ -111,7 +112,7 @@ def evaluate(cfg: DictConfig, actors: tuple[list, Bounded] | None) -> tuple[dict
     seed_everything(int(seeds[0]))
     plant = make_plant(cfg.plant, batch_size=len(f_per_env), seed=int(seeds[0]) + 10_000, paired_starts=n)
     plant.max_steps = None  # evaluation runs the whole horizon
-    policy = make_controller_bank(names, cfg.controller, actor, torch.arange(len(names)).repeat_interleave(n))
+    policy = make_controller_bank(names, settings.controller, actor, torch.arange(len(names)).repeat_interleave(n))
     drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": f_per_env}})
     env = with_transforms(plant, *drift, policy.make_primer())
     rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=f"scalar_tv {', '.join(names)}")
@@ -136,24 +137,25 @@ def seed_summary(values: torch.Tensor, undefined_why: str | None = None) -> dict
     return {**mean_std(values, undefined_why), **ci_summary(values, undefined_why), "per_seed": values.tolist()}
 
 
-def preflight(cfg: DictConfig) -> None:
+def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build every object the study will use — the plant with its drift at ``train_f`` and every ``f_values``,
     each controller's supervisor and ES — on one env, and find the shipped actors, before any training."""
     exp = cfg.experiment
     fs = (exp.train_f, *exp.f_values)
-    check_study(cfg, lambda: make_plant(cfg.plant, batch_size=1, seed=0), [{DRIFT: {"f": float(f)}} for f in fs])
-    check_bankable(cfg.controller)
-    if uses_rl(cfg.controller, exp.controllers) and not exp.retrain:
+    check_study(cfg, settings.controller, lambda: make_plant(cfg.plant, batch_size=1, seed=0),
+                [{DRIFT: {"f": float(f)}} for f in fs])
+    check_bankable(settings.controller)
+    if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
         require_files("experiment.actors", exp.actors, [actor_file(exp.actors, s) for s in exp.seeds],
                       "a folder with seed<n>.pt for every seed of experiment.seeds, or experiment.retrain=true")
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
+def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), train, evaluate, and write metrics.json and the figure into
     ``run_dir``."""
-    preflight(cfg)
-    actors = rl_actors(cfg, run_dir) if uses_rl(cfg.controller, cfg.experiment.controllers) else None
-    traces, metrics = evaluate(cfg, actors)
+    preflight(cfg, settings)
+    actors = rl_actors(cfg, settings, run_dir) if uses_rl(settings.controller, cfg.experiment.controllers) else None
+    traces, metrics = evaluate(cfg, settings, actors)
     result = {
         "experiment": "scalar_tv",
         "seeds": list(cfg.experiment.seeds),

@@ -1,7 +1,7 @@
 """Collection that overlaps learning: a worker process steps the env while the learner trains.
 
-The worker runs a TorchRL ``Collector`` over its own env (built by ``env_fn`` there) with its own copy of the
-exploration policy. The protocol is fixed, so the same seed gives the same numbers: when the learner takes
+The worker runs a :class:`~esdrl.training.collection.SyncCollector` (TorchRL's ``Collector``) over its own env
+(built by ``env_fn`` there) with its own copy of the exploration policy. The protocol is fixed, so the same seed gives the same numbers: when the learner takes
 batch k it sends the policy weights it holds at that moment and asks for batch k + 1, which the worker collects
 while the learner trains on batch k. Every batch after the first is therefore collected by the policy as it
 was one batch of updates earlier; off-policy DDPG does not mind that lag, and the second core is no longer idle
@@ -18,41 +18,12 @@ from typing import Callable, Iterator
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
 from esdrl.rng import rng_state, seed_everything, set_rng_state
+from esdrl.training.collection import SyncCollector
 
 POLL_SECONDS = 5.0
-
-
-def plant_of(env: EnvBase) -> EnvBase:
-    """The plant under an env's transforms."""
-    return getattr(env, "base_env", env)
-
-
-def env_state(collector: Collector, env: EnvBase) -> dict:
-    """What a collector's next batch depends on besides the policy and the process's RNGs: its in-flight
-    tensordict and the plant's state outside it — ``plant_state()`` where the plant has one (e.g. FetchPush's
-    MuJoCo state), else the state of its own generator ``rng`` (if it has one)."""
-    plant = plant_of(env)
-    if hasattr(plant, "plant_state"):
-        outside = plant.plant_state()
-    else:
-        outside = plant.rng.get_state() if getattr(plant, "rng", None) is not None else None
-    return {"carrier": collector._carrier.clone(), "plant": outside}  # carrier: in flight (torchrl 0.14)
-
-
-def restore_env_state(collector: Collector, env: EnvBase, state: dict) -> None:
-    """Inverse of :func:`env_state`."""
-    collector._carrier.update(state["carrier"])
-    plant = plant_of(env)
-    if state["plant"] is None:
-        return
-    if hasattr(plant, "load_plant_state"):
-        plant.load_plant_state(state["plant"])
-    else:
-        plant.rng.set_state(state["plant"])
 
 
 def _serve(pipe, env_fn: Callable[[], EnvBase], policy: TensorDictModuleBase, collector_kwargs: dict, seed: int):
@@ -62,7 +33,7 @@ def _serve(pipe, env_fn: Callable[[], EnvBase], policy: TensorDictModuleBase, co
         seed_everything(seed)
         env = env_fn()
         weights = TensorDict.from_module(policy)
-        collector = Collector(env, policy, auto_register_policy_transforms=False, **collector_kwargs)
+        collector = SyncCollector(env, policy, **collector_kwargs)
         batches = iter(collector)
         while True:
             message, payload = pipe.recv()
@@ -71,9 +42,9 @@ def _serve(pipe, env_fn: Callable[[], EnvBase], policy: TensorDictModuleBase, co
                     weights.update_(payload)
                 pipe.send(("batch", next(batches)))
             elif message == "state":
-                pipe.send(("state", {**env_state(collector, env), "rng": rng_state()}))
+                pipe.send(("state", {**collector.state_dict(), "rng": rng_state()}))
             elif message == "load":
-                restore_env_state(collector, env, payload)
+                collector.load_state_dict(payload)
                 set_rng_state(payload["rng"])
                 pipe.send(("loaded", None))
             elif message == "close":
@@ -90,9 +61,11 @@ class PipelinedCollector:
     process one batch ahead of the learner (see the module docstring). The first ``init_random_frames`` frames
     are random actions, as with TorchRL's ``Collector``; ``seed`` seeds the worker's generators.
 
-    ``state_dict`` / ``load_state_dict`` checkpoint it (the batch collected ahead comes with the state, so a
-    resumed run is fed what the uninterrupted one would have been).
+    A :class:`~esdrl.training.collection.Collection`: ``state_dict`` / ``load_state_dict`` checkpoint it (the batch
+    collected ahead comes with the state, so a resumed run is fed what the uninterrupted one would have been).
     """
+
+    mode = "pipelined"
 
     def __init__(
         self,

@@ -1,4 +1,6 @@
-"""One call to train (or resume) a DDPG agent on an env from configs."""
+"""One call to train (or resume) a DDPG agent on an env from configs: this module assembles the run — the agent
+sized to the env, the replay buffer keeping only the keys the loss (and HER) read, the env or its factory as the
+collection mode needs — and :class:`~esdrl.training.trainer.DDPGTrainer` runs it (the loop and its checkpoints)."""
 
 from __future__ import annotations
 

@@ -5,9 +5,13 @@ noise, the replay buffer (contents and write position), every RNG, the counters,
 in-flight tensordict, and the plant's state outside it (its ``rng``; ``plant_state()``, e.g. FetchPush's MuJoCo
 state) — so a killed run resumed with ``resume=True`` continues exactly as if uninterrupted.
 
-``TrainConfig.collection``: ``"sync"`` steps the env between updates in this process (TorchRL ``Collector``);
-``"pipelined"`` steps it in a worker process one batch ahead (:class:`~esdrl.training.pipeline.PipelinedCollector`),
-so simulation and updates run on two cores at once. Both are deterministic for a given seed.
+``TrainConfig.collection``: ``"sync"`` steps the env between updates in this process
+(:class:`~esdrl.training.collection.SyncCollector`, TorchRL's ``Collector``); ``"pipelined"`` steps it in a worker
+process one batch ahead (:class:`~esdrl.training.pipeline.PipelinedCollector`), so simulation and updates run on two
+cores at once. Both are a :class:`~esdrl.training.collection.Collection`, deterministic for a given seed; the
+checkpoint holds the collection's state and its mode.
+
+This module runs the loop; :func:`esdrl.training.run.train_agent` assembles it from configs.
 """
 
 from __future__ import annotations
@@ -20,7 +24,6 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
-from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 from torchrl.record.loggers.csv import CSVExperiment
@@ -29,8 +32,9 @@ from tqdm.auto import tqdm
 from esdrl import keys
 from esdrl.hparams import TrainConfig
 from esdrl.training import buffer_state, checkpoint, resume_guard
+from esdrl.training.collection import Collection, SyncCollector, check_env, written_mode
 from esdrl.training.ddpg import DDPGAgent
-from esdrl.training.pipeline import PipelinedCollector, env_state, restore_env_state
+from esdrl.training.pipeline import PipelinedCollector
 from esdrl.rng import rng_state, set_rng_state
 
 log = logging.getLogger(__name__)
@@ -105,11 +109,8 @@ class DDPGTrainer:
         run_config=None,
         label: str = "DDPG",
     ):
-        pipelined = config.collection == "pipelined"
-        if pipelined == isinstance(env, EnvBase):
-            wanted = "a picklable callable that builds the env (in the worker process)" if pipelined else "an env"
-            raise ValueError(f"DDPGTrainer: collection={config.collection!r} needs env to be {wanted}; got {env!r}")
-        self.env_fn, self.env = (env, None) if pipelined else (None, env)
+        check_env(config.collection, env, "DDPGTrainer")
+        self.env = env
         self.agent, self.buffer, self.config = agent, buffer, config
         self.store_keys = None if store_keys is None else tuple(store_keys)
         self.run_dir = Path(run_dir)
@@ -130,13 +131,13 @@ class DDPGTrainer:
         self.history: list[dict] = []
 
     # --- checkpoints ----------------------------------------------------------------------------------------
-    def _state(self, collector: Collector | PipelinedCollector) -> dict:
-        pipelined = isinstance(collector, PipelinedCollector)
+    def _state(self, collector: Collection) -> dict:
         return {
             "agent": self.agent.state_dict(),
             "buffer": buffer_state.compact(self.buffer.state_dict(), int(self.buffer._storage.max_size)),
             "rng": rng_state(),
-            "collector": collector.state_dict() if pipelined else env_state(collector, self.env),
+            "collection": collector.mode,
+            "collector": collector.state_dict(),
             "frames": self.frames,
             "dropped": self.dropped,
             "demo_frames": self.demo_frames,
@@ -146,19 +147,16 @@ class DDPGTrainer:
             "config": self.run_config,
         }
 
-    def save(self, collector: Collector | PipelinedCollector) -> Path:
+    def save(self, collector: Collection) -> Path:
         path = checkpoint.save_atomic(self._state(collector), self.checkpoint_path)
         log.info("%s: checkpoint at %d frames written to %s", self.label, self.frames, path)
         return path
 
-    def _restore(self, state: dict, collector: Collector | PipelinedCollector) -> None:
+    def _restore(self, state: dict, collector: Collection) -> None:
         self.agent.load_state_dict(state["agent"])
         self.buffer.load_state_dict(buffer_state.expand(state["buffer"]))
         set_rng_state(state["rng"])
-        if isinstance(collector, PipelinedCollector):
-            collector.load_state_dict(state["collector"])
-        else:
-            restore_env_state(collector, self.env, state["collector"])
+        collector.load_state_dict(state["collector"])
         self._restore_counters(state)
         self._restore_hooks(state)
 
@@ -178,7 +176,7 @@ class DDPGTrainer:
 
     def _check_collection(self, state: dict) -> None:
         """A checkpoint resumes only under the collection that wrote it (their collector states differ)."""
-        written_by = "pipelined" if "ahead" in state["collector"] else "sync"
+        written_by = written_mode(state)
         if written_by != self.config.collection:
             raise ValueError(
                 f"DDPGTrainer: cannot resume {self.checkpoint_path} with collection={self.config.collection!r}: it "
@@ -240,14 +238,14 @@ class DDPGTrainer:
             collector.shutdown()
         return self.summary()
 
-    def _collector(self, frames: int, random_frames: int) -> Collector | PipelinedCollector:
+    def _collector(self, frames: int, random_frames: int) -> Collection:
         kwargs = {"frames_per_batch": self.config.frames_per_batch, "total_frames": frames,
                   "init_random_frames": random_frames}
-        if self.env_fn is not None:
+        if self.config.collection == "pipelined":
             # the worker's generators descend from this run's seed; a resume restores them from the checkpoint
-            return PipelinedCollector(self.env_fn, self.agent.exploration_policy, seed=torch.initial_seed() + 1,
+            return PipelinedCollector(self.env, self.agent.exploration_policy, seed=torch.initial_seed() + 1,
                                       **kwargs)
-        return Collector(self.env, self.agent.exploration_policy, auto_register_policy_transforms=False, **kwargs)
+        return SyncCollector(self.env, self.agent.exploration_policy, **kwargs)
 
     def _next_checkpoint(self) -> int | None:
         every = self.config.checkpoint_every

@@ -228,7 +228,7 @@ class FetchPushEnv(EnvBase):
     def plant_state(self) -> dict:
         """What the sims' next steps depend on beyond the tensordict: MuJoCo's integration state (positions,
         velocities, mocap targets, warm start, time), each sim's generator and goal, and the step counters — so a
-        checkpointed run resumes bit for bit (:func:`esdrl.training.pipeline.env_state`)."""
+        checkpointed run resumes bit for bit (``esdrl.training.collection.SyncCollector.state_dict``)."""
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         physics = []
         for sim in self.sims:

@@ -1,0 +1,49 @@
+"""Objects are built from ``_target_`` nodes: the supervisor table and the logger table are the only lists."""
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+import esdrl.cli  # noqa: F401  (registers schemas and resolvers)
+from esdrl.config import CONF_DIR, SUPERVISORS, SupervisorConf, validate
+from esdrl.control import AlwaysES, HandoffOnce, Threshold
+from esdrl.experiments.build import make_controller, make_logger, make_supervisor, uses_rl
+
+
+@pytest.mark.parametrize("kind", sorted(SUPERVISORS))
+def test_every_supervisor_kind_builds_the_class_its_row_names(kind):
+    supervisor = make_supervisor(SupervisorConf(kind=kind, keys=["diag.objective"], threshold=0.5))
+    module, _, name = SUPERVISORS[kind].target.rpartition(".")
+    assert type(supervisor).__module__ == module and type(supervisor).__name__ == name
+
+
+def test_supervisor_arguments_and_dotted_keys_reach_the_object():
+    threshold = make_supervisor(SupervisorConf(kind="threshold", keys=["diag.x_mean", "observation"], threshold=0.2,
+                                               hysteresis=0.1, es_when="below"))
+    assert isinstance(threshold, Threshold)
+    assert threshold.watch == [("diag", "x_mean"), "observation"]
+    assert (threshold.threshold, threshold.hysteresis, threshold.sign) == (0.2, 0.1, -1.0)
+    assert make_supervisor(SupervisorConf(kind="handoff_once", handoff_step=7)).handoff_step == 7
+    assert isinstance(make_supervisor(SupervisorConf(kind="handoff_once")), HandoffOnce)
+
+
+def load(overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def test_the_lebt_controllers_build_from_the_validated_settings():
+    settings = validate(load(["experiment=lebt_robustness"]))
+    assert settings.controller.key("init_key") == ("plant", "applied_action")
+    es_only = make_controller("es", settings.controller, actor=None)
+    assert isinstance(es_only.supervisor, AlwaysES) and es_only.actor is None
+    assert es_only.es.init_key == ("plant", "applied_action") and es_only.es.track_key == ("plant", "applied_action")
+    assert not uses_rl(settings.controller, ["es"]) and uses_rl(settings.controller, ["es", "esdrl"])
+    with pytest.raises(ValueError, match="controller 'drl' .* needs a trained actor"):
+        make_controller("drl", settings.controller, actor=None)
+
+
+def test_loggers_come_from_the_backend_table(tmp_path):
+    from torchrl.record.loggers import CSVLogger
+
+    assert isinstance(make_logger(validate(load(["experiment=scalar_tv"])).logging, tmp_path, "x"), CSVLogger)
+    assert make_logger(validate(load(["experiment=scalar_tv", "logging.backend=none"])).logging, tmp_path, "x") is None
