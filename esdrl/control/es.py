@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -31,8 +32,8 @@ from tensordict.utils import NestedKey
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
-from esdrl.control.es_adaptive import amplitude, running_cost
-from esdrl.control.es_backend import NumpyIO, TorchIO
+from esdrl.control.es_adaptive import amplitude, running_cost, running_step
+from esdrl.control.es_backend import NumpyIO, NumpyOps, ScalarOps, TorchIO
 from esdrl.hparams import ESConfig
 
 ES_AMPLITUDE = ("es", "amplitude")  # the dither factor A(t) of the last step (amplitude schedules)
@@ -97,8 +98,8 @@ class BoundedES(TensorDictModuleBase):
 
     The options of :mod:`esdrl.control.es_adaptive` (``amplitude``, ``cost_norm``) add their state under
     ``("es", ...)`` too; ``alpha_scale`` and ``normalize`` only change the per-parameter amplitudes √(α_i ω_i)
-    (times the half-range (high − low)/2 with ``normalize``). A single env on the CPU takes a lean path: the
-    same update on numpy views (:mod:`esdrl.control.es_backend`).
+    (times the half-range (high − low)/2 with ``normalize``). A single env on the CPU takes a lean path
+    (:meth:`_update_one`): the same update on numbers and numpy views (:mod:`esdrl.control.es_backend`).
     """
 
     def __init__(
@@ -158,6 +159,7 @@ class BoundedES(TensorDictModuleBase):
         """Copies of the buffers for the lean path (the buffers depend on the config only)."""
         self._np = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
         self._np_ok = self.omega_dt.device.type == "cpu"
+        self._io = NumpyIO()
 
     def _apply(self, fn, *args, **kwargs):
         out = super()._apply(fn, *args, **kwargs)
@@ -202,8 +204,75 @@ class BoundedES(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if self._lean(tensordict):
-            return self._update(tensordict, NumpyIO, self._np)
+            return self._update_one(tensordict)
         return self._update(tensordict, TorchIO, self._buffers)
+
+    def _update_one(self, td: TensorDict) -> TensorDict:
+        """:meth:`_update` for a single CPU env, with the same float bits (tested): the per-env values (cost,
+        clock, engagement, amplitude, cost statistics) as numbers (:class:`ScalarOps`), the n parameters as
+        numpy vectors, tensordict leaves through :class:`NumpyIO` — a few µs of dispatch per torch operation and
+        per validated get/set are what a batch of one pays otherwise."""
+        cfg, io, const, vec = self.config, self._io, self._np, NumpyOps
+        step_view = io.get(td, keys.ES_STEP)
+        shape = step_view.shape
+        cost = io.get(td, self.cost_key)
+        self._check_cost_shape(cost.shape, shape)
+        step, raw = step_view.flat[0], float(cost.flat[0])
+        ok = math.isfinite(raw)
+        if not ok:
+            if cfg.on_nonfinite == "raise":
+                raise self._nonfinite_cost([0])
+            raw = 0.0
+        y, stats = raw, None
+        if cfg.cost_norm == "running":
+            old = io.get(td, ES_COST_STATS)
+            y, *new = running_step(ScalarOps, raw, *old.flat, cfg)
+            stats = np.array(new).reshape(old.shape) if ok else old.copy()
+        elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
+            y = (raw - cfg.cost_offset) / cfg.cost_scale
+        # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
+        phase = np.remainder(step * const["omega_dt"], 2 * math.pi) + (self.sign * cfg.k) * y
+        dither = np.cos(phase).astype(np.float32) * const["amplitudes"] if ok else np.zeros(phase.shape, np.float32)
+
+        beta = io.opt(td, self.beta_key)
+        engaged = (None if self.init_key is None else True) if beta is None else bool(beta.flat[0] < 0.5)
+        just = None
+        if engaged is not None and (self.init_key is not None or cfg.amplitude != "constant"):
+            just = engaged and not io.get(td, keys.ES_ENGAGED).flat[0]
+        if cfg.amplitude != "constant":
+            amp_prev = io.get(td, ES_AMPLITUDE).flat[0]
+            avg_prev = io.get(td, ES_COST_AVG).flat[0] if cfg.amplitude == "adaptive" else None
+            amp, avg = amplitude(ScalarOps, raw, amp_prev, avg_prev, amp_prev == 0 or bool(just), cfg, ok)
+            dither = dither * amp
+
+        theta = io.get(td, keys.ES_THETA)
+        if self.track_key is not None:
+            theta = io.get(td, self.track_key).astype(theta.dtype, copy=False)
+        if self.init_key is not None:
+            if just:
+                theta = io.get(td, self.init_key).astype(theta.dtype)
+            theta = self._clip(vec, const, theta)
+        if not math.isfinite(np.add.reduce(theta, None)) and not vec.all(np.isfinite(theta)):  # a sum overflows
+            self._raise_nonfinite_theta(io, td, None if just is None else np.full(shape, just))
+
+        if cfg.form == "feedback":
+            out = self._clip(vec, const, dither).reshape(theta.shape)
+        else:
+            theta = self._clip(vec, const, vec.axpy(theta, dither, cfg.dt)) if engaged is not False else theta.copy()
+            out = theta
+        io.set(td, self.out_key, out)
+        io.set(td, keys.ES_THETA, theta)
+        io.set(td, keys.ES_STEP, step_view + 1)
+        io.set(td, keys.ES_ENGAGED, (np.zeros if engaged is False else np.ones)(shape, bool))
+        if cfg.on_nonfinite == "hold":
+            io.set(td, ES_COST_OK, np.array(ok).reshape(shape))
+        if cfg.amplitude != "constant":
+            io.set(td, ES_AMPLITUDE, np.array(amp, np.float32).reshape(shape))
+            if avg is not None:
+                io.set(td, ES_COST_AVG, np.array(avg, np.float64).reshape(shape))
+        if stats is not None:
+            io.set(td, ES_COST_STATS, stats)
+        return td
 
     def _update(self, td: TensorDictBase, io, const: dict) -> TensorDictBase:
         cfg, ops = self.config, io.ops
@@ -262,22 +331,27 @@ class BoundedES(TensorDictModuleBase):
 
     def _cost(self, ops, cost, shape) -> tuple:
         """The cost as float64 and, only if some cost is not finite, the per-env finite mask (those costs → 0)."""
-        if tuple(cost.shape) != tuple(shape):
-            raise ValueError(
-                f"BoundedES: cost {self.cost_key!r} of shape {tuple(cost.shape)} is invalid; allowed: "
-                f"{tuple(shape)} (the batch shape, then 1)"
-            )
+        self._check_cost_shape(cost.shape, shape)
         cost = ops.f64(cost)
         finite = ops.isfinite(cost)
         if ops.all(finite):
             return cost, None
         if self.config.on_nonfinite == "raise":
-            bad = ops.where_all(~finite)
-            raise NonFiniteCostError(
-                f"BoundedES: cost {self.cost_key!r} is not finite for envs {bad[:10]}"
-                f"{' …' if len(bad) > 10 else ''}; fix the plant or set on_nonfinite='hold'"
-            )
+            raise self._nonfinite_cost(ops.where_all(~finite))
         return ops.where(finite, cost, 0.0), finite
+
+    def _check_cost_shape(self, cost_shape, shape) -> None:
+        if tuple(cost_shape) != tuple(shape):
+            raise ValueError(
+                f"BoundedES: cost {self.cost_key!r} of shape {tuple(cost_shape)} is invalid; allowed: "
+                f"{tuple(shape)} (the batch shape, then 1)"
+            )
+
+    def _nonfinite_cost(self, bad: list[int]) -> NonFiniteCostError:
+        return NonFiniteCostError(
+            f"BoundedES: cost {self.cost_key!r} is not finite for envs {bad[:10]}"
+            f"{' …' if len(bad) > 10 else ''}; fix the plant or set on_nonfinite='hold'"
+        )
 
     def _raise_nonfinite_theta(self, io, td, just_engaged) -> None:
         """Name where a non-finite θ came from: the warm start, the tracked setting, or the stored θ."""

@@ -18,7 +18,7 @@ so |θ_i(t+1) − θ_i(t)| ≤ Δt · amp_max · √(α_i ω_i) whatever the cos
 * Geometric decay: A(t) = max(amp_min, amp_max · decay^n), n counted from the start or the last engagement.
 
 Every function takes an ops backend (:mod:`esdrl.control.es_backend`) and works on batched arrays of shape
-``(*batch, 1)``; the state it returns lives in the tensordict, so a run resumes exactly.
+``(*batch, 1)`` or, with ``ScalarOps``, on one env's numbers; the state it returns lives in the tensordict, so a run resumes exactly.
 """
 
 from __future__ import annotations
@@ -33,20 +33,27 @@ def stats_cap(rate: float) -> float:
     return float(math.ceil(1.0 / rate))
 
 
+def running_step(ops, cost, count, mean, dev, cfg: ESConfig):
+    """One update of the running statistics: the normalised cost y and the new count, mean and mean |c − mean|
+    (arrays of one column, or one env's numbers with :class:`~esdrl.control.es_backend.ScalarOps`)."""
+    rate = ops.clamp_min(1.0 / (count + 1.0), cfg.cost_rate)
+    mean = mean + rate * (cost - mean)
+    dev = dev + rate * (ops.abs(cost - mean) - dev)
+    count = ops.clamp_max(count + 1.0, stats_cap(cfg.cost_rate))
+    return (cost - mean) / ops.clamp_min(dev, cfg.cost_scale_min), count, mean, dev
+
+
 def running_cost(ops, cost, stats, cfg: ESConfig, ok=None):
     """Normalised cost y and the new running statistics ``[count, mean, mean |c − mean|]`` (shape ``(*batch, 3)``).
 
     The first sample gives y = 0 (its own mean). Envs whose cost is not finite (``ok`` False) keep their
     statistics.
     """
-    count, mean, dev = stats[..., 0:1], stats[..., 1:2], stats[..., 2:3]
-    rate = ops.clamp_min(1.0 / (count + 1.0), cfg.cost_rate)
-    mean = mean + rate * (cost - mean)
-    dev = dev + rate * (ops.abs(cost - mean) - dev)
-    new = ops.cat([ops.clamp_max(count + 1.0, stats_cap(cfg.cost_rate)), mean, dev])
+    y, *new = running_step(ops, cost, stats[..., 0:1], stats[..., 1:2], stats[..., 2:3], cfg)
+    new = ops.cat(new)
     if ok is not None:
         new = ops.where(ok, new, stats)
-    return (cost - mean) / ops.clamp_min(dev, cfg.cost_scale_min), new
+    return y, new
 
 
 def amplitude(ops, cost, amp, avg, fresh, cfg: ESConfig, ok=None):

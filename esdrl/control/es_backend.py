@@ -5,8 +5,10 @@ At batch 1 a torch operation costs a few µs of dispatch whatever its size, and 
 with validation a few more; one ES update needs ~20 of them. The numpy backend runs the *same* update code
 (``esdrl.control.es``, ``esdrl.control.es_adaptive``) on numpy views of the same tensors, and
 :class:`NumpyIO` reaches the tensordict's leaves without re-validating what is already valid.
-Only the small set of operations below is used, so both backends give the same numbers up to the last float
-bit of a transcendental function.
+Only the small set of operations below is used. The basic arithmetic is IEEE-exact on both; numpy's float64
+``cos`` (and torch's fused ``add(alpha=)`` when k·y is not exact in float64) can differ from torch's by one ulp
+(measured: ~0.2 % of cos values), which the float32 rounding of the dither hides except with probability
+~2⁻²⁹ per value; the tests compare the two paths bit for bit over 200 steps of 22 parameters.
 """
 
 from __future__ import annotations
@@ -75,11 +77,24 @@ class NumpyOps:
 
     @staticmethod
     def all(x) -> bool:
-        return bool(x.all())
+        return bool(np.logical_and.reduce(x, axis=None))  # the ufunc itself: ndarray.all's wrapper costs µs
 
     @staticmethod
     def where_all(mask_rows) -> list[int]:
         return np.flatnonzero(mask_rows.reshape(-1)).tolist()
+
+
+class ScalarOps:
+    """The operations on one env's per-env values (cost, clock, amplitude, statistics) as numbers: Python or
+    numpy float64, and numpy.float32 where the batched path is float32 (numpy scalars round as its arrays do)."""
+
+    f32 = np.float32
+    exp = np.exp  # numpy's, as NumpyOps'
+    abs = abs
+    clamp_min = max
+    clamp_max = min
+    where = staticmethod(lambda condition, a, b: a if condition else b)
+    clip = staticmethod(lambda x, lo, hi: type(x)(min(max(x, lo), hi)))  # float32 stays float32, as torch.clamp
 
 
 class TorchIO:
@@ -103,31 +118,41 @@ class TorchIO:
 class NumpyIO:
     """Tensordict access for a single CPU env: numpy views in, new tensors out, without re-validating leaves
     whose shape and device are right by construction (tensordict's private ``_get_str``/``_set_str``, the
-    calls its public ``get``/``set`` end in; tensordict is pinned)."""
+    calls its public ``get``/``set`` end in; tensordict is pinned).
+
+    One instance per module remembers the numpy view of each leaf it wrote: when the next call finds the same
+    tensor object under that key (the module's own state, carried by the env), the view is reused instead of
+    asking torch for a new one (``Tensor.numpy()`` costs a few µs). The view shares the tensor's memory, so an
+    in-place change of the leaf is seen as well."""
 
     ops = NumpyOps
 
-    @staticmethod
-    def opt(tensordict: TensorDictBase, key: NestedKey):
+    def __init__(self):
+        self._views: dict = {}
+
+    def opt(self, tensordict: TensorDictBase, key: NestedKey):
         node = tensordict
         for part in (key,) if isinstance(key, str) else key:
             node = node._get_str(part, None)
             if node is None:
                 return None
+        seen = self._views.get(key)
+        if seen is not None and seen[0] is node:
+            return seen[1]
         return (node.detach() if node.requires_grad else node).numpy()  # ES never backpropagates
 
-    @classmethod
-    def get(cls, tensordict: TensorDictBase, key: NestedKey):
-        value = cls.opt(tensordict, key)
+    def get(self, tensordict: TensorDictBase, key: NestedKey):
+        value = self.opt(tensordict, key)
         return tensordict.get(key) if value is None else value  # missing: the public get raises its KeyError
 
-    @staticmethod
-    def set(tensordict: TensorDictBase, key: NestedKey, value) -> None:
+    def set(self, tensordict: TensorDictBase, key: NestedKey, value) -> None:
         parts = (key,) if isinstance(key, str) else tuple(key)
+        tensor = torch.from_numpy(value)
         node = tensordict
         for part in parts[:-1]:
             node = node._get_str(part, None)
             if node is None:
-                tensordict.set(key, torch.from_numpy(value))
+                tensordict.set(key, tensor)
                 return
-        node._set_str(parts[-1], torch.from_numpy(value), inplace=False, validated=True, non_blocking=False)
+        node._set_str(parts[-1], tensor, inplace=False, validated=True, non_blocking=False)
+        self._views[key] = (tensor, value)

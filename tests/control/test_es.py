@@ -200,11 +200,40 @@ def run(es, td, costs):
 @pytest.mark.parametrize("options", OPTIONS)
 @pytest.mark.parametrize("form", ["parameter", "feedback"])
 def test_lean_single_env_path_equals_the_batched_path_bit_for_bit(options, form):
-    es = BoundedES(ESConfig(n_params=3, form=form, dt=0.1, omega=3.0, k=4.0, low=-2.0, high=2.0, **options))
-    costs = torch.rand(30, 4, generator=torch.Generator().manual_seed(1))
+    # k = 15 (not a power of 2: torch's fused add rounds k·y once, a plain a + k·y twice) and 22 parameters over
+    # 200 steps (numpy's cos differs from torch's in ~0.4 % of values): the lean path must use torch's numerics
+    n = 22
+    options = {**options, "alpha_scale": [1.0 + i / n for i in range(n)]} if "alpha_scale" in options else options
+    es = BoundedES(ESConfig(n_params=n, form=form, dt=0.1, omega=3.0, k=15.0, low=-2.0, high=2.0, **options))
+    costs = torch.rand(200, 4, generator=torch.Generator().manual_seed(1))
     batched = run(es, primed(es, 4, engaged=True), costs)
     singles = [run(es, primed(es, 1, engaged=True), costs[:, i]) for i in range(4)]
     for key in es.out_keys:
+        assert torch.equal(torch.cat([s[key] for s in singles]), batched[key]), key
+
+
+@pytest.mark.parametrize("options", OPTIONS)
+def test_lean_path_equals_the_batched_path_through_engagements_warm_starts_and_held_costs(options):
+    n = 5
+    options = {**options, "alpha_scale": [1.0, 2.0, 0.5, 1.5, 3.0]} if "alpha_scale" in options else options
+    es = BoundedES(ESConfig(n_params=n, form="parameter", dt=0.1, omega=3.0, k=15.0, low=-2.0, high=2.0,
+                            on_nonfinite="hold", **options), init_key=keys.ACTION_RL)
+    gen = torch.Generator().manual_seed(3)
+    costs = torch.rand(60, 4, generator=gen)
+    costs[7, 1] = costs[30, 2] = math.nan  # held: θ kept, the option state kept
+    betas = (torch.rand(60, 4, generator=gen) < 0.3).float()  # RL (β = 1) now and then: re-engagements
+    warm = torch.randn(60, 4, n, generator=gen)
+
+    def drive(td, columns):
+        for t in range(60):
+            td.set(keys.BETA, betas[t, columns].reshape(-1, 1))
+            td.set(keys.ACTION_RL, warm[t, columns])
+            td = run(es, td, [costs[t, columns]])
+        return td
+
+    batched = drive(primed(es, 4), slice(None))
+    singles = [drive(primed(es, 1), slice(i, i + 1)) for i in range(4)]
+    for key in es.out_keys + [("es", "cost_ok")]:
         assert torch.equal(torch.cat([s[key] for s in singles]), batched[key]), key
 
 

@@ -16,16 +16,29 @@ def test_numpy_axpy_rounds_once_like_torchs_fused_add():
 
 def test_numpy_io_reads_views_and_writes_new_leaves():
     td = TensorDict({("es", "theta"): torch.arange(3.0).reshape(1, 3), "cost": torch.ones(1, 1)}, [1])
-    view = NumpyIO.get(td, ("es", "theta"))
-    assert np.shares_memory(view, td["es", "theta"].numpy()) and NumpyIO.opt(td, ("es", "missing")) is None
-    NumpyIO.set(td, ("es", "theta"), view + 1)
-    NumpyIO.set(td, ("new", "leaf"), np.zeros((1, 2)))  # a missing level goes through the public set
+    io = NumpyIO()
+    view = io.get(td, ("es", "theta"))
+    assert np.shares_memory(view, td["es", "theta"].numpy()) and io.opt(td, ("es", "missing")) is None
+    io.set(td, ("es", "theta"), view + 1)
+    io.set(td, ("new", "leaf"), np.zeros((1, 2)))  # a missing level goes through the public set
     assert td["es", "theta"].tolist() == [[1.0, 2.0, 3.0]] and td["new", "leaf"].shape == (1, 2)
     assert view.tolist() == [[0.0, 1.0, 2.0]]  # the old leaf is untouched (no in-place write)
-    assert NumpyIO.get(td, ("es", "missing")) is TorchIO.get(td, ("es", "missing"))  # as the public get answers
+    assert io.get(td, ("es", "missing")) is TorchIO.get(td, ("es", "missing"))  # as the public get answers
     assert TorchIO.opt(td, "absent") is None
 
 
 def test_a_graph_carrying_input_is_read_detached():
     td = TensorDict({"x": torch.ones(1, 2, requires_grad=True)}, [1])
-    assert NumpyIO.get(td, "x").tolist() == [[1.0, 1.0]]
+    assert NumpyIO().get(td, "x").tolist() == [[1.0, 1.0]]
+
+
+def test_numpy_io_reuses_the_view_of_a_leaf_it_wrote_and_sees_in_place_changes():
+    td = TensorDict({"x": torch.zeros(1, 2)}, [1])
+    io = NumpyIO()
+    written = np.array([[1.0, 2.0]], dtype=np.float32)
+    io.set(td, "x", written)
+    assert io.get(td, "x") is written  # the same leaf: no new view
+    td["x"].mul_(3.0)  # an in-place change of the leaf is seen through the view
+    assert io.get(td, "x").tolist() == [[3.0, 6.0]]
+    td.set("x", torch.full((1, 2), 7.0))  # another tensor under the key: a fresh view of it
+    assert io.get(td, "x") is not written and io.get(td, "x").tolist() == [[7.0, 7.0]]
