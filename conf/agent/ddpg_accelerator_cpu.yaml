@@ -13,11 +13,13 @@ critic_lr: 1.0e-3
 batch_size: 128
 tau: 0.005
 noise_sigma: 0.1          # the paper's N(0, 0.1) (x the 1 T/m half-range of the relative action)
-# action_l2 stays 0 (the shipped actor's recipe). Measured: the shipped run's actor ran to the tanh bounds early in
-# stages (Phase II: 1069 of 1069 episodes failed; Phase III: 22765 failures in 76544 steps); a second run with
-# action_l2=0.05 and half the Phase I/II budgets failed less (Phase II 197 of 526, Phase III 15722 in 76032) but
-# scored lower on the 100 evaluation beams (median 0.67 / p10 0.45 of the optimum vs 0.72 / 0.60).
-action_l2: 0.0
+# action_l2 0.05: u = 0 keeps Q(0), the last feasible setting, so the pull toward 0 is the way off the flat -1/0
+# plateau of failed settings, where the critic gives the actor no gradient (without it the shipped run of 2026-12
+# had 22765 failures in 76544 Phase III steps and its actor ran to the tanh bounds).
+action_l2: 0.05
+# held_l2 1: in Phase I the env holds 19 of the 22 quads, so the critic never sees the actor's output there; without
+# the pull to 0 those outputs drifted and Phase II failed every episode once they were applied (827 of 827).
+held_l2: 1.0
 # 3x128 instead of 3x512: on this shared 2-core machine the 3x256 run did ~2400 env steps (600 updates) per minute
 # (~100 ms per update with the cores shared), so ~130k steps in the hour; the shipped 3x128 run did 92096 steps in
 # 19.5 min (~4700 per minute).

@@ -11,21 +11,29 @@ defaults:
 name: lebt_train
 seed: 0
 train_envs: 16       # envs stepped together (the kernel's cost is < 5 % of an update at 16)
-episode_steps: 5     # short episodes: many beams per frame in Phase III, and Q(0) is what the evaluation starts from
+# one-step episodes: the actor acts from Q(0) as the evaluation and the runtime law Q(1) = Q(0) + u(o(0)) do, a new
+# beam every step in Phase III, and a failed step leaves Q(0) in force (the last feasible setting), so Q(0) stays
+# the nominal setting. Measured (15-min probes, same recipe otherwise): with 5 steps the failure resets walked Q(0)
+# away from nominal into settings where every action failed (Phase III: 30019 failures in 30019 episodes without
+# action_l2; with it, median 0.68 of the per-beam optimum at 40k frames against 0.84 with 1 step).
+episode_steps: 1
 decimation: 40       # every 40th of the 4000 points: a 4x100 profile (1 = the paper's 4x4000)
 stats_beams: 1024    # Phase III beams for the fixed per-element standardisation of the profile
+# a failed solve scores 0 in training (the plant's -1 elsewhere): the worst reward of R's range (0, 1] and what
+# experiment=lebt_eval scores a failure; the -1 cliff dominated the critic's squared error (value loss 0.13-0.19)
+failure_reward: 0.0
 curriculum:
   # seven longitudinally contiguous groups of the 22 quads (0-based; the paper gives no boundaries)
   groups: [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17], [18, 19, 20, 21]]
   budgets:
     I: {min_episodes: 200, max_episodes: 800}
     II: {min_episodes: 800, max_episodes: 3200}
-    III: {min_episodes: 30000, max_episodes: null}   # most of the budget: the evaluation is on Phase III beams
+    III: {min_episodes: 1000000, max_episodes: null}   # the rest of the budget (max_wall_s ends it): the evaluation is on Phase III beams
   # mean per-step episode reward over the last 200 episodes improves by < 0.002 on the 200 before
   saturation: {window: 200, epsilon: 0.002}
   max_wall_s: 3300   # stop at 55 min whatever the stage: the shipped recipe must train within 60 min here
 train:
-  total_frames: 240000
+  total_frames: 1000000     # a bound; the curriculum's max_wall_s ends the run first
   frames_per_batch: 64      # 4 steps of the 16 envs
   init_random_frames: 0     # no random warm-up: uniform +-1 T/m actions fail 80 % of solves (measured)
   updates_per_batch: 16     # 0.25 updates per env step

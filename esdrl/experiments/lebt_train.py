@@ -71,6 +71,7 @@ class LEBTTrainExperimentConf:
     episode_steps: int = 5
     decimation: int = 40
     stats_beams: int = 1024
+    failure_reward: Optional[float] = None  # the training env's penalty for a failed solve; None = the plant's
     curriculum: CurriculumConf = field(default_factory=CurriculumConf)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: LEBTEvalConf = field(default_factory=LEBTEvalConf)
@@ -99,10 +100,11 @@ def observation_stats(plant_cfg: DictConfig, k: int, beams: int, seed: int, nois
 
 def make_training_env(cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor,
                       envs: int | None = None):
-    """The batched plant (``experiment.train_envs`` envs, or ``envs``) → action-group mask → decimation →
-    standardisation; returns (env, mask)."""
+    """The batched plant (``experiment.train_envs`` envs, or ``envs``; a failed solve scores
+    ``experiment.failure_reward`` if set) → action-group mask → decimation → standardisation; returns (env, mask)."""
+    penalty = {} if exp.failure_reward is None else {"failure_reward": float(exp.failure_reward)}
     plant = make_plant(cfg.plant, batch_size=int(envs or exp.train_envs), seed=int(exp.seed),
-                       initial_condition="fixed", max_steps=int(exp.episode_steps))
+                       initial_condition="fixed", max_steps=int(exp.episode_steps), **penalty)
     if plant.action_mode != "relative":
         raise ConfigError(f"plant.action_mode={plant.action_mode!r} is invalid with experiment=lebt_train; allowed: "
                           "'relative' (Phase I holds the other groups at Q(0) with a zero action)")
