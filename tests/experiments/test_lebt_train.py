@@ -71,3 +71,17 @@ def test_bad_training_objects_fail_before_any_work(tmp_path, override, message):
     with pytest.raises(ConfigError, match=message):
         run_experiment(compose_cfg([override]), tmp_path)
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("failure_reward, expected", [("0.0", 0.0), ("null", -1.0)])
+def test_training_env_scores_a_failed_solve_with_the_experiment_penalty(failure_reward, expected):
+    from esdrl import keys
+
+    cfg = compose_cfg(["experiment.decimation=400", f"experiment.failure_reward={failure_reward}"])
+    env, _ = lebt_train.make_training_env(cfg, lebt_train.experiment_conf(cfg.experiment), torch.zeros(()),
+                                          torch.ones(()), envs=2)
+    td = env.reset()
+    td.set(keys.ACTION, torch.tensor([[0.0] * 22, [float("nan")] * 22]))  # env 1 fails (a non-finite action)
+    nxt = env.step(td)["next"]
+    assert nxt.get(keys.REWARD)[1, 0].item() == expected and 0 < nxt.get(keys.REWARD)[0, 0].item() <= 1
+    assert bool(nxt.get("terminated")[1, 0]) and not bool(nxt.get("terminated")[0, 0])
