@@ -41,6 +41,7 @@ from tensordict import TensorDict
 from esdrl import keys
 from esdrl.control.es import BoundedES, ESConfig
 from esdrl.provenance import cpu_model
+from esdrl.stats import mean_ci
 
 from bench_es import best_of  # scripts/ is on sys.path when a script runs
 
@@ -208,15 +209,10 @@ def metrics(inst: Instance, value: np.ndarray, dist: np.ndarray) -> dict[str, np
 
 
 def ci95(x: np.ndarray) -> tuple[float, float, int]:
-    """Mean and half-width of the 95 % t-interval over seeds (NaN seeds — never reached — are dropped and
-    counted: the third value is how many seeds reached)."""
-    from scipy import stats
-
-    x = x[np.isfinite(x)]
-    if len(x) == 0:
-        return math.nan, math.nan, 0
-    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)) if len(x) > 1 else math.nan
-    return float(x.mean()), float(half), len(x)
+    """Mean and half-width of the 95 % t-interval over seeds (:func:`esdrl.stats.mean_ci`; NaN seeds — never
+    reached — are dropped and counted: the third value is how many seeds reached)."""
+    n, mean, half = mean_ci(x)
+    return mean, half, n
 
 
 # --- tuning grids (the same size for the project's ES and cernml; Xopt's ask/tell costs ~ms a step) ----------
@@ -344,7 +340,7 @@ def print_speed(speeds: dict) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--xopt-seeds", type=int, default=2, help="Xopt's ask/tell costs ~ms per step")
+    parser.add_argument("--xopt-seeds", type=int, default=5, help="Xopt's ask/tell costs ~ms per step")
     parser.add_argument("--tune-seeds", type=int, default=1)
     parser.add_argument("--variant-seeds", type=int, default=3)
     parser.add_argument("--evals", type=int, default=800)
