@@ -191,7 +191,9 @@ def test_validate_returns_the_typed_configs_the_study_builds_from():
     [("controller.init_key=plant..applied", r"controller.init_key='plant..applied' is invalid; allowed: null or a "
                                             r"key, names joined by dots"),
      ("controller.supervisors.esdrl.keys=[diag.]", r"controller.supervisors.esdrl.keys=\['diag.'\] is invalid; "
-                                                   r"allowed: a list of keys, names joined by dots")],
+                                                   r"allowed: a list of keys, names joined by dots"),
+     ("controller.supervisors.esdrl.keys=[[diag,objective]]", r"controller.supervisors.esdrl.keys=.* is invalid; "
+                                                               r"allowed: a list of keys, names joined by dots")],
 )
 def test_a_malformed_nested_key_names_its_config_key(override, message):
     with pytest.raises(ConfigError, match=f"^{message}"):

@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_dir
 
 from esdrl import keys
 from esdrl.cli import run_experiment
+from esdrl.config import validate
 from esdrl.experiments.fetch_moving_goal import push_metrics, rl_actor, rollout
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
 
@@ -41,8 +42,9 @@ def test_push_metrics_by_hand():
 
 def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
     cfg = compose_cfg(["experiment.episodes=3", "experiment.steps=60"])
-    actor = rl_actor(cfg, ROOT)
-    trace = rollout(cfg, "esdrl", actor)
+    settings = validate(cfg)
+    actor = rl_actor(cfg, settings, ROOT)
+    trace = rollout(cfg, settings, "esdrl", actor)
     beta, contact = trace[keys.BETA][..., 0], trace[CONTACT_KEY][..., 0]
     # beta at step t is decided from c_t, the contact flag of the state the step starts from (eq. fetch_switch)
     assert torch.equal(beta[:, 0], torch.ones(3))
@@ -50,7 +52,7 @@ def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
     grip = trace[GRIP_KEY]  # from the reset on: the gripper starts where FetchPush puts it, in every episode
     assert grip.shape == (3, 61, 3) and trace[CONTACT_KEY].shape == (3, 60, 1)
     assert torch.allclose(grip[:, 0], grip[:1, 0].expand(3, 3)) and not torch.allclose(grip[:, 0], grip[:, 1])
-    again = rollout(cfg, "esdrl", actor)
+    again = rollout(cfg, settings, "esdrl", actor)
     assert all(torch.equal(trace[k], again[k]) for k in trace)
     # the goal circles the table-top centre with radius 0.10 m
     radius = torch.linalg.vector_norm(trace[GOAL_KEY][..., :2] - torch.tensor([1.30, 0.75]), dim=-1)
