@@ -290,7 +290,7 @@ def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, f
         out[method] = {"us_per_call_b1": seconds * 1e6, "us_per_env_step_b1024": seconds * 1e6}
     names = [f"x{i}" for i in range(n)]
     vocs = VOCS(variables={k: [-1.0, 1.0] for k in names}, objectives={"f": "MAXIMIZE"})
-    gen = ExtremumSeekingGenerator(vocs=vocs, **tuned["xopt"])
+    gen = ExtremumSeekingGenerator(vocs=vocs, k=tuned["xopt"]["k"], oscillation_size=tuned["xopt"]["osc"])
     gen.add_data(pd.DataFrame([{**{k: 0.0 for k in names}, "f": 0.5}]))
 
     def ask_tell():
