@@ -215,9 +215,11 @@ class BoundedES(TensorDictModuleBase):
         cfg, io, const, vec = self.config, self._io, self._np, NumpyOps
         step_view = io.get(td, keys.ES_STEP)
         shape = step_view.shape
-        cost = io.get(td, self.cost_key)
+        cost = io.leaf(td, self.cost_key)
+        if cost is None:
+            cost = td.get(self.cost_key)  # the public get raises its KeyError
         self._check_cost_shape(cost.shape, shape)
-        step, raw = step_view.flat[0], float(cost.flat[0])
+        step, raw = step_view.flat[0], float(cost.item())  # item(): no numpy view of a leaf read once
         ok = math.isfinite(raw)
         if not ok:
             if cfg.on_nonfinite == "raise":
@@ -234,8 +236,8 @@ class BoundedES(TensorDictModuleBase):
         phase = np.remainder(step * const["omega_dt"], 2 * math.pi) + (self.sign * cfg.k) * y
         dither = np.cos(phase).astype(np.float32) * const["amplitudes"] if ok else np.zeros(phase.shape, np.float32)
 
-        beta = io.opt(td, self.beta_key)
-        engaged = (None if self.init_key is None else True) if beta is None else bool(beta.flat[0] < 0.5)
+        beta = io.leaf(td, self.beta_key)
+        engaged = (None if self.init_key is None else True) if beta is None else beta.item() < 0.5
         just = None
         if engaged is not None and (self.init_key is not None or cfg.amplitude != "constant"):
             just = engaged and not io.get(td, keys.ES_ENGAGED).flat[0]
@@ -263,7 +265,7 @@ class BoundedES(TensorDictModuleBase):
         io.set(td, self.out_key, out)
         io.set(td, keys.ES_THETA, theta)
         io.set(td, keys.ES_STEP, step_view + 1)
-        io.set(td, keys.ES_ENGAGED, (np.zeros if engaged is False else np.ones)(shape, bool))
+        io.set(td, keys.ES_ENGAGED, np.array(engaged is not False).reshape(shape))
         if cfg.on_nonfinite == "hold":
             io.set(td, ES_COST_OK, np.array(ok).reshape(shape))
         if cfg.amplitude != "constant":

@@ -130,12 +130,20 @@ class NumpyIO:
     def __init__(self):
         self._views: dict = {}
 
-    def opt(self, tensordict: TensorDictBase, key: NestedKey):
+    @staticmethod
+    def leaf(tensordict: TensorDictBase, key: NestedKey):
+        """The tensor under ``key``, or ``None``."""
         node = tensordict
         for part in (key,) if isinstance(key, str) else key:
             node = node._get_str(part, None)
             if node is None:
                 return None
+        return node
+
+    def opt(self, tensordict: TensorDictBase, key: NestedKey):
+        node = self.leaf(tensordict, key)
+        if node is None:
+            return None
         seen = self._views.get(key)
         if seen is not None and seen[0] is node:
             return seen[1]
