@@ -1,10 +1,11 @@
-"""The two array backends that one bounded-ES update is written against: torch (any batch, any device) and
-numpy (the lean path for a single env on the CPU).
+"""The array backends that the bounded-ES update is written against: torch (any batch, any device), and for the
+lean single-env path on the CPU (``BoundedES._update_one``) numpy vectors for the parameters and plain numbers
+for the per-env values (:class:`ScalarOps`, with which the option formulas of ``esdrl.control.es_adaptive`` run
+unchanged).
 
 At batch 1 a torch operation costs a few µs of dispatch whatever its size, and a ``TensorDict`` get or set
-with validation a few more; one ES update needs ~20 of them. The numpy backend runs the *same* update code
-(``esdrl.control.es``, ``esdrl.control.es_adaptive``) on numpy views of the same tensors, and
-:class:`NumpyIO` reaches the tensordict's leaves without re-validating what is already valid.
+with validation a few more; one ES update needs ~20 of them. :class:`NumpyIO` reaches the tensordict's leaves
+without re-validating what is already valid.
 Only the small set of operations below is used. The basic arithmetic is IEEE-exact on both; numpy's float64
 ``cos`` (and torch's fused ``add(alpha=)`` when k·y is not exact in float64) can differ from torch's by one ulp
 (measured: ~0.2 % of cos values), which the float32 rounding of the dither hides except with probability
