@@ -21,6 +21,6 @@ action_l2: 0.05
 # the pull to 0 those outputs drifted and Phase II failed every episode once they were applied (827 of 827).
 held_l2: 1.0
 # 3x128 instead of 3x512: on this shared 2-core machine the 3x256 run did ~2400 env steps (600 updates) per minute
-# (~100 ms per update with the cores shared), so ~130k steps in the hour; the shipped 3x128 run did 92096 steps in
-# 19.5 min (~4700 per minute).
+# (~100 ms per update with the cores shared), so ~130k steps in the hour; the shipped 3x128 run did 410240 steps
+# (102560 updates) in 55 min (~7500 per minute).
 network: {width: 128, depth: 3}
