@@ -68,7 +68,7 @@ class LEBTTrainExperimentConf:
     name: str = "lebt_train"
     seed: int = 0
     train_envs: int = 16
-    episode_steps: int = 5
+    episode_steps: int = 1
     decimation: int = 40
     stats_beams: int = 1024
     failure_reward: Optional[float] = None  # the training env's penalty for a failed solve; None = the plant's
