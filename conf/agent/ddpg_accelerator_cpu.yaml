@@ -13,7 +13,7 @@ critic_lr: 1.0e-3
 batch_size: 128
 tau: 0.005
 noise_sigma: 0.1          # the paper's N(0, 0.1) (x the 1 T/m half-range of the relative action)
-# action_l2 0.05: u = 0 keeps Q(0), the last feasible setting, so the pull toward 0 is the way off the flat -1/0
+# action_l2 0.05: u = 0 asks for Q(0), the nominal setting, so the pull toward 0 is the way off the flat -1/0
 # plateau of failed settings, where the critic gives the actor no gradient (without it the shipped run of 2026-12
 # had 22765 failures in 76544 Phase III steps and its actor ran to the tanh bounds).
 action_l2: 0.05

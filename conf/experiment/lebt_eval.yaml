@@ -12,3 +12,4 @@ seed: 2024          # the shipped manifest's beams; any other seed draws fresh o
 generations: 300    # (1+64) ES per beam, the calibration script's rule, inside Q(0) +- plant.relative_range
 lam: 64
 optimiser_seed: 0
+closed_loop_steps: 10  # the runtime law applied 10 times in a row on each beam (the robustness study's loop, unperturbed)

@@ -11,12 +11,12 @@ defaults:
 name: lebt_train
 seed: 0
 train_envs: 16       # envs stepped together (the kernel's cost is < 5 % of an update at 16)
-# one-step episodes: the actor acts from Q(0) as the evaluation and the runtime law Q(1) = Q(0) + u(o(0)) do, a new
-# beam every step in Phase III, and a failed step leaves Q(0) in force (the last feasible setting), so Q(0) stays
-# the nominal setting. Measured (15-min probes, same recipe otherwise): with 5 steps the failure resets walked Q(0)
-# away from nominal into settings where every action failed (Phase III: 30019 failures in 30019 episodes without
-# action_l2; with it, median 0.68 of the per-beam optimum at 40k frames against 0.84 with 1 step).
-episode_steps: 1
+# three-step episodes: the runtime law Q(t+1) = Q(0) + u(o(t)) reads, from the second step on, the profile of the
+# setting the actor itself chose; an actor trained one step from Q(0) only never sees those profiles and fails in the
+# closed loop (the actor shipped before this recipe: median 1.05 of the per-beam optimum one step from Q(0), 0.73 at
+# step 2, 0 from step 6, 137 failures in 30 beams x 10 steps; experiment=lebt_eval's closed_loop). Q(0), the origin of
+# the actions, stays the nominal setting across failure restarts (the plant's rule), so more steps do not walk it.
+episode_steps: 3
 decimation: 40       # every 40th of the 4000 points: a 4x100 profile (1 = the paper's 4x4000)
 stats_beams: 1024    # Phase III beams for the fixed per-element standardisation of the profile
 # a failed solve scores 0 in training (the plant's -1 elsewhere): the worst reward of R's range (0, 1] and what

@@ -8,10 +8,15 @@ mrad) with ``experiment.seed``; nominal lattice, no perturbation, Q(0) = the nom
   (``scripts/lebt_reward_calibration.py``: multiplicative Gaussian steps from nominal, step size ×1.5 on success,
   ×0.7 otherwise, failed solves score 0) — restricted to the settings the actor can reach (Q(0) ± the plant's
   ``relative_range``, inside the gradient limits), so the ratio measures the actor, not its action range;
-* nominal: the reward of Q(0) itself.
+* nominal: the reward of Q(0) itself;
+* closed loop: the actor's runtime law applied ``closed_loop_steps`` times in a row on the same beam
+  (Q(t+1) = Q(0) + û(o(t)), o(t) the profile of the setting the actor itself chose), as the robustness study runs
+  it: the reward of each step against the same optimum, and the solver failures along the way. A policy that
+  maps only the nominal setting's profile well scores high one step from Q(0) and collapses here.
 
 Writes ``metrics.json``: per-beam rewards and ratios actor/optimiser and nominal/optimiser, their median, 10th
-percentile and mean, and the actor's solver failures.
+percentile and mean, the actor's solver failures, and the closed-loop ratios (median and 10th percentile per step,
+and over the last step).
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ class LEBTEvalConf:
     generations: int = 300
     lam: int = 64
     optimiser_seed: int = 0
+    closed_loop_steps: int = 10
 
 
 @dataclass
@@ -85,6 +91,20 @@ def optimise_per_beam(plant: LEBTEnv, beams: np.ndarray, start: np.ndarray, low:
     return best, best_r
 
 
+@torch.no_grad()
+def closed_loop(plant: LEBTEnv, actor: TensorDictModuleBase, first, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rewards (beams × steps) and solver failures (beams × steps) of the actor's runtime law, continued from the
+    first step's output ``first`` (the ``next`` tensordict): each step the actor reads the profile of the setting in
+    force (after a failure the last feasible one, as the plant keeps it)."""
+    rewards, failures, td = [first.get(keys.REWARD)[:, 0]], [first.get(keys.STATUS)[:, 0] != 0], first
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(int(steps) - 1):
+            td = plant.step(actor(td.exclude(keys.ACTION)))["next"]
+            rewards.append(td.get(keys.REWARD)[:, 0])
+            failures.append(td.get(keys.STATUS)[:, 0] != 0)
+    return torch.stack(rewards, 1).double().numpy(), torch.stack(failures, 1).numpy()
+
+
 def quantiles(x: np.ndarray) -> dict:
     return {"median": float(np.median(x)), "p10": float(np.percentile(x, 10)), "mean": float(np.mean(x)),
             "min": float(np.min(x)), "max": float(np.max(x))}
@@ -92,7 +112,7 @@ def quantiles(x: np.ndarray) -> dict:
 
 @torch.no_grad()
 def evaluate_actor(plant_cfg: DictConfig, actor: TensorDictModuleBase, beams: int, seed: int, generations: int,
-                   lam: int, optimiser_seed: int = 0) -> dict:
+                   lam: int, optimiser_seed: int = 0, closed_loop_steps: int = 10) -> dict:
     """The per-beam comparison of the module docstring; ``actor`` writes ``action`` from the raw observation."""
     plant = make_plant(plant_cfg, batch_size=int(beams), seed=int(seed), initial_condition="random", max_steps=None)
     if plant.action_mode != "relative":
@@ -110,12 +130,21 @@ def evaluate_actor(plant_cfg: DictConfig, actor: TensorDictModuleBase, beams: in
     nominal_r = beam_rewards(plant, nominal, init)
     _, opt_r = optimise_per_beam(plant, init, nominal, low, high, generations, lam, optimiser_seed)
     ratio = np.where(actor_failed, 0.0, actor_r) / opt_r
+    loop_r, loop_failed = closed_loop(plant, actor, out, closed_loop_steps)
+    loop_ratio = np.where(loop_failed, 0.0, loop_r) / opt_r[:, None]
     return {
         "beams": int(beams), "seed": int(seed), "optimiser": {"generations": int(generations), "lam": int(lam)},
         "actor_failures": int(actor_failed.sum()),
         "ratio_actor_to_optimiser": quantiles(ratio),
         "ratio_nominal_to_optimiser": quantiles(nominal_r / opt_r),
         "actor_reward": quantiles(actor_r), "optimiser_reward": quantiles(opt_r), "nominal_reward": quantiles(nominal_r),
+        "closed_loop": {
+            "steps": int(closed_loop_steps),
+            "failures": int(loop_failed.sum()),
+            "ratio_last_step": quantiles(loop_ratio[:, -1]),
+            "ratio_median_per_step": np.median(loop_ratio, 0).tolist(),
+            "ratio_p10_per_step": np.percentile(loop_ratio, 10, 0).tolist(),
+        },
         "per_beam": {"beam_init": init.tolist(), "actor_reward": actor_r.tolist(), "optimiser_reward": opt_r.tolist(),
                      "nominal_reward": nominal_r.tolist(), "ratio_actor": ratio.tolist(),
                      "ratio_nominal": (nominal_r / opt_r).tolist(), "actor_failed": actor_failed.tolist()},
@@ -133,11 +162,13 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     exp = OmegaConf.merge(OmegaConf.structured(LEBTEvalExperimentConf),
                           OmegaConf.to_container(cfg.experiment, resolve=True))
     actor = load_actor(exp.actor, out_key=keys.ACTION)
-    metrics = evaluate_actor(cfg.plant, actor, exp.beams, exp.seed, exp.generations, exp.lam, exp.optimiser_seed)
+    metrics = evaluate_actor(cfg.plant, actor, exp.beams, exp.seed, exp.generations, exp.lam, exp.optimiser_seed,
+                             exp.closed_loop_steps)
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_eval", "actor": str(exp.actor), "metrics": metrics}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
     summary = {k: metrics[k] for k in ("ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures",
                                        "meets_target")}
+    summary["closed_loop"] = {k: metrics["closed_loop"][k] for k in ("steps", "failures", "ratio_last_step")}
     log.info("lebt_eval: %s", summary)
     return {"experiment": "lebt_eval", "metrics": summary}

@@ -68,7 +68,7 @@ class LEBTTrainExperimentConf:
     name: str = "lebt_train"
     seed: int = 0
     train_envs: int = 16
-    episode_steps: int = 1
+    episode_steps: int = 3
     decimation: int = 40
     stats_beams: int = 1024
     failure_reward: Optional[float] = None  # the training env's penalty for a failed solve; None = the plant's
@@ -169,7 +169,8 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     action_range = float(cfg.plant.relative_range)
     policy = policy_actor(actor_net(agent.actor), pre, action_range, out_key=keys.ACTION)
     ev = exp.eval
-    metrics = evaluate_actor(cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed)
+    metrics = evaluate_actor(cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed,
+                             ev.closed_loop_steps)
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
     write_metrics(run_dir / "metrics.json", result)

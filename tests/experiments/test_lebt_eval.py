@@ -16,6 +16,34 @@ class ZeroAction(TensorDictModuleBase):
         return td.set(keys.ACTION, torch.zeros(*td.batch_size, 22))
 
 
+class GoodOnceThenLost(TensorDictModuleBase):
+    """Q(0) from Q(0) (step 0), then no focusing at all: fine one step from Q(0), lost in the closed loop."""
+
+    in_keys, out_keys = [keys.OBSERVATION, keys.PLANT_STEP], [keys.ACTION]
+
+    def forward(self, td):
+        first = td.get(keys.PLANT_STEP) == 0
+        return td.set(keys.ACTION, torch.where(first, 0.0, -6.0).expand(*td.batch_size, 22))
+
+
+def _eval_cfg():
+    from hydra import compose, initialize_config_dir
+    from esdrl.cli import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=["experiment=lebt_eval", "plant.relative_range=6.0"])
+
+
+def test_closed_loop_catches_an_actor_that_is_good_only_from_q0():
+    m = lebt_eval.evaluate_actor(_eval_cfg().plant, GoodOnceThenLost(), beams=3, seed=5, generations=2, lam=4,
+                                 closed_loop_steps=4)
+    assert m["actor_failures"] == 0  # one step from Q(0) it is the nominal setting
+    loop = m["closed_loop"]
+    assert loop["steps"] == 4 and loop["failures"] == 3 * 3  # every later step loses the beam
+    assert loop["ratio_median_per_step"][0] > 0.3 and loop["ratio_median_per_step"][1:] == [0.0] * 3
+    assert loop["ratio_last_step"]["median"] == 0.0
+
+
 def test_optimiser_improves_on_nominal_inside_its_box():
     plant = LEBTEnv(batch_size=1)
     lat = plant.lattice
@@ -40,6 +68,9 @@ def test_zero_action_actor_scores_the_nominal_setting(tmp_path):
     assert np.allclose(m["per_beam"]["ratio_actor"], m["per_beam"]["ratio_nominal"], rtol=1e-5)
     assert all(r <= 1.0 + 1e-9 for r in m["per_beam"]["ratio_nominal"])  # the search starts from nominal
     assert not lebt_eval.meets_target(m) or m["ratio_actor_to_optimiser"]["p10"] >= 0.8
+    ratio = m["ratio_actor_to_optimiser"]["median"]  # Q(0) held: every closed-loop step scores the nominal setting
+    assert np.allclose(m["closed_loop"]["ratio_median_per_step"], ratio, rtol=1e-5)
+    assert m["closed_loop"]["failures"] == 0 and m["closed_loop"]["steps"] == 10
 
 
 def test_target_needs_median_p10_and_no_failure():

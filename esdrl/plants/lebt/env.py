@@ -8,7 +8,8 @@ values, the solver status and where along z it failed.
 Actions (``action_mode``):
 
 * ``"absolute"`` — the 22 setpoints in T/m;
-* ``"relative"`` — û, relative to the episode's initial setting: Q(t+1) = Q(0) + û (the paper's u_RL).
+* ``"relative"`` — û, relative to the initial operating point: Q(t+1) = Q(0) + û (the paper's u_RL), with Q(0) the
+  nominal setting (overridden quads replaced) in every episode.
 
 Either way the setting is saturated to the actuator limits (also stated in the action spec). Exogenous inputs,
 written by transforms: ``("plant", "quad_override")`` (NaN = not overridden; the magnet perturbation) and
@@ -19,8 +20,11 @@ non-finite action (NaN/±inf in any quad) fails its env (status ``NONFINITE_ACTI
 
 A failed solve (beam lost, under-resolved waist, numerical failure, non-finite action) never passes garbage on: the step gets the
 ``failure_reward`` penalty, terminates, keeps the last feasible setting in force and observes it (re-solved
-under the current exogenous inputs); the next reset of that env starts from the last feasible setting instead
-of the nominal one (paper: "reset to the last feasible setting").
+under the current exogenous inputs); the next episode of that env starts with the last feasible setting in force
+instead of the nominal one (paper: "reset to the last feasible setting"), if it solves for the episode's beam. The
+reference Q(0) of relative actions stays the nominal setting: restarting from the last feasible setting moves the
+state, not the origin of the actions, so the runtime law Q(t+1) = Q(0) + û keeps one meaning (a moving origin walks,
+failure after failure, into settings where every action fails).
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from esdrl.plants.lebt.reward import RewardWeights
 from esdrl.plants.lebt.reward import reward as kv_reward
 
 SETTING_KEY = ("plant", "setting")  # Q(t), the gradients in force (T/m)
-INITIAL_SETTING_KEY = ("plant", "initial_setting")  # Q(0) of the episode
+INITIAL_SETTING_KEY = ("plant", "initial_setting")  # Q(0), the reference of relative actions (nominal)
 LAST_FEASIBLE_KEY = ("plant", "last_feasible")  # the latest setting whose solve succeeded
 APPLIED_ACTION_KEY = ("plant", "applied_action")  # the action that reproduces Q(t) (ES's start when alone)
 INIT_KEY = ("plant", "beam_init")  # (X, Y, X', Y') at z = 0 this episode
@@ -204,26 +208,33 @@ class LEBTEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         n, nq = self.batch_size[0], self.lattice.n_quads
         nominal = torch.from_numpy(np.array(self.lattice.quad_nominal, dtype=np.float32)).expand(n, nq).clone()
-        initial = torch.where(self.failed, self.last_feasible, nominal)  # a failed env restarts where it last solved
         override = self._input(tensordict, OVERRIDE_KEY, torch.full((n, nq), float("nan")))
         shift = self._input(tensordict, SHIFT_KEY, torch.zeros(n, nq))
-        initial = self.with_override(initial, override)
+        initial = self.with_override(nominal, override)
         beam_init = self._draw_beam_init()
-        solved = self.solve(initial, beam_init, shift)
+        start = self.with_override(torch.where(self.failed, self.last_feasible, nominal), override)
+        solved = self.solve(start, beam_init, shift)
+        if bool(self.failed.any()):  # a failed env restarts where it last solved, unless that fails for the new beam
+            retry = ~solved["ok"][:, 0] & self.failed[:, 0]
+            if bool(retry.any()):
+                start[retry] = initial[retry]
+                again = self.solve(start[retry], beam_init[retry], shift[retry])
+                for key, value in again.items():
+                    solved[key][retry] = value
         ok = solved.pop("ok")
         reward = solved.pop(keys.REWARD)
         if not bool(ok.all()):  # even Q(0) fails for this beam: observe the nominal setting, else zeros
-            solved = self._fallback_observation(solved, ~ok[:, 0], initial, beam_init, shift)
+            solved = self._fallback_observation(solved, ~ok[:, 0], start, beam_init, shift)
         fresh = TensorDict(
             {
                 **solved,
                 keys.OBJECTIVE: reward,
                 CLIPPED_KEY: torch.zeros(n, 1, dtype=torch.int64),
                 keys.PLANT_STEP: torch.zeros(n, 1, dtype=torch.int64),
-                SETTING_KEY: initial.float(),
-                APPLIED_ACTION_KEY: self.applied_action(initial, initial).float(),
+                SETTING_KEY: start.float(),
+                APPLIED_ACTION_KEY: self.applied_action(start, initial).float(),
                 INITIAL_SETTING_KEY: initial.float(),
-                LAST_FEASIBLE_KEY: initial.float(),
+                LAST_FEASIBLE_KEY: start.float(),
                 INIT_KEY: beam_init,
                 OVERRIDE_KEY: override.float(),
                 SHIFT_KEY: shift.float(),
@@ -233,7 +244,7 @@ class LEBTEnv(EnvBase):
         )
         mask = reset_mask(tensordict, self.batch_size)
         rows = slice(None) if mask is None else mask.reshape(-1)
-        self.last_feasible[rows] = initial.float()[rows]
+        self.last_feasible[rows] = start.float()[rows]
         self.failed[rows] = False
         return keep_unreset(fresh, tensordict, mask)
 

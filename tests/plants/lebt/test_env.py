@@ -86,7 +86,8 @@ def test_failure_penalised_terminated_and_reset_to_last_feasible():
     out = out.clone()
     out.set("_reset", torch.tensor([[False], [True]]))
     reset = env.reset(out)
-    assert torch.allclose(reset["plant", "initial_setting"][1], good)  # not the nominal
+    assert torch.allclose(reset[SETTING_KEY][1], good)  # restarts at the last feasible setting, not the nominal
+    assert torch.equal(reset[INITIAL_SETTING_KEY][1], nominal)  # the reference Q(0) does not move
     assert reset[keys.STATUS][1].item() == KVStatus.OK and reset[keys.PLANT_STEP][1].item() == 0
     assert reset[keys.PLANT_STEP][0].item() == 2  # the other env kept going
 
@@ -103,11 +104,35 @@ def test_a_collector_step_resets_a_failed_env_to_its_last_feasible_setting():
     td.set(keys.ACTION, torch.stack([good, torch.zeros(22)]))  # env 1 loses the beam and is reset
     _, td = env.step_and_maybe_reset(td)
     assert td[keys.PLANT_STEP].squeeze(-1).tolist() == [2, 0]
-    assert torch.allclose(td[INITIAL_SETTING_KEY][1], good)  # not the nominal of the first reset
+    assert torch.allclose(td[SETTING_KEY][1], good)  # not the nominal of the first reset
+    assert torch.equal(td[INITIAL_SETTING_KEY][1], nominal)
     state = env.plant_state()
     again = LEBTEnv(batch_size=2, action_mode="absolute")
     again.load_plant_state(state)
     assert torch.equal(again.last_feasible, env.last_feasible) and torch.equal(again.failed, env.failed)
+
+
+def test_relative_actions_keep_their_origin_across_failure_restarts():
+    """Relative mode: a failed env restarts with its last feasible setting in force, but û = 0 still means the
+    nominal Q(0), and a restart whose last feasible setting fails for the new beam starts at the nominal."""
+    env = LEBTEnv(batch_size=2, action_mode="relative", relative_range=6.0, max_steps=None)
+    nominal = torch.tensor(env.lattice.quad_nominal, dtype=torch.float32)
+    td = env.reset().set(keys.ACTION, torch.full((2, 22), 0.05))
+    _, td = env.step_and_maybe_reset(td)
+    td.set(keys.ACTION, torch.stack([torch.full((22,), 0.05), -nominal]))  # env 1: no focusing, beam lost
+    _, td = env.step_and_maybe_reset(td)
+    assert td[keys.PLANT_STEP].squeeze(-1).tolist() == [2, 0]
+    assert torch.allclose(td[SETTING_KEY][1], (nominal + 0.05).clamp(*env.lattice.gradient_limits))
+    assert torch.allclose(td[APPLIED_ACTION_KEY][1], td[SETTING_KEY][1] - nominal)
+    assert torch.equal(td[INITIAL_SETTING_KEY], nominal.expand(2, -1))
+    td.set(keys.ACTION, torch.zeros(2, 22))  # û = 0 asks for the nominal setting in both envs
+    nxt = env.step(td)["next"]
+    assert torch.allclose(nxt[SETTING_KEY], nominal.expand(2, -1))
+    env.failed[:] = True  # a last feasible setting that fails for the new beam: the restart takes the nominal
+    env.last_feasible[:] = 0.0
+    again = env.reset()
+    assert torch.allclose(again[SETTING_KEY], nominal.expand(2, -1))
+    assert (again[keys.STATUS] == KVStatus.OK).all()
 
 
 def test_random_initial_conditions_from_the_paper_box():
