@@ -1,6 +1,7 @@
 """esdrl: robust control of time-varying systems by deep RL (DDPG) combined with bounded extremum seeking.
 
-Layers (imports point down only): experiments -> training / control -> transforms -> plants.
+Layers (imports point down only): experiments -> training / transforms -> plants / control -> the ground floor
+(keys, hparams, errors, ...); ARCHITECTURE.md describes them.
 """
 
 from esdrl.optional_modules import mark_missing

@@ -235,7 +235,7 @@ class FetchSelectConf:
 @dataclass
 class FetchDemoConf:
     """Demonstrations stored in the replay buffer before training (0 episodes: none): ``episodes`` stationary-goal
-    episodes of the hand-made pusher (esdrl.control.scripted) with N(0, ``noise_sigma``) action noise and a share
+    episodes of the hand-made pusher (esdrl.plants.fetch.scripted) with N(0, ``noise_sigma``) action noise and a share
     ``random_eps`` of uniformly random actions, seeded by ``seed``."""
 
     episodes: int = 0

@@ -28,7 +28,7 @@ train:
   checkpoint_every: 10000
   collection: pipelined     # the sims step in a worker process one batch ahead of the updates (two cores)
   progress: ${progress}
-demos:               # hand-made pusher episodes (esdrl/control/scripted.py) stored in the buffer before training
+demos:               # hand-made pusher episodes (esdrl/plants/fetch/scripted.py) stored in the buffer before training
   episodes: 200      # 10k transitions. HER alone (demos.episodes=0) at 0.4 updates per step had held-out success
   noise_sigma: 0.1   # 0.04 (= the zero-action policy's) after 50k frames and 37 min here: too slow for 2 cores
   random_eps: 0.1

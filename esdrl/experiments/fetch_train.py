@@ -33,7 +33,6 @@ from torchrl.envs import EnvBase, ObservationNorm, TransformedEnv
 
 from esdrl import keys
 from esdrl.config import ConfigError, Settings, config_errors
-from esdrl.control.scripted import ScriptedPusher
 from esdrl.experiments.build import make_logger
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.metrics import write_metrics
@@ -41,6 +40,7 @@ from esdrl.hparams import TrainConfig
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, OBS_DIM, SUCCESS_KEY
 from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, TrainingRewardSpec
+from esdrl.plants.fetch.scripted import ScriptedPusher
 from esdrl.provenance import write_manifest
 from esdrl.training import checkpoint
 from esdrl.training.ddpg import DDPGAgent

@@ -23,16 +23,9 @@ from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
 from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
+from esdrl.plants.fetch.scripted import pre_push_pose
 
 PUSH_OBJECTIVE_KEY = ("diag", "push_objective")
-
-
-def pre_push_pose(block: torch.Tensor, goal: torch.Tensor, offset: float) -> torch.Tensor:
-    """p* = b − δ·ĝ at the block's height, for positions of shape (..., 3); ĝ is (1, 0) where g = b in the plane."""
-    towards = goal[..., :2] - block[..., :2]
-    norm = torch.linalg.vector_norm(towards, dim=-1, keepdim=True)
-    unit = torch.where(norm > 1e-9, towards / norm.clamp_min(1e-9), torch.tensor([1.0, 0.0], dtype=block.dtype))
-    return torch.cat([block[..., :2] - offset * unit, block[..., 2:]], dim=-1)
 
 
 class PushPoseObjective(Transform):

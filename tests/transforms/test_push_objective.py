@@ -3,14 +3,7 @@ import torch
 from tensordict import TensorDict
 
 from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, FetchPushEnv
-from esdrl.transforms.push_objective import PUSH_OBJECTIVE_KEY, PushPoseObjective, pre_push_pose
-
-
-def test_pre_push_pose_is_behind_the_block_on_the_goal_line_at_block_height():
-    block = torch.tensor([[1.0, 1.0, 0.42]])
-    goal = torch.tensor([[1.0, 1.3, 0.42]])  # goal in +y: push from -y
-    assert torch.allclose(pre_push_pose(block, goal, 0.04), torch.tensor([[1.0, 0.96, 0.42]]))
-    assert torch.allclose(pre_push_pose(block, block, 0.04), torch.tensor([[0.96, 1.0, 0.42]]))  # g = b: any side
+from esdrl.transforms.push_objective import PUSH_OBJECTIVE_KEY, PushPoseObjective
 
 
 def test_objective_is_zero_at_the_pre_push_pose_with_the_block_on_the_goal():

@@ -4,8 +4,9 @@ source of demonstrations for training, ``experiment.demos``).
 It reads the measured positions — gripper p, block b, goal g — that the paper's reward also needs, and pushes the
 block along the block → goal line ĝ = (g − b)_xy/‖(g − b)_xy‖:
 
-1. approach: go to the pre-push point q = b − δ·ĝ, above the block (z = b_z + h) so as not to knock it, and while
-   the gripper is low near the block rise first;
+1. approach: go to the pre-push point q = b − δ·ĝ (:func:`pre_push_pose`, the pose the ES objective
+   :mod:`esdrl.transforms.push_objective` also aims at), above the block (z = b_z + h) so as not to knock it, and
+   while the gripper is low near the block rise first;
 2. descend at q to the block's height;
 3. push: aim beyond the block along ĝ (by d2, at most 5 cm) while the gripper stays behind the block (along ĝ) and in line with
    it (within ``lateral`` of the line), and stop once d2 is below ``settle``.
@@ -13,6 +14,7 @@ block along the block → goal line ĝ = (g − b)_xy/‖(g − b)_xy‖:
 The action is the displacement command a = clip(gain·(target − p)/0.05 m, −1, 1), at most ``push_speed`` while
 pushing (the block slides on after a fast push and overshoots); FetchPush moves the gripper by 0.05 m·a per step.
 The gripper dimension is 0 (FetchPush ignores it).
+It knows only this plant's keys and geometry, so it lives beside the plant, not among the paper's controllers.
 """
 
 from __future__ import annotations
@@ -23,10 +25,17 @@ from tensordict.nn import TensorDictModuleBase
 
 from esdrl import keys
 from esdrl.plants.fetch.env import ACTION_DIM, BLOCK_KEY, GOAL_KEY, GRIP_KEY
-from esdrl.transforms.push_objective import pre_push_pose
 
 STEP_M = 0.05
 """FetchPush's displacement per unit action and step (m)."""
+
+
+def pre_push_pose(block: torch.Tensor, goal: torch.Tensor, offset: float) -> torch.Tensor:
+    """p* = b − δ·ĝ at the block's height, for positions of shape (..., 3); ĝ is (1, 0) where g = b in the plane."""
+    towards = goal[..., :2] - block[..., :2]
+    norm = torch.linalg.vector_norm(towards, dim=-1, keepdim=True)
+    unit = torch.where(norm > 1e-9, towards / norm.clamp_min(1e-9), torch.tensor([1.0, 0.0], dtype=block.dtype))
+    return torch.cat([block[..., :2] - offset * unit, block[..., 2:]], dim=-1)
 
 
 class ScriptedPusher(TensorDictModuleBase):

@@ -2,12 +2,18 @@ import torch
 from tensordict import TensorDict
 
 from esdrl import keys
-from esdrl.control.scripted import ScriptedPusher
-from esdrl.plants.fetch.env import BLOCK_KEY, GOAL_KEY, GRIP_KEY, FetchPushEnv
 from esdrl.experiments.evaluation import run_closed_loop
-from esdrl.plants.fetch.env import SUCCESS_KEY
+from esdrl.plants.fetch.env import BLOCK_KEY, GOAL_KEY, GRIP_KEY, SUCCESS_KEY, FetchPushEnv
+from esdrl.plants.fetch.scripted import ScriptedPusher, pre_push_pose
 
 BLOCK, GOAL = torch.tensor([[1.3, 0.75, 0.425]]), torch.tensor([[1.3, 0.90, 0.425]])  # goal in +y
+
+
+def test_pre_push_pose_is_behind_the_block_on_the_goal_line_at_block_height():
+    block = torch.tensor([[1.0, 1.0, 0.42]])
+    goal = torch.tensor([[1.0, 1.3, 0.42]])  # goal in +y: push from -y
+    assert torch.allclose(pre_push_pose(block, goal, 0.04), torch.tensor([[1.0, 0.96, 0.42]]))
+    assert torch.allclose(pre_push_pose(block, block, 0.04), torch.tensor([[0.96, 1.0, 0.42]]))  # g = b: any side
 
 
 def act(grip):
