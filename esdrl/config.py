@@ -29,7 +29,7 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from esdrl import keys
 from esdrl.errors import UserError
-from esdrl.hparams import DDPGConfig, ESConfig, ReplayConfig, TrainConfig
+from esdrl.hparams import ES_WHEN, DDPGConfig, ESConfig, ReplayConfig, TrainConfig
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
@@ -588,6 +588,3 @@ def validate(cfg: DictConfig) -> Settings:
 def _require_root(ok: bool, key: str, value: Any, allowed: str) -> None:
     if not ok:
         raise ConfigError(f"{key}={value!r} is invalid; allowed: {allowed}")
-
-
-ES_WHEN = ("above", "below")

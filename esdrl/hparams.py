@@ -226,6 +226,10 @@ class ReplayConfig:
 
 COLLECTIONS = ("sync", "pipelined")
 
+ES_WHEN = ("above", "below")
+"""When a threshold supervisor (:class:`esdrl.control.supervisors.Threshold`) hands over to ES: a watched value
+at or above its threshold, or at or below it."""
+
 
 @dataclass
 class TrainConfig:

@@ -9,7 +9,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 import esdrl.cli  # noqa: F401  (registers schemas and resolvers)
-from esdrl.config import ConfigError, validate
+from esdrl.config import SUPERVISORS, ConfigError, validate
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -164,14 +164,28 @@ def test_each_plant_default_lives_in_one_place(schema):
     assert {k: node[k] for k in shared} == {k: ctor[k] for k in shared}
 
 
-def test_the_supervisor_schema_and_classes_agree_on_their_defaults():
-    from esdrl.config import SupervisorConf
-    from esdrl.control import HandoffOnce, Threshold
+@pytest.mark.parametrize("kind", SUPERVISORS)
+def test_the_supervisor_schema_and_classes_agree_on_their_defaults(kind):
+    """Each row of config.SUPERVISORS: every constructor argument with a default has the schema field's default."""
+    from hydra.utils import get_class
 
-    node = _schema_defaults(SupervisorConf)
-    assert _defaults(HandoffOnce)["handoff_step"] == node["handoff_step"]
-    threshold = _defaults(Threshold)
-    assert (threshold["hysteresis"], threshold["es_when"]) == (node["hysteresis"], node["es_when"])
+    from esdrl.config import SupervisorConf
+
+    node, row = _schema_defaults(SupervisorConf), SUPERVISORS[kind]
+    ctor = _defaults(get_class(row.target))
+    assert set(row.arguments) <= set(ctor) | {"keys_", "threshold"}  # the two a threshold must be given
+    assert {arg: ctor[arg] for arg in row.arguments if arg in ctor} == {
+        arg: node[name] for arg, name in row.arguments.items() if arg in ctor}
+
+
+def test_the_threshold_schema_accepts_what_the_supervisor_accepts():
+    from esdrl.control import Threshold
+    from esdrl.hparams import ES_WHEN
+
+    for es_when in ES_WHEN:
+        assert validate(load([f"controller.supervisors.esdrl.es_when={es_when}"])).controller.supervisors[
+            "esdrl"].es_when == es_when
+        Threshold([("diag", "x")], 1.0, es_when=es_when)
 
 
 def test_validate_returns_the_typed_configs_the_study_builds_from():

@@ -25,6 +25,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
+from esdrl.hparams import ES_WHEN
 
 _STEP_SPEC = {keys.SUPERVISOR_STEP: Unbounded(shape=(1,), dtype=torch.int64)}
 
@@ -108,8 +109,8 @@ class Threshold(Supervisor):
         keys_ = [tuple(k) if isinstance(k, (list, tuple)) else k for k in keys_]
         if not keys_:
             raise ValueError("Threshold: keys=[] is invalid; allowed: one or more diagnostic keys")
-        if es_when not in ("above", "below"):
-            raise ValueError(f"Threshold: es_when={es_when!r} is invalid; allowed: 'above', 'below'")
+        if es_when not in ES_WHEN:
+            raise ValueError(f"Threshold: es_when={es_when!r} is invalid; allowed: one of {ES_WHEN}")
         if hysteresis < 0:
             raise ValueError(f"Threshold: hysteresis={hysteresis!r} is invalid; allowed: ≥ 0")
         super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_ES_MODE] if hysteresis > 0 else [])
