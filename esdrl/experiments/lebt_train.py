@@ -31,13 +31,13 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import Compose, ObservationNorm, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import ConfigError, Settings, config_errors
+from esdrl.config import ConfigError, Settings, config_errors, validate
 from esdrl.experiments.build import make_logger, make_plant
 from esdrl.experiments.metrics import write_metrics
 from esdrl.provenance import cpu_model, git_commit
 from esdrl.experiments.lebt_actor import ProfilePreprocess, policy_actor, save_actor
 from esdrl.experiments.lebt_eval import LEBTEvalConf, evaluate_actor, meets_target
-from esdrl.hparams import DDPGConfig, ReplayConfig, TrainConfig
+from esdrl.hparams import TrainConfig
 from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
 from esdrl.training.networks import actor_net
@@ -140,18 +140,21 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     env.close()
 
 
-def train(cfg: DictConfig, exp: DictConfig, run_dir: Path):
-    """Train as ``exp`` says into ``run_dir``; returns (agent, summary, curriculum, preprocess)."""
+def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings | None = None):
+    """Train as the lebt_train config ``exp`` says (checked by :func:`experiment_conf`) into ``run_dir``, with the
+    agent and buffer of ``settings``, the run's typed configs (:func:`esdrl.config.validate` of ``cfg`` where not
+    given, as for the robustness study's retrain on its ``experiment.training``); returns (agent, summary,
+    curriculum, preprocess)."""
+    exp = experiment_conf(exp)
+    settings = validate(cfg) if settings is None else settings
     seed_everything(int(exp.seed))
     loc, scale = observation_stats(cfg.plant, int(exp.decimation), int(exp.stats_beams), int(exp.seed) + 7)
     env, mask = make_training_env(cfg, exp, loc, scale)
     curriculum = make_curriculum(exp, env, mask)
-    agent_cfg: DDPGConfig = OmegaConf.to_object(cfg.agent)
-    buffer_cfg: ReplayConfig = OmegaConf.to_object(cfg.buffer)
     train_cfg: TrainConfig = OmegaConf.to_object(exp.train)
     logger = make_logger(cfg.logging, run_dir, "lebt_train")
     try:
-        agent, summary = train_agent(env, agent_cfg, buffer_cfg, train_cfg, run_dir, logger=logger,
+        agent, summary = train_agent(env, settings.agent, settings.buffer, train_cfg, run_dir, logger=logger,
                                      resume=bool(cfg.resume), hooks=(curriculum,), run_config=cfg,
                                      label="DDPG lebt_train", active_actions=mask.mask)
     finally:
@@ -165,7 +168,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     (and ship the actor if asked)."""
     preflight(cfg, settings)
     exp = experiment_conf(cfg.experiment)
-    agent, summary, _, pre = train(cfg, exp, run_dir)
+    agent, summary, _, pre = train(cfg, exp, run_dir, settings)
     action_range = float(cfg.plant.relative_range)
     policy = policy_actor(actor_net(agent.actor), pre, action_range, out_key=keys.ACTION)
     ev = exp.eval

@@ -1,8 +1,10 @@
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from esdrl.cli import CONF_DIR
+from esdrl.config import validate
 from esdrl.experiments import lebt_train
 from esdrl.training.networks import actor_net
 
@@ -24,7 +26,7 @@ def compose_cfg(overrides):
 
 def train(tmp_path, overrides, resume=False):
     cfg = compose_cfg(overrides + [f"resume={str(resume).lower()}"])
-    return lebt_train.train(cfg, lebt_train.experiment_conf(cfg.experiment), tmp_path)
+    return lebt_train.train(cfg, lebt_train.experiment_conf(cfg.experiment), tmp_path, validate(cfg))
 
 
 def test_full_resolution_training_step_runs_on_cpu(tmp_path):
@@ -33,6 +35,17 @@ def test_full_resolution_training_step_runs_on_cpu(tmp_path):
     assert actor_net(agent.actor).body[0].in_features == 4 * 4000  # the paper's 4 x 4000 profile
     assert agent.updates == 1 and summary["frames"] == 4
     assert pre.loc.shape == (4, 4000)
+
+
+def test_an_unchecked_sub_config_without_settings_trains_the_same_actor(tmp_path):
+    """The robustness study's retrain passes its ``experiment.training`` as a plain config and no settings."""
+    common = ["experiment.decimation=400", "experiment.train.total_frames=8"]
+    typed, _, _, _ = train(tmp_path / "typed", common)
+    cfg = compose_cfg(common + ["resume=false"])
+    plain = OmegaConf.create(OmegaConf.to_container(cfg.experiment, resolve=True))
+    untyped, _, _, _ = lebt_train.train(cfg, plain, tmp_path / "plain")
+    for a, b in zip(actor_net(typed.actor).parameters(), actor_net(untyped.actor).parameters(), strict=True):
+        assert torch.equal(a, b)
 
 
 def test_killed_run_resumes_exactly_where_the_curriculum_was(tmp_path):
