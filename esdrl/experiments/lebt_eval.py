@@ -112,7 +112,7 @@ def quantiles(x: np.ndarray) -> dict:
 
 @torch.no_grad()
 def evaluate_actor(plant_cfg: DictConfig, actor: TensorDictModuleBase, beams: int, seed: int, generations: int,
-                   lam: int, optimiser_seed: int = 0, closed_loop_steps: int = 10) -> dict:
+                   lam: int, optimiser_seed: int, closed_loop_steps: int) -> dict:
     """The per-beam comparison of the module docstring; ``actor`` writes ``action`` from the raw observation."""
     plant = make_plant(plant_cfg, batch_size=int(beams), seed=int(seed), initial_condition="random", max_steps=None)
     if plant.action_mode != "relative":

@@ -100,13 +100,13 @@ def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float,
     return out
 
 
-def rl_actor(cfg: DictConfig, run_dir: Path):
+def rl_actor(cfg: DictConfig, run_dir: Path, settings: Settings):
     """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now."""
     exp = cfg.experiment
     if not exp.retrain:
         return load_actor(exp.actor)
     training = OmegaConf.create(OmegaConf.to_container(exp.training, resolve=True))
-    agent, summary, _, pre = train(cfg, training, run_dir / "train")
+    agent, summary, _, pre = train(cfg, training, run_dir / "train", settings)
     log.info("retrained the actor: %s", summary)
     return policy_actor(actor_net(agent.actor), pre, float(cfg.plant.relative_range)).eval()
 
@@ -129,7 +129,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     exp = cfg.experiment
     seeds = list(exp.seeds)
     rl_users = [c for c in exp.controllers if settings.controller.supervisors[c].uses_rl]
-    actor = rl_actor(cfg, run_dir) if rl_users else None
+    actor = rl_actor(cfg, run_dir, settings) if rl_users else None
     traces, metrics = {}, {}
     windows = [list(w) for w in exp.windows]
     for name in ([HOLD] if exp.hold_baseline else []) + list(exp.controllers):

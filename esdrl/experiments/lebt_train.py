@@ -31,7 +31,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import Compose, ObservationNorm, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import ConfigError, Settings, config_errors, validate
+from esdrl.config import ConfigError, Settings, config_errors
 from esdrl.experiments.build import make_logger, make_plant
 from esdrl.experiments.metrics import write_metrics
 from esdrl.provenance import cpu_model, git_commit
@@ -140,13 +140,10 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     env.close()
 
 
-def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings | None = None):
+def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings):
     """Train as the lebt_train config ``exp`` says (checked by :func:`experiment_conf`) into ``run_dir``, with the
-    agent and buffer of ``settings``, the run's typed configs (:func:`esdrl.config.validate` of ``cfg`` where not
-    given, as for the robustness study's retrain on its ``experiment.training``); returns (agent, summary,
-    curriculum, preprocess)."""
+    agent and buffer of ``settings``, the run's typed configs; returns (agent, summary, curriculum, preprocess)."""
     exp = experiment_conf(exp)
-    settings = validate(cfg) if settings is None else settings
     seed_everything(int(exp.seed))
     loc, scale = observation_stats(cfg.plant, int(exp.decimation), int(exp.stats_beams), int(exp.seed) + 7)
     env, mask = make_training_env(cfg, exp, loc, scale)

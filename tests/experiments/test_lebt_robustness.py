@@ -83,7 +83,7 @@ def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
     ev = manifest["config"]["experiment"]["eval"]
     beams = 8
     m = evaluate_actor(cfg.plant, load_actor("checkpoints/lebt/actor.pt", out_key="action"), beams, ev["seed"],
-                       generations=1, lam=2)
+                       generations=1, lam=2, optimiser_seed=0, closed_loop_steps=1)
     # 1e-4: the float32 matrix products round differently with the thread count (1.2e-5 seen between a lone run and
     # the suite); a different actor or a different beam moves R by > 1e-2
     assert m["per_beam"]["actor_reward"] == pytest.approx(manifest["per_beam_actor_reward"][:beams], abs=1e-4)

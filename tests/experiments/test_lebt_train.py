@@ -37,13 +37,13 @@ def test_full_resolution_training_step_runs_on_cpu(tmp_path):
     assert pre.loc.shape == (4, 4000)
 
 
-def test_an_unchecked_sub_config_without_settings_trains_the_same_actor(tmp_path):
-    """The robustness study's retrain passes its ``experiment.training`` as a plain config and no settings."""
+def test_an_unchecked_sub_config_trains_the_same_actor(tmp_path):
+    """The robustness study's retrain passes its ``experiment.training`` as a plain (unchecked) config."""
     common = ["experiment.decimation=400", "experiment.train.total_frames=8"]
     typed, _, _, _ = train(tmp_path / "typed", common)
     cfg = compose_cfg(common + ["resume=false"])
     plain = OmegaConf.create(OmegaConf.to_container(cfg.experiment, resolve=True))
-    untyped, _, _, _ = lebt_train.train(cfg, plain, tmp_path / "plain")
+    untyped, _, _, _ = lebt_train.train(cfg, plain, tmp_path / "plain", validate(cfg))
     for a, b in zip(actor_net(typed.actor).parameters(), actor_net(untyped.actor).parameters(), strict=True):
         assert torch.equal(a, b)
 
