@@ -36,6 +36,7 @@ from esdrl.control.es_adaptive import amplitude, running_cost, running_step
 from esdrl.control.es_backend import NumpyIO, NumpyOps, ScalarOps, TorchIO
 from esdrl.hparams import ESConfig
 
+ES_STATE = keys.ES_THETA[:-1]  # the sub-tensordict that holds the ES state (every ES_* key)
 ES_AMPLITUDE = ("es", "amplitude")  # the dither factor A(t) of the last step (amplitude schedules)
 ES_COST_AVG = ("es", "cost_avg")  # the averaged cost c̄ that drives the adaptive amplitude
 ES_COST_STATS = ("es", "cost_stats")  # [count, mean, mean |c − mean|] of the running cost normalisation
@@ -156,9 +157,15 @@ class BoundedES(TensorDictModuleBase):
         return amplitudes.float()
 
     def _numpy_constants(self) -> None:
-        """Copies of the buffers for the lean path (the buffers depend on the config only)."""
-        self._np = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
-        self._np_ok = self.omega_dt.device.type == "cpu"
+        """The lean path's constants (the buffers depend on the config only): numpy copies shaped (n,) and, for
+        the usual θ of shape (1, n), shaped (1, n) — numpy broadcasts (1, n) against (n,) at twice the cost of
+        equal shapes."""
+        flat = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
+        self._np = {1: flat, 2: {name: value.reshape(1, -1) for name, value in flat.items()}}
+        self._np_zeros = np.zeros(len(flat["low"]), np.float32)
+        self._np_ok = self.omega_dt.device.type == "cpu" and self.omega_dt.dtype == torch.float64 and all(
+            getattr(self, name).dtype == torch.float32 for name in ("amplitudes", "low", "high")
+        )
         self._io = NumpyIO()
 
     def _apply(self, fn, *args, **kwargs):
@@ -210,16 +217,21 @@ class BoundedES(TensorDictModuleBase):
     def _update_one(self, td: TensorDict) -> TensorDict:
         """:meth:`_update` for a single CPU env, with the same float bits (tested): the per-env values (cost,
         clock, engagement, amplitude, cost statistics) as numbers (:class:`ScalarOps`), the n parameters as
-        numpy vectors, tensordict leaves through :class:`NumpyIO` — a few µs of dispatch per torch operation and
-        per validated get/set are what a batch of one pays otherwise."""
-        cfg, io, const, vec = self.config, self._io, self._np, NumpyOps
-        step_view = io.get(td, keys.ES_STEP)
+        numpy vectors updated in place where they are this call's own intermediates, tensordict leaves through
+        :class:`NumpyIO` — a few µs of dispatch per torch operation and per validated get/set are what a batch of
+        one pays otherwise, and ~1 µs per tensor created, so each output is one tensor (out and θ share theirs,
+        as in :meth:`_update`)."""
+        cfg, io = self.config, self._io
+        state = io.leaf(td, ES_STATE)  # the sub-tensordict of every ES_* key (missing: the public get's KeyError)
+        step_view = io.get(td, keys.ES_STEP, state)
         shape = step_view.shape
+        cell = (0,) * len(shape)
         cost = io.leaf(td, self.cost_key)
         if cost is None:
             cost = td.get(self.cost_key)  # the public get raises its KeyError
-        self._check_cost_shape(cost.shape, shape)
-        step, raw = step_view.flat[0], float(cost.item())  # item(): no numpy view of a leaf read once
+        if cost.shape != shape:
+            self._check_cost_shape(cost.shape, shape)
+        step, raw = step_view.item(), float(cost.item())
         ok = math.isfinite(raw)
         if not ok:
             if cfg.on_nonfinite == "raise":
@@ -227,54 +239,81 @@ class BoundedES(TensorDictModuleBase):
             raw = 0.0
         y, stats = raw, None
         if cfg.cost_norm == "running":
-            old = io.get(td, ES_COST_STATS)
-            y, *new = running_step(ScalarOps, raw, *old.flat, cfg)
+            old = io.get(td, ES_COST_STATS, state)
+            y, *new = running_step(ScalarOps, raw, *old.reshape(3).tolist(), cfg)  # Python floats: IEEE doubles
             stats = np.array(new).reshape(old.shape) if ok else old.copy()
         elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
             y = (raw - cfg.cost_offset) / cfg.cost_scale
+
+        theta = theta_in = io.get(td, keys.ES_THETA, state)
+        const = self._np[2 if theta.ndim == 2 else 1]
         # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
-        phase = np.remainder(step * const["omega_dt"], 2 * math.pi) + (self.sign * cfg.k) * y
-        dither = np.cos(phase).astype(np.float32) * const["amplitudes"] if ok else np.zeros(phase.shape, np.float32)
+        phase = const["omega_dt"] * step
+        np.remainder(phase, 2 * math.pi, out=phase)
+        phase += self.sign * cfg.k * y
+        if ok:
+            dither = np.cos(phase, out=phase).astype(np.float32)
+            dither *= const["amplitudes"]
+        else:
+            dither = np.zeros(phase.shape, np.float32)
 
         beta = io.leaf(td, self.beta_key)
         engaged = (None if self.init_key is None else True) if beta is None else beta.item() < 0.5
         just = None
         if engaged is not None and (self.init_key is not None or cfg.amplitude != "constant"):
-            just = engaged and not io.get(td, keys.ES_ENGAGED).flat[0]
+            just = engaged and not io.get(td, keys.ES_ENGAGED, state)[cell]
         if cfg.amplitude != "constant":
-            amp_prev = io.get(td, ES_AMPLITUDE).flat[0]
-            avg_prev = io.get(td, ES_COST_AVG).flat[0] if cfg.amplitude == "adaptive" else None
+            amp_prev = io.get(td, ES_AMPLITUDE, state)[cell]  # numpy float32: it rounds as the batched path
+            avg_prev = io.get(td, ES_COST_AVG, state).item() if cfg.amplitude == "adaptive" else None
             amp, avg = amplitude(ScalarOps, raw, amp_prev, avg_prev, amp_prev == 0 or bool(just), cfg, ok)
-            dither = dither * amp
+            dither *= amp
 
-        theta = io.get(td, keys.ES_THETA)
         if self.track_key is not None:
             theta = io.get(td, self.track_key).astype(theta.dtype, copy=False)
         if self.init_key is not None:
             if just:
                 theta = io.get(td, self.init_key).astype(theta.dtype)
-            theta = self._clip(vec, const, theta)
-        if not math.isfinite(np.add.reduce(theta, None)) and not vec.all(np.isfinite(theta)):  # a sum overflows
+            theta = self._clip_new(const, theta)
+        # θ·0 is NaN exactly where some θ_i is NaN or infinite (0·∞ = NaN), and never overflows
+        if not math.isfinite(theta.dot(self._np_zeros).item()):
             self._raise_nonfinite_theta(io, td, None if just is None else np.full(shape, just))
 
         if cfg.form == "feedback":
-            out = self._clip(vec, const, dither).reshape(theta.shape)
+            out = self._clip_in_place(const, dither).reshape(theta.shape)
+        elif engaged is False:
+            out = theta = theta.copy()
         else:
-            theta = self._clip(vec, const, vec.axpy(theta, dither, cfg.dt)) if engaged is not False else theta.copy()
-            out = theta
-        io.set(td, self.out_key, out)
-        io.set(td, keys.ES_THETA, theta)
-        io.set(td, keys.ES_STEP, step_view + 1)
-        io.set(td, keys.ES_ENGAGED, np.array(engaged is not False).reshape(shape))
+            out = theta = self._clip_in_place(const, NumpyOps.axpy(theta, dither, cfg.dt))
+        out_tensor = io.set(td, self.out_key, out)
+        if theta is out:
+            io.set(td, keys.ES_THETA, theta, state, out_tensor)
+        elif theta is not theta_in:
+            io.set(td, keys.ES_THETA, theta, state)
+        io.set(td, keys.ES_STEP, _filled(shape, np.int64, cell, step + 1), state)
+        io.set(td, keys.ES_ENGAGED, _filled(shape, np.bool_, cell, engaged is not False), state)
         if cfg.on_nonfinite == "hold":
-            io.set(td, ES_COST_OK, np.array(ok).reshape(shape))
+            io.set(td, ES_COST_OK, _filled(shape, np.bool_, cell, ok), state)
         if cfg.amplitude != "constant":
-            io.set(td, ES_AMPLITUDE, np.array(amp, np.float32).reshape(shape))
+            io.set(td, ES_AMPLITUDE, _filled(shape, np.float32, cell, amp), state)
             if avg is not None:
-                io.set(td, ES_COST_AVG, np.array(avg, np.float64).reshape(shape))
+                io.set(td, ES_COST_AVG, _filled(shape, np.float64, cell, avg), state)
         if stats is not None:
-            io.set(td, ES_COST_STATS, stats)
+            io.set(td, ES_COST_STATS, stats, state)
         return td
+
+    def _clip_new(self, const: dict, value: np.ndarray) -> np.ndarray:
+        """``value`` clipped to the bounds, as a new array (``value`` itself if unbounded)."""
+        if not self.bounded:
+            return value
+        clipped = np.maximum(value, const["low"])
+        return np.minimum(clipped, const["high"], out=clipped)
+
+    def _clip_in_place(self, const: dict, value: np.ndarray) -> np.ndarray:
+        """``value`` (an intermediate of this call) clipped to the bounds in place."""
+        if self.bounded:
+            np.maximum(value, const["low"], out=value)
+            np.minimum(value, const["high"], out=value)
+        return value
 
     def _update(self, td: TensorDictBase, io, const: dict) -> TensorDictBase:
         cfg, ops = self.config, io.ops
@@ -381,6 +420,13 @@ class BoundedES(TensorDictModuleBase):
         if beta is None:
             return None if self.init_key is None else io.ops.true_like(step)
         return beta.reshape(step.shape) < 0.5
+
+
+def _filled(shape: tuple, dtype, cell: tuple, value) -> np.ndarray:
+    """A new array of one element (a single env's per-env value); ``cell`` indexes it."""
+    array = np.empty(shape, dtype)
+    array[cell] = value
+    return array
 
 
 def _bound(name: str, value, n: int, default: float) -> torch.Tensor:

@@ -70,7 +70,11 @@ class NumpyOps:
     def axpy(a, b, alpha):
         """a + alpha·b rounded once, as torch's fused ``add(alpha=)``: float32 via an exact float64 product."""
         if a.dtype == np.float32:
-            return (a + np.float64(np.float32(alpha)) * b.astype(np.float64)).astype(np.float32)
+            product = b.astype(np.float64)
+            product *= np.float64(np.float32(alpha))  # exact: float32 × float32 fits a float64
+            total = a.astype(np.float64)  # cast here: a ufunc casting its input on the fly costs µs at this size
+            total += product
+            return total.astype(np.float32)
         return a + alpha * b
     cat = staticmethod(lambda xs: np.concatenate(xs, axis=-1))
     row_all = staticmethod(lambda x: x.all(-1, keepdims=True))
@@ -132,8 +136,11 @@ class NumpyIO:
         self._views: dict = {}
 
     @staticmethod
-    def leaf(tensordict: TensorDictBase, key: NestedKey):
-        """The tensor under ``key``, or ``None``."""
+    def leaf(tensordict: TensorDictBase, key: NestedKey, parent: TensorDictBase | None = None):
+        """The tensor under ``key``, or ``None``; ``parent``, if given, is the sub-tensordict at ``key[:-1]`` (the
+        caller looked it up once for several leaves)."""
+        if parent is not None:
+            return parent._get_str(key[-1], None)
         node = tensordict
         for part in (key,) if isinstance(key, str) else key:
             node = node._get_str(part, None)
@@ -141,8 +148,9 @@ class NumpyIO:
                 return None
         return node
 
-    def opt(self, tensordict: TensorDictBase, key: NestedKey):
-        node = self.leaf(tensordict, key)
+    def opt(self, tensordict: TensorDictBase, key: NestedKey, parent: TensorDictBase | None = None):
+        """The numpy view of the leaf under ``key``, or ``None``."""
+        node = self.leaf(tensordict, key, parent)
         if node is None:
             return None
         seen = self._views.get(key)
@@ -150,18 +158,25 @@ class NumpyIO:
             return seen[1]
         return (node.detach() if node.requires_grad else node).numpy()  # ES never backpropagates
 
-    def get(self, tensordict: TensorDictBase, key: NestedKey):
-        value = self.opt(tensordict, key)
+    def get(self, tensordict: TensorDictBase, key: NestedKey, parent: TensorDictBase | None = None):
+        value = self.opt(tensordict, key, parent)
         return tensordict.get(key) if value is None else value  # missing: the public get raises its KeyError
 
-    def set(self, tensordict: TensorDictBase, key: NestedKey, value) -> None:
-        parts = (key,) if isinstance(key, str) else tuple(key)
-        tensor = torch.from_numpy(value)
-        node = tensordict
-        for part in parts[:-1]:
-            node = node._get_str(part, None)
-            if node is None:
-                tensordict.set(key, tensor)
-                return
-        node._set_str(parts[-1], tensor, inplace=False, validated=True, non_blocking=False)
+    def set(self, tensordict: TensorDictBase, key: NestedKey, value, parent: TensorDictBase | None = None,
+            tensor: torch.Tensor | None = None) -> torch.Tensor:
+        """Store ``value`` (an array of this call) as a new leaf and return it as a tensor, which shares its memory
+        (``tensor``: that tensor, made by an earlier ``set`` of ``value`` under another key)."""
+        if tensor is None:
+            tensor = torch.from_numpy(value)
+        if parent is None:
+            parts = (key,) if isinstance(key, str) else key
+            parent = tensordict
+            for part in parts[:-1]:
+                parent = parent._get_str(part, None)
+                if parent is None:
+                    tensordict.set(key, tensor)
+                    return tensor
+        parent._set_str(key if isinstance(key, str) else key[-1], tensor, inplace=False, validated=True,
+                        non_blocking=False)
         self._views[key] = (tensor, value)
+        return tensor

@@ -8,7 +8,9 @@ from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
 from esdrl import keys
-from esdrl.control.es import BoundedES, ESConfig, NonFiniteCostError, NonFiniteStateError, dither_ratios
+from esdrl.control.es import (ES_COST_OK, BoundedES, ESConfig, NonFiniteCostError, NonFiniteStateError,
+                              dither_ratios)
+from esdrl.control.es_backend import TorchIO
 from esdrl.plants.scalar import ScalarTVEnv
 
 
@@ -358,3 +360,80 @@ def test_adaptive_state_primed_and_reset_with_the_env():
 def test_bad_option_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=rf"{field}=.* is invalid; allowed"):
         ESConfig(**{"n_params": 2, **kwargs})
+
+
+def general_path(es, td):
+    """The batched torch update, which a single CPU env would otherwise not take."""
+    return es._update(td, TorchIO, es._buffers)
+
+
+@pytest.mark.parametrize("options", OPTIONS + [{"amplitude": "adaptive", "amp_target": 0.5, "cost_norm": "running",
+                                                "normalize": True}])
+@pytest.mark.parametrize("form", ["parameter", "feedback"])
+def test_lean_path_equals_the_general_path_on_the_same_env_over_many_calls(options, form):
+    # the same single-env tensordict through both updates, step by step: every output and every state leaf
+    # (θ, clock, engagement, amplitude, cost statistics, cost flag), with bounds that bind, held non-finite costs,
+    # re-engagements and warm starts outside the bounds
+    n = 22
+    options = {**options, "alpha_scale": [1.0 + i / n for i in range(n)]} if "alpha_scale" in options else options
+    es = BoundedES(ESConfig(n_params=n, form=form, dt=0.1, omega=3.0, k=15.0, low=-0.5, high=0.5,
+                            on_nonfinite="hold", **options), init_key=keys.ACTION_RL)
+    gen = torch.Generator().manual_seed(5)
+    lean, general = primed(es, 1), primed(es, 1)
+    for t in range(400):
+        cost = torch.rand(1, 1, generator=gen) * 4 - 1
+        if t % 37 == 11:
+            cost[:] = math.nan if t % 2 else -math.inf
+        beta = (torch.rand(1, 1, generator=gen) < 0.1).float()
+        warm = torch.randn(1, n, generator=gen)
+        for td in (lean, general):
+            td.update({keys.OBJECTIVE: cost.clone(), keys.BETA: beta.clone(), keys.ACTION_RL: warm.clone()})
+        lean, general = es(lean), general_path(es, general)
+        for key in es.out_keys + [ES_COST_OK]:
+            assert torch.equal(lean[key], general[key]), (t, key)
+            assert lean[key].dtype == general[key].dtype and lean[key].shape == general[key].shape
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("source", ["theta", "track", "warm"])
+def test_lean_and_general_paths_refuse_the_same_nonfinite_state(bad, source):
+    n = 4
+    track = ("plant", "applied") if source == "track" else None
+    es = BoundedES(ESConfig(n_params=n, form="parameter", amplitude="adaptive"), track_key=track,
+                   init_key=keys.ACTION_RL if source == "warm" else None)
+    messages = []
+    for update in (es, lambda td: general_path(es, td)):
+        td = primed(es, 1, engaged=source != "warm")
+        values = torch.zeros(1, n)
+        values[0, 2] = bad
+        if source == "theta":
+            td.set(keys.ES_THETA, values)
+        elif source == "track":
+            td.set(track, values)
+        else:
+            td.update({keys.ACTION_RL: values, keys.BETA: torch.zeros(1, 1)})
+        with pytest.raises(NonFiniteStateError) as caught:
+            update(td)
+        messages.append(str(caught.value))
+    assert messages[0] == messages[1]
+
+
+def test_lean_path_takes_huge_finite_theta_as_finite():
+    # the finiteness check must not overflow: a sum of float32 values near the maximum is infinite
+    big = torch.full((1, 3), torch.finfo(torch.float32).max / 2)
+    es = BoundedES(ESConfig(n_params=3, form="parameter", dt=1e-3))
+    lean = es(primed(es, 1, theta=big.clone(), engaged=True))
+    general = general_path(es, primed(es, 1, theta=big.clone(), engaged=True))
+    assert torch.equal(lean[keys.ES_THETA], general[keys.ES_THETA]) and torch.isfinite(lean[keys.ES_THETA]).all()
+
+
+def test_lean_and_general_paths_refuse_a_cost_of_the_wrong_shape_alike():
+    es = BoundedES(ESConfig(n_params=2, form="parameter"))
+    messages = []
+    for update in (es, lambda td: general_path(es, td)):
+        td = primed(es, 1, engaged=True)
+        td.set(keys.OBJECTIVE, torch.rand(1, 2))
+        with pytest.raises(ValueError, match="of shape") as caught:
+            update(td)
+        messages.append(str(caught.value))
+    assert messages[0] == messages[1]
