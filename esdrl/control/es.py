@@ -325,7 +325,8 @@ class BoundedES(TensorDictModuleBase):
         elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
             y = (raw - cfg.cost_offset) / cfg.cost_scale
         # phase_i = ω_i·n·Δt ± k·y, reduced mod 2π in float64 so long runs keep an exact dither
-        phase = ops.axpy(ops.remainder(step * const["omega_dt"], 2 * math.pi), y, self.sign * cfg.k)
+        clock = step.reshape(-1)[:1] if ops.uniform(step) else step  # every env at the same n: one row of phases
+        phase = ops.axpy(ops.remainder(clock * const["omega_dt"], 2 * math.pi), y, self.sign * cfg.k)
         dither = ops.f32(ops.cos(phase)) * const["amplitudes"]  # √(α ω_i) cos(ω_i t Δt ± k y)
         if ok is not None:
             dither = ops.where(ok, dither, 0.0)
@@ -347,7 +348,7 @@ class BoundedES(TensorDictModuleBase):
         if self.init_key is not None:
             theta = ops.where(just_engaged, ops.like(io.get(td, self.init_key), theta), theta)
             theta = self._clip(ops, const, theta)
-        if not ops.all(ops.isfinite(theta)):
+        if not ops.all_finite(theta):
             self._raise_nonfinite_theta(io, td, just_engaged)
 
         if cfg.form == "feedback":

@@ -45,6 +45,17 @@ class TorchOps:
         return bool(x.all())
 
     @staticmethod
+    def all_finite(x) -> bool:
+        """Whether every value is finite: one sum, and the elementwise test only where the sum is not finite (a
+        value that is not, or an overflow)."""
+        return bool(torch.isfinite(x.sum())) or bool(torch.isfinite(x).all())
+
+    @staticmethod
+    def uniform(x) -> bool:
+        """Whether all elements are equal."""
+        return bool(x.amin() == x.amax())
+
+    @staticmethod
     def where_all(mask_rows) -> list[int]:
         """Indices (flattened over the batch) where ``mask_rows`` (shape ``(*batch, 1)``) is True."""
         return mask_rows.reshape(-1).nonzero().reshape(-1).tolist()

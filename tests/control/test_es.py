@@ -437,3 +437,18 @@ def test_lean_and_general_paths_refuse_a_cost_of_the_wrong_shape_alike():
             update(td)
         messages.append(str(caught.value))
     assert messages[0] == messages[1]
+
+
+@pytest.mark.parametrize("steps", [[7, 7, 7, 7], [0, 5, 5, 123]])
+def test_batched_path_with_equal_or_different_clocks_equals_each_env_alone(steps):
+    # equal clocks take one row of phases for the whole batch; different ones (after a partial reset) one each
+    es = BoundedES(ESConfig(n_params=6, form="parameter", dt=0.1, omega=3.0, k=15.0, amplitude="adaptive",
+                            amp_target=0.5, low=-1.0, high=1.0))
+    costs = torch.rand(30, 4, generator=torch.Generator().manual_seed(4))
+    batched = primed(es, 4, engaged=True)
+    batched.set(keys.ES_STEP, torch.tensor(steps).reshape(4, 1))
+    batched = run(es, batched, costs)
+    for i, step in enumerate(steps):
+        single = run(es, primed(es, 1, step=step, engaged=True), costs[:, i])
+        for key in es.out_keys:
+            assert torch.equal(single[key][0], batched[key][i]), (i, key)

@@ -42,3 +42,13 @@ def test_numpy_io_reuses_the_view_of_a_leaf_it_wrote_and_sees_in_place_changes()
     assert io.get(td, "x").tolist() == [[3.0, 6.0]]
     td.set("x", torch.full((1, 2), 7.0))  # another tensor under the key: a fresh view of it
     assert io.get(td, "x") is not written and io.get(td, "x").tolist() == [[7.0, 7.0]]
+
+
+def test_all_finite_survives_an_overflowing_sum_and_catches_nan_and_inf():
+    big = torch.full((4, 3), torch.finfo(torch.float32).max)
+    assert not torch.isfinite(big.sum()) and TorchOps.all_finite(big)
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        x, y = torch.zeros(4, 3), big.clone()
+        x[2, 1] = y[1, 0] = bad
+        assert not TorchOps.all_finite(x) and not TorchOps.all_finite(y)
+    assert TorchOps.uniform(torch.full((3, 1), 5)) and not TorchOps.uniform(torch.tensor([[5], [6]]))
