@@ -163,6 +163,7 @@ class BoundedES(TensorDictModuleBase):
         flat = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
         self._np = {1: flat, 2: {name: value.reshape(1, -1) for name, value in flat.items()}}
         self._np_zeros = np.zeros(len(flat["low"]), np.float32)
+        self._phase_table = (0, np.empty((0, len(flat["low"]))))  # (first clock, rows): see _clock_phases
         self._np_ok = self.omega_dt.device.type == "cpu" and self.omega_dt.dtype == torch.float64 and all(
             getattr(self, name).dtype == torch.float32 for name in ("amplitudes", "low", "high")
         )
@@ -248,9 +249,7 @@ class BoundedES(TensorDictModuleBase):
         theta = theta_in = io.get(td, keys.ES_THETA, state)
         const = self._np[2 if theta.ndim == 2 else 1]
         # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
-        phase = const["omega_dt"] * step
-        np.remainder(phase, 2 * math.pi, out=phase)
-        phase += self.sign * cfg.k * y
+        phase = self._clock_phases(step, theta.ndim == 2) + self.sign * cfg.k * y
         if ok:
             dither = np.cos(phase, out=phase).astype(np.float32)
             dither *= const["amplitudes"]
@@ -300,6 +299,18 @@ class BoundedES(TensorDictModuleBase):
         if stats is not None:
             io.set(td, ES_COST_STATS, stats, state)
         return td
+
+    def _clock_phases(self, step: int, row: bool) -> np.ndarray:
+        """ω_i·n·Δt mod 2π in float64 for the clock n = ``step`` (shape (1, n) if ``row``, else (n,)), read from
+        a table of the 64 clocks from the first one asked for: the same float64 operations per element, and one
+        call's numpy dispatch for 64 calls."""
+        start, table = self._phase_table
+        index = step - start
+        if not 0 <= index < len(table):
+            clocks = np.arange(step, step + 64, dtype=np.int64)[:, None]
+            start, table, index = step, np.remainder(clocks * self._np[1]["omega_dt"], 2 * math.pi), 0
+            self._phase_table = (start, table)
+        return table[index:index + 1] if row else table[index]
 
     def _clip_new(self, const: dict, value: np.ndarray) -> np.ndarray:
         """``value`` clipped to the bounds, as a new array (``value`` itself if unbounded)."""

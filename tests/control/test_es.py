@@ -452,3 +452,13 @@ def test_batched_path_with_equal_or_different_clocks_equals_each_env_alone(steps
         single = run(es, primed(es, 1, step=step, engaged=True), costs[:, i])
         for key in es.out_keys:
             assert torch.equal(single[key][0], batched[key][i]), (i, key)
+
+
+def test_lean_path_phases_for_clocks_out_of_order_equal_the_general_path():
+    # the lean path reads ω_i·n·Δt mod 2π from a table of 64 clocks: clocks before, inside, at its end and far
+    # beyond it (a resumed run, another env driven by the same module) give what the general path computes
+    es = BoundedES(ESConfig(n_params=22, form="feedback", omega=3.0, k=15.0, dt=0.1))
+    for step in (0, 1000, 1063, 1064, 999, 5, 2**40, 63):
+        lean = es(primed(es, 1, cost=0.3, step=step, engaged=True))
+        general = general_path(es, primed(es, 1, cost=0.3, step=step, engaged=True))
+        assert torch.equal(lean[keys.ACTION_ES], general[keys.ACTION_ES]), step
