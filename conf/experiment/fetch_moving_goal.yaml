@@ -6,7 +6,10 @@ defaults:
   - fetch_train@training
   - override /plant@_global_.plant: fetch
   - override /perturbation@_global_.perturbation: goal_drift
-  - override /controller@_global_.controller: fetch
+  # ES (alone and inside ES-DRL) maximises the push-pose objective with a clearance term (controller/fetch_push_around.yaml):
+  # on the paper's measured -(d1 + d2) (controller=fetch, still selectable) ES alone does worse than the zero-action
+  # policy (30 episodes: final d2 0.475 +- 0.045 m against 0.178 +- 0.027 m; it pushes along the gripper -> block line)
+  - override /controller@_global_.controller: fetch_push_around
   - override /agent@_global_.agent: ddpg_fetch_her
   - override /buffer@_global_.buffer: her
   - _self_

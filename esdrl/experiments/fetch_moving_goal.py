@@ -7,8 +7,11 @@ hybrid chain each, differing only in the supervisor — push the block for ``exp
 ``experiment.episodes`` episodes (one batched env; episode i is seeded by ``env_seeds(experiment.seed, n)[i]``):
 
 - RL: β ≡ 1, the actor alone;
-- ES: β ≡ 0, bounded ES maximising V = ("diag", "objective") in parameter form on the end-effector position, i.e.
-  the feedback form on the displacement command (``conf/controller/fetch.yaml`` says why not on the command itself);
+- ES: β ≡ 0, bounded ES maximising the controller preset's measured cost in parameter form on the end-effector
+  position, i.e. the feedback form on the displacement command (``conf/controller/fetch.yaml`` says why not on the
+  command itself); the study's preset, ``controller=fetch_push_around``, maximises the push-pose objective with a
+  clearance term (:class:`~esdrl.transforms.push_around.PushAroundObjective`), ``controller=fetch`` the paper's
+  V = −(d1 + d2) (+2 on success), on which ES alone does worse than doing nothing;
 - ES-DRL: β = 1 while c_t = 0, β = 0 while c_t = 1 (eq. fetch_switch); at each RL → ES handoff ES continues from
   the end-effector position the RL reached (the warm start of that parametrisation).
 
