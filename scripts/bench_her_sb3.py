@@ -11,6 +11,9 @@ Rows (each trained from scratch, seed 0, one after the other so they do not shar
   3 × 256, 0.4 gradient steps per env step). SB3 has no observation normalisation, action L2 or random-action
   mixing; those are part of what the comparison measures.
 
+``--utd 0.2 0.8`` runs each esdrl row once per update-to-data ratio (``experiment.train.updates_per_batch`` =
+ratio × the recipe's 100 frames per batch; rows ``esdrl-utd0.2``, …), to show what the ratio buys in wall time.
+
 Every ``--every`` frames each row's deterministic policy is scored on the same 50 held-out episodes
 (``env_seeds(777, 50)``, the selection episodes of ``experiment=fetch_train``; an episode seeded s in esdrl's
 plant is gymnasium's ``reset(seed=s)``). Writes ``<out>/her_curves.csv`` and ``<out>/her_curves.png`` and prints
@@ -36,8 +39,15 @@ ROOT = Path(__file__).resolve().parents[1]
 SELECT_SEED, SELECT_EPISODES = 777, 50
 
 
-def run_esdrl(row: str, args, out: Path) -> list[dict]:
-    """One esdrl training run through the CLI; its held-out curve (the trainer's ``heldout.csv``)."""
+FRAMES_PER_BATCH = 100
+"""``experiment=fetch_train``'s frames per batch (one 50-step episode per sim, 2 sims)."""
+
+
+def run_esdrl(row: str, args, out: Path, utd: float | None = None) -> list[dict]:
+    """One esdrl training run through the CLI (at ``utd`` updates per env step, else the recipe's); its held-out
+    curve (the trainer's ``heldout.csv``)."""
+    if utd is not None:
+        row = f"{row}-utd{utd:g}"
     run_dir = out / row
     overrides = [
         "experiment=fetch_train", f"hydra.run.dir={run_dir}", "progress=false", "threads=1", "logging.backend=none",
@@ -45,8 +55,11 @@ def run_esdrl(row: str, args, out: Path) -> list[dict]:
         f"experiment.select.seed={SELECT_SEED}", f"experiment.select.episodes={SELECT_EPISODES}",
         "experiment.eval.episodes=2",  # the final evaluation is not part of this comparison
     ]
-    if row == "esdrl-nodemo":
+    if row.startswith("esdrl-nodemo"):
         overrides.append("experiment.demos.episodes=0")
+    if utd is not None:
+        overrides += [f"experiment.train.frames_per_batch={FRAMES_PER_BATCH}",
+                      f"experiment.train.updates_per_batch={round(utd * FRAMES_PER_BATCH)}"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     subprocess.run([sys.executable, "-m", "esdrl.cli", *overrides], check=True, env=env, cwd=ROOT,
                    stdout=subprocess.DEVNULL)
@@ -122,11 +135,20 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "bench_her")
     parser.add_argument("--rows", nargs="+", default=["esdrl", "esdrl-nodemo", "sb3"],
                         choices=["esdrl", "esdrl-nodemo", "sb3"])
+    parser.add_argument("--utd", nargs="+", type=float, default=None,
+                        help="update-to-data ratios for the esdrl rows (default: the recipe's 0.4 only)")
+    parser.add_argument("--level", type=float, default=0.8, help="the success level for the time-to-level table")
     args = parser.parse_args()
+    if args.utd is not None and not all(0 < u <= 10 for u in args.utd):
+        parser.error(f"--utd {args.utd} is invalid; allowed: ratios in (0, 10]")
     args.out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     for row in args.rows:
-        rows += run_sb3(args) if row == "sb3" else run_esdrl(row, args, args.out)
+        if row == "sb3":
+            rows += run_sb3(args)
+        else:
+            for utd in args.utd or [None]:
+                rows += run_esdrl(row, args, args.out, utd)
     with open(args.out / "her_curves.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=["row", "frames", "wall_time_s", "success_rate"])
         writer.writeheader()
@@ -138,6 +160,13 @@ def main() -> None:
     print("| row | frames | wall time (min) | success |\n|---|---:|---:|---:|")
     for r in rows:
         print(f"| {r['row']} | {r['frames']} | {r['wall_time_s'] / 60:.1f} | {r['success_rate']:.2f} |")
+    print(f"\n| row | first held-out success >= {args.level:g}: frames | wall time (min) | best success |\n|---|---:|---:|---:|")
+    for name in dict.fromkeys(r["row"] for r in rows):
+        curve = [r for r in rows if r["row"] == name]
+        hit = next((r for r in curve if r["success_rate"] >= args.level), None)
+        best = max(r["success_rate"] for r in curve)
+        when = f"{hit['frames']} | {hit['wall_time_s'] / 60:.1f}" if hit else "not reached | —"
+        print(f"| {name} | {when} | {best:.2f} |")
     print(json.dumps({"csv": str(args.out / "her_curves.csv"), "png": str(args.out / "her_curves.png")}))
 
 
