@@ -11,6 +11,9 @@ Rows (each trained from scratch, seed 0, one after the other so they do not shar
   3 × 256, 0.4 gradient steps per env step). SB3 has no observation normalisation, action L2 or random-action
   mixing; those are part of what the comparison measures.
 
+``--merge A/her_curves.csv B/her_curves.csv`` trains nothing: it writes the rows of earlier runs (e.g. run one at a
+time, each pinned to its own core) together into ``<out>`` and prints the tables.
+
 ``--utd 0.2 0.8`` runs each esdrl row once per update-to-data ratio (``experiment.train.updates_per_batch`` =
 ratio × the recipe's 100 frames per batch; rows ``esdrl-utd0.2``, …), to show what the ratio buys in wall time.
 
@@ -138,12 +141,18 @@ def main() -> None:
     parser.add_argument("--utd", nargs="+", type=float, default=None,
                         help="update-to-data ratios for the esdrl rows (default: the recipe's 0.4 only)")
     parser.add_argument("--level", type=float, default=0.8, help="the success level for the time-to-level table")
+    parser.add_argument("--merge", nargs="+", type=Path, default=None,
+                        help="her_curves.csv files of earlier runs: combine them instead of training")
     args = parser.parse_args()
     if args.utd is not None and not all(0 < u <= 10 for u in args.utd):
         parser.error(f"--utd {args.utd} is invalid; allowed: ratios in (0, 10]")
     args.out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
-    for row in args.rows:
+    for path in args.merge or []:
+        with open(path) as f:
+            rows += [{"row": r["row"], "frames": int(r["frames"]), "wall_time_s": float(r["wall_time_s"]),
+                      "success_rate": float(r["success_rate"])} for r in csv.DictReader(f)]
+    for row in [] if args.merge else args.rows:
         if row == "sb3":
             rows += run_sb3(args)
         else:
@@ -156,7 +165,8 @@ def main() -> None:
     plot(rows, args.out / "her_curves.png")
     from esdrl.provenance import cpu_model
 
-    print(f"# FetchPush held-out success ({SELECT_EPISODES} episodes), {args.frames} frames, CPU {cpu_model()}")
+    frames = max(r["frames"] for r in rows)
+    print(f"# FetchPush held-out success ({SELECT_EPISODES} episodes), {frames} frames, CPU {cpu_model()}")
     print("| row | frames | wall time (min) | success |\n|---|---:|---:|---:|")
     for r in rows:
         print(f"| {r['row']} | {r['frames']} | {r['wall_time_s'] / 60:.1f} | {r['success_rate']:.2f} |")

@@ -93,7 +93,8 @@ def plot_curve(series: dict[str, list[dict]], score: str, path: Path, ylabel: st
         values = [r[score] for r in rows]
         by_frames.plot([r["frames"] for r in rows], values, marker=".", label=label)
         by_time.plot([r["wall_time_s"] / 60 for r in rows], values, marker=".", label=label)
-    by_frames.set(xlabel="env steps", ylabel=ylabel or f"held-out {score}")
+    by_frames.set(xlabel="env steps (thousands)", ylabel=ylabel or f"held-out {score}")
+    by_frames.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:g}"))
     by_time.set(xlabel="wall-clock time (min)")
     for ax in (by_frames, by_time):
         ax.grid(alpha=0.3)
