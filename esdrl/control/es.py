@@ -32,7 +32,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
-from esdrl.control.es_adaptive import amplitude, running_cost, running_step
+from esdrl.control.es_adaptive import adaptive_one, amplitude, running_cost, running_step_one
 from esdrl.control.es_backend import NumpyIO, NumpyOps, ScalarOps, TorchIO
 from esdrl.hparams import ESConfig
 
@@ -217,14 +217,17 @@ class BoundedES(TensorDictModuleBase):
 
     def _update_one(self, td: TensorDict) -> TensorDict:
         """:meth:`_update` for a single CPU env, with the same float bits (tested): the per-env values (cost,
-        clock, engagement, amplitude, cost statistics) as numbers (:class:`ScalarOps`), the n parameters as
+        clock, engagement, amplitude, cost statistics) as numbers (:class:`ScalarOps`, and the Python-float forms
+        ``running_step_one``/``adaptive_one`` of the option formulas), the n parameters as
         numpy vectors updated in place where they are this call's own intermediates, tensordict leaves through
         :class:`NumpyIO` — a few µs of dispatch per torch operation and per validated get/set are what a batch of
         one pays otherwise, and ~1 µs per tensor created, so each output is one tensor (out and θ share theirs,
         as in :meth:`_update`)."""
         cfg, io = self.config, self._io
-        state = io.leaf(td, ES_STATE)  # the sub-tensordict of every ES_* key (missing: the public get's KeyError)
-        step_view = io.get(td, keys.ES_STEP, state)
+        state = io.leaf(td, ES_STATE)  # the sub-tensordict of every ES_* key
+        if state is None:
+            td.get(keys.ES_STEP)  # the public get raises its KeyError
+        step_view = io.state_get(td, state, keys.ES_STEP)
         shape = step_view.shape
         cell = (0,) * len(shape)
         cost = io.leaf(td, self.cost_key)
@@ -240,13 +243,16 @@ class BoundedES(TensorDictModuleBase):
             raw = 0.0
         y, stats = raw, None
         if cfg.cost_norm == "running":
-            old = io.get(td, ES_COST_STATS, state)
-            y, *new = running_step(ScalarOps, raw, *old.reshape(3).tolist(), cfg)  # Python floats: IEEE doubles
-            stats = np.array(new).reshape(old.shape) if ok else old.copy()
+            old = io.state_get(td, state, ES_COST_STATS)
+            y, *new = running_step_one(raw, *old.reshape(3).tolist(), cfg)  # Python floats: IEEE doubles
+            if not ok:
+                stats = old.copy()
+            else:
+                stats = np.array([new]) if old.ndim == 2 else np.array(new).reshape(old.shape)
         elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
             y = (raw - cfg.cost_offset) / cfg.cost_scale
 
-        theta = theta_in = io.get(td, keys.ES_THETA, state)
+        theta = theta_in = io.state_get(td, state, keys.ES_THETA)
         const = self._np[2 if theta.ndim == 2 else 1]
         # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
         phase = self._clock_phases(step, theta.ndim == 2) + self.sign * cfg.k * y
@@ -260,11 +266,14 @@ class BoundedES(TensorDictModuleBase):
         engaged = (None if self.init_key is None else True) if beta is None else beta.item() < 0.5
         just = None
         if engaged is not None and (self.init_key is not None or cfg.amplitude != "constant"):
-            just = engaged and not io.get(td, keys.ES_ENGAGED, state)[cell]
+            just = engaged and not io.state_get(td, state, keys.ES_ENGAGED)[cell]
         if cfg.amplitude != "constant":
-            amp_prev = io.get(td, ES_AMPLITUDE, state)[cell]  # numpy float32: it rounds as the batched path
-            avg_prev = io.get(td, ES_COST_AVG, state).item() if cfg.amplitude == "adaptive" else None
-            amp, avg = amplitude(ScalarOps, raw, amp_prev, avg_prev, amp_prev == 0 or bool(just), cfg, ok)
+            amp_prev = io.state_get(td, state, ES_AMPLITUDE)[cell]  # numpy float32: it rounds as the batched path
+            fresh = amp_prev == 0 or bool(just)
+            if cfg.amplitude == "adaptive":
+                amp, avg = adaptive_one(raw, amp_prev, io.state_get(td, state, ES_COST_AVG).item(), fresh, cfg, ok)
+            else:
+                amp, avg = amplitude(ScalarOps, raw, amp_prev, None, fresh, cfg, ok)
             dither *= amp
 
         if self.track_key is not None:
@@ -285,19 +294,19 @@ class BoundedES(TensorDictModuleBase):
             out = theta = self._clip_in_place(const, NumpyOps.axpy(theta, dither, cfg.dt))
         out_tensor = io.set(td, self.out_key, out)
         if theta is out:
-            io.set(td, keys.ES_THETA, theta, state, out_tensor)
+            io.state_set(state, keys.ES_THETA, theta, out_tensor)
         elif theta is not theta_in:
-            io.set(td, keys.ES_THETA, theta, state)
-        io.set(td, keys.ES_STEP, _filled(shape, np.int64, cell, step + 1), state)
-        io.set(td, keys.ES_ENGAGED, _filled(shape, np.bool_, cell, engaged is not False), state)
+            io.state_set(state, keys.ES_THETA, theta)
+        io.state_set(state, keys.ES_STEP, _filled(shape, np.int64, cell, step + 1))
+        io.state_set(state, keys.ES_ENGAGED, _filled(shape, np.bool_, cell, engaged is not False))
         if cfg.on_nonfinite == "hold":
-            io.set(td, ES_COST_OK, _filled(shape, np.bool_, cell, ok), state)
+            io.state_set(state, ES_COST_OK, _filled(shape, np.bool_, cell, ok))
         if cfg.amplitude != "constant":
-            io.set(td, ES_AMPLITUDE, _filled(shape, np.float32, cell, amp), state)
+            io.state_set(state, ES_AMPLITUDE, _filled(shape, np.float32, cell, amp))
             if avg is not None:
-                io.set(td, ES_COST_AVG, _filled(shape, np.float64, cell, avg), state)
+                io.state_set(state, ES_COST_AVG, _filled(shape, np.float64, cell, avg))
         if stats is not None:
-            io.set(td, ES_COST_STATS, stats, state)
+            io.state_set(state, ES_COST_STATS, stats)
         return td
 
     def _clock_phases(self, step: int, row: bool) -> np.ndarray:

@@ -23,7 +23,10 @@ Every function takes an ops backend (:mod:`esdrl.control.es_backend`) and works 
 
 from __future__ import annotations
 
+import functools
 import math
+
+import numpy as np
 
 from esdrl.hparams import ESConfig
 
@@ -73,3 +76,43 @@ def amplitude(ops, cost, amp, avg, fresh, cfg: ESConfig, ok=None):
     if ok is not None:
         new, avg_new = ops.where(ok, new, amp), ops.where(ok, avg_new, avg)
     return new, avg_new
+
+
+def running_step_one(cost: float, count: float, mean: float, dev: float, cfg: ESConfig) -> tuple:
+    """:func:`running_step` for one env's Python floats (IEEE doubles, so the same bits), without the ops
+    dispatch: the lean single-env path of :class:`~esdrl.control.es.BoundedES`."""
+    rate = 1.0 / (count + 1.0)
+    if cfg.cost_rate > rate:  # max(rate, cost_rate), as the builtin picks
+        rate = cfg.cost_rate
+    mean = mean + rate * (cost - mean)
+    dev = dev + rate * (abs(cost - mean) - dev)
+    count = min(count + 1.0, stats_cap(cfg.cost_rate))
+    scale = cfg.cost_scale_min if cfg.cost_scale_min > dev else dev
+    return (cost - mean) / scale, count, mean, dev
+
+
+def adaptive_one(cost: float, amp, avg: float, fresh: bool, cfg: ESConfig, ok: bool) -> tuple:
+    """The adaptive branch of :func:`amplitude` for one env (``amp`` a numpy float32, the others Python floats):
+    the same float64 operations on Python floats, the one float32 rounding, and the clip to [amp_min, amp_max]
+    by comparisons with their float32 values (a float32 lies below amp_min exactly when it lies below amp_min's
+    float32 value, or equals it) — the same bits as :func:`amplitude` with ``ScalarOps``."""
+    if not ok:
+        return amp, avg
+    avg_new = cost if fresh else avg + cfg.amp_rate * (cost - avg)
+    error = abs(avg_new - cfg.amp_target)
+    span = cfg.amp_max - cfg.amp_min
+    new = np.float32(cfg.amp_min + span / (1.0 + float(np.exp(-cfg.amp_sensitivity * (error - cfg.amp_midpoint)))))
+    low, high, low_value, high_value = _f32_bounds(cfg.amp_min, cfg.amp_max)
+    value = float(new)
+    if value < low_value:
+        return low, avg_new
+    if value > high_value:
+        return high, avg_new
+    return new, avg_new
+
+
+@functools.lru_cache(maxsize=16)
+def _f32_bounds(amp_min: float, amp_max: float) -> tuple:
+    """amp_min and amp_max as numpy float32 and as the Python floats of those values."""
+    low, high = np.float32(amp_min), np.float32(amp_max)
+    return low, high, float(low), float(high)

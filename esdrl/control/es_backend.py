@@ -191,3 +191,21 @@ class NumpyIO:
                         non_blocking=False)
         self._views[key] = (tensor, value)
         return tensor
+
+    def state_get(self, tensordict: TensorDictBase, state: TensorDictBase, key: tuple):
+        """:meth:`get` of a leaf of the sub-tensordict ``state`` at ``key[:-1]`` (the module's state leaves)."""
+        node = state._get_str(key[-1], None)
+        if node is None:
+            return tensordict.get(key)  # the public get raises its KeyError
+        seen = self._views.get(key)
+        if seen is not None and seen[0] is node:
+            return seen[1]
+        return (node.detach() if node.requires_grad else node).numpy()
+
+    def state_set(self, state: TensorDictBase, key: tuple, value, tensor: torch.Tensor | None = None) -> torch.Tensor:
+        """:meth:`set` of a leaf of the sub-tensordict ``state`` at ``key[:-1]``."""
+        if tensor is None:
+            tensor = torch.from_numpy(value)
+        state._set_str(key[-1], tensor, inplace=False, validated=True, non_blocking=False)
+        self._views[key] = (tensor, value)
+        return tensor

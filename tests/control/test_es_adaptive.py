@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from esdrl.control.es_adaptive import amplitude, running_cost, stats_cap
-from esdrl.control.es_backend import NumpyOps, TorchOps
+from esdrl.control.es_adaptive import adaptive_one, amplitude, running_cost, running_step, running_step_one, stats_cap
+from esdrl.control.es_backend import NumpyOps, ScalarOps, TorchOps
 from esdrl.hparams import ESConfig
 
 BACKENDS = [(TorchOps, lambda x: torch.tensor(x, dtype=torch.float64)), (NumpyOps, lambda x: np.asarray(x, np.float64))]
@@ -58,3 +58,29 @@ def test_decay_is_geometric_with_a_floor(ops, array):
         amp, avg = amplitude(ops, array([[0.0]]), amp, None, flag, cfg)
         seen.append(float(amp[0, 0]))
     assert avg is None and seen == pytest.approx([1.0, 0.5, 0.3, 0.3])
+
+
+@pytest.mark.parametrize("amp_min, amp_max, sensitivity", [(0.1, 1.0, 7.0), (0.1, 0.7, 40.0), (0.3, 1.3, 300.0)])
+def test_the_single_env_formulas_give_the_bits_of_the_generic_ones(amp_min, amp_max, sensitivity):
+    """``running_step_one`` and ``adaptive_one`` (the lean path's Python-float versions) against ``running_step``
+    and ``amplitude`` with ``ScalarOps``, over costs that reach both ends of the amplitude range."""
+    cfg = ESConfig(n_params=1, cost_norm="running", cost_rate=0.05, amplitude="adaptive", amp_target=0.4,
+                   amp_min=amp_min, amp_max=amp_max, amp_sensitivity=sensitivity, amp_rate=0.3)
+    rng = np.random.default_rng(0)
+    hits = set()
+    for _ in range(3000):
+        cost = float(rng.standard_normal() * 10.0 ** rng.integers(-3, 3))
+        count, mean, dev = float(rng.integers(0, 25)), float(rng.standard_normal()), float(abs(rng.standard_normal()))
+        dev = 0.0 if rng.random() < 0.1 else dev
+        generic = running_step(ScalarOps, cost, count, mean, dev, cfg)
+        assert [np.float64(v).tobytes() for v in running_step_one(cost, count, mean, dev, cfg)] == \
+            [np.float64(v).tobytes() for v in generic]
+        amp, avg = np.float32(rng.uniform(amp_min, amp_max)), float(rng.standard_normal())
+        for fresh in (False, True):
+            for ok in (True, False):
+                want = amplitude(ScalarOps, cost, amp, avg, fresh, cfg, ok)
+                got = adaptive_one(cost, amp, avg, fresh, cfg, ok)
+                assert type(got[0]) is type(want[0]) is np.float32 and got[0].tobytes() == want[0].tobytes()
+                assert np.float64(got[1]).tobytes() == np.float64(want[1]).tobytes()
+                hits.add(float(got[0]) in (float(np.float32(amp_min)), float(np.float32(amp_max))))
+    assert hits == {True, False}
