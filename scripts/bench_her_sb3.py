@@ -66,8 +66,14 @@ def run_esdrl(row: str, args, out: Path, utd: float | None = None) -> list[dict]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     subprocess.run([sys.executable, "-m", "esdrl.cli", *overrides], check=True, env=env, cwd=ROOT,
                    stdout=subprocess.DEVNULL)
-    with open(run_dir / "heldout.csv") as f:
-        return [{"row": row, "frames": int(r["frames"]), "wall_time_s": float(r["wall_time_s"]),
+    return read_curve(run_dir / "heldout.csv", row)
+
+
+def read_curve(path: Path, row: str | None = None) -> list[dict]:
+    """The (row, frames, wall_time_s, success_rate) rows of a held-out CSV; ``row`` names them, else the CSV's own
+    ``row`` column does."""
+    with open(path) as f:
+        return [{"row": row or r["row"], "frames": int(r["frames"]), "wall_time_s": float(r["wall_time_s"]),
                  "success_rate": float(r["success_rate"])} for r in csv.DictReader(f)]
 
 
@@ -149,9 +155,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     for path in args.merge or []:
-        with open(path) as f:
-            rows += [{"row": r["row"], "frames": int(r["frames"]), "wall_time_s": float(r["wall_time_s"]),
-                      "success_rate": float(r["success_rate"])} for r in csv.DictReader(f)]
+        rows += read_curve(path)
     for row in [] if args.merge else args.rows:
         if row == "sb3":
             rows += run_sb3(args)

@@ -99,7 +99,7 @@ def closed_loop(plant: LEBTEnv, actor: TensorDictModuleBase, first, steps: int) 
     rewards, failures, td = [first.get(keys.REWARD)[:, 0]], [first.get(keys.STATUS)[:, 0] != 0], first
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         for _ in range(int(steps) - 1):
-            td = plant.step(actor(td.exclude(keys.ACTION)))["next"]
+            td = plant.step(actor(td))["next"]
             rewards.append(td.get(keys.REWARD)[:, 0])
             failures.append(td.get(keys.STATUS)[:, 0] != 0)
     return torch.stack(rewards, 1).double().numpy(), torch.stack(failures, 1).numpy()

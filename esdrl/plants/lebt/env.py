@@ -214,13 +214,11 @@ class LEBTEnv(EnvBase):
         beam_init = self._draw_beam_init()
         start = self.with_override(torch.where(self.failed, self.last_feasible, nominal), override)
         solved = self.solve(start, beam_init, shift)
-        if bool(self.failed.any()):  # a failed env restarts where it last solved, unless that fails for the new beam
-            retry = ~solved["ok"][:, 0] & self.failed[:, 0]
-            if bool(retry.any()):
-                start[retry] = initial[retry]
-                again = self.solve(start[retry], beam_init[retry], shift[retry])
-                for key, value in again.items():
-                    solved[key][retry] = value
+        retry = ~solved["ok"][:, 0] & self.failed[:, 0]  # a restart whose last feasible setting fails for the new beam
+        if bool(retry.any()):  # starts at the nominal
+            start[retry] = initial[retry]
+            for key, value in self.solve(start[retry], beam_init[retry], shift[retry]).items():
+                solved[key][retry] = value
         ok = solved.pop("ok")
         reward = solved.pop(keys.REWARD)
         if not bool(ok.all()):  # even Q(0) fails for this beam: observe the nominal setting, else zeros
