@@ -18,6 +18,7 @@ FORMS = ("feedback", "parameter")
 NONFINITE_POLICIES = ("raise", "hold")
 COST_NORMS = ("fixed", "running")
 AMPLITUDES = ("constant", "adaptive", "decay")
+AMP_GAINS = (0.0, 0.5, 1.0)  # exponents p of the gain schedule k·A^p: A^p exactly (√ is correctly rounded)
 
 
 @dataclass
@@ -41,11 +42,16 @@ class ESConfig:
     Options beyond the paper's rule (their defaults give the paper's rule; see :mod:`esdrl.control.es_adaptive`):
         alpha_scale: one factor per parameter, α_i = α·alpha_scale[i]; ``None`` for all 1.
         normalize: measure each step in units of the parameter's half-range (high − low)/2 (finite bounds).
+        alpha_total: α is the dither power of all n parameters together, α_i = α·alpha_scale[i]/n: the dither's
+            loss near the optimum (∝ Σ_i α_i) and each tuned value then carry over to another number of parameters.
         cost_norm: ``"fixed"`` (cost_offset, cost_scale) or ``"running"`` — y = (cost − m)/max(s, cost_scale_min)
             with m, s running mean and mean absolute deviation of the cost at rate ``cost_rate``.
         amplitude: ``"constant"``, ``"adaptive"`` (amp_min + (amp_max − amp_min)·σ(amp_sensitivity·(|c̄ −
             amp_target| − amp_midpoint)), c̄ the cost averaged at rate ``amp_rate``) or ``"decay"``
             (amp_max·amp_decay^n, floored at amp_min): a factor on the dither, always in [amp_min, amp_max].
+        amp_gain: exponent p ∈ {0, ½, 1} of a gain schedule that follows the amplitude factor — the phase gain
+            becomes k·A(t)^p (0: k constant, the default): with p > 0 the gain falls with the dither near the
+            target and the noise-driven wander about the optimum falls with it (its variance grows with k).
     """
 
     n_params: int = MISSING
@@ -66,6 +72,7 @@ class ESConfig:
     on_nonfinite: str = "raise"
     alpha_scale: Optional[List[float]] = None
     normalize: bool = False
+    alpha_total: bool = False
     cost_norm: str = "fixed"
     cost_rate: float = 0.01
     cost_scale_min: float = 1e-6
@@ -77,6 +84,7 @@ class ESConfig:
     amp_sensitivity: float = 7.0
     amp_rate: float = 1.0
     amp_decay: float = 0.999
+    amp_gain: float = 0.0
 
     def __post_init__(self):
         def need(ok: bool, field: str, allowed: str):
@@ -109,6 +117,9 @@ class ESConfig:
              f"a finite number ≥ amp_min={self.amp_min}")
         for name in ("amp_target", "amp_midpoint"):
             need(math.isfinite(getattr(self, name)), name, "a finite number")
+        need(self.amp_gain in AMP_GAINS, "amp_gain", f"one of {AMP_GAINS}")
+        need(self.amp_gain == 0 or self.amplitude != "constant", "amp_gain",
+             "0 with amplitude='constant' (the gain follows an amplitude schedule)")
 
 
 HIDDEN_DTYPES = ("float32", "bfloat16")

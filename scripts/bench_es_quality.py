@@ -8,13 +8,15 @@ ranges), optimum width w = 0.3 of each half-range, start at J = 0.2. Scenarios (
 * drift  — θ* moves linearly by ~1 width per parameter over the middle third, then stops;
 * jump   — θ* jumps at mid-run so that J falls to ~0.3.
 
-Methods, tuned by grid searches of equal size on the default problem (seeds 1000+, not the reported ones;
+Methods, tuned by grid searches of equal size on the default problem (seeds 1000–1002, not the reported ones;
 Xopt, at ~ms per ask/tell, gets cernml's tuned gain and size — its update is the same rule):
 the project's BoundedES with the paper's constant-amplitude rule ("es plain") and with the adaptive options
-("es adaptive": adaptive amplitude, running cost normalisation), cernml-extremum-seeking's ExtremumSeeker
-(plain and with AdaptiveAmplitude) and Xopt's ExtremumSeekingGenerator driven ask/tell. Every method gets the
-bounds and moves parameters in units of their half-range (BoundedES ``normalize``, cernml's per-parameter
-``oscillation_size``, Xopt's built-in normalisation).
+("es adaptive": adaptive amplitude, its gain schedule ``amp_gain``, α as the power of all parameters
+``alpha_total``), cernml-extremum-seeking's ExtremumSeeker (plain and with AdaptiveAmplitude) and Xopt's
+ExtremumSeekingGenerator driven ask/tell. Every method gets the bounds and moves parameters in units of their
+half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``, Xopt's built-in
+normalisation). The problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse
+the tuned values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
 first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), RMS distance to θ* in widths during and after the
@@ -229,17 +231,37 @@ def xopt_params(cernml_plain: dict) -> dict:
     return dict(k=cernml_plain["gain"], osc=cernml_plain["osc"])
 
 
-def adaptive_grid(method: str, plain: dict) -> list[dict]:
-    """Around the tuned plain rule: a smaller base amplitude, and the adaptive range [amp_min, amp_max]."""
+def adaptive_grid(method: str, plain: dict, n_params: int) -> list[dict]:
+    """Around the tuned plain rule: a smaller base amplitude and the adaptive range [amp_min, amp_max], each
+    method with two knobs of its own — the project's ES its gain schedule (``amp_gain``) and the averaging rate
+    of the cost that drives A (``amp_rate``), cernml the sigmoid's midpoint and sensitivity — 32 points each.
+    The project's adaptive ES states α as the dither power of all parameters (``alpha_total``: α_i = α/n, the
+    same α_i as the plain rule's on the tuned problem), so that its tuned α carries over to other n."""
     out = []
-    for shrink, top, bottom in itertools.product((1.0, 0.5), (2.0, 4.0), (0.25, 0.5)):
-        if method == "es adaptive":  # α scales the step's square: α/4 halves the amplitude
-            out.append({**plain, "alpha": plain["alpha"] * shrink**2, "amplitude": "adaptive", "amp_target": 1.0,
-                        "amp_min": bottom, "amp_max": top, "amp_rate": 0.1})
+    for shrink, top, bottom, (a, b) in itertools.product((1.0, 0.5), (2.0, 4.0), (0.25, 0.5), OWN_KNOBS[method]):
+        if method == "es adaptive":  # α scales the step's square: α/4 halves the amplitude; α_total = n·α
+            out.append({**plain, "alpha": plain["alpha"] * shrink**2 * n_params, "alpha_total": True,
+                        "amplitude": "adaptive", "amp_target": 1.0, "amp_min": bottom, "amp_max": top,
+                        "amp_gain": a, "amp_rate": b})
         else:
             out.append({**plain, "osc": plain["osc"] * shrink,
-                        "adaptive": dict(amplitude_min=bottom, amplitude_max=top)})
+                        "adaptive": dict(amplitude_min=bottom, amplitude_max=top, midpoint=a, sensitivity=b)})
     return out
+
+
+OWN_KNOBS = {  # the two extra knobs of each adaptive method's grid, (first, second) pairs
+    "es adaptive": list(itertools.product((0.0, 0.5), (0.1, 0.3))),  # amp_gain, amp_rate
+    "cernml adaptive": list(itertools.product((0.3, 0.15), (7.0, 14.0))),  # midpoint, sensitivity (defaults first)
+}
+
+
+PER_PARAMETER = "es adaptive, α each"
+
+
+def per_parameter(adaptive: dict, n_params: int) -> dict:
+    """The tuned adaptive ES with its α_i fixed per parameter (what it is on the tuned problem) instead of split
+    over the parameters: on another n it shows what ``alpha_total`` carries over."""
+    return {**adaptive, "alpha": adaptive["alpha"] / n_params, "alpha_total": False}
 
 
 def score(method: str, params: dict, problem: Problem, seeds: list[int]) -> float:
@@ -305,30 +327,52 @@ def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, f
 # --- report ---------------------------------------------------------------------------------------------------
 
 def evaluate_one(method: str, params: dict, problem: Problem, scenario: str, seeds: list[int]) -> dict:
+    """``{"summary": {metric: (mean, half-width, seeds)}, "per_seed": {metric: [value per seed]}}``."""
     inst, value, dist = trajectories(method, params, problem, scenario, seeds)
-    return {m: ci95(v) for m, v in metrics(inst, value, dist).items()}
+    found = metrics(inst, value, dist)
+    return {"summary": {m: ci95(v) for m, v in found.items()}, "per_seed": {m: v.tolist() for m, v in found.items()}}
 
 
-def evaluate(tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[int], pool) -> dict:
-    tasks = [(scenario, method) for scenario in SCENARIOS for method in tuned]
+def evaluate(tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[int], pool,
+             scenarios: tuple = SCENARIOS) -> dict:
+    tasks = [(scenario, method) for scenario in scenarios for method in tuned]
     rows = pool.map(evaluate_one, [m for _, m in tasks], [tuned[m] for _, m in tasks], [problem] * len(tasks),
                     [s for s, _ in tasks], [xopt_seeds if m == "xopt" else seeds for _, m in tasks])
     return dict(zip(tasks, rows))
 
 
+PAIRED = {"static": ("evals_to_0.9", "final_J"), "drift": ("final_J", "rms_dist_drift"),  # the targets
+          "jump": ("final_J", "recovery_evals")}
+
+
+def print_paired(table: dict, ours: str = "es adaptive") -> None:
+    """``ours`` − each library, seed by seed on the same instances (mean ± 95 % CI over the seeds where both
+    are finite; fewer evaluations and distance are better, a higher final J is)."""
+    print(f"\npaired over seeds, {ours} − library:")
+    for (scenario, method), row in table.items():
+        if not method.startswith(("cernml", "xopt")):
+            continue
+        mine = table[(scenario, ours)]["per_seed"]
+        cells = []
+        for metric in PAIRED[scenario]:
+            n, mean, half = mean_ci(a - b for a, b in zip(mine[metric], row["per_seed"][metric]))  # common seeds
+            cells.append(f"{metric} {mean:+.3f} ± {half:.3f} [{n}]")
+        print(f"{scenario:>8} vs {method:<16} " + "; ".join(cells))
+
+
 def print_table(title: str, table: dict) -> None:
     print(f"\n## {title}")
-    for scenario in SCENARIOS:
-        rows = {m: r for (s, m), r in table.items() if s == scenario}
+    for scenario in dict.fromkeys(s for s, _ in table):
+        rows = {m: r["summary"] for (s, m), r in table.items() if s == scenario}
         columns = list(next(iter(rows.values())))
-        print(f"\n{scenario:>8} | " + " | ".join(f"{c:>22}" for c in columns))
+        print(f"\n{scenario:>12} | " + " | ".join(f"{c:>22}" for c in columns))
         for method, row in rows.items():
             cells = []
             for c in columns:
                 mean, half, count = row[c]
                 seeds = "" if c not in ("evals_to_0.9", "recovery_evals") else f" [{count}]"
                 cells.append(f"{mean:9.3f} ± {half:7.3f}{seeds:>4}" if not math.isnan(mean) else f"{'never':>22}")
-            print(f"{method:>16} | " + " | ".join(cells))
+            print(f"{method:>20} | " + " | ".join(cells))
 
 
 def print_speed(speeds: dict) -> None:
@@ -341,8 +385,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--xopt-seeds", type=int, default=5, help="Xopt's ask/tell costs ~ms per step")
-    parser.add_argument("--tune-seeds", type=int, default=1)
-    parser.add_argument("--variant-seeds", type=int, default=3)
+    parser.add_argument("--tune-seeds", type=int, default=3)
+    parser.add_argument("--variant-seeds", type=int, default=5)
     parser.add_argument("--evals", type=int, default=800)
     parser.add_argument("--variants", action="store_true", help="also the problems not tuned for")
     parser.add_argument("--repeats", type=int, default=200, help="calls per timing round (speed)")
@@ -364,7 +408,8 @@ def main() -> None:
         for method, grid in PLAIN_GRIDS.items():
             tuned[method], scores[method] = tune(method, grid, problem, tune_seeds, pool)
         for method, plain in (("es adaptive", "es plain"), ("cernml adaptive", "cernml plain")):
-            tuned[method], scores[method] = tune(method, adaptive_grid(method, tuned[plain]), problem, tune_seeds, pool)
+            grid = adaptive_grid(method, tuned[plain], problem.n)
+            tuned[method], scores[method] = tune(method, grid, problem, tune_seeds, pool)
         tuned["xopt"], scores["xopt"] = xopt_params(tuned["cernml plain"]), math.nan
         for method in tuned:
             print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
@@ -373,14 +418,20 @@ def main() -> None:
         table = evaluate(tuned, problem, seeds, xopt_seeds, pool)
         print_table(f"tuned problem: n={problem.n}, noise={problem.noise}, drift={problem.drift} "
                     f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)", table)
+        print_paired(table)
         report["tables"]["tuned"] = {f"{s}/{m}": r for (s, m), r in table.items()}
         if args.variants:
             for variant in (replace(problem, n=10), replace(problem, n=40), replace(problem, noise=0.03),
-                            replace(problem, drift=2.0)):
+                            replace(problem, drift=0.5), replace(problem, drift=2.0)):
                 methods = {m: p for m, p in tuned.items() if m != "xopt"}  # Xopt: ~ms per ask/tell
-                table = evaluate(methods, variant, seeds[: args.variant_seeds], xopt_seeds, pool)
+                if variant.n != problem.n:
+                    methods[PER_PARAMETER] = per_parameter(tuned["es adaptive"], problem.n)
+                # a drift speed changes the drift scenario only
+                scenarios = ("drift",) if replace(variant, drift=problem.drift) == problem else SCENARIOS
+                table = evaluate(methods, variant, seeds[: args.variant_seeds], xopt_seeds, pool, scenarios)
                 name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}"
                 print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
+                print_paired(table)
                 report["tables"][name] = {f"{s}/{m}": r for (s, m), r in table.items()}
     report["speed"] = speeds = speed(tuned, problem.n, args.repeats)
     print_speed(speeds)

@@ -32,7 +32,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
-from esdrl.control.es_adaptive import adaptive_one, amplitude, running_cost, running_step_one
+from esdrl.control.es_adaptive import adaptive_one, amplitude, f32_bounds, gain_factor, running_cost, running_step_one
 from esdrl.control.es_backend import NumpyIO, NumpyOps, ScalarOps, TorchIO
 from esdrl.hparams import ESConfig
 
@@ -98,8 +98,9 @@ class BoundedES(TensorDictModuleBase):
     setting (the LEBT keeps the last feasible one after a failed solve) is followed rather than left behind.
 
     The options of :mod:`esdrl.control.es_adaptive` (``amplitude``, ``cost_norm``) add their state under
-    ``("es", ...)`` too; ``alpha_scale`` and ``normalize`` only change the per-parameter amplitudes √(α_i ω_i)
-    (times the half-range (high − low)/2 with ``normalize``). A single env on the CPU takes a lean path
+    ``("es", ...)`` too; ``alpha_scale``, ``alpha_total`` and ``normalize`` only change the per-parameter
+    amplitudes √(α_i ω_i) (α_i = α·alpha_scale[i], divided by n with ``alpha_total``; times the half-range
+    (high − low)/2 with ``normalize``). A single env on the CPU takes a lean path
     (:meth:`_update_one`): the same update on numbers and numpy views (:mod:`esdrl.control.es_backend`).
     """
 
@@ -140,11 +141,13 @@ class BoundedES(TensorDictModuleBase):
 
     def _amplitudes(self, omegas: torch.Tensor) -> torch.Tensor:
         cfg = self.config
-        if cfg.alpha_scale is None and not cfg.normalize:
+        if cfg.alpha_scale is None and not cfg.normalize and not cfg.alpha_total:
             return torch.sqrt(cfg.alpha * omegas).float()  # the paper's rule, bit for bit
         alphas = cfg.alpha * torch.as_tensor(
             [1.0] * len(omegas) if cfg.alpha_scale is None else list(cfg.alpha_scale), dtype=torch.float64
         )
+        if cfg.alpha_total:
+            alphas = alphas / len(omegas)
         amplitudes = torch.sqrt(alphas * omegas)
         if cfg.normalize:
             half = (self.high.double() - self.low.double()) / 2
@@ -168,6 +171,7 @@ class BoundedES(TensorDictModuleBase):
             getattr(self, name).dtype == torch.float32 for name in ("amplitudes", "low", "high")
         )
         self._io = NumpyIO()
+        self._amp_bounds = f32_bounds(self.config)
 
     def _apply(self, fn, *args, **kwargs):
         out = super()._apply(fn, *args, **kwargs)
@@ -244,23 +248,12 @@ class BoundedES(TensorDictModuleBase):
         y, stats = raw, None
         if cfg.cost_norm == "running":
             old = io.state_get(td, state, ES_COST_STATS)
-            y, *new = running_step_one(raw, *old.reshape(3).tolist(), cfg)  # Python floats: IEEE doubles
-            if not ok:
-                stats = old.copy()
-            else:
-                stats = np.array([new]) if old.ndim == 2 else np.array(new).reshape(old.shape)
+            y, *new = running_step_one(raw, *(old.tolist()[0] if old.ndim == 2 else old.tolist()), cfg)  # doubles
+            stats = old.copy()
+            if ok:
+                stats.reshape(3)[:] = new
         elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
             y = (raw - cfg.cost_offset) / cfg.cost_scale
-
-        theta = theta_in = io.state_get(td, state, keys.ES_THETA)
-        const = self._np[2 if theta.ndim == 2 else 1]
-        # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
-        phase = self._clock_phases(step, theta.ndim == 2) + self.sign * cfg.k * y
-        if ok:
-            dither = np.cos(phase, out=phase).astype(np.float32)
-            dither *= const["amplitudes"]
-        else:
-            dither = np.zeros(phase.shape, np.float32)
 
         beta = io.leaf(td, self.beta_key)
         engaged = (None if self.init_key is None else True) if beta is None else beta.item() < 0.5
@@ -271,9 +264,24 @@ class BoundedES(TensorDictModuleBase):
             amp_prev = io.state_get(td, state, ES_AMPLITUDE)[cell]  # numpy float32: it rounds as the batched path
             fresh = amp_prev == 0 or bool(just)
             if cfg.amplitude == "adaptive":
-                amp, avg = adaptive_one(raw, amp_prev, io.state_get(td, state, ES_COST_AVG).item(), fresh, cfg, ok)
-            else:
+                avg_prev = io.state_get(td, state, ES_COST_AVG).item()
+                amp, avg = adaptive_one(raw, amp_prev, avg_prev, fresh, cfg, ok, self._amp_bounds)
+            else:  # decay: float32, as the batched path's A (its floor amp_min comes back a Python float)
                 amp, avg = amplitude(ScalarOps, raw, amp_prev, None, fresh, cfg, ok)
+                amp = np.float32(amp)
+            if cfg.amp_gain:  # the gain schedule: k·A^p
+                y = y * gain_factor(float(amp), cfg)
+
+        theta = theta_in = io.state_get(td, state, keys.ES_THETA)
+        const = self._np[2 if theta.ndim == 2 else 1]
+        # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
+        phase = self._clock_phases(step, theta.ndim == 2) + self.sign * cfg.k * y
+        if ok:
+            dither = np.cos(phase, out=phase).astype(np.float32)
+            dither *= const["amplitudes"]
+        else:
+            dither = np.zeros(phase.shape, np.float32)
+        if cfg.amplitude != "constant":
             dither *= amp
 
         if self.track_key is not None:
@@ -297,14 +305,14 @@ class BoundedES(TensorDictModuleBase):
             io.state_set(state, keys.ES_THETA, theta, out_tensor)
         elif theta is not theta_in:
             io.state_set(state, keys.ES_THETA, theta)
-        io.state_set(state, keys.ES_STEP, _filled(shape, np.int64, cell, step + 1))
-        io.state_set(state, keys.ES_ENGAGED, _filled(shape, np.bool_, cell, engaged is not False))
+        io.state_scalar(state, keys.ES_STEP, shape, np.int64, step + 1)
+        io.state_scalar(state, keys.ES_ENGAGED, shape, np.bool_, engaged is not False)
         if cfg.on_nonfinite == "hold":
-            io.state_set(state, ES_COST_OK, _filled(shape, np.bool_, cell, ok))
+            io.state_scalar(state, ES_COST_OK, shape, np.bool_, ok)
         if cfg.amplitude != "constant":
-            io.state_set(state, ES_AMPLITUDE, _filled(shape, np.float32, cell, amp))
+            io.state_scalar(state, ES_AMPLITUDE, shape, np.float32, amp)
             if avg is not None:
-                io.state_set(state, ES_COST_AVG, _filled(shape, np.float64, cell, avg))
+                io.state_scalar(state, ES_COST_AVG, shape, np.float64, avg)
         if stats is not None:
             io.state_set(state, ES_COST_STATS, stats)
         return td
@@ -345,12 +353,6 @@ class BoundedES(TensorDictModuleBase):
         elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
             y = (raw - cfg.cost_offset) / cfg.cost_scale
         # phase_i = ω_i·n·Δt ± k·y, reduced mod 2π in float64 so long runs keep an exact dither
-        clock = step.reshape(-1)[:1] if ops.uniform(step) else step  # every env at the same n: one row of phases
-        phase = ops.axpy(ops.remainder(clock * const["omega_dt"], 2 * math.pi), y, self.sign * cfg.k)
-        dither = ops.f32(ops.cos(phase)) * const["amplitudes"]  # √(α ω_i) cos(ω_i t Δt ± k y)
-        if ok is not None:
-            dither = ops.where(ok, dither, 0.0)
-
         engaged = self._engaged(io, td, step)
         just_engaged = None
         if engaged is not None and (self.init_key is not None or cfg.amplitude != "constant"):
@@ -360,6 +362,14 @@ class BoundedES(TensorDictModuleBase):
             fresh = amp_prev == 0 if just_engaged is None else (amp_prev == 0) | just_engaged
             avg_prev = io.get(td, ES_COST_AVG) if cfg.amplitude == "adaptive" else None
             amp, avg = amplitude(ops, raw, amp_prev, avg_prev, fresh, cfg, ok)
+            if cfg.amp_gain:  # the gain schedule: k·A^p
+                y = y * gain_factor(ops.f64(amp), cfg)
+        clock = step.reshape(-1)[:1] if ops.uniform(step) else step  # every env at the same n: one row of phases
+        phase = ops.axpy(ops.remainder(clock * const["omega_dt"], 2 * math.pi), y, self.sign * cfg.k)
+        dither = ops.f32(ops.cos(phase)) * const["amplitudes"]  # √(α ω_i) cos(ω_i t Δt ± k y)
+        if ok is not None:
+            dither = ops.where(ok, dither, 0.0)
+        if cfg.amplitude != "constant":
             dither = dither * amp
 
         theta = io.get(td, keys.ES_THETA)
@@ -441,13 +451,6 @@ class BoundedES(TensorDictModuleBase):
         if beta is None:
             return None if self.init_key is None else io.ops.true_like(step)
         return beta.reshape(step.shape) < 0.5
-
-
-def _filled(shape: tuple, dtype, cell: tuple, value) -> np.ndarray:
-    """A new array of one element (a single env's per-env value); ``cell`` indexes it."""
-    array = np.empty(shape, dtype)
-    array[cell] = value
-    return array
 
 
 def _bound(name: str, value, n: int, default: float) -> torch.Tensor:

@@ -16,6 +16,10 @@ so |θ_i(t+1) − θ_i(t)| ≤ Δt · amp_max · √(α_i ω_i) whatever the cos
   σ(sensitivity · (|c̄ − target| − midpoint)), large far from the target cost and small near it, where c̄ is the
   cost averaged at ``amp_rate`` (1: the measured cost) so that noise does not shake the amplitude.
 * Geometric decay: A(t) = max(amp_min, amp_max · decay^n), n counted from the start or the last engagement.
+* Gain schedule (``amp_gain`` p > 0, with either schedule): the phase gain k becomes k·A(t)^p. Averaged, the
+  update climbs at a rate ∝ k·A² and the measurement noise σ makes θ wander about the optimum with a variance
+  ∝ k·σ² that does not depend on the dither amplitude; a gain that falls with A near the target keeps the fast
+  climb far from it and shrinks the wander near it. The phase does not enter the bound, so the bound holds.
 
 Every function takes an ops backend (:mod:`esdrl.control.es_backend`) and works on batched arrays of shape
 ``(*batch, 1)`` or, with ``ScalarOps``, on one env's numbers; the state it returns lives in the tensordict, so a run resumes exactly.
@@ -23,7 +27,6 @@ Every function takes an ops backend (:mod:`esdrl.control.es_backend`) and works 
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -78,6 +81,15 @@ def amplitude(ops, cost, amp, avg, fresh, cfg: ESConfig, ok=None):
     return new, avg_new
 
 
+def gain_factor(amp, cfg: ESConfig):
+    """A^p, the factor on the phase gain k (``amp_gain`` p ∈ {½, 1}; A a Python float or a float64 tensor): √A
+    through ``sqrt``, which is correctly rounded on every backend (a general power is not: torch's vectorised
+    ``pow`` and the C library's differ in the last bit), so both update paths give the same bits."""
+    if cfg.amp_gain == 1:
+        return amp
+    return math.sqrt(amp) if isinstance(amp, float) else amp.sqrt()
+
+
 def running_step_one(cost: float, count: float, mean: float, dev: float, cfg: ESConfig) -> tuple:
     """:func:`running_step` for one env's Python floats (IEEE doubles, so the same bits), without the ops
     dispatch: the lean single-env path of :class:`~esdrl.control.es.BoundedES`."""
@@ -91,18 +103,19 @@ def running_step_one(cost: float, count: float, mean: float, dev: float, cfg: ES
     return (cost - mean) / scale, count, mean, dev
 
 
-def adaptive_one(cost: float, amp, avg: float, fresh: bool, cfg: ESConfig, ok: bool) -> tuple:
+def adaptive_one(cost: float, amp, avg: float, fresh: bool, cfg: ESConfig, ok: bool, bounds: tuple | None = None):
     """The adaptive branch of :func:`amplitude` for one env (``amp`` a numpy float32, the others Python floats):
     the same float64 operations on Python floats, the one float32 rounding, and the clip to [amp_min, amp_max]
     by comparisons with their float32 values (a float32 lies below amp_min exactly when it lies below amp_min's
-    float32 value, or equals it) — the same bits as :func:`amplitude` with ``ScalarOps``."""
+    float32 value, or equals it) — the same bits as :func:`amplitude` with ``ScalarOps``. ``bounds`` is
+    :func:`f32_bounds` of ``cfg``, computed once by the caller."""
     if not ok:
         return amp, avg
     avg_new = cost if fresh else avg + cfg.amp_rate * (cost - avg)
     error = abs(avg_new - cfg.amp_target)
     span = cfg.amp_max - cfg.amp_min
-    new = np.float32(cfg.amp_min + span / (1.0 + float(np.exp(-cfg.amp_sensitivity * (error - cfg.amp_midpoint)))))
-    low, high, low_value, high_value = _f32_bounds(cfg.amp_min, cfg.amp_max)
+    new = np.float32(cfg.amp_min + span / (1.0 + math.exp(-cfg.amp_sensitivity * (error - cfg.amp_midpoint))))
+    low, high, low_value, high_value = f32_bounds(cfg) if bounds is None else bounds
     value = float(new)
     if value < low_value:
         return low, avg_new
@@ -111,8 +124,7 @@ def adaptive_one(cost: float, amp, avg: float, fresh: bool, cfg: ESConfig, ok: b
     return new, avg_new
 
 
-@functools.lru_cache(maxsize=16)
-def _f32_bounds(amp_min: float, amp_max: float) -> tuple:
-    """amp_min and amp_max as numpy float32 and as the Python floats of those values."""
-    low, high = np.float32(amp_min), np.float32(amp_max)
+def f32_bounds(cfg: ESConfig) -> tuple:
+    """amp_min and amp_max as numpy float32, and the Python floats of those values."""
+    low, high = np.float32(cfg.amp_min), np.float32(cfg.amp_max)
     return low, high, float(low), float(high)

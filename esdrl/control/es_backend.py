@@ -14,6 +14,8 @@ Only the small set of operations below is used. The basic arithmetic is IEEE-exa
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 from tensordict import TensorDictBase
@@ -79,7 +81,10 @@ class NumpyOps:
 
     @staticmethod
     def axpy(a, b, alpha):
-        """a + alpha·b rounded once, as torch's fused ``add(alpha=)``: float32 via an exact float64 product."""
+        """a + alpha·b rounded once, as torch's fused ``add(alpha=)``: float32 via an exact float64 product (for
+        alpha = 1 the plain sum is that already)."""
+        if alpha == 1.0:
+            return a + b
         if a.dtype == np.float32:
             product = b.astype(np.float64)
             product *= np.float64(np.float32(alpha))  # exact: float32 × float32 fits a float64
@@ -105,7 +110,7 @@ class ScalarOps:
     numpy float64, and numpy.float32 where the batched path is float32 (numpy scalars round as its arrays do)."""
 
     f32 = np.float32
-    exp = np.exp  # numpy's, as NumpyOps'
+    exp = math.exp  # the C library's, as the single-env formulas of es_adaptive
     abs = abs
     clamp_min = max
     clamp_max = min
@@ -201,6 +206,15 @@ class NumpyIO:
         if seen is not None and seen[0] is node:
             return seen[1]
         return (node.detach() if node.requires_grad else node).numpy()
+
+    def state_scalar(self, state: TensorDictBase, key: tuple, shape: tuple, dtype, value) -> None:
+        """:meth:`state_set` of a new one-element leaf of ``shape`` holding ``value`` (a single env's per-env
+        value)."""
+        array = np.empty(shape, dtype)
+        array.fill(value)
+        tensor = torch.from_numpy(array)
+        state._set_str(key[-1], tensor, inplace=False, validated=True, non_blocking=False)
+        self._views[key] = (tensor, array)
 
     def state_set(self, state: TensorDictBase, key: tuple, value, tensor: torch.Tensor | None = None) -> torch.Tensor:
         """:meth:`set` of a leaf of the sub-tensordict ``state`` at ``key[:-1]``."""

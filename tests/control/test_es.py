@@ -181,6 +181,8 @@ OPTIONS = [
     {"amplitude": "adaptive", "amp_target": 1.0, "amp_rate": 0.2, "amp_max": 3.0},
     {"amplitude": "decay", "amp_decay": 0.9, "amp_min": 0.2},
     {"cost_norm": "running", "cost_rate": 0.1, "normalize": True, "alpha_scale": [1.0, 2.0, 0.5]},
+    {"amplitude": "adaptive", "amp_target": 1.0, "amp_rate": 0.3, "amp_max": 2.0, "amp_min": 0.5, "amp_gain": 0.5},
+    {"amplitude": "decay", "amp_decay": 0.95, "amp_min": 0.3, "amp_max": 2.0, "amp_gain": 1.0},
 ]
 
 
@@ -200,13 +202,13 @@ def run(es, td, costs):
 
 
 @pytest.mark.parametrize("options", OPTIONS)
-@pytest.mark.parametrize("form", ["parameter", "feedback"])
-def test_lean_single_env_path_equals_the_batched_path_bit_for_bit(options, form):
+@pytest.mark.parametrize("form, dt", [("parameter", 0.1), ("parameter", 1.0), ("feedback", 0.1)])
+def test_lean_single_env_path_equals_the_batched_path_bit_for_bit(options, form, dt):
     # k = 15 (not a power of 2: torch's fused add rounds k·y once, a plain a + k·y twice) and 22 parameters over
     # 200 steps (numpy's cos differs from torch's in ~0.4 % of values): the lean path must use torch's numerics
     n = 22
     options = {**options, "alpha_scale": [1.0 + i / n for i in range(n)]} if "alpha_scale" in options else options
-    es = BoundedES(ESConfig(n_params=n, form=form, dt=0.1, omega=3.0, k=15.0, low=-2.0, high=2.0, **options))
+    es = BoundedES(ESConfig(n_params=n, form=form, dt=dt, omega=3.0, k=15.0, low=-2.0, high=2.0, **options))
     costs = torch.rand(200, 4, generator=torch.Generator().manual_seed(1))
     batched = run(es, primed(es, 4, engaged=True), costs)
     singles = [run(es, primed(es, 1, engaged=True), costs[:, i]) for i in range(4)]
@@ -254,11 +256,12 @@ def test_option_state_resumes_exactly(options):
 
 
 @settings(max_examples=30, deadline=None)
-@given(scale=st.floats(1e-6, 1e9), seed=st.integers(0, 2**31 - 1), mode=st.sampled_from(["adaptive", "decay"]))
-def test_amplitude_schedules_keep_every_update_bounded(scale, seed, mode):
+@given(scale=st.floats(1e-6, 1e9), seed=st.integers(0, 2**31 - 1), mode=st.sampled_from(["adaptive", "decay"]),
+       gain=st.sampled_from([0.0, 0.5, 1.0]))
+def test_amplitude_schedules_keep_every_update_bounded(scale, seed, mode, gain):
     gen = torch.Generator().manual_seed(seed)
     cfg = ESConfig(n_params=5, form="parameter", dt=0.5, alpha=0.3, omega=2.0, k=3.0, amplitude=mode, amp_max=2.5,
-                   cost_norm="running", alpha_scale=[1.0, 2.0, 3.0, 4.0, 5.0])
+                   cost_norm="running", alpha_scale=[1.0, 2.0, 3.0, 4.0, 5.0], amp_gain=gain)
     es = BoundedES(cfg)
     td = primed(es, 8, engaged=True)
     bound = es.max_step * (1 + 1e-5) + 1e-6
@@ -280,6 +283,16 @@ def test_normalize_and_alpha_scale_set_per_parameter_steps():
         BoundedES(ESConfig(n_params=2, normalize=True, low=0.0))
 
 
+@pytest.mark.parametrize("n", [1, 4, 22])
+def test_alpha_total_splits_the_dither_power_over_the_parameters(n):
+    common = dict(n_params=n, form="parameter", dt=0.5, omega=2.0, alpha_scale=[1.0 + i for i in range(n)])
+    total = BoundedES(ESConfig(alpha=0.3 * n, alpha_total=True, **common))
+    each = BoundedES(ESConfig(alpha=0.3, **common))
+    assert torch.allclose(total.max_step, each.max_step, rtol=1e-6)
+    assert torch.allclose(total.max_step ** 2 / total.omegas.float() / 0.25, 0.3 * torch.tensor(common["alpha_scale"]),
+                          rtol=1e-5)  # α_i = α·alpha_scale[i]/n
+
+
 def test_adaptive_amplitude_is_large_far_from_the_target_and_small_near_it():
     es = BoundedES(ESConfig(n_params=2, form="parameter", amplitude="adaptive", amp_target=1.0, amp_min=0.1,
                             amp_max=4.0, amp_midpoint=0.3, amp_sensitivity=7.0))
@@ -287,6 +300,22 @@ def test_adaptive_amplitude_is_large_far_from_the_target_and_small_near_it():
     near = es(primed(es, 1, cost=1.0, engaged=True))["es", "amplitude"].item()
     sigmoid = lambda e: 0.1 + 3.9 / (1 + math.exp(-7.0 * (e - 0.3)))  # noqa: E731  (cernml's AdaptiveAmplitude)
     assert far == pytest.approx(sigmoid(1.0), rel=1e-6) and near == pytest.approx(sigmoid(0.0), rel=1e-6)
+
+
+@pytest.mark.parametrize("gain, amp", [(1.0, 2.0), (0.5, 4.0)])
+@pytest.mark.parametrize("lean", [True, False])
+def test_gain_schedule_multiplies_the_phase_gain_by_a_power_of_the_amplitude(gain, amp, lean):
+    # A held at amp (amp_min = amp_max): k·A^p = 2k, which an unscheduled ES with gain 2k and the same A must
+    # match bit for bit (scaling by 2 is exact)
+    n_env = 1 if lean else 3
+    common = dict(n_params=4, form="parameter", dt=0.1, omega=3.0, amplitude="decay", amp_min=amp, amp_max=amp)
+    scheduled = BoundedES(ESConfig(k=5.0, amp_gain=gain, **common))
+    doubled = BoundedES(ESConfig(k=10.0, **common))
+    costs = torch.rand(30, n_env, generator=torch.Generator().manual_seed(3))
+    a, b = (run(es, primed(es, n_env, engaged=True), costs) for es in (scheduled, doubled))
+    assert torch.equal(a[keys.ES_THETA], b[keys.ES_THETA])
+    plain = run(BoundedES(ESConfig(k=5.0, **common)), primed(scheduled, n_env, engaged=True), costs)
+    assert not torch.equal(a[keys.ES_THETA], plain[keys.ES_THETA])  # the schedule did change the phase
 
 
 def test_decay_restarts_from_amp_max_when_es_engages_again():
@@ -355,7 +384,8 @@ def test_adaptive_state_primed_and_reset_with_the_env():
     "kwargs, field",
     [({"amplitude": "sigmoid"}, "amplitude"), ({"cost_norm": "ema"}, "cost_norm"), ({"amp_decay": 1.5}, "amp_decay"),
      ({"amp_min": 2.0, "amp_max": 1.0}, "amp_max"), ({"alpha_scale": [1.0]}, "alpha_scale"),
-     ({"cost_rate": 0.0}, "cost_rate"), ({"amp_target": math.nan}, "amp_target")],
+     ({"cost_rate": 0.0}, "cost_rate"), ({"amp_target": math.nan}, "amp_target"),
+     ({"amplitude": "adaptive", "amp_gain": 0.7}, "amp_gain"), ({"amp_gain": 1.0}, "amp_gain")],
 )
 def test_bad_option_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=rf"{field}=.* is invalid; allowed"):
