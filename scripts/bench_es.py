@@ -24,9 +24,11 @@ from tensordict import TensorDict
 from esdrl import keys
 from esdrl.control.es import BoundedES, ESConfig
 
-ADAPTIVE = dict(amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_gain=0.5, cost_norm="running",
-                normalize=True, alpha_total=True)  # every option of the adaptive rule at once
-RULES = (("parameter", "parameter", {}), ("feedback", "feedback", {}), ("parameter adaptive", "parameter", ADAPTIVE),
+# the adaptive rule as bench_es_quality.py tunes it, and with the running cost normalisation as well
+TUNED = dict(amplitude="adaptive", amp_target=1.0, amp_min=0.5, amp_max=2.0, amp_gain=0.5, amp_rate=0.3,
+             normalize=True, alpha_total=True)
+RULES = (("parameter", "parameter", {}), ("feedback", "feedback", {}), ("parameter adaptive", "parameter", TUNED),
+         ("+ running cost", "parameter", dict(TUNED, cost_norm="running")),
          ("parameter decay", "parameter", dict(amplitude="decay", amp_max=2.0, normalize=True)))
 
 

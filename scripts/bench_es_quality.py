@@ -15,8 +15,9 @@ the project's BoundedES with the paper's constant-amplitude rule ("es plain") an
 ``alpha_total``), cernml-extremum-seeking's ExtremumSeeker (plain and with AdaptiveAmplitude) and Xopt's
 ExtremumSeekingGenerator driven ask/tell. Every method gets the bounds and moves parameters in units of their
 half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``, Xopt's built-in
-normalisation). The problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse
-the tuned values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter.
+normalisation). "es adaptive, k fixed" is the tuned adaptive ES without its gain schedule. The problems not tuned
+for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse the tuned values; there "es adaptive,
+α each" is the adaptive ES with its tuned α_i kept per parameter.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
 first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), RMS distance to θ* in widths during and after the
@@ -256,6 +257,7 @@ OWN_KNOBS = {  # the two extra knobs of each adaptive method's grid, (first, sec
 
 
 PER_PARAMETER = "es adaptive, α each"
+FIXED_GAIN = "es adaptive, k fixed"  # the tuned adaptive ES without its gain schedule (amp_gain 0)
 
 
 def per_parameter(adaptive: dict, n_params: int) -> dict:
@@ -415,7 +417,8 @@ def main() -> None:
             print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
         seeds, xopt_seeds = list(range(args.seeds)), list(range(args.xopt_seeds))
         report = {"problem": problem.__dict__, "tuned": tuned, "tables": {}}
-        table = evaluate(tuned, problem, seeds, xopt_seeds, pool)
+        ablation = {FIXED_GAIN: {**tuned["es adaptive"], "amp_gain": 0.0}}
+        table = evaluate({**tuned, **ablation}, problem, seeds, xopt_seeds, pool)
         print_table(f"tuned problem: n={problem.n}, noise={problem.noise}, drift={problem.drift} "
                     f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)", table)
         print_paired(table)
