@@ -305,14 +305,14 @@ class BoundedES(TensorDictModuleBase):
             io.state_set(state, keys.ES_THETA, theta, out_tensor)
         elif theta is not theta_in:
             io.state_set(state, keys.ES_THETA, theta)
-        io.state_scalar(state, keys.ES_STEP, shape, np.int64, step + 1)
-        io.state_scalar(state, keys.ES_ENGAGED, shape, np.bool_, engaged is not False)
+        io.state_scalar(state, keys.ES_STEP, shape, cell, np.int64, step + 1)
+        io.state_scalar(state, keys.ES_ENGAGED, shape, cell, np.bool_, engaged is not False)
         if cfg.on_nonfinite == "hold":
-            io.state_scalar(state, ES_COST_OK, shape, np.bool_, ok)
+            io.state_scalar(state, ES_COST_OK, shape, cell, np.bool_, ok)
         if cfg.amplitude != "constant":
-            io.state_scalar(state, ES_AMPLITUDE, shape, np.float32, amp)
+            io.state_scalar(state, ES_AMPLITUDE, shape, cell, np.float32, amp)
             if avg is not None:
-                io.state_scalar(state, ES_COST_AVG, shape, np.float64, avg)
+                io.state_scalar(state, ES_COST_AVG, shape, cell, np.float64, avg)
         if stats is not None:
             io.state_set(state, ES_COST_STATS, stats)
         return td

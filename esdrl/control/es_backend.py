@@ -207,14 +207,12 @@ class NumpyIO:
             return seen[1]
         return (node.detach() if node.requires_grad else node).numpy()
 
-    def state_scalar(self, state: TensorDictBase, key: tuple, shape: tuple, dtype, value) -> None:
+    def state_scalar(self, state: TensorDictBase, key: tuple, shape: tuple, cell: tuple, dtype, value) -> None:
         """:meth:`state_set` of a new one-element leaf of ``shape`` holding ``value`` (a single env's per-env
-        value)."""
+        value; ``cell`` indexes its element — a set item costs less than ``fill``)."""
         array = np.empty(shape, dtype)
-        array.fill(value)
-        tensor = torch.from_numpy(array)
-        state._set_str(key[-1], tensor, inplace=False, validated=True, non_blocking=False)
-        self._views[key] = (tensor, array)
+        array[cell] = value
+        self.state_set(state, key, array)
 
     def state_set(self, state: TensorDictBase, key: tuple, value, tensor: torch.Tensor | None = None) -> torch.Tensor:
         """:meth:`set` of a leaf of the sub-tensordict ``state`` at ``key[:-1]``."""
