@@ -152,11 +152,8 @@ class NumpyIO:
         self._views: dict = {}
 
     @staticmethod
-    def leaf(tensordict: TensorDictBase, key: NestedKey, parent: TensorDictBase | None = None):
-        """The tensor under ``key``, or ``None``; ``parent``, if given, is the sub-tensordict at ``key[:-1]`` (the
-        caller looked it up once for several leaves)."""
-        if parent is not None:
-            return parent._get_str(key[-1], None)
+    def leaf(tensordict: TensorDictBase, key: NestedKey):
+        """The tensor under ``key``, or ``None``."""
         node = tensordict
         for part in (key,) if isinstance(key, str) else key:
             node = node._get_str(part, None)
@@ -164,48 +161,34 @@ class NumpyIO:
                 return None
         return node
 
-    def opt(self, tensordict: TensorDictBase, key: NestedKey, parent: TensorDictBase | None = None):
+    def opt(self, tensordict: TensorDictBase, key: NestedKey):
         """The numpy view of the leaf under ``key``, or ``None``."""
-        node = self.leaf(tensordict, key, parent)
-        if node is None:
-            return None
-        seen = self._views.get(key)
-        if seen is not None and seen[0] is node:
-            return seen[1]
-        return (node.detach() if node.requires_grad else node).numpy()  # ES never backpropagates
+        node = self.leaf(tensordict, key)
+        return None if node is None else self._view(key, node)
 
-    def get(self, tensordict: TensorDictBase, key: NestedKey, parent: TensorDictBase | None = None):
-        value = self.opt(tensordict, key, parent)
+    def get(self, tensordict: TensorDictBase, key: NestedKey):
+        value = self.opt(tensordict, key)
         return tensordict.get(key) if value is None else value  # missing: the public get raises its KeyError
 
-    def set(self, tensordict: TensorDictBase, key: NestedKey, value, parent: TensorDictBase | None = None,
-            tensor: torch.Tensor | None = None) -> torch.Tensor:
-        """Store ``value`` (an array of this call) as a new leaf and return it as a tensor, which shares its memory
-        (``tensor``: that tensor, made by an earlier ``set`` of ``value`` under another key)."""
-        if tensor is None:
-            tensor = torch.from_numpy(value)
-        if parent is None:
-            parts = (key,) if isinstance(key, str) else key
-            parent = tensordict
-            for part in parts[:-1]:
-                parent = parent._get_str(part, None)
-                if parent is None:
-                    tensordict.set(key, tensor)
-                    return tensor
-        parent._set_str(key if isinstance(key, str) else key[-1], tensor, inplace=False, validated=True,
-                        non_blocking=False)
-        self._views[key] = (tensor, value)
-        return tensor
+    def set(self, tensordict: TensorDictBase, key: NestedKey, value) -> torch.Tensor:
+        """Store ``value`` (an array of this call) as a new leaf and return it as a tensor, which shares its
+        memory."""
+        tensor = torch.from_numpy(value)
+        parts = (key,) if isinstance(key, str) else key
+        parent = tensordict
+        for part in parts[:-1]:
+            parent = parent._get_str(part, None)
+            if parent is None:
+                tensordict.set(key, tensor)
+                return tensor
+        return self._store(parent, parts[-1], key, value, tensor)
 
     def state_get(self, tensordict: TensorDictBase, state: TensorDictBase, key: tuple):
         """:meth:`get` of a leaf of the sub-tensordict ``state`` at ``key[:-1]`` (the module's state leaves)."""
         node = state._get_str(key[-1], None)
         if node is None:
             return tensordict.get(key)  # the public get raises its KeyError
-        seen = self._views.get(key)
-        if seen is not None and seen[0] is node:
-            return seen[1]
-        return (node.detach() if node.requires_grad else node).numpy()
+        return self._view(key, node)
 
     def state_scalar(self, state: TensorDictBase, key: tuple, shape: tuple, cell: tuple, dtype, value) -> None:
         """:meth:`state_set` of a new one-element leaf of ``shape`` holding ``value`` (a single env's per-env
@@ -215,9 +198,21 @@ class NumpyIO:
         self.state_set(state, key, array)
 
     def state_set(self, state: TensorDictBase, key: tuple, value, tensor: torch.Tensor | None = None) -> torch.Tensor:
-        """:meth:`set` of a leaf of the sub-tensordict ``state`` at ``key[:-1]``."""
-        if tensor is None:
-            tensor = torch.from_numpy(value)
-        state._set_str(key[-1], tensor, inplace=False, validated=True, non_blocking=False)
+        """:meth:`set` of a leaf of the sub-tensordict ``state`` at ``key[:-1]`` (``tensor``: the tensor of
+        ``value`` that an earlier ``set`` made under another key)."""
+        return self._store(state, key[-1], key, value, torch.from_numpy(value) if tensor is None else tensor)
+
+    def _view(self, key: NestedKey, node: torch.Tensor):
+        """The numpy view of ``node``, the leaf under ``key``: the one remembered if ``node`` is the tensor this
+        instance wrote there."""
+        seen = self._views.get(key)
+        if seen is not None and seen[0] is node:
+            return seen[1]
+        return (node.detach() if node.requires_grad else node).numpy()  # ES never backpropagates
+
+    def _store(self, parent: TensorDictBase, name: str, key: NestedKey, value, tensor: torch.Tensor) -> torch.Tensor:
+        """Set ``tensor`` (which shares ``value``'s memory) as leaf ``name`` of ``parent`` and remember ``value``
+        as its view."""
+        parent._set_str(name, tensor, inplace=False, validated=True, non_blocking=False)
         self._views[key] = (tensor, value)
         return tensor
