@@ -226,7 +226,7 @@ class BoundedES(TensorDictModuleBase):
         numpy vectors updated in place where they are this call's own intermediates, tensordict leaves through
         :class:`NumpyIO` — a few µs of dispatch per torch operation and per validated get/set are what a batch of
         one pays otherwise, and ~1 µs per tensor created, so each output is one tensor (out and θ share theirs,
-        as in :meth:`_update`)."""
+        as in :meth:`_update`), and a flag leaf that keeps its value (engaged, cost_ok) is left as it is."""
         cfg, io = self.config, self._io
         state = io.leaf(td, ES_STATE)  # the sub-tensordict of every ES_* key
         if state is None:
@@ -306,9 +306,9 @@ class BoundedES(TensorDictModuleBase):
         elif theta is not theta_in:
             io.state_set(state, keys.ES_THETA, theta)
         io.state_scalar(state, keys.ES_STEP, shape, cell, np.int64, step + 1)
-        io.state_scalar(state, keys.ES_ENGAGED, shape, cell, np.bool_, engaged is not False)
+        io.state_flag(state, keys.ES_ENGAGED, shape, cell, engaged is not False)
         if cfg.on_nonfinite == "hold":
-            io.state_scalar(state, ES_COST_OK, shape, cell, np.bool_, ok)
+            io.state_flag(state, ES_COST_OK, shape, cell, ok)
         if cfg.amplitude != "constant":
             io.state_scalar(state, ES_AMPLITUDE, shape, cell, np.float32, amp)
             if avg is not None:

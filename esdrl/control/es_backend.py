@@ -141,10 +141,10 @@ class NumpyIO:
     whose shape and device are right by construction (tensordict's private ``_get_str``/``_set_str``, the
     calls its public ``get``/``set`` end in; tensordict is pinned).
 
-    One instance per module remembers the numpy view of each leaf it wrote: when the next call finds the same
-    tensor object under that key (the module's own state, carried by the env), the view is reused instead of
-    asking torch for a new one (``Tensor.numpy()`` costs a few µs). The view shares the tensor's memory, so an
-    in-place change of the leaf is seen as well."""
+    One instance per module remembers the numpy view of the last leaf it wrote or read under each key: when the
+    next call finds the same tensor object there (the module's own state, carried by the env), the view is
+    reused instead of asking torch for a new one (``Tensor.numpy()`` costs a few µs). The view shares the tensor's
+    memory, so an in-place change of the leaf is seen as well."""
 
     ops = NumpyOps
 
@@ -197,18 +197,30 @@ class NumpyIO:
         array[cell] = value
         self.state_set(state, key, array)
 
+    def state_flag(self, state: TensorDictBase, key: tuple, shape: tuple, cell: tuple, value: bool) -> None:
+        """:meth:`state_scalar` of a bool leaf, except where the leaf already holds ``value`` in that shape: a flag
+        seldom changes, and a leaf that keeps its value need not be created anew (~2 µs per tensor at batch 1).
+        The tensordict holds the same values either way."""
+        node = state._get_str(key[-1], None)
+        if node is not None and node.dtype == torch.bool and node.shape == shape:
+            if bool(self._view(key, node)[cell]) == value:
+                return
+        self.state_scalar(state, key, shape, cell, np.bool_, value)
+
     def state_set(self, state: TensorDictBase, key: tuple, value, tensor: torch.Tensor | None = None) -> torch.Tensor:
         """:meth:`set` of a leaf of the sub-tensordict ``state`` at ``key[:-1]`` (``tensor``: the tensor of
         ``value`` that an earlier ``set`` made under another key)."""
         return self._store(state, key[-1], key, value, torch.from_numpy(value) if tensor is None else tensor)
 
     def _view(self, key: NestedKey, node: torch.Tensor):
-        """The numpy view of ``node``, the leaf under ``key``: the one remembered if ``node`` is the tensor this
-        instance wrote there."""
+        """The numpy view of ``node``, the leaf under ``key``: the one remembered if ``node`` is the tensor last
+        seen there (written by this instance, or read and left in place)."""
         seen = self._views.get(key)
         if seen is not None and seen[0] is node:
             return seen[1]
-        return (node.detach() if node.requires_grad else node).numpy()  # ES never backpropagates
+        view = (node.detach() if node.requires_grad else node).numpy()  # ES never backpropagates
+        self._views[key] = (node, view)
+        return view
 
     def _store(self, parent: TensorDictBase, name: str, key: NestedKey, value, tensor: torch.Tensor) -> torch.Tensor:
         """Set ``tensor`` (which shares ``value``'s memory) as leaf ``name`` of ``parent`` and remember ``value``

@@ -424,6 +424,23 @@ def test_lean_path_equals_the_general_path_on_the_same_env_over_many_calls(optio
             assert lean[key].dtype == general[key].dtype and lean[key].shape == general[key].shape
 
 
+def test_lean_path_keeps_a_flag_leaf_that_keeps_its_value_and_replaces_one_that_changes():
+    es = BoundedES(ESConfig(n_params=3, form="parameter", dt=0.1, on_nonfinite="hold"), init_key=keys.ACTION_RL)
+    td = primed(es, 1)
+    td.update({keys.BETA: torch.zeros(1, 1), keys.ACTION_RL: torch.zeros(1, 3)})
+    td = es(td)  # engages: a new engaged leaf, and the first cost flag
+    engaged, cost_ok = td[keys.ES_ENGAGED], td[ES_COST_OK]
+    assert engaged.tolist() == [[True]] and cost_ok.tolist() == [[True]]
+    td = es(td)  # nothing changed: the same leaves
+    assert td[keys.ES_ENGAGED] is engaged and td[ES_COST_OK] is cost_ok
+    step = td[keys.ES_STEP]
+    td.update({keys.BETA: torch.ones(1, 1), keys.OBJECTIVE: torch.full((1, 1), math.nan)})
+    td = es(td)  # disengaged, cost held: new leaves with the new values; the old ones untouched
+    assert td[keys.ES_ENGAGED].tolist() == [[False]] and td[ES_COST_OK].tolist() == [[False]]
+    assert engaged.tolist() == [[True]] and cost_ok.tolist() == [[True]]
+    assert td[keys.ES_STEP] is not step and td[keys.ES_STEP].item() == step.item() + 1  # the clock: always new
+
+
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 @pytest.mark.parametrize("source", ["theta", "track", "warm"])
 def test_lean_and_general_paths_refuse_the_same_nonfinite_state(bad, source):

@@ -44,6 +44,29 @@ def test_numpy_io_reuses_the_view_of_a_leaf_it_wrote_and_sees_in_place_changes()
     assert io.get(td, "x") is not written and io.get(td, "x").tolist() == [[7.0, 7.0]]
 
 
+def test_numpy_io_reuses_the_view_of_a_leaf_it_read_until_another_tensor_is_there():
+    td = TensorDict({"x": torch.zeros(1, 2)}, [1])
+    io = NumpyIO()
+    first = io.get(td, "x")
+    assert io.get(td, "x") is first  # read again, left in place: the same view
+    td.set("x", torch.ones(1, 2))
+    assert io.get(td, "x") is not first and io.get(td, "x").tolist() == [[1.0, 1.0]]
+
+
+def test_state_flag_keeps_a_leaf_that_holds_the_value_and_replaces_one_that_does_not():
+    td = TensorDict({("es", "on"): torch.ones(1, 1, dtype=torch.bool)}, [1])
+    state, io, leaf = td.get("es"), NumpyIO(), td["es", "on"]
+    io.state_flag(state, ("es", "on"), (1, 1), (0, 0), True)
+    assert td["es", "on"] is leaf
+    io.state_flag(state, ("es", "on"), (1, 1), (0, 0), False)
+    assert td["es", "on"].tolist() == [[False]] and leaf.tolist() == [[True]]  # a new leaf; the old untouched
+    state.set("on", torch.ones(1, 1))  # the right value in the wrong dtype: replaced by a bool leaf
+    io.state_flag(state, ("es", "on"), (1, 1), (0, 0), True)
+    assert td["es", "on"].dtype == torch.bool and td["es", "on"].tolist() == [[True]]
+    io.state_flag(state, ("es", "new"), (1, 1), (0, 0), True)  # missing: created
+    assert td["es", "new"].tolist() == [[True]]
+
+
 def test_all_finite_survives_an_overflowing_sum_and_catches_nan_and_inf():
     big = torch.full((4, 3), torch.finfo(torch.float32).max)
     assert not torch.isfinite(big.sum()) and TorchOps.all_finite(big)
