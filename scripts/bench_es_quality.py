@@ -388,7 +388,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--xopt-seeds", type=int, default=5, help="Xopt's ask/tell costs ~ms per step")
     parser.add_argument("--tune-seeds", type=int, default=3)
-    parser.add_argument("--variant-seeds", type=int, default=5)
+    parser.add_argument("--variant-seeds", type=int, default=5, help="seeds 0… of the problems not tuned for")
     parser.add_argument("--evals", type=int, default=800)
     parser.add_argument("--variants", action="store_true", help="also the problems not tuned for")
     parser.add_argument("--repeats", type=int, default=200, help="calls per timing round (speed)")
@@ -431,7 +431,7 @@ def main() -> None:
                     methods[PER_PARAMETER] = per_parameter(tuned["es adaptive"], problem.n)
                 # a drift speed changes the drift scenario only
                 scenarios = ("drift",) if replace(variant, drift=problem.drift) == problem else SCENARIOS
-                table = evaluate(methods, variant, seeds[: args.variant_seeds], xopt_seeds, pool, scenarios)
+                table = evaluate(methods, variant, list(range(args.variant_seeds)), xopt_seeds, pool, scenarios)
                 name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}"
                 print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
                 print_paired(table)
