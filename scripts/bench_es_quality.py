@@ -15,9 +15,10 @@ the project's BoundedES with the paper's constant-amplitude rule ("es plain") an
 ``alpha_total``), cernml-extremum-seeking's ExtremumSeeker (plain and with AdaptiveAmplitude) and Xopt's
 ExtremumSeekingGenerator driven ask/tell. Every method gets the bounds and moves parameters in units of their
 half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``, Xopt's built-in
-normalisation). "es adaptive, k fixed" is the tuned adaptive ES without its gain schedule. The problems not tuned
-for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse the tuned values; there "es adaptive,
-α each" is the adaptive ES with its tuned α_i kept per parameter.
+normalisation). "es adaptive, k fixed" is the tuned adaptive ES without its gain schedule (on every problem). The
+problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse the tuned values; there
+"es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter. ``--json`` writes every metric per
+seed as well.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
 first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), RMS distance to θ* in widths during and after the
@@ -426,7 +427,7 @@ def main() -> None:
         if args.variants:
             for variant in (replace(problem, n=10), replace(problem, n=40), replace(problem, noise=0.03),
                             replace(problem, drift=0.5), replace(problem, drift=2.0)):
-                methods = {m: p for m, p in tuned.items() if m != "xopt"}  # Xopt: ~ms per ask/tell
+                methods = {**{m: p for m, p in tuned.items() if m != "xopt"}, **ablation}  # Xopt: ~ms per ask/tell
                 if variant.n != problem.n:
                     methods[PER_PARAMETER] = per_parameter(tuned["es adaptive"], problem.n)
                 # a drift speed changes the drift scenario only
