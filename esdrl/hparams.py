@@ -51,7 +51,9 @@ class ESConfig:
             (amp_max·amp_decay^n, floored at amp_min): a factor on the dither, always in [amp_min, amp_max].
         amp_gain: exponent p ∈ {0, ½, 1} of a gain schedule that follows the amplitude factor — the phase gain
             becomes k·A(t)^p (0: k constant, the default): with p > 0 the gain falls with the dither near the
-            target and the noise-driven wander about the optimum falls with it (its variance grows with k).
+            target and the noise-driven wander about the optimum falls with it (its variance grows with k). Where
+            A(t)^p > 1 (far from the target, amp_max > 1) the gain is above k: on a noisier plant than the one k was
+            tuned on this can lose the optimum, and ``amp_gain: 0`` is the safer choice there.
     """
 
     n_params: int = MISSING
