@@ -35,6 +35,7 @@ import argparse
 import itertools
 import json
 import math
+import statistics
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -281,18 +282,19 @@ def tune(method: str, grid: list[dict], problem: Problem, seeds: list[int], pool
 
 # --- speed ----------------------------------------------------------------------------------------------------
 
-def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, float]]:
-    """µs per call at batch 1, µs per env-step at batch 1024 (libraries: one instance per env)."""
+def speed_calls(tuned: dict[str, dict], n: int) -> dict[str, tuple]:
+    """Per method: one call at batch 1 and, for the project's ES, one at batch 1024 (``None`` for the libraries,
+    which step one instance per env)."""
     import cernml.extremum_seeking as ces
     import pandas as pd
     from xopt.generators.sequential.extremumseeking import ExtremumSeekingGenerator
     from xopt.vocs import VOCS
 
-    out = {}
+    calls = {}
     for method in ("es plain", "es adaptive"):
         cfg = ESConfig(n_params=n, form="parameter", dt=1.0, normalize=True, low=-1.0, high=1.0, **tuned[method])
         es = BoundedES(cfg)
-        row = {}
+        tds = []
         for batch in (1, 1024):
             td = TensorDict({keys.OBJECTIVE: torch.rand(batch, 1), keys.ES_THETA: torch.zeros(batch, n),
                              keys.ES_STEP: torch.zeros(batch, 1, dtype=torch.int64),
@@ -300,10 +302,8 @@ def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, f
             for key, spec in es.primer_specs().items():
                 if key not in td.keys(True):
                     td.set(key, spec.zero((batch,)))
-            seconds = best_of(lambda: es(td), repeats if batch == 1 else max(3, repeats // 100))
-            row[f"us_per_call_b{batch}"] = seconds * 1e6
-            row[f"us_per_env_step_b{batch}"] = seconds * 1e6 / batch
-        out[method] = row
+            tds.append(td)
+        calls[method] = (lambda es=es, td=tds[0]: es(td)), (lambda es=es, td=tds[1]: es(td))
     for method in ("cernml plain", "cernml adaptive"):
         p = dict(tuned[method])
         adaptive = p.pop("adaptive", None)
@@ -311,8 +311,7 @@ def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, f
                                     adaptive_amplitude=None if adaptive is None else
                                     ces.AdaptiveAmplitude(cost_target=1.0, **adaptive))
         step = ces.Step(np.zeros(n), bounds=(-np.ones(n), np.ones(n)))
-        seconds = best_of(lambda: seeker.calc_next_step(step, cost=0.5), repeats)
-        out[method] = {"us_per_call_b1": seconds * 1e6, "us_per_env_step_b1024": seconds * 1e6}
+        calls[method] = (lambda seeker=seeker, step=step: seeker.calc_next_step(step, cost=0.5)), None
     names = [f"x{i}" for i in range(n)]
     vocs = VOCS(variables={k: [-1.0, 1.0] for k in names}, objectives={"f": "MAXIMIZE"})
     gen = ExtremumSeekingGenerator(vocs=vocs, k=tuned["xopt"]["k"], oscillation_size=tuned["xopt"]["osc"])
@@ -322,9 +321,27 @@ def speed(tuned: dict[str, dict], n: int, repeats: int) -> dict[str, dict[str, f
         candidate = gen.generate(1)[0]
         gen.add_data(pd.DataFrame([{**candidate, "f": 0.5}]))
 
-    seconds = best_of(ask_tell, max(3, repeats // 100), rounds=10)
-    out["xopt"] = {"us_per_call_b1": seconds * 1e6, "us_per_env_step_b1024": seconds * 1e6}
-    return out
+    calls["xopt"] = ask_tell, None
+    return calls
+
+
+def speed(tuned: dict[str, dict], n: int, repeats: int, outer: int = 5) -> dict[str, dict[str, float]]:
+    """Medians over ``outer`` repeats of µs per call at batch 1, µs per env-step at batch 1024 (the libraries:
+    their batch-1 call, one instance per env) and the batch-1 ratio to cernml plain's call timed in the same
+    repeat; each figure is the best of several short rounds (:func:`bench_es.best_of`)."""
+    calls = speed_calls(tuned, n)
+    samples = {method: [] for method in calls}
+    for _ in range(outer):
+        base = best_of(calls["cernml plain"][0], repeats, rounds=8)
+        for method, (one, many) in calls.items():
+            slow = method == "xopt"  # ~ms per ask/tell
+            b1 = base if method == "cernml plain" else best_of(one, max(3, repeats // 100) if slow else repeats,
+                                                               rounds=3 if slow else 8)
+            b1024 = b1 if many is None else best_of(many, max(3, repeats // 100), rounds=8) / 1024
+            samples[method].append((b1 * 1e6, b1024 * 1e6, b1 / base))
+    names = ("us_per_call_b1", "us_per_env_step_b1024", "b1_ratio_to_cernml_plain")
+    return {method: {name: statistics.median(column) for name, column in zip(names, zip(*rows))}
+            for method, rows in samples.items()}
 
 
 # --- report ---------------------------------------------------------------------------------------------------
@@ -379,7 +396,7 @@ def print_table(title: str, table: dict) -> None:
 
 
 def print_speed(speeds: dict) -> None:
-    print("\n## speed (same run; libraries: one instance per env; best of 40 short rounds)")
+    print("\n## speed (same run; libraries: one instance per env; medians of 5 repeats, each the best of short rounds)")
     for method, row in speeds.items():
         print(f"{method:>16}: " + ", ".join(f"{k} {v:.2f}" for k, v in row.items()))
 
