@@ -3,8 +3,8 @@
 # A(t) in [amp_min, amp_max], large while the reward is far below its best and small near it. Every step stays
 # bounded: |theta_i(t+1) - theta_i(t)| <= dt * amp_max * sqrt(alpha * omega_i) = 0.084 (amp_max 2, omega_i <= 1.75).
 #   esdrl experiment=lebt_robustness controller=lebt_adaptive
-# controller.es.amp_gain=0.5 adds the gain schedule k*sqrt(A) (README, ES options: on this study it helps ES-DRL,
-# not ES alone, because the reward never nears the target and A stays large).
+# controller.es.amp_gain=0.5 adds the gain schedule k*sqrt(A) (README, ES options). On this study the reward never
+# nears the target, A stays large and k*sqrt(A) stays above k: it helps ES-DRL as much as a constant k = 21 does.
 defaults:
   - lebt
   - _self_
