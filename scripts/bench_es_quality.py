@@ -21,8 +21,9 @@ problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ a
 seed as well.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
-first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), RMS distance to θ* in widths during and after the
-drift, evaluations to recover J ≥ 0.9 after the jump; and µs per call at batch 1 and per env-step at batch 1024.
+first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), the share of seeds that lost the optimum (final J
+< 0.5), RMS distance to θ* in widths during and after the drift, evaluations to recover J ≥ 0.9 after the jump;
+and µs per call at batch 1 and per env-step at batch 1024.
 
 Needs the ``bench`` extra (``pip install -e '.[bench]'``):
 
@@ -53,6 +54,7 @@ from bench_es import best_of  # scripts/ is on sys.path when a script runs
 SCENARIOS = ("static", "drift", "jump")
 WIDTH = 0.3  # optimum width, in half-ranges
 REACH = 0.9
+LOST = 0.5  # a final J below this: the method lost the optimum (a mean over seeds hides such bimodal outcomes)
 
 
 @dataclass(frozen=True)
@@ -203,7 +205,9 @@ def first_reach(value: np.ndarray, start: int = 0) -> np.ndarray:
 
 def metrics(inst: Instance, value: np.ndarray, dist: np.ndarray) -> dict[str, np.ndarray]:
     t = value.shape[1]
-    out = {"evals_to_0.9": first_reach(value), "mean_J": value.mean(1), "final_J": value[:, -t // 10:].mean(1)}
+    final = value[:, -t // 10:].mean(1)
+    out = {"evals_to_0.9": first_reach(value), "mean_J": value.mean(1), "final_J": final,
+           "lost": (final < LOST).astype(float)}
     if inst.scenario == "drift":
         lo, hi = inst.drift_window
         out["rms_dist_drift"] = np.sqrt((dist[:, lo:hi] ** 2).mean(1))
