@@ -49,7 +49,7 @@ from esdrl.control.es import BoundedES, ESConfig
 from esdrl.provenance import cpu_model
 from esdrl.stats import mean_ci
 
-from bench_es import best_of  # scripts/ is on sys.path when a script runs
+from bench_es import best_of, state as es_state  # scripts/ is on sys.path when a script runs
 
 SCENARIOS = ("static", "drift", "jump")
 WIDTH = 0.3  # optimum width, in half-ranges
@@ -298,15 +298,8 @@ def speed_calls(tuned: dict[str, dict], n: int) -> dict[str, tuple]:
     for method in ("es plain", "es adaptive"):
         cfg = ESConfig(n_params=n, form="parameter", dt=1.0, normalize=True, low=-1.0, high=1.0, **tuned[method])
         es = BoundedES(cfg)
-        tds = []
-        for batch in (1, 1024):
-            td = TensorDict({keys.OBJECTIVE: torch.rand(batch, 1), keys.ES_THETA: torch.zeros(batch, n),
-                             keys.ES_STEP: torch.zeros(batch, 1, dtype=torch.int64),
-                             keys.ES_ENGAGED: torch.ones(batch, 1, dtype=torch.bool)}, [batch])
-            for key, spec in es.primer_specs().items():
-                if key not in td.keys(True):
-                    td.set(key, spec.zero((batch,)))
-            tds.append(td)
+        # bench_es's primed state without its supervisor and warm start: this benchmark's ES runs without them
+        tds = [es_state(batch, n, es).exclude(keys.BETA, keys.ACTION_RL) for batch in (1, 1024)]
         calls[method] = (lambda es=es, td=tds[0]: es(td)), (lambda es=es, td=tds[1]: es(td))
     for method in ("cernml plain", "cernml adaptive"):
         p = dict(tuned[method])
