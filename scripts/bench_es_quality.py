@@ -13,12 +13,12 @@ Xopt, at ~ms per ask/tell, gets cernml's tuned gain and size — its update is t
 the project's BoundedES with the paper's constant-amplitude rule ("es plain") and with the adaptive options
 ("es adaptive": adaptive amplitude, its gain schedule ``amp_gain``, α as the power of all parameters
 ``alpha_total``), cernml-extremum-seeking's ExtremumSeeker (plain and with AdaptiveAmplitude) and Xopt's
-ExtremumSeekingGenerator driven ask/tell. Every method gets the bounds and moves parameters in units of their
-half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``, Xopt's built-in
-normalisation). "es adaptive, k fixed" is the tuned adaptive ES without its gain schedule (on every problem). The
-problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse the tuned values; there
-"es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter. ``--json`` writes every metric per
-seed as well.
+ExtremumSeekingGenerator driven ask/tell, beside "hold", the do-nothing baseline (θ kept at the start). Every
+method gets the bounds and moves parameters in units of their half-range (BoundedES ``normalize``, cernml's
+per-parameter ``oscillation_size``, Xopt's built-in normalisation). "es adaptive, k fixed" is the tuned adaptive
+ES without its gain schedule (on every problem). The problems not tuned for (``--variants``: n = 10 and 40,
+noise 0.03, drift × ½ and × 2) reuse the tuned values; there "es adaptive, α each" is the adaptive ES with its
+tuned α_i kept per parameter. ``--json`` writes every metric per seed as well.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
 first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), the share of seeds that lost the optimum (final J
@@ -189,6 +189,8 @@ def trajectories(method: str, params: dict, problem: Problem, scenario: str, see
         points = run_bounded_es(instances, params).transpose(1, 0, 2)
     elif method.startswith("cernml"):
         points = [run_cernml(i, params) for i in instances]
+    elif method == HOLD:
+        points = [np.broadcast_to(i.x0, (problem.evals, problem.n)) for i in instances]
     else:
         points = [run_xopt(i, params) for i in instances]
     ts = np.arange(problem.evals)
@@ -263,6 +265,7 @@ OWN_KNOBS = {  # the two extra knobs of each adaptive method's grid, (first, sec
 
 
 PER_PARAMETER = "es adaptive, α each"
+HOLD = "hold"  # the do-nothing baseline: θ stays at the start point
 FIXED_GAIN = "es adaptive, k fixed"  # the tuned adaptive ES without its gain schedule (amp_gain 0)
 
 
@@ -428,6 +431,7 @@ def main() -> None:
             grid = adaptive_grid(method, tuned[plain], problem.n)
             tuned[method], scores[method] = tune(method, grid, problem, tune_seeds, pool)
         tuned["xopt"], scores["xopt"] = xopt_params(tuned["cernml plain"]), math.nan
+        tuned[HOLD], scores[HOLD] = {}, math.nan
         for method in tuned:
             print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
         seeds, xopt_seeds = list(range(args.seeds)), list(range(args.xopt_seeds))
