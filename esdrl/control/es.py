@@ -33,7 +33,7 @@ from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
 from esdrl.control.es_adaptive import adaptive_one, amplitude, f32_bounds, gain_factor, running_cost, running_step_one
-from esdrl.control.es_backend import NumpyIO, NumpyOps, ScalarOps, TorchIO
+from esdrl.control.es_backend import NumpyIO, ScalarOps, TorchIO
 from esdrl.hparams import ESConfig
 
 ES_STATE = keys.ES_THETA[:-1]  # the sub-tensordict that holds the ES state (every ES_* key)
@@ -41,6 +41,7 @@ ES_AMPLITUDE = ("es", "amplitude")  # the dither factor A(t) of the last step (a
 ES_COST_AVG = ("es", "cost_avg")  # the averaged cost c̄ that drives the adaptive amplitude
 ES_COST_STATS = ("es", "cost_stats")  # [count, mean, mean |c − mean|] of the running cost normalisation
 ES_COST_OK = ("es", "cost_ok")
+_ONE32, _ZERO32 = np.float32(1.0), np.float32(0.0)  # A(t) of the paper's rule; of a step whose cost is not finite
 
 
 class NonFiniteCostError(ValueError):
@@ -160,18 +161,16 @@ class BoundedES(TensorDictModuleBase):
         return amplitudes.float()
 
     def _numpy_constants(self) -> None:
-        """The lean path's constants (the buffers depend on the config only): numpy copies shaped (n,) and, for
-        the usual θ of shape (1, n), shaped (1, n) — numpy broadcasts (1, n) against (n,) at twice the cost of
-        equal shapes."""
-        flat = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
-        self._np = {1: flat, 2: {name: value.reshape(1, -1) for name, value in flat.items()}}
-        self._np_zeros = np.zeros(len(flat["low"]), np.float32)
-        self._phase_table = (0, np.empty((0, len(flat["low"]))))  # (first clock, rows): see _clock_phases
+        """The lean path's constants (the buffers depend on the config only), as numpy arrays of shape (n,)."""
+        self._np = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
+        self._phase_table = (0, np.empty((0, len(self._np["low"]))))  # (first clock, rows): see _clock_phases
         self._np_ok = self.omega_dt.device.type == "cpu" and self.omega_dt.dtype == torch.float64 and all(
             getattr(self, name).dtype == torch.float32 for name in ("amplitudes", "low", "high")
         )
         self._io = NumpyIO()
         self._amp_bounds = f32_bounds(self.config)
+        self._dt32 = float(np.float32(self.config.dt))  # Δt as torch's float32 add(alpha=Δt) rounds it
+        self._kernel = None  # es_kernel.es_step, imported at the first lean step (numba loads where used)
 
     def _apply(self, fn, *args, **kwargs):
         out = super()._apply(fn, *args, **kwargs)
@@ -222,15 +221,20 @@ class BoundedES(TensorDictModuleBase):
     def _update_one(self, td: TensorDict) -> TensorDict:
         """:meth:`_update` for a single CPU env, with the same float bits (tested): the per-env values (cost,
         clock, engagement, amplitude, cost statistics) as numbers (:class:`ScalarOps`, and the Python-float forms
-        ``running_step_one``/``adaptive_one`` of the option formulas), the n parameters as
-        numpy vectors updated in place where they are this call's own intermediates, tensordict leaves through
-        :class:`NumpyIO` — a few µs of dispatch per torch operation and per validated get/set are what a batch of
-        one pays otherwise, and ~1 µs per tensor created, so each output is one tensor (out and θ share theirs,
-        as in :meth:`_update`), and a flag leaf that keeps its value (engaged, cost_ok) is left as it is."""
+        ``running_step_one``/``adaptive_one`` of the option formulas), the n parameters in one call of a compiled
+        kernel (:func:`esdrl.control.es_kernel.es_step`: the clip of a warm start, the finiteness check, the dither
+        and the step), tensordict leaves through :class:`NumpyIO` — a few µs of dispatch per torch operation and
+        per validated get/set are what a batch of one pays otherwise, ~0.5 µs per numpy operation, and ~1 µs per
+        tensor created, so each output is one tensor (out and θ share theirs, as in :meth:`_update`), and a flag
+        leaf that keeps its value (engaged, cost_ok) is left as it is. A θ of another dtype than the primer's
+        float32 takes :meth:`_update`."""
         cfg, io = self.config, self._io
         state = io.leaf(td, ES_STATE)  # the sub-tensordict of every ES_* key
         if state is None:
             td.get(keys.ES_STEP)  # the public get raises its KeyError
+        theta = theta_in = io.state_get(td, state, keys.ES_THETA)
+        if theta.dtype != np.float32:  # not the primer's θ: torch's float64 add(alpha=Δt) rounds its own way
+            return self._update(td, TorchIO, self._buffers)
         step_view = io.state_get(td, state, keys.ES_STEP)
         shape = step_view.shape
         cell = (0,) * len(shape)
@@ -272,34 +276,24 @@ class BoundedES(TensorDictModuleBase):
             if cfg.amp_gain:  # the gain schedule: k·A^p
                 y = y * gain_factor(float(amp), cfg)
 
-        theta = theta_in = io.state_get(td, state, keys.ES_THETA)
-        const = self._np[2 if theta.ndim == 2 else 1]
-        # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
-        phase = self._clock_phases(step, theta.ndim == 2) + self.sign * cfg.k * y
-        if ok:
-            dither = np.cos(phase, out=phase).astype(np.float32)
-            dither *= const["amplitudes"]
-        else:
-            dither = np.zeros(phase.shape, np.float32)
-        if cfg.amplitude != "constant":
-            dither *= amp
-
         if self.track_key is not None:
-            theta = io.get(td, self.track_key).astype(theta.dtype, copy=False)
-        if self.init_key is not None:
-            if just:
-                theta = io.get(td, self.init_key).astype(theta.dtype)
-            theta = self._clip_new(const, theta)
-        # θ·0 is NaN exactly where some θ_i is NaN or infinite (0·∞ = NaN), and never overflows
-        if not math.isfinite(theta.dot(self._np_zeros).item()):
+            theta = io.get(td, self.track_key).astype(np.float32, copy=False)
+        if self.init_key is not None and just:
+            theta = io.get(td, self.init_key).astype(np.float32)
+        # eq. ES / uESopt: √(α ω_i) cos(ω_i t Δt ± k y), the phase reduced mod 2π in float64
+        phases, row = self._clock_phases(step)
+        scale = (amp if cfg.amplitude != "constant" else _ONE32) if ok else _ZERO32
+        feedback, clip_theta = cfg.form == "feedback", self.init_key is not None
+        out = np.empty(theta.shape, np.float32)
+        kept = np.empty(theta.shape, np.float32) if feedback and clip_theta else out  # θ(t+1) (feedback: θ(t))
+        kernel, flat = self._kernel or self._import_kernel(), self._np
+        if not kernel(theta if theta.ndim == 2 else theta.reshape(1, -1), phases, row, self.sign * cfg.k * y,
+                      flat["amplitudes"], scale, self._dt32, flat["low"], flat["high"], clip_theta, feedback,
+                      engaged is not False, kept if kept.ndim == 2 else kept.reshape(1, -1),
+                      out if out.ndim == 2 else out.reshape(1, -1)):
             self._raise_nonfinite_theta(io, td, None if just is None else np.full(shape, just))
-
-        if cfg.form == "feedback":
-            out = self._clip_in_place(const, dither).reshape(theta.shape)
-        elif engaged is False:
-            out = theta = theta.copy()
-        else:
-            out = theta = self._clip_in_place(const, NumpyOps.axpy(theta, dither, cfg.dt))
+        if not feedback or clip_theta:
+            theta = kept
         out_tensor = io.set(td, self.out_key, out)
         if theta is out:
             io.state_set(state, keys.ES_THETA, theta, out_tensor)
@@ -317,31 +311,23 @@ class BoundedES(TensorDictModuleBase):
             io.state_set(state, ES_COST_STATS, stats)
         return td
 
-    def _clock_phases(self, step: int, row: bool) -> np.ndarray:
-        """ω_i·n·Δt mod 2π in float64 for the clock n = ``step`` (shape (1, n) if ``row``, else (n,)), read from
-        a table of the 64 clocks from the first one asked for: the same float64 operations per element, and one
-        call's numpy dispatch for 64 calls."""
+    def _import_kernel(self):
+        from esdrl.control.es_kernel import es_step
+
+        self._kernel = es_step
+        return es_step
+
+    def _clock_phases(self, step: int) -> tuple[np.ndarray, int]:
+        """A table of ω_i·n·Δt mod 2π in float64 and the row of the clock n = ``step`` in it: the table holds the
+        64 clocks from the first one asked for — the same float64 operations per element, and one call's numpy
+        dispatch for 64 calls."""
         start, table = self._phase_table
         index = step - start
         if not 0 <= index < len(table):
             clocks = np.arange(step, step + 64, dtype=np.int64)[:, None]
-            start, table, index = step, np.remainder(clocks * self._np[1]["omega_dt"], 2 * math.pi), 0
+            start, table, index = step, np.remainder(clocks * self._np["omega_dt"], 2 * math.pi), 0
             self._phase_table = (start, table)
-        return table[index:index + 1] if row else table[index]
-
-    def _clip_new(self, const: dict, value: np.ndarray) -> np.ndarray:
-        """``value`` clipped to the bounds, as a new array (``value`` itself if unbounded)."""
-        if not self.bounded:
-            return value
-        clipped = np.maximum(value, const["low"])
-        return np.minimum(clipped, const["high"], out=clipped)
-
-    def _clip_in_place(self, const: dict, value: np.ndarray) -> np.ndarray:
-        """``value`` (an intermediate of this call) clipped to the bounds in place."""
-        if self.bounded:
-            np.maximum(value, const["low"], out=value)
-            np.minimum(value, const["high"], out=value)
-        return value
+        return table, index
 
     def _update(self, td: TensorDictBase, io, const: dict) -> TensorDictBase:
         cfg, ops = self.config, io.ops

@@ -1,16 +1,15 @@
 """The array backends that the bounded-ES update is written against: torch (any batch, any device), and for the
-lean single-env path on the CPU (``BoundedES._update_one``) numpy vectors for the parameters and plain numbers
-for the per-env values (:class:`ScalarOps`, with which the option formulas of ``esdrl.control.es_adaptive`` run
-unchanged).
+lean single-env path on the CPU (``BoundedES._update_one``) numpy views of the tensordict's leaves and plain
+numbers for the per-env values (:class:`ScalarOps`, with which the option formulas of ``esdrl.control.es_adaptive``
+run unchanged); the lean path's n parameters go through the compiled kernel of :mod:`esdrl.control.es_kernel`.
 
 At batch 1 a torch operation costs a few µs of dispatch whatever its size, and a ``TensorDict`` get or set
 with validation a few more; one ES update needs ~20 of them. :class:`NumpyIO` reaches the tensordict's leaves
 without re-validating what is already valid.
-Only the small set of operations below is used. The basic arithmetic is IEEE-exact on both; numpy's float64
-``cos`` (and torch's fused ``add(alpha=)`` when k·y is not exact in float64) can differ from torch's by one ulp
-(measured: ~0.2 % of cos values), which the float32 rounding of the dither hides except with probability
-~2⁻²⁹ per value; the tests compare the two paths bit for bit over 200 steps of 22 parameters.
-"""
+Only the small set of operations below is used. The basic arithmetic is IEEE-exact on every backend; float64
+``cos`` (numpy's, the C library's) and torch's fused ``add(alpha=)`` when k·y is not exact in float64 can differ
+from torch's by one ulp (measured: ~0.2 % of cos values), which the float32 rounding of the dither hides except
+with probability ~2⁻²⁹ per value; the tests compare the two paths bit for bit over 200 steps of 22 parameters."""
 
 from __future__ import annotations
 
@@ -79,19 +78,6 @@ class NumpyOps:
     clamp_min = staticmethod(np.maximum)
     clamp_max = staticmethod(np.minimum)
 
-    @staticmethod
-    def axpy(a, b, alpha):
-        """a + alpha·b rounded once, as torch's fused ``add(alpha=)``: float32 via an exact float64 product (for
-        alpha = 1 the plain sum is that already)."""
-        if alpha == 1.0:
-            return a + b
-        if a.dtype == np.float32:
-            product = b.astype(np.float64)
-            product *= np.float64(np.float32(alpha))  # exact: float32 × float32 fits a float64
-            total = a.astype(np.float64)  # cast here: a ufunc casting its input on the fly costs µs at this size
-            total += product
-            return total.astype(np.float32)
-        return a + alpha * b
     cat = staticmethod(lambda xs: np.concatenate(xs, axis=-1))
     row_all = staticmethod(lambda x: x.all(-1, keepdims=True))
     true_like = staticmethod(lambda x: np.ones(x.shape, dtype=bool))

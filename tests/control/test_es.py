@@ -501,11 +501,37 @@ def test_batched_path_with_equal_or_different_clocks_equals_each_env_alone(steps
             assert torch.equal(single[key][0], batched[key][i]), (i, key)
 
 
-def test_lean_path_phases_for_clocks_out_of_order_equal_the_general_path():
+@pytest.mark.parametrize("form", ["feedback", "parameter"])
+def test_lean_path_phases_for_clocks_out_of_order_equal_the_general_path(form):
     # the lean path reads ω_i·n·Δt mod 2π from a table of 64 clocks: clocks before, inside, at its end and far
     # beyond it (a resumed run, another env driven by the same module) give what the general path computes
-    es = BoundedES(ESConfig(n_params=22, form="feedback", omega=3.0, k=15.0, dt=0.1))
+    es = BoundedES(ESConfig(n_params=22, form=form, omega=3.0, k=15.0, dt=0.1))
     for step in (0, 1000, 1063, 1064, 999, 5, 2**40, 63):
         lean = es(primed(es, 1, cost=0.3, step=step, engaged=True))
         general = general_path(es, primed(es, 1, cost=0.3, step=step, engaged=True))
         assert torch.equal(lean[keys.ACTION_ES], general[keys.ACTION_ES]), step
+
+
+@pytest.mark.parametrize("form", ["feedback", "parameter"])
+@pytest.mark.parametrize("layout", ["unbatched", "float64 theta"])
+def test_lean_path_equals_the_general_path_for_an_unbatched_env_and_a_float64_theta(form, layout):
+    # an env without a batch dimension (θ of shape (n,)) takes the lean path; a θ that is not the primer's float32
+    # is handed to the general path, whose float64 add rounds its own way
+    es = BoundedES(ESConfig(n_params=6, form=form, omega=3.0, k=15.0, dt=0.1, low=-0.3, high=0.3,
+                            amplitude="adaptive", amp_target=1.0), init_key=keys.ACTION_RL)
+    gen = torch.Generator().manual_seed(6)
+    tds = [primed(es, 1), primed(es, 1)]
+    if layout == "unbatched":
+        tds = [td[0] for td in tds]
+    else:
+        for td in tds:
+            td.set(keys.ES_THETA, td[keys.ES_THETA].double())
+    lean, general = tds
+    for t in range(50):
+        values = {keys.OBJECTIVE: torch.rand(1, generator=gen), keys.BETA: (torch.rand(1, generator=gen) < 0.2).float(),
+                  keys.ACTION_RL: torch.randn(6, generator=gen)}
+        for td in (lean, general):
+            td.update({k: v.reshape(td.batch_size + v.shape) for k, v in values.items()})
+        lean, general = es(lean), general_path(es, general)
+        for key in es.out_keys:
+            assert torch.equal(lean[key], general[key]) and lean[key].dtype == general[key].dtype, (t, key)

@@ -4,14 +4,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from esdrl.control.es_backend import NumpyIO, NumpyOps, TorchIO, TorchOps
-
-
-def test_numpy_axpy_rounds_once_like_torchs_fused_add():
-    gen = torch.Generator().manual_seed(0)
-    a, b = torch.randn(10_000, generator=gen) * 30, torch.randn(10_000, generator=gen) * 1e-3
-    for alpha in (1.0, 0.1, 3e-4):
-        assert np.array_equal(NumpyOps.axpy(a.numpy(), b.numpy(), alpha), TorchOps.axpy(a, b, alpha).numpy())
+from esdrl.control.es_backend import NumpyIO, TorchIO, TorchOps
 
 
 def test_numpy_io_reads_views_and_writes_new_leaves():
