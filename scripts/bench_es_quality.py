@@ -16,7 +16,8 @@ the project's BoundedES with the paper's constant-amplitude rule ("es plain") an
 ExtremumSeekingGenerator driven ask/tell, beside "hold", the do-nothing baseline (θ kept at the start). Every
 method gets the bounds and moves parameters in units of their half-range (BoundedES ``normalize``, cernml's
 per-parameter ``oscillation_size``, Xopt's built-in normalisation). "es adaptive, k fixed" is the tuned adaptive
-ES without its gain schedule (on every problem). The problems not tuned for (``--variants``: n = 10 and 40,
+ES without its gain schedule, and "es cernml's values" the project's adaptive ES given cernml adaptive's tuned
+values, translated and not tuned further (``from_cernml``; both on every problem). The problems not tuned for (``--variants``: n = 10 and 40,
 noise 0.03, drift × ½ and × 2) reuse the tuned values; there "es adaptive, α each" is the adaptive ES with its
 tuned α_i kept per parameter. ``--json`` writes every metric per seed as well.
 
@@ -267,6 +268,24 @@ OWN_KNOBS = {  # the two extra knobs of each adaptive method's grid, (first, sec
 PER_PARAMETER = "es adaptive, α each"
 HOLD = "hold"  # the do-nothing baseline: θ stays at the start point
 FIXED_GAIN = "es adaptive, k fixed"  # the tuned adaptive ES without its gain schedule (amp_gain 0)
+FROM_CERNML = "es cernml's values"  # the project's ES given cernml adaptive's tuned values, not its own
+
+
+def from_cernml(cernml_adaptive: dict, n_params: int) -> dict:
+    """The project's adaptive ES with cernml adaptive's tuned values translated, none tuned for it: cernml's gain
+    as k; its amplitude schedule (range, midpoint, sensitivity), driven by the measured cost as cernml's is
+    (``amp_rate`` 1) and without a gain schedule (``amp_gain`` 0); its dither frequencies, ω_i Δt = r_i·2π /
+    (sampling·1.75) with r_i spread linearly over [1, 1.75] as cernml's; and the paper's step √(α ω_i), whose
+    mean over the ``n_params`` parameters is cernml's mean step ω_i Δt·oscillation_size (cernml's step grows
+    with ω_i, the paper's with √ω_i), the same α for each parameter as cernml's size is (no ``alpha_total``)."""
+    adaptive = cernml_adaptive["adaptive"]
+    omega = 2 * math.pi / (cernml_adaptive["sampling"] * 1.75)  # ω_max Δt = 2π / sampling, at Δt = 1
+    ratios = np.linspace(1.0, 1.75, n_params)
+    alpha = cernml_adaptive["osc"] ** 2 * omega * (ratios.mean() / np.sqrt(ratios).mean()) ** 2
+    return dict(alpha=float(alpha), k=cernml_adaptive["gain"], omega=omega, amplitude="adaptive", amp_target=1.0,
+                amp_min=adaptive["amplitude_min"], amp_max=adaptive["amplitude_max"],
+                amp_midpoint=adaptive["midpoint"], amp_sensitivity=adaptive["sensitivity"], amp_rate=1.0,
+                amp_gain=0.0)
 
 
 def per_parameter(adaptive: dict, n_params: int) -> dict:
@@ -436,11 +455,13 @@ def main() -> None:
             print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
         seeds, xopt_seeds = list(range(args.seeds)), list(range(args.xopt_seeds))
         report = {"problem": problem.__dict__, "tuned": tuned, "tables": {}}
-        ablation = {FIXED_GAIN: {**tuned["es adaptive"], "amp_gain": 0.0}}
+        ablation = {FIXED_GAIN: {**tuned["es adaptive"], "amp_gain": 0.0},
+                    FROM_CERNML: from_cernml(tuned["cernml adaptive"], problem.n)}
         table = evaluate({**tuned, **ablation}, problem, seeds, xopt_seeds, pool)
         print_table(f"tuned problem: n={problem.n}, noise={problem.noise}, drift={problem.drift} "
                     f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)", table)
         print_paired(table)
+        print_paired(table, FROM_CERNML)
         report["tables"]["tuned"] = {f"{s}/{m}": r for (s, m), r in table.items()}
         if args.variants:
             for variant in (replace(problem, n=10), replace(problem, n=40), replace(problem, noise=0.03),
@@ -454,6 +475,7 @@ def main() -> None:
                 name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}"
                 print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
                 print_paired(table)
+                print_paired(table, FROM_CERNML)
                 report["tables"][name] = {f"{s}/{m}": r for (s, m), r in table.items()}
     report["speed"] = speeds = speed(tuned, problem.n, args.repeats)
     print_speed(speeds)
