@@ -17,9 +17,9 @@ ExtremumSeekingGenerator driven ask/tell, beside "hold", the do-nothing baseline
 method gets the bounds and moves parameters in units of their half-range (BoundedES ``normalize``, cernml's
 per-parameter ``oscillation_size``, Xopt's built-in normalisation). "es adaptive, k fixed" is the tuned adaptive
 ES without its gain schedule, and "es cernml's values" the project's adaptive ES given cernml adaptive's tuned
-values, translated and not tuned further (``from_cernml``; both on every problem). The problems not tuned for (``--variants``: n = 10 and 40,
-noise 0.03, drift × ½ and × 2) reuse the tuned values; there "es adaptive, α each" is the adaptive ES with its
-tuned α_i kept per parameter. ``--json`` writes every metric per seed as well.
+values, translated and not tuned further (``from_cernml``; both on every problem). The problems not tuned for
+(``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse the tuned values; there "es adaptive, α each"
+is the adaptive ES with its tuned α_i kept per parameter. ``--json`` writes every metric per seed as well.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
 first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), the share of seeds that lost the optimum (final J
@@ -46,7 +46,7 @@ import torch
 from tensordict import TensorDict
 
 from esdrl import keys
-from esdrl.control.es import BoundedES, ESConfig
+from esdrl.control.es import BoundedES, ESConfig, dither_ratios
 from esdrl.provenance import cpu_model
 from esdrl.stats import mean_ci
 
@@ -280,7 +280,7 @@ def from_cernml(cernml_adaptive: dict, n_params: int) -> dict:
     with ω_i, the paper's with √ω_i), the same α for each parameter as cernml's size is (no ``alpha_total``)."""
     adaptive = cernml_adaptive["adaptive"]
     omega = 2 * math.pi / (cernml_adaptive["sampling"] * 1.75)  # ω_max Δt = 2π / sampling, at Δt = 1
-    ratios = np.linspace(1.0, 1.75, n_params)
+    ratios = dither_ratios(n_params).numpy()  # cernml's linspace(1, 1.75, n), the project's default spread
     alpha = cernml_adaptive["osc"] ** 2 * omega * (ratios.mean() / np.sqrt(ratios).mean()) ** 2
     return dict(alpha=float(alpha), k=cernml_adaptive["gain"], omega=omega, amplitude="adaptive", amp_target=1.0,
                 amp_min=adaptive["amplitude_min"], amp_max=adaptive["amplitude_max"],

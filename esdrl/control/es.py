@@ -286,11 +286,10 @@ class BoundedES(TensorDictModuleBase):
         feedback, clip_theta = cfg.form == "feedback", self.init_key is not None
         out = np.empty(theta.shape, np.float32)
         kept = np.empty(theta.shape, np.float32) if feedback and clip_theta else out  # θ(t+1) (feedback: θ(t))
+        rows = (theta, kept, out) if theta.ndim == 2 else [a.reshape(1, -1) for a in (theta, kept, out)]  # (1, n)
         kernel, flat = self._kernel or self._import_kernel(), self._np
-        if not kernel(theta if theta.ndim == 2 else theta.reshape(1, -1), phases, row, self.sign * cfg.k * y,
-                      flat["amplitudes"], scale, self._dt32, flat["low"], flat["high"], clip_theta, feedback,
-                      engaged is not False, kept if kept.ndim == 2 else kept.reshape(1, -1),
-                      out if out.ndim == 2 else out.reshape(1, -1)):
+        if not kernel(rows[0], phases, row, self.sign * cfg.k * y, flat["amplitudes"], scale, self._dt32,
+                      flat["low"], flat["high"], clip_theta, feedback, engaged is not False, rows[1], rows[2]):
             self._raise_nonfinite_theta(io, td, None if just is None else np.full(shape, just))
         if not feedback or clip_theta:
             theta = kept

@@ -1,4 +1,4 @@
-"""The compiled parameter-form step agrees with the batched torch update bit for bit."""
+"""The compiled single-env step (both forms) agrees with the batched torch update bit for bit."""
 
 import math
 
