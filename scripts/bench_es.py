@@ -24,11 +24,13 @@ from tensordict import TensorDict
 from esdrl import keys
 from esdrl.control.es import BoundedES, ESConfig
 
-# the adaptive rule as bench_es_quality.py tunes it, and with the running cost normalisation as well
-TUNED = dict(amplitude="adaptive", amp_target=1.0, amp_min=0.5, amp_max=2.0, amp_gain=0.5, amp_rate=0.3,
-             normalize=True, alpha_total=True)
+# the adaptive rule as bench_es_quality.py tunes it, then with the gain schedule and the running cost
+# normalisation added (every option at once: the costliest call)
+TUNED = dict(amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_rate=1.0, normalize=True,
+             alpha_total=True)
 RULES = (("parameter", "parameter", {}), ("feedback", "feedback", {}), ("parameter adaptive", "parameter", TUNED),
-         ("+ running cost", "parameter", dict(TUNED, cost_norm="running")),
+         ("+ gain schedule", "parameter", dict(TUNED, amp_gain=0.5)),
+         ("+ running cost", "parameter", dict(TUNED, amp_gain=0.5, cost_norm="running")),
          ("parameter decay", "parameter", dict(amplitude="decay", amp_max=2.0, normalize=True)))
 
 

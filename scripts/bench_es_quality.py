@@ -8,18 +8,20 @@ ranges), optimum width w = 0.3 of each half-range, start at J = 0.2. Scenarios (
 * drift  — θ* moves linearly by ~1 width per parameter over the middle third, then stops;
 * jump   — θ* jumps at mid-run so that J falls to ~0.3.
 
-Methods, tuned by grid searches of equal size on the default problem (seeds 1000–1002, not the reported ones;
-Xopt, at ~ms per ask/tell, gets cernml's tuned gain and size — its update is the same rule):
-the project's BoundedES with the paper's constant-amplitude rule ("es plain") and with the adaptive options
-("es adaptive": adaptive amplitude, its gain schedule ``amp_gain``, α as the power of all parameters
-``alpha_total``), cernml-extremum-seeking's ExtremumSeeker (plain and with AdaptiveAmplitude) and Xopt's
-ExtremumSeekingGenerator driven ask/tell, beside "hold", the do-nothing baseline (θ kept at the start). Every
-method gets the bounds and moves parameters in units of their half-range (BoundedES ``normalize``, cernml's
-per-parameter ``oscillation_size``, Xopt's built-in normalisation). "es adaptive, k fixed" is the tuned adaptive
-ES without its gain schedule, and "es cernml's values" the project's adaptive ES given cernml adaptive's tuned
-values, translated and not tuned further (``from_cernml``; both on every problem). The problems not tuned for
-(``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse the tuned values; there "es adaptive, α each"
-is the adaptive ES with its tuned α_i kept per parameter. ``--json`` writes every metric per seed as well.
+Methods, tuned by grid searches of equal size on the default problem (seeds 1000–1002, not the reported ones),
+each grid's best point then refined by the same 9-point grid (:func:`refine_grid`: phase gain and dither
+amplitude each × {2/3 or 1/√2, 1, 3/2 or √2}); Xopt, at ~ms per ask/tell, gets cernml plain's tuned gain and size
+(its update is the same rule): the project's BoundedES with the paper's constant-amplitude rule ("es plain") and
+with the adaptive options ("es adaptive"), cernml-extremum-seeking's ExtremumSeeker (plain and with
+AdaptiveAmplitude) and Xopt's ExtremumSeekingGenerator driven ask/tell, beside "hold", the do-nothing baseline
+(θ kept at the start). "es adaptive" is the better scoring of two candidates: the best of its own grid and
+refinement (adaptive amplitude, its gain schedule ``amp_gain``, α as the power of all parameters
+``alpha_total``), and cernml adaptive's tuned values translated (:func:`from_cernml`); the other candidate is a
+row of its own, "es own grid" or "es cernml's values". Every method gets the bounds and moves parameters in
+units of their half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``, Xopt's built-in
+normalisation). The problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse
+the tuned values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter.
+``--json`` writes every metric per seed as well.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
 first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), the share of seeds that lost the optimum (final J
@@ -265,9 +267,25 @@ OWN_KNOBS = {  # the two extra knobs of each adaptive method's grid, (first, sec
 }
 
 
+REFINE_GAIN = (2 / 3, 1.0, 1.5)  # factors on the phase gain (k, cernml's gain)
+REFINE_STEP = (1 / math.sqrt(2), 1.0, math.sqrt(2))  # on the dither amplitude: α × s², cernml's oscillation × s
+
+
+def refine_grid(method: str, best: dict) -> list[dict]:
+    """The 9 neighbours of a grid's best point, the same factors for every method: its phase gain and its dither
+    amplitude each scaled down, kept and scaled up — a grid's best point can lie on the grid's edge."""
+    out = []
+    for g, s in itertools.product(REFINE_GAIN, REFINE_STEP):
+        if method.startswith("es "):
+            out.append({**best, "k": best["k"] * g, "alpha": best["alpha"] * s**2})
+        else:
+            out.append({**best, "gain": best["gain"] * g, "osc": best["osc"] * s})
+    return out
+
+
 PER_PARAMETER = "es adaptive, α each"
 HOLD = "hold"  # the do-nothing baseline: θ stays at the start point
-FIXED_GAIN = "es adaptive, k fixed"  # the tuned adaptive ES without its gain schedule (amp_gain 0)
+OWN_GRID = "es own grid"  # the best of the project's adaptive grid and its refinement
 FROM_CERNML = "es cernml's values"  # the project's ES given cernml adaptive's tuned values, not its own
 
 
@@ -277,12 +295,15 @@ def from_cernml(cernml_adaptive: dict, n_params: int) -> dict:
     (``amp_rate`` 1) and without a gain schedule (``amp_gain`` 0); its dither frequencies, ω_i Δt = r_i·2π /
     (sampling·1.75) with r_i spread linearly over [1, 1.75] as cernml's; and the paper's step √(α ω_i), whose
     mean over the ``n_params`` parameters is cernml's mean step ω_i Δt·oscillation_size (cernml's step grows
-    with ω_i, the paper's with √ω_i), the same α for each parameter as cernml's size is (no ``alpha_total``)."""
+    with ω_i, the paper's with √ω_i), the same α for each parameter as cernml's size is. α is stated as the
+    dither power of all parameters (``alpha_total``, as the adaptive ES's own grid states it): each of the
+    ``n_params`` parameters gets that α, and on another n the total carries over."""
     adaptive = cernml_adaptive["adaptive"]
     omega = 2 * math.pi / (cernml_adaptive["sampling"] * 1.75)  # ω_max Δt = 2π / sampling, at Δt = 1
     ratios = dither_ratios(n_params).numpy()  # cernml's linspace(1, 1.75, n), the project's default spread
     alpha = cernml_adaptive["osc"] ** 2 * omega * (ratios.mean() / np.sqrt(ratios).mean()) ** 2
-    return dict(alpha=float(alpha), k=cernml_adaptive["gain"], omega=omega, amplitude="adaptive", amp_target=1.0,
+    return dict(alpha=float(alpha) * n_params, alpha_total=True, k=cernml_adaptive["gain"], omega=omega,
+                amplitude="adaptive", amp_target=1.0,
                 amp_min=adaptive["amplitude_min"], amp_max=adaptive["amplitude_max"],
                 amp_midpoint=adaptive["midpoint"], amp_sensitivity=adaptive["sensitivity"], amp_rate=1.0,
                 amp_gain=0.0)
@@ -449,19 +470,31 @@ def main() -> None:
         for method, plain in (("es adaptive", "es plain"), ("cernml adaptive", "cernml plain")):
             grid = adaptive_grid(method, tuned[plain], problem.n)
             tuned[method], scores[method] = tune(method, grid, problem, tune_seeds, pool)
+        for method in list(tuned):  # every grid's best, refined the same way
+            tuned[method], scores[method] = tune(method, refine_grid(method, tuned[method]), problem, tune_seeds,
+                                                 pool)
+        # the adaptive ES: the better scoring of its own tuned values and cernml adaptive's, translated
+        candidates = {OWN_GRID: tuned["es adaptive"], FROM_CERNML: from_cernml(tuned["cernml adaptive"], problem.n)}
+        candidate_scores = {OWN_GRID: scores["es adaptive"],
+                            FROM_CERNML: score("es adaptive", candidates[FROM_CERNML], problem, tune_seeds)}
+        chosen = max(candidate_scores, key=candidate_scores.get)
+        runner_up = next(name for name in candidates if name != chosen)
+        tuned["es adaptive"], scores["es adaptive"] = candidates[chosen], candidate_scores[chosen]
         tuned["xopt"], scores["xopt"] = xopt_params(tuned["cernml plain"]), math.nan
         tuned[HOLD], scores[HOLD] = {}, math.nan
         for method in tuned:
             print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
+        print(f"es adaptive = {chosen} (mean J {candidate_scores[chosen]:.4f}); row {runner_up!r}: "
+              f"{candidates[runner_up]} (mean J {candidate_scores[runner_up]:.4f})", flush=True)
         seeds, xopt_seeds = list(range(args.seeds)), list(range(args.xopt_seeds))
-        report = {"problem": problem.__dict__, "tuned": tuned, "tables": {}}
-        ablation = {FIXED_GAIN: {**tuned["es adaptive"], "amp_gain": 0.0},
-                    FROM_CERNML: from_cernml(tuned["cernml adaptive"], problem.n)}
+        report = {"problem": problem.__dict__, "tuned": tuned, "es_adaptive_from": chosen,
+                  "runner_up": {runner_up: candidates[runner_up]}, "tables": {}}
+        ablation = {runner_up: candidates[runner_up]}
         table = evaluate({**tuned, **ablation}, problem, seeds, xopt_seeds, pool)
         print_table(f"tuned problem: n={problem.n}, noise={problem.noise}, drift={problem.drift} "
                     f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)", table)
         print_paired(table)
-        print_paired(table, FROM_CERNML)
+        print_paired(table, runner_up)
         report["tables"]["tuned"] = {f"{s}/{m}": r for (s, m), r in table.items()}
         if args.variants:
             for variant in (replace(problem, n=10), replace(problem, n=40), replace(problem, noise=0.03),
@@ -475,7 +508,7 @@ def main() -> None:
                 name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}"
                 print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
                 print_paired(table)
-                print_paired(table, FROM_CERNML)
+                print_paired(table, runner_up)
                 report["tables"][name] = {f"{s}/{m}": r for (s, m), r in table.items()}
     report["speed"] = speeds = speed(tuned, problem.n, args.repeats)
     print_speed(speeds)
