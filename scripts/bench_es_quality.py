@@ -296,8 +296,9 @@ def from_cernml(cernml_adaptive: dict, n_params: int) -> dict:
     (sampling·1.75) with r_i spread linearly over [1, 1.75] as cernml's; and the paper's step √(α ω_i), whose
     mean over the ``n_params`` parameters is cernml's mean step ω_i Δt·oscillation_size (cernml's step grows
     with ω_i, the paper's with √ω_i), the same α for each parameter as cernml's size is. α is stated as the
-    dither power of all parameters (``alpha_total``, as the adaptive ES's own grid states it): each of the
-    ``n_params`` parameters gets that α, and on another n the total carries over."""
+    dither power of all parameters (``alpha_total``, as the adaptive ES's own grid states it): the returned
+    ``alpha`` is ``n_params``·α, each of the ``n_params`` parameters gets α, and on another n the total carries
+    over."""
     adaptive = cernml_adaptive["adaptive"]
     omega = 2 * math.pi / (cernml_adaptive["sampling"] * 1.75)  # ω_max Δt = 2π / sampling, at Δt = 1
     ratios = dither_ratios(n_params).numpy()  # cernml's linspace(1, 1.75, n), the project's default spread
