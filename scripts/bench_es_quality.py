@@ -8,19 +8,20 @@ ranges), optimum width w = 0.3 of each half-range, start at J = 0.2. Scenarios (
 * drift  — θ* moves linearly by ~1 width per parameter over the middle third, then stops;
 * jump   — θ* jumps at mid-run so that J falls to ~0.3.
 
-Methods, tuned by grid searches of equal size on the default problem (seeds 1000–1002, not the reported ones),
-each grid's best point then refined by the same 9-point grid (:func:`refine_grid`: phase gain and dither
-amplitude each × {2/3 or 1/√2, 1, 3/2 or √2}); Xopt, at ~ms per ask/tell, gets cernml plain's tuned gain and size
-(its update is the same rule): the project's BoundedES with the paper's constant-amplitude rule ("es plain") and
-with the adaptive options ("es adaptive"), cernml-extremum-seeking's ExtremumSeeker (plain and with
-AdaptiveAmplitude) and Xopt's ExtremumSeekingGenerator driven ask/tell, beside "hold", the do-nothing baseline
-(θ kept at the start). "es adaptive" is the better scoring of two candidates: the best of its own grid and
-refinement (adaptive amplitude, its gain schedule ``amp_gain``, α as the power of all parameters
-``alpha_total``), and cernml adaptive's tuned values translated (:func:`from_cernml`); the other candidate is a
-row of its own, "es own grid" or "es cernml's values". Every method gets the bounds and moves parameters in
-units of their half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``, Xopt's built-in
-normalisation). The problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½ and × 2) reuse
-the tuned values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter.
+Methods, tuned by grid searches of equal size on the default problem (seeds 1000–1002, not the reported ones), each
+grid's best point then refined by the same 9-point grid (:func:`refine_grid`: phase gain and dither amplitude each
+× {2/3 or 1/√2, 1, 3/2 or √2}) until its centre wins (:func:`refine`); Xopt, at ~ms per ask/tell, gets cernml
+plain's tuned gain and size (its update is the same rule): the project's BoundedES with the paper's
+constant-amplitude rule ("es plain") and with the adaptive options ("es adaptive"), cernml-extremum-seeking's
+ExtremumSeeker (plain and with AdaptiveAmplitude) and Xopt's ExtremumSeekingGenerator driven ask/tell, beside
+"hold", the do-nothing baseline (θ kept at the start). "es adaptive" is the better scoring of two candidates: the
+best of its own grid and refinement (adaptive amplitude, its gain schedule ``amp_gain``, α as the power of all
+parameters ``alpha_total``), and cernml adaptive's tuned values translated (:func:`from_cernml`); the other
+candidate is a row of its own, "es own grid" or "es cernml's values". Every method gets the bounds and moves
+parameters in units of their half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``,
+Xopt's built-in normalisation). The problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½
+and × 2) reuse the tuned values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per
+parameter.
 ``--json`` writes every metric per seed as well.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
@@ -283,6 +284,17 @@ def refine_grid(method: str, best: dict) -> list[dict]:
     return out
 
 
+def refine(method: str, best: dict, problem: "Problem", seeds: list[int], pool, rounds: int = 3) -> tuple:
+    """:func:`refine_grid` around ``best`` until its centre wins (a local optimum at the refinement's resolution),
+    at most ``rounds`` times: the refined point, its score and the number of rounds run."""
+    for done in range(1, rounds + 1):
+        grid = refine_grid(method, best)
+        best, found = tune(method, grid, problem, seeds, pool)
+        if best is grid[len(grid) // 2]:  # the centre: factors 1 and 1
+            break
+    return best, found, done
+
+
 PER_PARAMETER = "es adaptive, α each"
 HOLD = "hold"  # the do-nothing baseline: θ stays at the start point
 OWN_GRID = "es own grid"  # the best of the project's adaptive grid and its refinement
@@ -472,8 +484,8 @@ def main() -> None:
             grid = adaptive_grid(method, tuned[plain], problem.n)
             tuned[method], scores[method] = tune(method, grid, problem, tune_seeds, pool)
         for method in list(tuned):  # every grid's best, refined the same way
-            tuned[method], scores[method] = tune(method, refine_grid(method, tuned[method]), problem, tune_seeds,
-                                                 pool)
+            tuned[method], scores[method], rounds = refine(method, tuned[method], problem, tune_seeds, pool)
+            print(f"refined {method}: {rounds} round(s) of {len(REFINE_GAIN) * len(REFINE_STEP)} points", flush=True)
         # the adaptive ES: the better scoring of its own tuned values and cernml adaptive's, translated
         candidates = {OWN_GRID: tuned["es adaptive"], FROM_CERNML: from_cernml(tuned["cernml adaptive"], problem.n)}
         candidate_scores = {OWN_GRID: scores["es adaptive"],
