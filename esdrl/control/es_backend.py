@@ -130,7 +130,11 @@ class NumpyIO:
     One instance per module remembers the numpy view of the last leaf it wrote or read under each key: when the
     next call finds the same tensor object there (the module's own state, carried by the env), the view is
     reused instead of asking torch for a new one (``Tensor.numpy()`` costs a few µs). The view shares the tensor's
-    memory, so an in-place change of the leaf is seen as well."""
+    memory, so an in-place change of the leaf is seen as well — unless the leaf's storage was moved since, as
+    ``share_memory_()`` moves a tensor made from a numpy array: a leaf moved after this module read or wrote it
+    is read from its old memory. Checking each leaf's ``data_ptr()`` would cost ~0.2 µs per leaf and call;
+    TorchRL's ``ParallelEnv`` copies its input into shared buffers of its own (``update_``) rather than moving
+    the policy's outputs."""
 
     ops = NumpyOps
 
