@@ -284,7 +284,7 @@ def refine_grid(method: str, best: dict) -> list[dict]:
     return out
 
 
-def refine(method: str, best: dict, problem: "Problem", seeds: list[int], pool, rounds: int = 3) -> tuple:
+def refine(method: str, best: dict, problem: Problem, seeds: list[int], pool, rounds: int = 3) -> tuple:
     """:func:`refine_grid` around ``best`` until its centre wins (a local optimum at the refinement's resolution),
     at most ``rounds`` times: the refined point, its score and the number of rounds run."""
     for done in range(1, rounds + 1):
