@@ -20,8 +20,9 @@ parameters ``alpha_total``), and cernml adaptive's tuned values translated (:fun
 candidate is a row of its own, "es own grid" or "es cernml's values". Every method gets the bounds and moves
 parameters in units of their half-range (BoundedES ``normalize``, cernml's per-parameter ``oscillation_size``,
 Xopt's built-in normalisation). The problems not tuned for (``--variants``: n = 10 and 40, noise 0.03, drift × ½
-and × 2) reuse the tuned values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per
-parameter.
+and × 2, or those named; ``--variant-evals``: their horizon, to see where each method levels off) reuse the tuned
+values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter, and on a drift faster
+than the tuned one "es adaptive, A = amp_max" holds its amplitude at the largest its bound allows.
 ``--json`` writes every metric per seed as well.
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
@@ -31,7 +32,7 @@ and µs per call at batch 1 and per env-step at batch 1024.
 
 Needs the ``bench`` extra (``pip install -e '.[bench]'``):
 
-    python scripts/bench_es_quality.py [--seeds 10] [--evals 1500] [--xopt-seeds 5] [--variants]
+    python scripts/bench_es_quality.py [--seeds 10] [--evals 800] [--xopt-seeds 5] [--variants [NAME ...]]
 """
 
 from __future__ import annotations
@@ -296,6 +297,7 @@ def refine(method: str, best: dict, problem: Problem, seeds: list[int], pool, ro
 
 
 PER_PARAMETER = "es adaptive, α each"
+PINNED = "es adaptive, A = amp_max"  # on a faster drift: the adaptive ES with its amplitude held at amp_max
 HOLD = "hold"  # the do-nothing baseline: θ stays at the start point
 OWN_GRID = "es own grid"  # the best of the project's adaptive grid and its refinement
 FROM_CERNML = "es cernml's values"  # the project's ES given cernml adaptive's tuned values, not its own
@@ -326,6 +328,21 @@ def per_parameter(adaptive: dict, n_params: int) -> dict:
     """The tuned adaptive ES with its α_i fixed per parameter (what it is on the tuned problem) instead of split
     over the parameters: on another n it shows what ``alpha_total`` carries over."""
     return {**adaptive, "alpha": adaptive["alpha"] / n_params, "alpha_total": False}
+
+
+def pinned(adaptive: dict) -> dict:
+    """The tuned adaptive ES with A held at amp_max (amp_min = amp_max): every step as large as its bound
+    Δt·amp_max·√(α_i ω_i) allows — what the amplitude schedule could give at most on a drift too fast for it."""
+    return {**adaptive, "amp_min": adaptive["amp_max"]}
+
+
+def variants(problem: Problem) -> dict[str, Problem]:
+    """The problems not tuned for, by the name ``--variants`` takes."""
+    return {"n10": replace(problem, n=10), "n40": replace(problem, n=40), "noise3": replace(problem, noise=0.03),
+            "drift_half": replace(problem, drift=0.5), "drift2": replace(problem, drift=2.0)}
+
+
+VARIANTS = tuple(variants(Problem()))
 
 
 def score(method: str, params: dict, problem: Problem, seeds: list[int]) -> float:
@@ -461,7 +478,11 @@ def main() -> None:
     parser.add_argument("--tune-seeds", type=int, default=3)
     parser.add_argument("--variant-seeds", type=int, default=5, help="seeds 0… of the problems not tuned for")
     parser.add_argument("--evals", type=int, default=800)
-    parser.add_argument("--variants", action="store_true", help="also the problems not tuned for")
+    parser.add_argument("--variants", nargs="*", choices=VARIANTS, default=None, metavar="NAME",
+                        help=f"also the problems not tuned for: all, or those named ({', '.join(VARIANTS)})")
+    parser.add_argument("--variant-evals", type=int, default=None,
+                        help="their evaluations (default: --evals); the drift window and the jump keep their place "
+                        "as fractions of the run, so a longer run drifts slower per evaluation")
     parser.add_argument("--repeats", type=int, default=200, help="calls per timing round (speed)")
     parser.add_argument("--speed-only", default=None, metavar="JSON", help="only the speed, with the tuned "
                         "parameters of an earlier --json report")
@@ -509,16 +530,20 @@ def main() -> None:
         print_paired(table)
         print_paired(table, runner_up)
         report["tables"]["tuned"] = {f"{s}/{m}": r for (s, m), r in table.items()}
-        if args.variants:
-            for variant in (replace(problem, n=10), replace(problem, n=40), replace(problem, noise=0.03),
-                            replace(problem, drift=0.5), replace(problem, drift=2.0)):
+        if args.variants is not None:
+            horizon = replace(problem, evals=args.variant_evals or problem.evals)
+            for name in args.variants or VARIANTS:
+                variant = variants(horizon)[name]
                 methods = {**{m: p for m, p in tuned.items() if m != "xopt"}, **ablation}  # Xopt: ~ms per ask/tell
                 if variant.n != problem.n:
                     methods[PER_PARAMETER] = per_parameter(tuned["es adaptive"], problem.n)
+                if variant.drift > problem.drift:
+                    methods[PINNED] = pinned(tuned["es adaptive"])
                 # a drift speed changes the drift scenario only
-                scenarios = ("drift",) if replace(variant, drift=problem.drift) == problem else SCENARIOS
+                scenarios = ("drift",) if replace(variant, drift=problem.drift) == horizon else SCENARIOS
                 table = evaluate(methods, variant, list(range(args.variant_seeds)), xopt_seeds, pool, scenarios)
-                name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}"
+                name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}" + (
+                    "" if variant.evals == problem.evals else f", evals={variant.evals}")
                 print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
                 print_paired(table)
                 print_paired(table, runner_up)
