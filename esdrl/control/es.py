@@ -253,9 +253,8 @@ class BoundedES(TensorDictModuleBase):
         if cfg.cost_norm == "running":
             old = io.state_get(td, state, ES_COST_STATS)
             y, *new = running_step_one(raw, *(old.tolist()[0] if old.ndim == 2 else old.tolist()), cfg)  # doubles
-            stats = old.copy()
-            if ok:
-                stats.reshape(3)[:] = new
+            if ok:  # a cost that is not finite keeps the statistics, and their leaf
+                stats = np.asarray(new, dtype=np.float64).reshape(old.shape)
         elif cfg.cost_offset != 0.0 or cfg.cost_scale != 1.0:
             y = (raw - cfg.cost_offset) / cfg.cost_scale
 
