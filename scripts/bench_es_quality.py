@@ -23,7 +23,7 @@ Xopt's built-in normalisation). The problems not tuned for (``--variants``: n = 
 and × 2, or those named; ``--variant-evals``: their horizon, to see where each method levels off) reuse the tuned
 values; there "es adaptive, α each" is the adaptive ES with its tuned α_i kept per parameter, and on a drift faster
 than the tuned one "es adaptive, A = amp_max" holds its amplitude at the largest its bound allows.
-``--json`` writes every metric per seed as well.
+``--json`` writes every metric per seed as well, ``--figure`` the tuned problem's J against evaluations (PNG).
 
 Metrics per scenario (on the noise-free J of each evaluated point; mean ± 95 % CI over seeds): evaluations to
 first reach J ≥ 0.9, mean J, final J (mean of the last 10 %), the share of seeds that lost the optimum (final J
@@ -44,6 +44,7 @@ import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -352,7 +353,8 @@ def score(method: str, params: dict, problem: Problem, seeds: list[int]) -> floa
 
 def tune(method: str, grid: list[dict], problem: Problem, seeds: list[int], pool) -> tuple[dict, float]:
     """The grid point with the best score."""
-    scores = list(pool.map(score, [method] * len(grid), grid, [problem] * len(grid), [seeds] * len(grid)))
+    scores = list(progress(pool.map(score, [method] * len(grid), grid, [problem] * len(grid), [seeds] * len(grid)),
+                           len(grid), f"tune {method}"))
     best = int(np.argmax(scores))
     return grid[best], scores[best]
 
@@ -417,10 +419,54 @@ def speed(tuned: dict[str, dict], n: int, repeats: int, outer: int = 5) -> dict[
 # --- report ---------------------------------------------------------------------------------------------------
 
 def evaluate_one(method: str, params: dict, problem: Problem, scenario: str, seeds: list[int]) -> dict:
-    """``{"summary": {metric: (mean, half-width, seeds)}, "per_seed": {metric: [value per seed]}}``."""
+    """``{"summary": {metric: (mean, half-width, seeds)}, "per_seed": {metric: [value per seed]}, CURVES: J}``,
+    J the noise-free value of every evaluated point (seeds × evaluations, for the figure; not in the report)."""
     inst, value, dist = trajectories(method, params, problem, scenario, seeds)
     found = metrics(inst, value, dist)
-    return {"summary": {m: ci95(v) for m, v in found.items()}, "per_seed": {m: v.tolist() for m, v in found.items()}}
+    return {"summary": {m: ci95(v) for m, v in found.items()}, "per_seed": {m: v.tolist() for m, v in found.items()},
+            CURVES: value}
+
+
+CURVES = "J"
+
+
+def progress(results, total: int, desc: str):
+    """``results`` (an iterator) with a progress bar on a terminal."""
+    from tqdm.auto import tqdm
+
+    return tqdm(results, total=total, desc=desc, leave=False, disable=None)
+
+
+def reported(table: dict) -> dict:
+    """``table`` for the JSON report: keys ``"scenario/method"``, without the curves."""
+    return {f"{s}/{m}": {k: v for k, v in r.items() if k != CURVES} for (s, m), r in table.items()}
+
+
+def plot(table: dict, problem: Problem, path: str) -> None:
+    """Noise-free J against evaluations per method, one panel per scenario (mean over seeds, band min..max), the
+    drift's window shaded and the jump marked."""
+    from esdrl.experiments.figures import mean_with_band, plt, save
+
+    scenarios = list(dict.fromkeys(s for s, _ in table))
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(5 * len(scenarios), 4), sharey=True, squeeze=False)
+    t = torch.arange(problem.evals)
+    for ax, scenario in zip(axes[0], scenarios):
+        for (s, method), row in table.items():
+            if s == scenario:
+                mean_with_band(ax, t, torch.from_numpy(row[CURVES]), method)
+        inst = problem.instance(scenario, 0)
+        if scenario == "drift":
+            ax.axvspan(*inst.drift_window, color="0.9", zorder=0, label="drift")
+        if scenario == "jump":
+            ax.axvline(inst.jump_at, color="k", lw=0.8, ls="--", label="jump")
+        ax.axhline(REACH, color="0.5", lw=0.6, ls=":")
+        ax.set_title(f"{scenario} (n = {problem.n}, noise {problem.noise})")
+        ax.set_xlabel("evaluations")
+        ax.set_ylim(0, 1.02)
+    axes[0, 0].set_ylabel("J of the evaluated point (noise-free)")
+    axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    save(fig, Path(path))
 
 
 def evaluate(tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[int], pool,
@@ -428,7 +474,8 @@ def evaluate(tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[i
     tasks = [(scenario, method) for scenario in scenarios for method in tuned]
     rows = pool.map(evaluate_one, [m for _, m in tasks], [tuned[m] for _, m in tasks], [problem] * len(tasks),
                     [s for s, _ in tasks], [xopt_seeds if m == "xopt" else seeds for _, m in tasks])
-    return dict(zip(tasks, rows))
+    return dict(zip(tasks, progress(rows, len(tasks), f"evaluate n={problem.n}, noise={problem.noise}, "
+                                                      f"drift={problem.drift}")))
 
 
 PAIRED = {"static": ("evals_to_0.9", "final_J"), "drift": ("final_J", "rms_dist_drift"),  # the targets
@@ -488,6 +535,8 @@ def main() -> None:
                         "parameters of an earlier --json report")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--json", default=None, help="write all numbers here")
+    parser.add_argument("--figure", default=None, metavar="PNG", help="draw the tuned problem's J against "
+                        "evaluations here")
     args = parser.parse_args()
     torch.set_num_threads(1)
     problem = Problem(evals=args.evals)
@@ -529,7 +578,10 @@ def main() -> None:
                     f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)", table)
         print_paired(table)
         print_paired(table, runner_up)
-        report["tables"]["tuned"] = {f"{s}/{m}": r for (s, m), r in table.items()}
+        report["tables"]["tuned"] = reported(table)
+        if args.figure:
+            plot(table, problem, args.figure)
+            print(f"\nfigure: {args.figure}")
         if args.variants is not None:
             horizon = replace(problem, evals=args.variant_evals or problem.evals)
             for name in args.variants or VARIANTS:
@@ -547,7 +599,7 @@ def main() -> None:
                 print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
                 print_paired(table)
                 print_paired(table, runner_up)
-                report["tables"][name] = {f"{s}/{m}": r for (s, m), r in table.items()}
+                report["tables"][name] = reported(table)
     report["speed"] = speeds = speed(tuned, problem.n, args.repeats)
     print_speed(speeds)
     if args.json:
