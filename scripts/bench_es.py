@@ -5,7 +5,7 @@ Targets: ≤ 30 µs per call at batch 1 (a single CPU env takes the module's lea
 env-step at batch 1024, for the paper's rule and with the adaptive options. The machine may be shared: every
 figure is the median over ``--repeats`` repeats of the best of several short timing rounds (preemptions fall
 into some rounds and drop out), in CPU time of this thread, and each row also gives its ratio to cernml's call
-measured in the same repeat. Without the ``bench`` extra the cernml column is left out.
+timed right before it in the same repeat. Without the ``bench`` extra the cernml column is left out.
 
     python scripts/bench_es.py [--repeats 5] [--calls 300] [--threads 1]
 """
@@ -98,9 +98,9 @@ def main() -> None:
         rows[name] = (es, state(1, n, es), state(1024, n, es))
     samples = {name: [] for name in rows}
     for _ in range(args.repeats):
-        base = cpu_best_of(cernml, args.calls) if cernml is not None else math.nan
         for name, (es, one, many) in rows.items():
-            b1 = cpu_best_of(lambda: es(one), args.calls)
+            base = cpu_best_of(cernml, args.calls) if cernml is not None else math.nan  # right before: the
+            b1 = cpu_best_of(lambda: es(one), args.calls)  # machine's speed can change within a repeat
             b1024 = cpu_best_of(lambda: es(many), max(3, args.calls // 100)) / 1024
             samples[name].append((b1, b1024, base, b1 / base))
     print(f"bounded ES, {n} parameters, torch threads {args.threads}; median of {args.repeats} repeats "

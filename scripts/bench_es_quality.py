@@ -399,14 +399,14 @@ def speed_calls(tuned: dict[str, dict], n: int) -> dict[str, tuple]:
 
 def speed(tuned: dict[str, dict], n: int, repeats: int, outer: int = 5) -> dict[str, dict[str, float]]:
     """Medians over ``outer`` repeats of µs per call at batch 1, µs per env-step at batch 1024 (the libraries:
-    their batch-1 call, one instance per env) and the batch-1 ratio to cernml plain's call timed in the same
-    repeat; each figure is the best of several short rounds (:func:`bench_es.best_of`)."""
+    their batch-1 call, one instance per env) and the batch-1 ratio to cernml plain's call timed right before it;
+    each figure is the best of several short rounds (:func:`bench_es.best_of`)."""
     calls = speed_calls(tuned, n)
     samples = {method: [] for method in calls}
     for _ in range(outer):
-        base = best_of(calls["cernml plain"][0], repeats, rounds=8)
         for method, (one, many) in calls.items():
             slow = method == "xopt"  # ~ms per ask/tell
+            base = best_of(calls["cernml plain"][0], repeats, rounds=8)  # right before: the machine's speed drifts
             b1 = base if method == "cernml plain" else best_of(one, max(3, repeats // 100) if slow else repeats,
                                                                rounds=3 if slow else 8)
             b1024 = b1 if many is None else best_of(many, max(3, repeats // 100), rounds=8) / 1024
