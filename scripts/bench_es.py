@@ -99,8 +99,9 @@ def main() -> None:
     samples = {name: [] for name in rows}
     for _ in range(args.repeats):
         for name, (es, one, many) in rows.items():
-            base = cpu_best_of(cernml, args.calls) if cernml is not None else math.nan  # right before: the
-            b1 = cpu_best_of(lambda: es(one), args.calls)  # machine's speed can change within a repeat
+            # cernml timed right before each row: the machine's speed can change within a repeat
+            base = cpu_best_of(cernml, args.calls) if cernml is not None else math.nan
+            b1 = cpu_best_of(lambda: es(one), args.calls)
             b1024 = cpu_best_of(lambda: es(many), max(3, args.calls // 100)) / 1024
             samples[name].append((b1, b1024, base, b1 / base))
     print(f"bounded ES, {n} parameters, torch threads {args.threads}; median of {args.repeats} repeats "

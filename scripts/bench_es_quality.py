@@ -418,6 +418,9 @@ def speed(tuned: dict[str, dict], n: int, repeats: int, outer: int = 5) -> dict[
 
 # --- report ---------------------------------------------------------------------------------------------------
 
+CURVES = "J"  # evaluate_one's key of the per-seed J curves (for the figure; left out of the JSON report)
+
+
 def evaluate_one(method: str, params: dict, problem: Problem, scenario: str, seeds: list[int]) -> dict:
     """``{"summary": {metric: (mean, half-width, seeds)}, "per_seed": {metric: [value per seed]}, CURVES: J}``,
     J the noise-free value of every evaluated point (seeds × evaluations, for the figure; not in the report)."""
@@ -425,9 +428,6 @@ def evaluate_one(method: str, params: dict, problem: Problem, scenario: str, see
     found = metrics(inst, value, dist)
     return {"summary": {m: ci95(v) for m, v in found.items()}, "per_seed": {m: v.tolist() for m, v in found.items()},
             CURVES: value}
-
-
-CURVES = "J"
 
 
 def progress(results, total: int, desc: str):
@@ -442,7 +442,7 @@ def reported(table: dict) -> dict:
     return {f"{s}/{m}": {k: v for k, v in r.items() if k != CURVES} for (s, m), r in table.items()}
 
 
-def plot(table: dict, problem: Problem, path: str) -> None:
+def plot(table: dict, problem: Problem, path: Path) -> None:
     """Noise-free J against evaluations per method, one panel per scenario (mean over seeds, band min..max), the
     drift's window shaded and the jump marked."""
     from esdrl.experiments.figures import mean_with_band, plt, save
@@ -465,8 +465,8 @@ def plot(table: dict, problem: Problem, path: str) -> None:
         ax.set_ylim(0, 1.02)
     axes[0, 0].set_ylabel("J of the evaluated point (noise-free)")
     axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    save(fig, Path(path))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save(fig, path)
 
 
 def evaluate(tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[int], pool,
@@ -535,7 +535,7 @@ def main() -> None:
                         "parameters of an earlier --json report")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--json", default=None, help="write all numbers here")
-    parser.add_argument("--figure", default=None, metavar="PNG", help="draw the tuned problem's J against "
+    parser.add_argument("--figure", type=Path, default=None, metavar="PNG", help="draw the tuned problem's J against "
                         "evaluations here")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -584,8 +584,8 @@ def main() -> None:
             print(f"\nfigure: {args.figure}")
         if args.variants is not None:
             horizon = replace(problem, evals=args.variant_evals or problem.evals)
-            for name in args.variants or VARIANTS:
-                variant = variants(horizon)[name]
+            named = variants(horizon)
+            for variant in (named[name] for name in args.variants or VARIANTS):
                 methods = {**{m: p for m, p in tuned.items() if m != "xopt"}, **ablation}  # Xopt: ~ms per ask/tell
                 if variant.n != problem.n:
                     methods[PER_PARAMETER] = per_parameter(tuned["es adaptive"], problem.n)
@@ -594,12 +594,12 @@ def main() -> None:
                 # a drift speed changes the drift scenario only
                 scenarios = ("drift",) if replace(variant, drift=problem.drift) == horizon else SCENARIOS
                 table = evaluate(methods, variant, list(range(args.variant_seeds)), xopt_seeds, pool, scenarios)
-                name = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}" + (
+                title = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}" + (
                     "" if variant.evals == problem.evals else f", evals={variant.evals}")
-                print_table(f"not tuned for: {name} (seeds {args.variant_seeds}; Xopt not run)", table)
+                print_table(f"not tuned for: {title} (seeds {args.variant_seeds}; Xopt not run)", table)
                 print_paired(table)
                 print_paired(table, runner_up)
-                report["tables"][name] = reported(table)
+                report["tables"][title] = reported(table)
     report["speed"] = speeds = speed(tuned, problem.n, args.repeats)
     print_speed(speeds)
     if args.json:
