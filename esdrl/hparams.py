@@ -53,7 +53,9 @@ class ESConfig:
             becomes k·A(t)^p (0: k constant, the default): with p > 0 the gain falls with the dither near the
             target and the noise-driven wander about the optimum falls with it (its variance grows with k). Where
             A(t)^p > 1 (far from the target, amp_max > 1) the gain is above k: on a noisier plant than the one k was
-            tuned on this can lose the optimum, and ``amp_gain: 0`` is the safer choice there.
+            tuned on this can lose the optimum, and ``amp_gain: 0`` is the safer choice there. With
+            ``amplitude: adaptive`` and ``amp_rate`` near 1 the phase k·y·A(c)^p can stop rising before the target,
+            and ES settles there (BoundedES warns); ``cost_offset: amp_target`` keeps it rising.
     """
 
     n_params: int = MISSING

@@ -23,6 +23,7 @@ displacement command).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import torch
@@ -32,7 +33,9 @@ from tensordict.utils import NestedKey
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
-from esdrl.control.es_adaptive import adaptive_one, amplitude, f32_bounds, gain_factor, running_cost, running_step_one
+from esdrl.control.es_adaptive import (
+    adaptive_one, amplitude, f32_bounds, gain_factor, phase_turning_point, running_cost, running_step_one,
+)
 from esdrl.control.es_backend import NumpyIO, ScalarOps, TorchIO
 from esdrl.hparams import ESConfig
 
@@ -116,6 +119,7 @@ class BoundedES(TensorDictModuleBase):
     ):
         super().__init__()
         self.config = config
+        _warn_phase_stall(config)
         self.cost_key, self.init_key, self.out_key, self.beta_key = cost_key, init_key, out_key, beta_key
         self.track_key = track_key
         self.state_keys = [keys.ES_THETA, keys.ES_STEP, keys.ES_ENGAGED] + list(self._option_specs())
@@ -435,6 +439,25 @@ class BoundedES(TensorDictModuleBase):
         if beta is None:
             return None if self.init_key is None else io.ops.true_like(step)
         return beta.reshape(step.shape) < 0.5
+
+
+STALL_RATE = 0.5  # amp_rate above which A follows the cost within a dither period (the quality benchmark's
+# problem: 0.5 no longer stalls; scripts/es_gain_schedule.py prints it)
+
+
+def _warn_phase_stall(config: ESConfig) -> None:
+    """Warn where the gain schedule's phase stops rising before the target (:func:`phase_turning_point`)."""
+    if config.amp_rate <= STALL_RATE:
+        return
+    stall = phase_turning_point(config)
+    if stall is not None:
+        warnings.warn(
+            f"BoundedES: with amp_gain={config.amp_gain} and amp_rate={config.amp_rate} the phase k·y·A^p stops "
+            f"rising toward amp_target={config.amp_target} at cost ≈ {stall:.3g}, where ES can settle instead; "
+            f"set cost_offset={config.amp_target} (y measured from the target), amp_rate ≤ {STALL_RATE}, or amp_gain=0",
+            RuntimeWarning,
+            stacklevel=3,
+        )
 
 
 def _bound(name: str, value, n: int, default: float) -> torch.Tensor:

@@ -20,6 +20,9 @@ so |θ_i(t+1) − θ_i(t)| ≤ Δt · amp_max · √(α_i ω_i) whatever the cos
   update climbs at a rate ∝ k·A² and the measurement noise σ makes θ wander about the optimum with a variance
   ∝ k·σ² that does not depend on the dither amplitude; a gain that falls with A near the target keeps the fast
   climb far from it and shrinks the wander near it. The phase does not enter the bound, so the bound holds.
+  With an adaptive A that follows the measured cost (``amp_rate`` near 1) the phase k·y·A(c)^p is a function
+  of the cost that can stop rising before the target; ES then settles there (:func:`phase_turning_point`;
+  BoundedES warns). Measuring y from the target (``cost_offset`` = ``amp_target``) keeps it rising.
 
 Every function takes an ops backend (:mod:`esdrl.control.es_backend`) and works on batched arrays of shape
 ``(*batch, 1)`` or, with ``ScalarOps``, on one env's numbers; the state it returns lives in the tensordict, so a run resumes exactly.
@@ -88,6 +91,33 @@ def gain_factor(amp, cfg: ESConfig):
     if cfg.amp_gain == 1:
         return amp
     return math.sqrt(amp) if isinstance(amp, float) else amp.sqrt()
+
+
+def phase_turning_point(cfg: ESConfig) -> float | None:
+    """The cost at which the scheduled phase stops rising toward ``amp_target``, or ``None`` where it rises all
+    the way (or there is no schedule that depends on the cost).
+
+    With the amplitude driven by the cost (``amplitude: adaptive``) and a gain schedule (``amp_gain`` p > 0), the
+    phase is k·y·A(c)^p, y = (c − cost_offset)/cost_scale. Where A follows the cost within a dither period
+    (``amp_rate`` near 1) ES climbs that function of c rather than c itself, and its slope
+
+        d/dc [y·A(c)^p] ∝ A(c) + p·(c − cost_offset)·dA/dc
+
+    can fall to 0 before the target where A falls steeply towards it: ES then settles at that cost. Computed for
+    A a function of the cost itself (c̄ = c), on the side of the target the cost comes from (below it when
+    maximising). With ``cost_offset`` = ``amp_target`` the slope stays positive ((c − cost_offset)·dA/dc ≥ 0 on
+    that side), whatever the amplitude range."""
+    if cfg.amplitude != "adaptive" or not cfg.amp_gain or cfg.cost_norm != "fixed" or cfg.amp_max == cfg.amp_min:
+        return None
+    side = -1.0 if cfg.maximize else 1.0  # c = target + side·e, e = |c − target|
+    error = np.linspace(0.0, max(cfg.amp_midpoint, 0.0) + 40.0 / cfg.amp_sensitivity, 20001)
+    sig = 0.5 * (1.0 + np.tanh(0.5 * cfg.amp_sensitivity * (error - cfg.amp_midpoint)))  # σ, without overflow
+    span = cfg.amp_max - cfg.amp_min
+    amp, slope_of_amp = cfg.amp_min + span * sig, span * cfg.amp_sensitivity * sig * (1.0 - sig)  # A, dA/de
+    cost = cfg.amp_target + side * error
+    slope = amp + cfg.amp_gain * (cost - cfg.cost_offset) * side * slope_of_amp
+    stalled = np.flatnonzero(slope <= 0.0)
+    return None if stalled.size == 0 else float(cost[stalled[-1]])
 
 
 def running_step_one(cost: float, count: float, mean: float, dev: float, cfg: ESConfig) -> tuple:

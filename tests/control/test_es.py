@@ -1,4 +1,5 @@
 import math
+import warnings
 
 import pytest
 import torch
@@ -535,3 +536,19 @@ def test_lean_path_equals_the_general_path_for_an_unbatched_env_and_a_float64_th
         lean, general = es(lean), general_path(es, general)
         for key in es.out_keys:
             assert torch.equal(lean[key], general[key]) and lean[key].dtype == general[key].dtype, (t, key)
+
+
+@pytest.mark.parametrize("change, warns", [
+    ({}, True),  # A follows the measured cost (amp_rate 1): the phase turns at cost 0.683 before the target 1
+    ({"amp_rate": 0.5}, False),  # a slower average: the quality benchmark's problem no longer stalls
+    ({"cost_offset": 1.0}, False),  # y measured from the target: no turning point
+])
+def test_a_gain_schedule_whose_phase_turns_before_the_target_warns(change, warns):
+    cfg = ESConfig(n_params=3, amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_gain=0.5, **change)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        BoundedES(cfg)
+    messages = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert bool(messages) == warns
+    if warns:
+        assert "amp_gain=0.5" in messages[0] and "0.683" in messages[0] and "cost_offset=1.0" in messages[0]

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from esdrl.control.es_adaptive import adaptive_one, amplitude, running_cost, running_step, running_step_one, stats_cap
+from esdrl.control.es_adaptive import (
+    adaptive_one, amplitude, phase_turning_point, running_cost, running_step, running_step_one, stats_cap,
+)
 from esdrl.control.es_backend import NumpyOps, ScalarOps, TorchOps
 from esdrl.hparams import ESConfig
 
@@ -51,7 +53,7 @@ def test_adaptive_amplitude_is_cernmls_sigmoid_of_the_averaged_cost(ops, array):
 @pytest.mark.parametrize("ops, array", BACKENDS)
 def test_decay_is_geometric_with_a_floor(ops, array):
     cfg = ESConfig(n_params=1, amplitude="decay", amp_max=1.0, amp_min=0.3, amp_decay=0.5)
-    amp, fresh = array([[0.0]]).astype("float32") if ops is NumpyOps else torch.zeros(1, 1), None
+    amp = array([[0.0]]).astype("float32") if ops is NumpyOps else torch.zeros(1, 1)
     seen = []
     for i in range(4):
         flag = array([[float(i == 0)]]) > 0.5
@@ -84,3 +86,40 @@ def test_the_single_env_formulas_give_the_bits_of_the_generic_ones(amp_min, amp_
                 assert np.float64(got[1]).tobytes() == np.float64(want[1]).tobytes()
                 hits.add(float(got[0]) in (float(np.float32(amp_min)), float(np.float32(amp_max))))
     assert hits == {True, False}
+
+
+SCHEDULED = dict(n_params=3, amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_gain=0.5)
+
+
+def _phase_slope(cfg: ESConfig, cost: float, h: float = 1e-6) -> float:
+    """d/dc of y·A(c)^p by central differences, A of the cost itself (c̄ = c, amp_rate 1)."""
+    def phase(c):
+        amp = cfg.amp_min + (cfg.amp_max - cfg.amp_min) / (
+            1 + math.exp(-cfg.amp_sensitivity * (abs(c - cfg.amp_target) - cfg.amp_midpoint)))
+        return (c - cfg.cost_offset) / cfg.cost_scale * amp ** cfg.amp_gain
+    return (phase(cost + h) - phase(cost - h)) / (2 * h)
+
+
+@pytest.mark.parametrize("gain, expected", [(0.5, 0.683), (1.0, 0.563)])
+def test_the_scheduled_phase_turns_where_its_slope_in_the_cost_is_zero(gain, expected):
+    cfg = ESConfig(**{**SCHEDULED, "amp_gain": gain})
+    turn = phase_turning_point(cfg)
+    assert turn == pytest.approx(expected, abs=1e-3)
+    assert _phase_slope(cfg, turn - 0.01) > 0 > _phase_slope(cfg, turn + 0.01)  # rising below it, falling above
+
+
+def test_minimising_a_cost_below_its_offset_turns_on_the_other_side():
+    cfg = ESConfig(**{**SCHEDULED, "maximize": False, "amp_target": -1.0})  # the mirror image of the maximiser
+    assert phase_turning_point(cfg) == pytest.approx(-0.683, abs=1e-3)
+
+
+@pytest.mark.parametrize("change", [
+    {"cost_offset": 1.0},  # y measured from the target: the slope stays positive whatever the range
+    {"amp_min": 0.5, "amp_max": 2.0},  # a narrower range: A falls too gently to turn the phase
+    {"amp_gain": 0.0}, {"cost_norm": "running"}, {"amplitude": "decay"},  # no schedule driven by the cost
+])
+def test_no_turning_point_where_the_phase_rises_to_the_target(change):
+    cfg = ESConfig(**{**SCHEDULED, **change})
+    assert phase_turning_point(cfg) is None
+    if change == {"cost_offset": 1.0}:
+        assert all(_phase_slope(cfg, c) > 0 for c in np.linspace(-2.0, 0.999, 200))
