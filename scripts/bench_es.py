@@ -24,12 +24,13 @@ from tensordict import TensorDict
 from esdrl import keys
 from esdrl.control.es import BoundedES, ESConfig
 
-# the adaptive rule as bench_es_quality.py tunes it, then with the gain schedule and the running cost
-# normalisation added (every option at once: the costliest call)
+# the adaptive rule as bench_es_quality.py tunes it, then with the gain schedule (its cost measured from the target,
+# so that its phase rises all the way: es_adaptive.phase_turning_point) and the running cost normalisation added
+# (every option at once: the costliest call)
 TUNED = dict(amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_rate=1.0, normalize=True,
              alpha_total=True)
 RULES = (("parameter", "parameter", {}), ("feedback", "feedback", {}), ("parameter adaptive", "parameter", TUNED),
-         ("+ gain schedule", "parameter", dict(TUNED, amp_gain=0.5)),
+         ("+ gain schedule", "parameter", dict(TUNED, amp_gain=0.5, cost_offset=1.0)),
          ("+ running cost", "parameter", dict(TUNED, amp_gain=0.5, cost_norm="running")),
          ("parameter decay", "parameter", dict(amplitude="decay", amp_max=2.0, normalize=True)))
 
