@@ -21,7 +21,7 @@ import torch
 from esdrl.control.es import ESConfig, STALL_RATE
 from esdrl.control.es_adaptive import phase_turning_point
 
-from bench_es_quality import Problem, ci95, first_reach, trajectories  # scripts/ is on sys.path when a script runs
+from bench_es_quality import Problem, ci95, metrics, trajectories  # scripts/ is on sys.path when a script runs
 
 EXAMPLE = dict(alpha=2.73e-3, alpha_total=True, k=8.0, omega=2 * math.pi / 7, amplitude="adaptive", amp_target=1.0,
                amp_min=0.25, amp_max=4.0, amp_midpoint=0.3, amp_sensitivity=7.0)
@@ -36,10 +36,10 @@ def row(gain: float, rate: float, offset: float, problem: Problem, seeds: list[i
     config = ESConfig(n_params=problem.n, **params)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        _, value, _ = trajectories("es adaptive", params, problem, "static", seeds)
-    final = value[:, -problem.evals // 10:].mean(1)
+        measured = metrics(*trajectories("es adaptive", params, problem, "static", seeds))
+    final = measured["final_J"]
     return {"turning_point": phase_turning_point(config), "warns": any("stops rising" in str(w.message) for w in caught),
-            "evals_to_0.9": ci95(first_reach(value)), "final_J": ci95(final), "final_min": float(final.min())}
+            "evals_to_0.9": ci95(measured["evals_to_0.9"]), "final_J": ci95(final), "final_min": float(final.min())}
 
 
 def main() -> None:

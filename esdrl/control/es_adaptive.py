@@ -107,7 +107,7 @@ def phase_turning_point(cfg: ESConfig) -> float | None:
     A a function of the cost itself (c̄ = c), on the side of the target the cost comes from (below it when
     maximising). With ``cost_offset`` = ``amp_target`` the slope stays positive ((c − cost_offset)·dA/dc ≥ 0 on
     that side), whatever the amplitude range."""
-    if cfg.amplitude != "adaptive" or not cfg.amp_gain or cfg.cost_norm != "fixed" or cfg.amp_max == cfg.amp_min:
+    if cfg.amplitude != "adaptive" or not cfg.amp_gain or cfg.cost_norm != "fixed":
         return None
     side = -1.0 if cfg.maximize else 1.0  # c = target + side·e, e = |c − target|
     error = np.linspace(0.0, max(cfg.amp_midpoint, 0.0) + 40.0 / cfg.amp_sensitivity, 20001)
