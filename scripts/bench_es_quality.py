@@ -240,6 +240,17 @@ PLAIN_GRIDS = {
 }
 
 
+def study_problem(description: str) -> tuple[Problem, list[int]]:
+    """The tuned problem and the seeds of a study script built on this benchmark, from its command line
+    (``--seeds``: seeds 0…; ``--evals``), with torch on one thread."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--evals", type=int, default=800)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    return Problem(evals=args.evals), list(range(args.seeds))
+
+
 def xopt_params(cernml_plain: dict) -> dict:
     """Xopt's update is cernml's plain rule (in half-ranges, cos/sin pairs sharing a frequency) at a fixed 10
     samples per period; at ~ms per ask/tell it is not grid-searched but given cernml's tuned gain and size."""

@@ -12,16 +12,13 @@ turning point instead of the optimum, and ``cost_offset`` = target or a slower `
 
 from __future__ import annotations
 
-import argparse
 import math
 import warnings
-
-import torch
 
 from esdrl.control.es import ESConfig, STALL_RATE
 from esdrl.control.es_adaptive import phase_turning_point
 
-from bench_es_quality import Problem, ci95, metrics, trajectories  # scripts/ is on sys.path when a script runs
+from bench_es_quality import Problem, ci95, metrics, study_problem, trajectories  # scripts/ is on sys.path when a script runs
 
 EXAMPLE = dict(alpha=2.73e-3, alpha_total=True, k=8.0, omega=2 * math.pi / 7, amplitude="adaptive", amp_target=1.0,
                amp_min=0.25, amp_max=4.0, amp_midpoint=0.3, amp_sensitivity=7.0)
@@ -43,13 +40,8 @@ def row(gain: float, rate: float, offset: float, problem: Problem, seeds: list[i
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=20)
-    parser.add_argument("--evals", type=int, default=800)
-    args = parser.parse_args()
-    torch.set_num_threads(1)
-    problem, seeds = Problem(evals=args.evals), list(range(args.seeds))
-    print(f"{problem}; seeds 0–{args.seeds - 1}; BoundedES warns above amp_rate {STALL_RATE} where there is a turning point")
+    problem, seeds = study_problem(__doc__.splitlines()[0])
+    print(f"{problem}; seeds 0–{seeds[-1]}; BoundedES warns above amp_rate {STALL_RATE} where there is a turning point")
     print("amp_gain | amp_rate | cost_offset | turning point | warns | evals to 0.9 [seeds] | static final J (min)")
     for gain, rate, offset in ROWS:
         r = row(gain, rate, offset, problem, seeds)
