@@ -247,6 +247,10 @@ def study_problem(description: str) -> tuple[Problem, list[int]]:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--evals", type=int, default=800)
     args = parser.parse_args()
+    if args.seeds < 2:
+        parser.error(f"--seeds must be at least 2 (a 95 % interval needs two seeds), got {args.seeds}")
+    if args.evals < 30:
+        parser.error(f"--evals must be at least 30 (the drift and the jump take thirds of the run), got {args.evals}")
     torch.set_num_threads(1)
     return Problem(evals=args.evals), list(range(args.seeds))
 

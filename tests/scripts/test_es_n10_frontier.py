@@ -38,3 +38,11 @@ def test_alpha_each_is_the_tuned_point_at_n22_and_slower_to_0_9_at_n10():
     small = Problem(n=10, evals=800)
     reach = [script.static_metrics("es adaptive", found[k], small, seeds)["evals_to_0.9"] for k in pair]
     assert reach[1].mean() > reach[0].mean() + 10
+
+
+@pytest.mark.parametrize("argv, field", [(["--seeds", "1"], "--seeds"), (["--evals", "5"], "--evals")])
+def test_the_command_line_names_a_bad_field(argv, field, monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["es_n10_frontier.py", *argv])
+    with pytest.raises(SystemExit):
+        script.main()
+    assert f"{field} must be at least" in capsys.readouterr().err
