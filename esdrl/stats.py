@@ -32,6 +32,12 @@ def mean_ci(values: Iterable[float]) -> tuple[int, float, float]:
     return n, mean, t_975(n - 1) * statistics.stdev(finite) / math.sqrt(n)
 
 
+def paired_mean_ci(a: Iterable[float], b: Iterable[float]) -> tuple[int, float, float]:
+    """:func:`mean_ci` of a_i − b_i, pair by pair (the same seeds or episodes), over the pairs where both are
+    finite."""
+    return mean_ci(float(x) - float(y) for x, y in zip(a, b))
+
+
 def ci_summary(values: Iterable[float], undefined_why: str | None = None) -> dict[str, Any]:
     """``{"mean", "ci95" (half-width), "n"}`` over the finite values (a tensor works: it iterates as floats)."""
     n, mean, half = mean_ci(float(v) for v in values)

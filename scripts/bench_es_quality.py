@@ -53,7 +53,7 @@ from tensordict import TensorDict
 from esdrl import keys
 from esdrl.control.es import BoundedES, ESConfig, dither_ratios
 from esdrl.provenance import cpu_model
-from esdrl.stats import mean_ci
+from esdrl.stats import mean_ci, paired_mean_ci
 
 from bench_es import best_of, state as es_state  # scripts/ is on sys.path when a script runs
 
@@ -361,9 +361,14 @@ def variants(problem: Problem) -> dict[str, Problem]:
 VARIANTS = tuple(variants(Problem()))
 
 
+def mean_j(method: str, params: dict, problem: Problem, scenario: str, seeds: list[int]) -> float:
+    """Mean J of one scenario over its evaluations and ``seeds``."""
+    return float(trajectories(method, params, problem, scenario, seeds)[1].mean())
+
+
 def score(method: str, params: dict, problem: Problem, seeds: list[int]) -> float:
     """Mean J averaged over the three scenarios (the tuning criterion)."""
-    return float(np.mean([trajectories(method, params, problem, s, seeds)[1].mean() for s in SCENARIOS]))
+    return float(np.mean([mean_j(method, params, problem, s, seeds) for s in SCENARIOS]))
 
 
 def tune(method: str, grid: list[dict], problem: Problem, seeds: list[int], pool) -> tuple[dict, float]:
@@ -507,7 +512,7 @@ def print_paired(table: dict, ours: str = "es adaptive") -> None:
         mine = table[(scenario, ours)]["per_seed"]
         cells = []
         for metric in PAIRED[scenario]:
-            n, mean, half = mean_ci(a - b for a, b in zip(mine[metric], row["per_seed"][metric]))  # common seeds
+            n, mean, half = paired_mean_ci(mine[metric], row["per_seed"][metric])  # common seeds
             cells.append(f"{metric} {mean:+.3f} ± {half:.3f} [{n}]")
         print(f"{scenario:>8} vs {method:<16} " + "; ".join(cells))
 

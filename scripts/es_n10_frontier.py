@@ -19,11 +19,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from esdrl.stats import mean_ci
+from esdrl.stats import paired_mean_ci
 
 # scripts/ is on sys.path when a script runs
 from bench_es_quality import (FROM_CERNML, PER_PARAMETER, Problem, ci95, from_cernml, metrics, per_parameter,
-                              REFINE_GAIN, refine_grid, SCENARIOS, study_problem, trajectories)
+                              mean_j, REFINE_GAIN, refine_grid, SCENARIOS, study_problem, trajectories)
 
 TUNE_SEEDS = [1000, 1001, 1002]  # the benchmark's tuning seeds
 CERNML_ADAPTIVE = dict(gain=8.0, osc=0.01, sampling=4,  # its tuned values (README), AdaptiveAmplitude's defaults
@@ -46,11 +46,6 @@ def candidates(n_params: int) -> dict[str, dict]:
     return out
 
 
-def mean_j(method: str, params: dict, problem: Problem, scenario: str) -> float:
-    """Mean J of ``scenario`` on the tuning seeds: the tuning score is the mean of the three (``score``)."""
-    return float(trajectories(method, params, problem, scenario, TUNE_SEEDS)[1].mean())
-
-
 def static_metrics(method: str, params: dict, problem: Problem, seeds: list[int]) -> dict[str, np.ndarray]:
     return metrics(*trajectories(method, params, problem, "static", seeds))
 
@@ -61,15 +56,10 @@ def rows(problem: Problem, seeds: list[int]) -> tuple[dict, dict]:
     small = replace(problem, n=10)
     table = {}
     for label, params in candidates(problem.n).items():
-        table[label] = {"score": [mean_j("es adaptive", params, problem, s) for s in SCENARIOS],
+        table[label] = {"score": [mean_j("es adaptive", params, problem, s, TUNE_SEEDS) for s in SCENARIOS],
                         "n22": static_metrics("es adaptive", params, problem, seeds),
                         "n10": static_metrics("es adaptive", params, small, seeds)}
     return table, static_metrics("cernml adaptive", CERNML_ADAPTIVE, small, seeds)
-
-
-def paired(mine: np.ndarray, theirs: np.ndarray) -> tuple[float, float]:
-    _, mean, half = mean_ci(mine - theirs)
-    return mean, half
 
 
 def main() -> None:
@@ -86,7 +76,7 @@ def main() -> None:
         for name in ("n22", "n10"):
             (r, r_ci, _), (f, f_ci, _) = ci95(row[name]["evals_to_0.9"]), ci95(row[name]["final_J"])
             cells.append(f"{r:.0f} ± {r_ci:.0f}, {f:.4f} ± {f_ci:.4f}")
-        diff, diff_ci = paired(row["n10"]["final_J"], cernml["final_J"])
+        _, diff, diff_ci = paired_mean_ci(row["n10"]["final_J"], cernml["final_J"])
         scores = ", ".join(f"{j:.3f}" for j in row["score"])
         print(f"{label:>20} | {np.mean(row['score']):.4f} ({scores}) | {cells[0]} | {cells[1]} | "
               f"{diff:+.4f} ± {diff_ci:.4f}", flush=True)

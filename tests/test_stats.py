@@ -3,7 +3,7 @@ import math
 import pytest
 import torch
 
-from esdrl.stats import ci_summary, mean_ci, t_975
+from esdrl.stats import ci_summary, mean_ci, paired_mean_ci, t_975
 
 
 def test_t_interval_on_known_data():
@@ -19,3 +19,8 @@ def test_nan_values_are_left_out_and_undefined_statistics_say_why():
     assert ci_summary([float("nan")]) == {"mean": None, "ci95": None, "n": 0, "why": "no finite value"}
     one = ci_summary([2.0])
     assert one["mean"] == 2.0 and one["ci95"] is None and "one finite value" in one["why"]
+
+
+def test_paired_interval_is_over_the_differences_of_pairs_where_both_are_finite():
+    a, b = [3.0, 5.0, math.nan, 9.0, 1.0], [1.0, 2.0, 4.0, math.inf, 0.0]
+    assert paired_mean_ci(a, b) == mean_ci([2.0, 3.0, 1.0])  # the NaN and the inf pair drop out

@@ -14,7 +14,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Callable, Sequence
 
-from esdrl.stats import mean_ci
+from esdrl.stats import mean_ci, paired_mean_ci
 
 HOLDS, FAILS, NOT_COMPARABLE = "holds", "does not hold", "not comparable"
 
@@ -83,8 +83,7 @@ def paired_finding(a: Sequence[float], b: Sequence[float], a_name: str, b_name: 
                    higher_is_claimed: bool, unit: str = "") -> Finding:
     """``a − b`` on the same seeds or episodes (pairs where both are finite): the paper claims it is positive
     (``higher_is_claimed``) or negative; the whole interval must say so."""
-    pairs = [(x, y) for x, y in zip(_values(a), _values(b)) if math.isfinite(x) and math.isfinite(y)]
-    n, mean, half = mean_ci(x - y for x, y in pairs)
+    n, mean, half = paired_mean_ci(_values(a), _values(b))
     value = f"{a_name} − {b_name} {what}: {_format(n, mean, half, unit)}"
     if n < 2:
         return Finding(value, NOT_COMPARABLE, f"fewer than two {what} pairs give no interval")

@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))  # the script imports bench_es_quality
 import es_n10_frontier as script  # noqa: E402
-from bench_es_quality import PER_PARAMETER, Problem, from_cernml  # noqa: E402
+from bench_es_quality import PER_PARAMETER, Problem, from_cernml, mean_j  # noqa: E402
 
 CENTRE, LOWER_GAIN = "k × 1.00, α × 1.00", "k × 0.67, α × 1.00"
 
@@ -25,8 +25,8 @@ def test_the_candidates_are_the_tuned_point_its_nine_neighbours_alpha_each_and_t
 
 def test_a_lower_gain_follows_the_drift_worse_on_the_tuning_seeds():
     found, problem = script.candidates(22), Problem(evals=800)
-    centre = script.mean_j("es adaptive", found[CENTRE], problem, "drift")
-    lower = script.mean_j("es adaptive", found[LOWER_GAIN], problem, "drift")
+    centre = mean_j("es adaptive", found[CENTRE], problem, "drift", script.TUNE_SEEDS)
+    lower = mean_j("es adaptive", found[LOWER_GAIN], problem, "drift", script.TUNE_SEEDS)
     assert centre == pytest.approx(0.681, abs=0.005) and lower < centre - 0.05
 
 
