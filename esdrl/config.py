@@ -29,7 +29,7 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from esdrl import keys
 from esdrl.errors import UserError
-from esdrl.hparams import ES_WHEN, DDPGConfig, ESConfig, ReplayConfig, TrainConfig
+from esdrl.hparams import ES_WHEN, HANDBACKS, DDPGConfig, ESConfig, ReplayConfig, TrainConfig
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
@@ -68,6 +68,7 @@ class SupervisorKind:
     target: str
     arguments: Dict[str, str]
     uses_rl: bool = True
+    predictive: bool = False  # its constructor takes the plant's ``predictor`` (handed over by the builder)
 
 
 SUPERVISORS = {
@@ -76,6 +77,9 @@ SUPERVISORS = {
     "handoff_once": SupervisorKind("esdrl.control.supervisors.HandoffOnce", {"handoff_step": "handoff_step"}),
     "threshold": SupervisorKind("esdrl.control.supervisors.Threshold", {
         "keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when"}),
+    "predictive": SupervisorKind("esdrl.control.supervisors.Predictive", {
+        "keys_": "keys", "threshold": "threshold", "reward_threshold": "reward_threshold", "handback": "handback",
+        "margin": "margin"}, predictive=True),
 }
 """Every supervisor kind (``controller.supervisors.<name>.kind``): the one list of them."""
 SUPERVISOR_KINDS = tuple(SUPERVISORS)
@@ -84,7 +88,15 @@ SUPERVISOR_KINDS = tuple(SUPERVISORS)
 @dataclass
 class SupervisorConf:
     """One supervisor: ``kind``, a key of :data:`SUPERVISORS` (classes in esdrl.control.supervisors); ``keys``:
-    the diagnostics a threshold watches, dotted (``diag.x_mean``)."""
+    the diagnostics a threshold watches (or a predictive supervisor predicts), dotted (``diag.x_mean``).
+
+    ``warm_start_scales`` / ``warm_start_checked`` and ``recovery_scales`` shape the ES part of the chain
+    (:class:`esdrl.control.feasibility.FeasibleScaling`): ES's warm start at a hand-off is the first of the scales
+    times u_RL (with ``warm_start_checked``, the first whose predicted solve is safe; empty: u_RL itself, the
+    paper's), and after a failed step in ES mode θ moves to the first safe scaling of the setting in force
+    (empty: off). Both checks use the plant's predictor and the supervisor's ``keys`` and ``threshold``.
+    ``cost_key``: what this controller's ES climbs, instead of ``controller.cost_key`` (the graded failure cost for
+    ES-DRL alone, while ES and ES warm climb the paper's objective)."""
 
     kind: str = MISSING
     handoff_step: int = 1
@@ -92,6 +104,13 @@ class SupervisorConf:
     threshold: float = 0.0
     hysteresis: float = 0.0
     es_when: str = "above"
+    reward_threshold: Optional[float] = None
+    handback: str = "safe"
+    margin: float = 0.0
+    warm_start_scales: List[float] = field(default_factory=list)
+    warm_start_checked: bool = False
+    recovery_scales: List[float] = field(default_factory=list)
+    cost_key: Optional[str] = None  # what this controller's ES climbs (default: controller.cost_key)
 
     def __post_init__(self):
         _require(self.kind in SUPERVISORS, "SupervisorConf", "kind", self.kind, f"{SUPERVISOR_KINDS}")
@@ -99,6 +118,17 @@ class SupervisorConf:
                  f"a list of keys, {keys.DOTTED}")
         _require(self.handoff_step >= 0, "SupervisorConf", "handoff_step", self.handoff_step, "an integer ≥ 0")
         _require(self.es_when in ES_WHEN, "SupervisorConf", "es_when", self.es_when, f"one of {ES_WHEN}")
+        _require(self.handback in HANDBACKS, "SupervisorConf", "handback", self.handback, f"one of {HANDBACKS}")
+        for name in ("warm_start_scales", "recovery_scales"):
+            scales = list(getattr(self, name))
+            _require(all(0 <= v <= 1 for v in scales), "SupervisorConf", name, scales, "a list of values in [0, 1]")
+        _require(not self.warm_start_checked or self.warm_start_scales, "SupervisorConf", "warm_start_checked",
+                 self.warm_start_checked, "false, or true with warm_start_scales (the candidates to check)")
+        _require(self.cost_key is None or keys.is_dotted(self.cost_key), "SupervisorConf", "cost_key", self.cost_key,
+                 f"null or a key, {keys.DOTTED}")
+        checks = bool(self.recovery_scales) or self.warm_start_checked
+        _require(not checks or (self.keys and self.threshold > 0), "SupervisorConf", "threshold", self.threshold,
+                 "> 0 with keys (the safety limit recovery_scales and warm_start_checked check against)")
         # back to RL only once the value is hysteresis clear of the threshold: beyond |threshold| a value that
         # cannot change sign (an objective in [0, 1], a mean envelope, a contact flag) never gets there
         _require(0 <= self.hysteresis <= abs(self.threshold), "SupervisorConf", "hysteresis", self.hysteresis,
@@ -108,6 +138,11 @@ class SupervisorConf:
     def uses_rl(self) -> bool:
         """Whether a controller with this supervisor ever runs the DDPG actor."""
         return SUPERVISORS[self.kind].uses_rl
+
+    @property
+    def predicts(self) -> bool:
+        """Whether the controller needs the plant's predictor (a predictive supervisor, or a checked scaling)."""
+        return SUPERVISORS[self.kind].predictive or bool(self.recovery_scales) or self.warm_start_checked
 
     def target(self) -> dict:
         """The ``_target_`` node ``hydra.utils.instantiate`` builds this supervisor from."""
@@ -330,7 +365,10 @@ class LEBTRobustnessExperimentConf:
     """Controllers on the LEBT under the magnet perturbation and the geometric drift (esdrl.experiments.lebt_robustness)."""
 
     name: str = "lebt_robustness"
-    seeds: List[int] = field(default_factory=lambda: [0, 1, 2])
+    seed: int = 0  # the beams' seed: beam i is the i-th draw of the plant's generator seeded with it
+    beams: int = 20  # random beams (one env each)
+    tuning_seed: int = 1  # the seed every option chosen by measurement was chosen on: never reported
+    tuning: bool = False  # true: run on tuning_seed (scripts/tune_lebt_hybrid.py), the study refuses it otherwise
     steps: int = 500
     controllers: List[str] = field(default_factory=lambda: ["es"])
     plateau: List[int] = field(default_factory=lambda: [200, 300])
@@ -344,8 +382,12 @@ class LEBTRobustnessExperimentConf:
 
     def __post_init__(self):
         where = "LEBTRobustnessExperimentConf"
-        _require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), where, "seeds", list(self.seeds),
-                 "one or more distinct integers")
+        _require(self.beams >= 2, where, "beams", self.beams, "an integer ≥ 2 (intervals over beams)")
+        _require(self.tuning or self.seed != self.tuning_seed, where, "seed", self.seed,
+                 f"any seed but tuning_seed = {self.tuning_seed}, the beams the options were chosen on (their "
+                 "numbers would overstate the options; scripts/tune_lebt_hybrid.py runs there with tuning=true)")
+        _require(not self.tuning or self.seed == self.tuning_seed, where, "tuning", self.tuning,
+                 f"false, or true with seed = tuning_seed = {self.tuning_seed}")
         _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
         _require(len(self.plateau) == 2 and 0 <= self.plateau[0] < self.plateau[1] <= self.steps, where, "plateau",
                  list(self.plateau), f"[first, last) steps with 0 ≤ first < last ≤ steps = {self.steps}")

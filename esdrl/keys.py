@@ -25,6 +25,9 @@ ES_STEP = ("es", "step")
 ES_ENGAGED = ("es", "engaged")
 SUPERVISOR_STEP = ("supervisor", "step")
 SUPERVISOR_ES_MODE = ("supervisor", "es_mode")
+SUPERVISOR_PREDICTED = ("supervisor", "predicted_objective")  # the predicted reward of the RL action
+ES_START = ("hybrid", "es_start")  # ES's warm start at a hand-off (the RL action, or a feasible scaling of it)
+ES_TRACK = ("hybrid", "es_track")  # the setting ES steps from (the one in force, or a feasible scaling of it)
 
 SEGMENT_END = ("next", "segment_end")
 """Set by the trainer on the last stored step of each env's piece of a collected batch (or at an episode end):

@@ -25,8 +25,9 @@ ESDRL = str(Path(sys.executable).parent / "esdrl")
 
 def sweep(launcher: list[str], jobs: int, out: Path) -> float:
     """Wall seconds of one sweep of ``jobs`` jobs (its output discarded; a failure raises)."""
-    seeds = ",".join(f"[{s}]" for s in range(jobs))
-    command = [ESDRL, "-m", "experiment=lebt_robustness", f"experiment.seeds={seeds}", "progress=false",
+    seeds = ",".join(str(s) for s in range(10, 10 + jobs))  # the study's default beams: 0; its tuning seed: 1
+    command = [ESDRL, "-m", "experiment=lebt_robustness", f"experiment.seed={seeds}", "experiment.beams=2",
+               "progress=false",
                "logging.backend=none", f"hydra.sweep.dir={out}", *launcher]
     start = time.perf_counter()
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

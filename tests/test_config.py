@@ -116,7 +116,7 @@ def test_the_unused_root_seed_is_gone():
 @pytest.mark.parametrize(
     "override, message",
     [("experiment.plateau=[300,200]", r"experiment.plateau=\[300, 200\] is invalid"),
-     ("experiment.seeds=[]", r"experiment.seeds=\[\] is invalid")],
+     ("experiment.beams=0", r"experiment.beams=0 is invalid")],
 )
 def test_lebt_robustness_ranges_name_the_key(override, message):
     with pytest.raises(ConfigError, match=f"^{message}"):
@@ -212,3 +212,22 @@ def test_validate_returns_the_typed_configs_the_study_builds_from():
 def test_a_malformed_nested_key_names_its_config_key(override, message):
     with pytest.raises(ConfigError, match=f"^{message}"):
         validate(load([override]))
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [("controller.supervisors.esdrl.warm_start_scales=[1.5]",
+      r"controller.supervisors.esdrl.warm_start_scales=\[1.5\] is invalid; allowed: a list of values in \[0, 1\]"),
+     ("controller.supervisors.esdrl.handback=never",
+      "controller.supervisors.esdrl.handback='never' is invalid; allowed: one of"),
+     ("controller.supervisors.esdrl.threshold=-1",
+      "controller.supervisors.esdrl.threshold=-1.0 is invalid; allowed: > 0 with keys"),
+     ("controller.supervisors.drl.warm_start_checked=true",
+      "controller.supervisors.drl.warm_start_checked=True is invalid; allowed: false, or true with warm_start_scales"),
+     ("controller.supervisors.esdrl.cost_key=diag..x",
+      r"controller.supervisors.esdrl.cost_key='diag..x' is invalid"),
+     ("experiment.beams=1", "experiment.beams=1 is invalid; allowed: an integer ≥ 2")],
+)
+def test_the_lebt_hybrid_options_are_checked_naming_the_key(override, message):
+    with pytest.raises(ConfigError, match=f"^{message}"):
+        validate(load(["experiment=lebt_robustness", override]))

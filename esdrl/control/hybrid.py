@@ -11,6 +11,8 @@ form ES simply continues from the plant state the RL reached).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
@@ -44,10 +46,13 @@ class Mixer(TensorDictModuleBase):
 
 
 class HybridPolicy(TensorDictSequential):
-    """actor (optional) → supervisor → bounded ES → mixer, with the env primer for their state."""
+    """actor (optional) → supervisor → adjustments (optional) → bounded ES → mixer, with the env primer for their
+    state. ``adjust``: modules that prepare ES's inputs once β is known (``esdrl.control.feasibility``: a warm start
+    scaled into the feasible set, θ moved out of an infeasible region after a failed step)."""
 
-    def __init__(self, supervisor: Supervisor, es: BoundedES, actor: TensorDictModuleBase | None = None):
-        modules = ([actor] if actor is not None else []) + [supervisor, es, Mixer(with_rl=actor is not None)]
+    def __init__(self, supervisor: Supervisor, es: BoundedES, actor: TensorDictModuleBase | None = None,
+                 adjust: Sequence[TensorDictModuleBase] = ()):
+        modules = [*([actor] if actor is not None else []), supervisor, *adjust, es, Mixer(with_rl=actor is not None)]
         super().__init__(*modules)
         self.actor, self.supervisor, self.es = actor, supervisor, es
 

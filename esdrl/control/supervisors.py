@@ -9,8 +9,10 @@ controller                  supervisor
 (ii)  ES                    :class:`AlwaysES`
 (iii) ES warm-started       :class:`HandoffOnce` — RL for the first ``handoff_step`` steps, then ES
       from the DRL action   for good (ES is warm-started with the RL action at engagement)
-(iv)  ES-DRL                :class:`Threshold` on a plant diagnostic — eq. (beta) for the LEBT
-                            (envelopes vs 0.7 r_max), eq. (fetch_switch) for FetchPush (contact)
+(iv)  ES-DRL                :class:`Predictive` for the LEBT — eq. (beta) on the predicted solve of
+                            u_RL (envelopes vs 0.7 r_max); :class:`Threshold` on a plant diagnostic
+                            for FetchPush (contact, eq. fetch_switch) and for the LEBT's reactive
+                            option (the envelopes of the setting already in force)
 ==========================  =====================================================================
 """
 
@@ -25,7 +27,8 @@ from tensordict.utils import NestedKey
 from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
-from esdrl.hparams import ES_WHEN
+from esdrl.control.feasibility import Predictor, SafetyLimit
+from esdrl.hparams import ES_WHEN, HANDBACKS
 
 _STEP_SPEC = {keys.SUPERVISOR_STEP: Unbounded(shape=(1,), dtype=torch.int64)}
 
@@ -133,6 +136,59 @@ class Threshold(Supervisor):
         if self.hysteresis > 0:
             stay_es = tensordict.get(keys.SUPERVISOR_ES_MODE) & (worst >= limit - self.hysteresis)
             rl = rl & ~stay_es
+            tensordict.set(keys.SUPERVISOR_ES_MODE, ~rl)
+        return rl
+
+
+class Predictive(Supervisor):
+    """eq. beta on the RL action's predicted solve: β = 1 (RL) where the predicted solve of ``action_rl`` passes
+    ``limit`` (succeeds, and both mean envelopes stay below 0.7 r_max), β = 0 (ES) where it fails or reaches it.
+
+    The paper's supervisor: "given the RL action u_RL, we integrate the KV equations to obtain X(z, t) and Y(z, t)",
+    so ES takes over *before* an action that would violate the constraint or fail is applied, not after (a
+    failed solve keeps the last feasible setting in force, whose envelopes are safe: a supervisor watching the
+    setting in force never sees the violation). The prediction is made under the lattice of the current
+    observation; the applied action meets the next step's.
+
+    Options: ``reward_threshold`` — ES also where the predicted reward of u_RL is below it (choose it on tuning
+    beams only); ``handback`` — ``"safe"`` (the paper: back to RL as soon as u_RL is predicted safe) or
+    ``"better"`` (from ES mode back to RL only where u_RL is predicted safe *and* its predicted reward exceeds the
+    reward of the setting in force, ES's, by ``margin``). Writes the predicted reward of u_RL under
+    ``("supervisor", "predicted_objective")``.
+    """
+
+    def __init__(self, predictor: Predictor, keys_: Sequence[NestedKey], threshold: float,
+                 reward_threshold: float | None = None, handback: str = "safe", margin: float = 0.0,
+                 action_key: NestedKey = keys.ACTION_RL):
+        if handback not in HANDBACKS:
+            raise ValueError(f"Predictive: handback={handback!r} is invalid; allowed: one of {HANDBACKS}")
+        if predictor is None:
+            raise ValueError("Predictive: predictor=None is invalid; allowed: a callable (tensordict, action) -> "
+                             "prediction (the plant's predict; the experiment builder hands it over)")
+        stateful = handback == "better"
+        super().__init__(in_keys=[action_key] + ([keys.OBJECTIVE] if stateful else []),
+                         state_keys=[keys.SUPERVISOR_ES_MODE] if stateful else [])
+        self.out_keys.append(keys.SUPERVISOR_PREDICTED)
+        self.predictor, self.limit, self.action_key = predictor, SafetyLimit(keys_, threshold), action_key
+        self.reward_threshold = None if reward_threshold is None else float(reward_threshold)
+        self.handback, self.margin = handback, float(margin)
+
+    def primer_specs(self):
+        if self.handback != "better":
+            return {}
+        return {keys.SUPERVISOR_ES_MODE: Binary(n=1, shape=(1,), dtype=torch.bool)}
+
+    def decide(self, tensordict):
+        prediction = self.predictor(tensordict, tensordict.get(self.action_key))
+        predicted = prediction.get(keys.OBJECTIVE).reshape(*tensordict.batch_size, 1)
+        tensordict.set(keys.SUPERVISOR_PREDICTED, predicted)
+        rl = self.limit(prediction).reshape(*tensordict.batch_size, 1)
+        if self.reward_threshold is not None:
+            rl = rl & (predicted >= self.reward_threshold)
+        if self.handback == "better":
+            in_es = tensordict.get(keys.SUPERVISOR_ES_MODE)
+            better = predicted > tensordict.get(keys.OBJECTIVE).reshape(predicted.shape) + self.margin
+            rl = rl & (~in_es | better)
             tensordict.set(keys.SUPERVISOR_ES_MODE, ~rl)
         return rl
 

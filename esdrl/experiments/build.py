@@ -19,8 +19,9 @@ from torchrl.data import Bounded
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import ConfigError, ControllerConf, LoggingConf, SupervisorConf, config_errors
+from esdrl.config import SUPERVISORS, ConfigError, ControllerConf, LoggingConf, SupervisorConf, config_errors
 from esdrl.control import BoundedES, HybridPolicy, Supervisor, SupervisorBank, Threshold
+from esdrl.control.feasibility import FeasibleScaling, Predictor, SafetyLimit
 
 
 def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int, **overrides) -> EnvBase:
@@ -47,16 +48,55 @@ def with_transforms(env: EnvBase, *transforms: Transform) -> TransformedEnv:
     return TransformedEnv(env, Compose(*transforms)) if transforms else TransformedEnv(env)
 
 
-def make_supervisor(conf: SupervisorConf) -> Supervisor:
-    """A supervisor from its config (``kind``: :data:`esdrl.config.SUPERVISORS` names the class)."""
-    return instantiate(conf.target())
+def plant_predictor(env: EnvBase) -> Predictor | None:
+    """The plant's ``predict`` (what an action would do now, without applying it), if the plant has one: the
+    LEBT's (``LEBTEnv.predict``); ``env`` may be the plant or a TransformedEnv around it."""
+    return getattr(getattr(env, "base_env", env), "predict", None)
 
 
-def make_es(controller: ControllerConf, init_key=None) -> BoundedES:
-    """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement, following
-    ``controller.track_key`` (if set) as its θ(t)."""
-    cost_key = controller.key("cost_key") or keys.OBJECTIVE
-    return BoundedES(controller.es, cost_key=cost_key, init_key=init_key, track_key=controller.key("track_key"))
+def make_supervisor(conf: SupervisorConf, predictor: Predictor | None = None, what: str = "supervisor") -> Supervisor:
+    """A supervisor from its config (``kind``: :data:`esdrl.config.SUPERVISORS` names the class); a predictive
+    kind gets ``predictor`` (:func:`plant_predictor`)."""
+    if not SUPERVISORS[conf.kind].predictive:
+        return instantiate(conf.target())
+    return instantiate(conf.target(), predictor=_require_predictor(predictor, conf, what))
+
+
+def _require_predictor(predictor: Predictor | None, conf: SupervisorConf, what: str) -> Predictor:
+    if predictor is None:
+        raise ConfigError(f"{what}: kind={conf.kind!r} (or a checked warm start / recovery) needs a plant that "
+                          "predicts an action's outcome (a predict method, as the LEBT's); allowed on this plant: "
+                          "kinds without prediction and no recovery_scales / warm_start_checked")
+    return predictor
+
+
+def es_adjustments(conf: SupervisorConf, controller: ControllerConf, predictor: Predictor | None,
+                   what: str) -> list[FeasibleScaling]:
+    """The modules between the supervisor and ES that ``conf`` asks for: the warm start's scaling of u_RL
+    (``warm_start_scales``) and the recovery after a failed ES step (``recovery_scales``)."""
+    limit = SafetyLimit([keys.from_dotted(k) for k in conf.keys], conf.threshold) if conf.keys else None
+    out = []
+    if conf.warm_start_scales:
+        check = _require_predictor(predictor, conf, what) if conf.warm_start_checked else None
+        out.append(FeasibleScaling(keys.ACTION_RL, keys.ES_START, conf.warm_start_scales, "handoff",
+                                   check, limit if check else None))
+    if conf.recovery_scales:
+        track = controller.key("track_key")
+        if track is None:
+            raise ConfigError(f"{what}: recovery_scales={list(conf.recovery_scales)} needs controller.track_key "
+                              "(the setting in force it scales); allowed: recovery_scales=[] without a track_key")
+        out.append(FeasibleScaling(track, keys.ES_TRACK, conf.recovery_scales, "failed",
+                                   _require_predictor(predictor, conf, what), limit))
+    return out
+
+
+def make_es(controller: ControllerConf, init_key=None, track_key=None, cost_key=None) -> BoundedES:
+    """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement, following ``track_key``
+    (default ``controller.track_key``, if set) as its θ(t), climbing ``cost_key`` (default ``controller.cost_key``,
+    else the plant's objective)."""
+    cost_key = cost_key or controller.key("cost_key") or keys.OBJECTIVE
+    return BoundedES(controller.es, cost_key=cost_key, init_key=init_key,
+                     track_key=track_key or controller.key("track_key"))
 
 
 def make_measurement(controller: ControllerConf) -> tuple:
@@ -65,25 +105,34 @@ def make_measurement(controller: ControllerConf) -> tuple:
     return (instantiate(spec),) if spec else ()
 
 
-def make_controller(name: str, controller: ControllerConf, actor: TensorDictModuleBase | None) -> HybridPolicy:
+def make_controller(name: str, controller: ControllerConf, actor: TensorDictModuleBase | None,
+                    predictor: Predictor | None = None) -> HybridPolicy:
     """The hybrid chain for controller ``name`` (a key of ``controller.supervisors``).
 
     Controllers that ever use RL need ``actor`` (writing ``action_rl``); the warm start of ES then reads the
-    RL action at every RL → ES handoff.
+    RL action at every RL → ES handoff. A predictive supervisor, a checked warm start and a recovery need the
+    plant's ``predictor`` (:func:`plant_predictor`).
     """
     sup_cfg = controller.supervisors[name]
-    return _hybrid(make_supervisor(sup_cfg), sup_cfg.uses_rl, controller, actor,
-                   f"controller {name!r} (supervisor kind {sup_cfg.kind!r})")
+    what = f"controller.supervisors.{name} (kind {sup_cfg.kind!r})"
+    adjust = es_adjustments(sup_cfg, controller, predictor, what)
+    cost_key = None if sup_cfg.cost_key is None else keys.from_dotted(sup_cfg.cost_key)
+    return _hybrid(make_supervisor(sup_cfg, predictor, what), sup_cfg.uses_rl, controller, actor, what, adjust,
+                   cost_key)
 
 
 def _hybrid(supervisor: Supervisor, rl: bool, controller: ControllerConf, actor: TensorDictModuleBase | None,
-            what: str) -> HybridPolicy:
+            what: str, adjust: Sequence[FeasibleScaling] = (), cost_key=None) -> HybridPolicy:
     """The chain around ``supervisor``: with the actor and ES warm-started from its action where RL ever drives
-    (``rl``), else ES alone from ``controller.init_key``."""
+    (``rl``), else ES alone from ``controller.init_key``; ``adjust`` (:func:`es_adjustments`) between the
+    supervisor and ES; ES climbs ``cost_key`` (default: :func:`make_es`'s)."""
     if rl and actor is None:
         raise ValueError(f"{what} needs a trained actor")
-    es = make_es(controller, init_key=keys.ACTION_RL if rl else controller.key("init_key"))
-    return HybridPolicy(supervisor, es, actor if rl else None)
+    outs = {m.out_key for m in adjust}
+    init_key = (keys.ES_START if keys.ES_START in outs else keys.ACTION_RL) if rl else controller.key("init_key")
+    es = make_es(controller, init_key=init_key, track_key=keys.ES_TRACK if keys.ES_TRACK in outs else None,
+                 cost_key=cost_key)
+    return HybridPolicy(supervisor, es, actor if rl else None, adjust)
 
 
 def check_bankable(controller: ControllerConf) -> None:
@@ -113,7 +162,10 @@ def check_controller(name: str, controller: ControllerConf, env: EnvBase) -> Non
     threshold and the return point (threshold ± hysteresis) must lie inside the bounds, else ES latches on (or
     never engages)."""
     sup_cfg = controller.supervisors[name]
-    supervisor = make_supervisor(sup_cfg)
+    what = f"controller.supervisors.{name}"
+    predictor = plant_predictor(env)
+    supervisor = make_supervisor(sup_cfg, predictor, what)
+    es_adjustments(sup_cfg, controller, predictor, what)
     make_es(controller)
     if not isinstance(supervisor, Threshold):
         return

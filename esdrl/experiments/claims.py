@@ -11,6 +11,7 @@ so a report can be rebuilt, and checked, from the files alone.
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import asdict, dataclass
 from typing import Callable, Sequence
 
@@ -132,8 +133,11 @@ def lebt_values(result: dict, controller: str, metric: str) -> list[float]:
 
 
 def lebt_window(result: dict, controller: str, kind: str, first: int, last: int) -> list[float]:
-    """Per-seed mean (``kind="mean"``) or minimum reward of ``controller`` over steps [first, last), from the
-    study's windows (``experiment.windows``) that tile it."""
+    """Per-seed mean (``kind="mean"``) or minimum reward of ``controller`` over steps [first, last): the study's
+    window [first, last) itself, else its windows (``experiment.windows``) that tile it."""
+    exact = f"{kind}_reward_steps_{first}_{last}"
+    if exact in result["metrics"].get(controller, {}):
+        return lebt_values(result, controller, exact)
     windows = sorted((int(a), int(b)) for a, b in
                      (k.removeprefix(f"{kind}_reward_steps_").split("_") for k in result["metrics"].get(controller, {})
                       if k.startswith(f"{kind}_reward_steps_")))
@@ -145,6 +149,11 @@ def lebt_window(result: dict, controller: str, kind: str, first: int, last: int)
     if kind == "mean":
         return [sum(w * v[i] for w, v in per_tile) / (last - first) for i in seeds]
     return [min(v[i] for _, v in per_tile) for i in seeds]
+
+
+def lebt_window_share(result: dict, controller: str, first: int, last: int) -> list[float]:
+    """Per-seed share of steps in ES mode of ``controller`` over the study's window [first, last)."""
+    return lebt_values(result, controller, f"es_share_steps_{first}_{last}")
 
 
 def fetch_values(result: dict, controller: str, metric: str) -> list[float]:
@@ -226,13 +235,27 @@ def drl_degrades_on_plateau(r: dict) -> Finding:
                           "DRL plateau", "DRL steps 0–160", "mean reward", False)
 
 
+HANDOFF_STEPS = (140, 180)
+"""Where the paper's first hand-off lies: DRL is good "up to ~step 160" and the supervisor hands off as it degrades."""
+
+
 def supervisor_hands_off(r: dict) -> Finding:
     handoffs = lebt_values(r, "esdrl", "handoffs_to_es")
     seeds = sum(v > 0 for v in handoffs if math.isfinite(v))
-    envelope = lebt_values(r, "esdrl", "max_mean_envelope_mm")
-    return Finding(f"hand-offs to ES in {seeds}/{len(handoffs)} seeds; largest mean envelope "
-                   f"{max(envelope):.3g} mm", HOLDS if seeds == len(handoffs) else FAILS,
-                   f"the paper's supervisor (eq. beta) handed off in {seeds} of {len(handoffs)} seeds")
+    first = sorted(v for v in lebt_values(r, "esdrl", "first_es_step") if math.isfinite(v))
+    median = statistics.median(first) if first else math.nan
+    lo, hi = HANDOFF_STEPS
+    ok = seeds == len(handoffs) and lo <= median <= hi
+    return Finding(f"hand-offs to ES in {seeds}/{len(handoffs)} beams; median first hand-off at step {median:g}",
+                   HOLDS if ok else FAILS,
+                   f"the supervisor (eq. beta) handed off in {seeds} of {len(handoffs)} beams, the median first time "
+                   f"at step {median:g} ({'inside' if lo <= median <= hi else 'outside'} [{lo}, {hi}], where DRL "
+                   "degrades)")
+
+
+def drl_recovers(r: dict) -> Finding:
+    return bound_finding(lebt_window_share(r, "esdrl", 400, 500), 0.5, False,
+                         "ES-DRL's share of steps in ES mode over steps 400–500 (β back toward 1)")
 
 
 def esdrl_above_06(r: dict) -> Finding:
@@ -293,6 +316,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("lebt-drl-plateau", "lebt_robustness", LEBT, "as the spacing reaches 150 mm, the DRL reward degrades",
           drl_degrades_on_plateau),
     Claim("lebt-handoff", "lebt_robustness", LEBT, "the supervisor hands control off to ES", supervisor_hands_off),
+    Claim("lebt-handback", "lebt_robustness", LEBT, "when the spacing decreases and the perturbation weakens, the DRL "
+          "policy recovers and β returns toward 1", drl_recovers),
     Claim("lebt-esdrl-06", "lebt_robustness", LEBT,
           "ES-DRL maintains rewards well above 0.6 throughout the plateau and the return ramp", esdrl_above_06),
     Claim("lebt-warm", "lebt_robustness", LEBT, "warm-starting ES with DRL actions improves transients over standalone ES",

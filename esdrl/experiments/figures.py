@@ -13,7 +13,9 @@ import torch  # noqa: E402
 from esdrl import keys  # noqa: E402
 from esdrl.plants.scalar import B_KEY  # noqa: E402
 
-LABELS = {"drl": "DRL", "es": "ES", "es_warm": "ES (warm-started)", "esdrl": "ES-DRL", "esdrl_reward": "ES-DRL (reward supervisor)", "hold": "no control (Q(0) held)"}
+LABELS = {"drl": "DRL", "es": "ES", "es_warm": "ES (warm-started)", "esdrl": "ES-DRL",
+          "esdrl_reward": "ES-DRL (predicted-reward option)", "esdrl_reactive": "ES-DRL (reactive option)",
+          "hold": "no control (Q(0) held)"}
 
 
 def mean_with_band(ax, t: torch.Tensor, values: torch.Tensor, label: str) -> None:
@@ -52,13 +54,22 @@ def plot_scalar_tv(traces: dict, dt: float, f_values: list[float], path: Path) -
     return save(fig, path)
 
 
-def plot_lebt_robustness(traces: dict, path: Path, es_mode: torch.Tensor | None = None, es_label: str | None = None) -> Path:
-    """Perturbations (Q1, Q10 and ΔL_9-10 over the steps) above reward(t) per controller (mean, band min..max);
-    ``es_mode`` (envs × steps, bool): the fraction of envs in ES mode, shaded from the bottom of the reward axes."""
+def plot_lebt_robustness(traces: dict, path: Path, caption: str = "", good: float = 0.6) -> Path:
+    """The paper's Fig. combined, one panel per controller: the perturbations (Q1, Q10 and ΔL_9-10 over the steps)
+    on top, then per controller its reward over beams (mean, band = 95 % t-interval of the mean, dotted = the
+    worst beam at each step), the no-control baseline (``"hold"``) in grey beside it and the level ``good``; where
+    a controller switches between RL and ES during the run (a hybrid), the fraction of beams in ES mode is
+    shaded. ``caption`` goes under the figure (n and what the band is)."""
     from esdrl.plants.lebt.env import SETTING_KEY, SHIFT_KEY
+    from esdrl.stats import t_975
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [1, 1.4]})
+    names = [n for n in traces if n != "hold"]
+    cols = 2 if len(names) > 1 else 1
+    rows = (len(names) + cols - 1) // cols
+    fig = plt.figure(figsize=(6 * cols, 2.0 + 2.4 * rows + 0.5))
+    grid = fig.add_gridspec(rows + 1, cols, height_ratios=[1.0] + [1.2] * rows)
+    top = fig.add_subplot(grid[0, :])
     first = next(iter(traces.values()))
     steps = torch.arange(first[keys.OBJECTIVE].shape[1]) + 1
     setting = first[SETTING_KEY][0]
@@ -68,14 +79,36 @@ def plot_lebt_robustness(traces: dict, path: Path, es_mode: torch.Tensor | None 
     twin.plot(steps, first[SHIFT_KEY][0][:, 9] * 1e3, color="k", ls="--", label="ΔL 9–10 [mm]")
     twin.set_ylabel("ΔL 9–10 [mm]")
     top.set_ylabel("gradient [T/m]")
+    top.set_title("perturbations: Q1, Q10 driven, Q10 moved")
     top.legend(loc="upper left", fontsize=8)
     twin.legend(loc="upper right", fontsize=8)
-    for name, trace in traces.items():
-        mean_with_band(bottom, steps, trace[keys.OBJECTIVE][..., 0], LABELS.get(name, name))
-    if es_mode is not None:
-        bottom.fill_between(steps, 0, es_mode.double().mean(0), step="mid", color="grey", alpha=0.25, lw=0,
-                            transform=bottom.get_xaxis_transform(), label=f"{LABELS.get(es_label, es_label)}: ES mode (fraction of runs)")
-    bottom.set_ylabel("reward R = 1/(1+P)")
-    bottom.set_xlabel("step")
-    bottom.legend(loc="lower left", fontsize=8)
-    return save(fig, path)
+    hold = traces.get("hold")
+    for i, name in enumerate(names):
+        ax = fig.add_subplot(grid[1 + i // cols, i % cols], sharex=top)
+        r = traces[name][keys.OBJECTIVE][..., 0].double()
+        n = r.shape[0]
+        mean = r.mean(0)
+        half = t_975(n - 1) * r.std(0) / n ** 0.5 if n > 1 else torch.zeros_like(mean)
+        if hold is not None:
+            ax.plot(steps, hold[keys.OBJECTIVE][..., 0].double().mean(0), color="grey", lw=0.8, label="no control")
+        line, = ax.plot(steps, mean, lw=1.3, label=f"{LABELS.get(name, name)} (mean)")
+        ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.25, lw=0)
+        ax.plot(steps, r.min(0).values, color=line.get_color(), lw=0.6, ls=":", label="worst beam")
+        ax.axhline(good, color="k", lw=0.6, ls="--")
+        es = traces[name][keys.BETA][..., 0] < 0.5
+        share = es.double().mean(0)
+        if bool(share.gt(0).any()) and not bool(share.eq(share[0]).all()):
+            ax.fill_between(steps, 0, share, step="mid", color="grey", alpha=0.25, lw=0,
+                            transform=ax.get_xaxis_transform(), label="ES mode (share of beams)")
+        ax.set_title(LABELS.get(name, name), fontsize=10)
+        ax.set_ylim(-1.05, 1.0)
+        ax.set_ylabel("R = 1/(1+P)")
+        if i // cols == rows - 1:
+            ax.set_xlabel("step")
+        ax.legend(loc="lower left", fontsize=7)
+    if caption:
+        fig.text(0.01, 0.005, caption, fontsize=8, va="bottom", wrap=True)
+    fig.tight_layout(rect=(0, 0.04 if caption else 0, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -10,16 +10,22 @@ baseline (the initial setting held: no control). The controllers are one hybrid 
   with ``experiment.training``, the lebt_train preset);
 * ``es``: bounded ES alone (parameter form, eq. ES, k = 15), from the setting in force;
 * ``es_warm``: ES engaged from step 1, warm-started from the RL setting;
-* ``esdrl``: the paper's supervisor (eq. beta: RL while both mean envelopes are below 0.7 r_max, ES when either
-  reaches it), ES warm-started from the RL action at each hand-off; ``esdrl_reward``: the second supervisor
-  option (ES while the reward is low, with hysteresis).
+* ``esdrl``: the paper's supervisor (eq. beta) on the predicted solve of the RL action (``LEBTEnv.predict``): RL
+  while u_RL is predicted to solve with both mean envelopes below 0.7 r_max, ES when it would fail or reach it,
+  with the ES options chosen on the tuning beams (a warm start inside the feasible set, a recovery after a failed
+  ES step, the graded failure cost, back to RL once u_RL is predicted better); ``esdrl_reward``: also ES while the
+  predicted reward of u_RL is low; ``esdrl_reactive``: the limit on the envelopes of the setting already in force.
 
-Writes ``metrics.json`` (per controller, mean ± std, the 95 % confidence half-width over seeds and the per-seed
-values: mean reward, mean reward on the drift plateau, mean and minimum reward on ``experiment.windows``, minimum
-and final reward, fraction of steps with
-R > 0.6, solver failures, steps in ES mode, RL → ES hand-offs and the first ES step) and
-``figures/lebt_robustness.png`` (the perturbation schedules above, reward(t) of every run below, ES-DRL's ES mode
-shaded).
+The beams are ``experiment.beams`` draws from ``experiment.seed``. Every option chosen by measurement
+(conf/controller/lebt.yaml) was chosen on the beams of ``experiment.tuning_seed``, which the study refuses to
+report (scripts/tune_lebt_hybrid.py runs there).
+
+Writes ``metrics.json`` (per controller and metric: mean ± std, the 95 % confidence half-width over beams, the
+median, the minimum and the per-beam values, under ``per_seed``: mean reward, mean reward on the drift plateau,
+mean and minimum reward and the share of steps in ES mode on ``experiment.windows``, minimum and final reward,
+fraction of steps with R > ``good_reward``, failed steps in all and split by the mode whose action produced them,
+steps in ES mode, RL → ES hand-offs and the first ES step) and ``figures/lebt_robustness.png`` (the perturbation
+schedules above, one panel per controller below, each hybrid's ES mode shaded).
 """
 
 from __future__ import annotations
@@ -35,7 +41,8 @@ from tensordict.nn import TensorDictModuleBase
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_study, make_controller, make_perturbations, make_plant, require_files, uses_rl, with_transforms,
+    check_study, make_controller, make_measurement, make_perturbations, make_plant, plant_predictor, require_files,
+    uses_rl, with_transforms,
 )
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.figures import plot_lebt_robustness
@@ -81,13 +88,17 @@ def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float,
     es = trace[keys.BETA][..., 0] < 0.5
     handoff = es[:, 1:] & ~es[:, :-1]
     first_es = torch.where(es.any(-1), es.double().argmax(-1) + 1.0, torch.tensor(float("nan")))
+    failed_step = trace[keys.STATUS][..., 0] != 0
     out = {
         "mean_reward": r.mean(-1),
         "plateau_mean_reward": r[:, lo:hi].mean(-1),
         "min_reward": r.min(-1).values,
         "final_reward": r[:, -1],
         "fraction_reward_above": (r > good).double().mean(-1),
-        "solver_failures": (trace[keys.STATUS][..., 0] != 0).double().sum(-1),
+        "solver_failures": failed_step.double().sum(-1),
+        # a failed step belongs to the mode whose action produced it
+        "failed_steps_rl_mode": (failed_step & ~es).double().sum(-1),
+        "failed_steps_es_mode": (failed_step & es).double().sum(-1),
         "steps_in_es_mode": es.double().sum(-1),
         "handoffs_to_es": handoff.double().sum(-1) + es[:, 0].double(),
         "first_es_step": first_es,
@@ -97,7 +108,16 @@ def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float,
     for a, b in windows:
         out[f"mean_reward_steps_{a}_{b}"] = r[:, a:b].mean(-1)
         out[f"min_reward_steps_{a}_{b}"] = r[:, a:b].amin(-1)
+        out[f"es_share_steps_{a}_{b}"] = es[:, a:b].double().mean(-1)
     return out
+
+
+def summary(values: torch.Tensor) -> dict:
+    """A metric over beams: mean ± std, the 95 % interval, the median, the minimum and the per-beam values."""
+    finite = values[torch.isfinite(values)]
+    spread = {"median": float(finite.median()), "minimum": float(finite.min())} if finite.numel() else \
+        {"median": None, "minimum": None}
+    return {**mean_std(values), **ci_summary(values), **spread, "per_seed": values.tolist()}
 
 
 def rl_actor(cfg: DictConfig, run_dir: Path, settings: Settings):
@@ -122,37 +142,46 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
                       "an actor saved by experiment=lebt_train, or experiment.retrain=true")
 
 
+def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
+    """One controller (or the ``hold`` baseline) on ``experiment.beams`` random beams drawn from
+    ``experiment.seed``, over the whole schedule: its trace of :data:`RECORD`."""
+    exp = cfg.experiment
+    seed_everything(int(exp.seed))
+    plant = make_plant(cfg.plant, batch_size=int(exp.beams), seed=int(exp.seed), initial_condition=exp.initial_condition)
+    plant.max_steps = None  # one uninterrupted run of the whole schedule
+    if name == HOLD:
+        policy = HoldInitialSetting(relative=plant.action_mode == "relative")
+        env = with_transforms(plant, *make_perturbations(cfg.perturbation))
+    else:
+        policy = make_controller(name, settings.controller, actor=actor, predictor=plant_predictor(plant))
+        env = with_transforms(plant, *make_perturbations(cfg.perturbation), *make_measurement(settings.controller),
+                              policy.make_primer())
+    return run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
+
+
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), then run the hold baseline and every controller; metrics.json, the
     figure and the traces."""
     preflight(cfg, settings)
     exp = cfg.experiment
-    seeds = list(exp.seeds)
+    seed, beams = int(exp.seed), int(exp.beams)
     rl_users = [c for c in exp.controllers if settings.controller.supervisors[c].uses_rl]
     actor = rl_actor(cfg, run_dir, settings) if rl_users else None
     traces, metrics = {}, {}
     windows = [list(w) for w in exp.windows]
     for name in ([HOLD] if exp.hold_baseline else []) + list(exp.controllers):
-        seed_everything(int(seeds[0]))
-        plant = make_plant(cfg.plant, batch_size=len(seeds), seed=int(seeds[0]), initial_condition=exp.initial_condition)
-        plant.max_steps = None  # one uninterrupted run of the whole schedule
-        if name == HOLD:
-            policy = HoldInitialSetting(relative=plant.action_mode == "relative")
-            env = with_transforms(plant, *make_perturbations(cfg.perturbation))
-        else:
-            policy = make_controller(name, settings.controller, actor=actor if name in rl_users else None)
-            env = with_transforms(plant, *make_perturbations(cfg.perturbation), policy.make_primer())
-        traces[name] = run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
+        traces[name] = run_controller(cfg, settings, name, actor if name in rl_users else None)
         per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward, windows)
-        metrics[name] = {m: {**mean_std(v), **ci_summary(v), "per_seed": v.tolist()} for m, v in per_env.items()}
+        metrics[name] = {m: summary(v) for m, v in per_env.items()}
         metrics[name]["failed_fraction"] = float(failed(traces[name][keys.STATUS][..., 0]).double().mean())
-    result = {"experiment": "lebt_robustness", "seeds": seeds, "steps": int(exp.steps), "metrics": metrics,
+    result = {"experiment": "lebt_robustness", "seed": seed, "beams": beams, "tuning_seed": int(exp.tuning_seed),
+              "steps": int(exp.steps), "metrics": metrics,
               "actor": None if actor is None else ("retrained" if exp.retrain else str(exp.actor))}
     result = write_metrics(run_dir / "metrics.json", result)
-    shade = next((n for n in ("esdrl", "esdrl_reward") if n in traces), None)
-    es_mode = None if shade is None else (traces[shade][keys.BETA][..., 0] < 0.5)
-    figure = plot_lebt_robustness(traces, run_dir / "figures" / "lebt_robustness.png", es_mode=es_mode,
-                                  es_label=shade)
+    caption = (f"n = {beams} random beams (experiment.seed = {seed}), {int(exp.steps)} steps. Line: mean reward over "
+               "beams; band: 95 % t-interval of the mean; dotted: the worst beam at each step; grey line: no control; "
+               f"dashed: R = {exp.good_reward:g}; shaded: share of beams in ES mode (hybrids).")
+    figure = plot_lebt_robustness(traces, run_dir / "figures" / "lebt_robustness.png", caption, float(exp.good_reward))
     torch.save({name: {str(k): v for k, v in t.items()} for name, t in traces.items()}, run_dir / "traces.pt")
     log.info("wrote %s, %s and traces.pt", run_dir / "metrics.json", figure)
     return result

@@ -65,11 +65,25 @@ def lebt_kv_summary(result: dict) -> str:
                                         ("x_peak_mm", "y_peak_mm", "x_mean_mm", "y_mean_mm", "r_max_mm"))]])
 
 
+LEBT_COLUMNS = (("mean_reward_steps_0_500", "mean R, 0–500"), ("mean_reward_steps_0_160", "mean R, 0–160"),
+                ("mean_reward_steps_160_500", "mean R, 160–500"), ("min_reward_steps_200_400", "min R, 200–400"),
+                ("failed_steps_rl_mode", "failed steps, RL mode"), ("failed_steps_es_mode", "failed steps, ES mode"),
+                ("handoffs_to_es", "hand-offs to ES"))
+
+
 def lebt_summary(result: dict) -> str:
-    metrics = ("mean_reward", "plateau_mean_reward", "min_reward", "steps_in_es_mode")
-    rows = [[name, *(_interval(m[k]["per_seed"]) for k in metrics), f"{m['failed_fraction']:.2g}"]
-            for name, m in result["metrics"].items()]
-    return _table(["controller", "mean reward", "plateau mean", "minimum", "steps in ES mode", "failed envs"], rows)
+    """Per controller: the windows' mean ± 95 % interval over beams, failed steps by mode, hand-offs and the
+    median first hand-off (a column is left out where the study did not measure it)."""
+    first = next(iter(result["metrics"].values()))
+    columns = [(k, title) for k, title in LEBT_COLUMNS if k in first]
+    rows = []
+    for name, m in result["metrics"].items():
+        median = m["first_es_step"].get("median")
+        rows.append([name, *(_interval(m[k]["per_seed"]) for k, _ in columns), "—" if median is None else f"{median:g}"])
+    beams = result.get("beams", len(first["mean_reward"]["per_seed"]))
+    table = _table(["controller", *(title for _, title in columns), "first hand-off (median step)"], rows)
+    return (f"{beams} random beams (seed {result.get('seed')}; the options were chosen on seed "
+            f"{result.get('tuning_seed')}); mean ± 95 % t-interval over beams.\n\n{table}")
 
 
 def fetch_summary(result: dict) -> str:

@@ -56,3 +56,48 @@ def test_contact_flag_switch_like_fetch():
 def test_bad_arguments_name_the_field(build, field):
     with pytest.raises(ValueError, match=field):
         build()
+
+
+def envelope_predictor(td, action):
+    """A made-up plant: the predicted mean envelope is the action's first component; it fails above 3, and the
+    predicted reward is 1 − that envelope / 4."""
+    env = action[..., :1]
+    return TensorDict({keys.STATUS: (env > 3).long(), ("diag", "x_mean"): env, keys.OBJECTIVE: 1 - env / 4},
+                      action.shape[:-1])
+
+
+def predictive_td(actions, objective=None, es_mode=None):
+    n = len(actions)
+    td = TensorDict({keys.ACTION_RL: torch.tensor(actions, dtype=torch.float32)}, [n])
+    if objective is not None:
+        td[keys.OBJECTIVE] = torch.tensor(objective, dtype=torch.float32).reshape(n, 1)
+    if es_mode is not None:
+        td[keys.SUPERVISOR_ES_MODE] = torch.tensor(es_mode).reshape(n, 1)
+    return td
+
+
+def test_predictive_hands_off_on_a_predicted_failure_or_envelope_at_the_limit_only():
+    from esdrl.control.supervisors import Predictive
+
+    sup = Predictive(envelope_predictor, [("diag", "x_mean")], threshold=2.0)
+    td = sup(predictive_td([[1.0], [1.99], [2.0], [2.5], [3.5]]))
+    assert td[keys.BETA][:, 0].tolist() == [1.0, 1.0, 0.0, 0.0, 0.0]  # safe, safe, at the limit, above, fails
+    assert td[keys.SUPERVISOR_PREDICTED][:, 0].tolist() == pytest.approx([0.75, 0.5025, 0.5, 0.375, 0.125])
+    # the predicted reward option: also ES where u_RL is predicted to earn less than 0.6
+    low = Predictive(envelope_predictor, [("diag", "x_mean")], threshold=2.0, reward_threshold=0.6)
+    assert low(predictive_td([[1.0], [1.8]]))[keys.BETA][:, 0].tolist() == [1.0, 0.0]
+
+
+def test_predictive_hands_back_only_when_rl_is_predicted_better_than_the_setting_in_force():
+    from esdrl.control.supervisors import Predictive
+
+    sup = Predictive(envelope_predictor, [("diag", "x_mean")], threshold=2.0, handback="better")
+    assert keys.SUPERVISOR_ES_MODE in sup.primer_specs()
+    # in ES mode: u_RL safe but worse than ES's setting (0.8) stays ES; better goes back; in RL mode: RL while safe
+    td = sup(predictive_td([[1.0], [0.4], [1.0]], objective=[0.8, 0.8, 0.9], es_mode=[True, True, False]))
+    assert td[keys.BETA][:, 0].tolist() == [0.0, 1.0, 1.0]
+    assert td[keys.SUPERVISOR_ES_MODE][:, 0].tolist() == [True, False, False]
+    with pytest.raises(ValueError, match="handback"):
+        Predictive(envelope_predictor, [("diag", "x_mean")], threshold=2.0, handback="never")
+    with pytest.raises(ValueError, match="predictor"):
+        Predictive(None, [("diag", "x_mean")], threshold=2.0)

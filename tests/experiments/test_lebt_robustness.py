@@ -18,7 +18,7 @@ def compose_cfg(overrides):
 
 
 def test_es_alone_under_schedules_writes_metrics_and_figure(tmp_path):
-    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.seeds=[0,1]", "experiment.steps=130",
+    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.beams=2", "experiment.steps=130",
                        "experiment.plateau=[100,130]", "experiment.windows=[[0,100]]", "experiment.controllers=[es]",
                        "progress=false"])
     result = run_experiment(cfg, tmp_path)
@@ -52,24 +52,52 @@ def tiny_actor(path):
     return save_actor(net, NetworkConfig(8, 1), pre, 0.05, path)
 
 
-def test_four_controllers_and_the_reward_supervisor_with_an_untrained_actor(tmp_path):
+def test_every_controller_with_an_untrained_actor_writes_the_study_metrics(tmp_path):
     actor = tiny_actor(tmp_path / "actor.pt")
     steps = 40
-    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.seeds=[0,1]", f"experiment.steps={steps}",
-                       "experiment.plateau=[10,20]", "experiment.windows=[[0,10],[10,40]]", f"experiment.actor={actor}",
-                       "progress=false"])
+    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.beams=2", f"experiment.steps={steps}",
+                       "experiment.plateau=[10,20]", "experiment.windows=[[0,10],[10,40],[0,40]]",
+                       f"experiment.actor={actor}", "progress=false"])
     result = run_experiment(cfg, tmp_path / "run")
     m = result["metrics"]
-    assert set(m) == {"hold", "drl", "es", "es_warm", "esdrl", "esdrl_reward"}
+    assert set(m) == {"hold", "drl", "es", "es_warm", "esdrl", "esdrl_reward", "esdrl_reactive"}
+    assert result["beams"] == 2 and result["seed"] == 0 and result["tuning_seed"] == 1
     assert m["drl"]["steps_in_es_mode"]["mean"] == 0
-    assert m["es"]["steps_in_es_mode"]["mean"] == steps
+    assert m["es"]["steps_in_es_mode"]["mean"] == steps and m["es"]["es_share_steps_0_40"]["mean"] == 1
     assert m["es_warm"]["steps_in_es_mode"]["mean"] == steps - 1  # RL at step 0, then ES for good
-    assert m["es_warm"]["handoffs_to_es"]["mean"] == 1 and m["es_warm"]["first_es_step"]["mean"] == 2
-    # a tiny beam: the paper's envelope supervisor stays in RL mode; the reward one fires where R <= 0.6
+    assert m["es_warm"]["handoffs_to_es"]["mean"] == 1 and m["es_warm"]["first_es_step"]["median"] == 2
+    # the untrained actor's actions are ±0.05 T/m around Q(0), predicted safe before the drift: RL mode throughout
     assert m["esdrl"]["steps_in_es_mode"]["mean"] == 0 and m["esdrl"]["first_es_step"]["mean"] is None
+    for name, metrics in m.items():  # every failed step belongs to one mode
+        split = [a + b for a, b in zip(metrics["failed_steps_rl_mode"]["per_seed"], metrics["failed_steps_es_mode"]["per_seed"])]
+        assert split == metrics["solver_failures"]["per_seed"], name
     r = m["drl"]["mean_reward_steps_0_10"]
-    assert r["n"] == 2 and r["ci95"] > 0 and 0 < r["mean"] <= 1
+    assert r["n"] == 2 and r["ci95"] > 0 and 0 < r["mean"] <= 1 and r["minimum"] <= r["median"]
     assert (tmp_path / "run" / "figures" / "lebt_robustness.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_predictive_supervisor_hands_off_where_the_shipped_actor_degrades_and_beats_it(tmp_path):
+    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.beams=2", "experiment.controllers=[drl,esdrl]",
+                       "experiment.hold_baseline=false", "progress=false"])
+    m = run_experiment(cfg, tmp_path)["metrics"]
+    first = m["esdrl"]["first_es_step"]["per_seed"]
+    assert all(120 <= f <= 200 for f in first)  # as the drift grows (the paper: ~step 160)
+    assert max(m["esdrl"]["failed_steps_rl_mode"]["per_seed"]) <= 2  # the prediction keeps RL's failed steps out
+    assert min(m["drl"]["failed_steps_rl_mode"]["per_seed"]) > 100  # which DRL alone takes on the plateau
+    gain = [e - d for e, d in zip(m["esdrl"]["mean_reward_steps_0_500"]["per_seed"],
+                                  m["drl"]["mean_reward_steps_0_500"]["per_seed"])]
+    assert min(gain) > 0.3
+    assert m["esdrl"]["es_share_steps_400_500"]["mean"] < 0.5  # back to RL as the drift goes
+
+
+def test_the_tuning_beams_are_refused_unless_tuning(tmp_path):
+    from esdrl.config import ConfigError, validate
+
+    with pytest.raises(ConfigError, match="experiment.seed=1 is invalid.*tuning_seed"):
+        validate(compose_cfg(["experiment=lebt_robustness", "experiment.seed=1"]))
+    with pytest.raises(ConfigError, match="experiment.tuning=True is invalid"):
+        validate(compose_cfg(["experiment=lebt_robustness", "experiment.seed=3", "experiment.tuning=true"]))
+    validate(compose_cfg(["experiment=lebt_robustness", "experiment.seed=1", "experiment.tuning=true"]))
 
 
 @pytest.mark.slow

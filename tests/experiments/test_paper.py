@@ -13,7 +13,7 @@ from esdrl.experiments.claims import CLAIMS
 
 TINY = {
     "scalar_tv": ["experiment.seeds=[0,1]", "experiment.horizon_s=0.3"],
-    "lebt_robustness": ["experiment.seeds=[0,1]", "experiment.steps=12", "experiment.plateau=[4,8]",
+    "lebt_robustness": ["experiment.beams=2", "experiment.steps=12", "experiment.plateau=[4,8]",
                         "experiment.windows=[[0,4],[4,8],[8,12]]"],
     "fetch_moving_goal": ["experiment.episodes=2", "experiment.steps=12"],
 }

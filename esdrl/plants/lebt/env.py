@@ -173,21 +173,23 @@ class LEBTEnv(EnvBase):
     def applied_action(self, setting: torch.Tensor, initial: torch.Tensor) -> torch.Tensor:
         return setting if self.action_mode == "absolute" else setting - initial
 
-    def solve(self, setting: torch.Tensor, init: torch.Tensor, shift: torch.Tensor) -> dict:
-        """KV solve of every env, as tensors: observation, reward, diagnostics and status."""
+    def solve(self, setting: torch.Tensor, init: torch.Tensor, shift: torch.Tensor, store: bool = True) -> dict:
+        """KV solve of every env, as tensors: observation (with ``store``), reward, diagnostics and status."""
         result = solve_kv(
             self.lattice,
             setting.double().numpy(),
             init.double().numpy(),
             shift.double().numpy(),
             waist_resolution=self.waist_resolution,
+            store=store,
         )
         ok = result.ok
         reward = np.where(ok, kv_reward(result, self.lattice.r_max, self.weights), self.failure_reward)
         col = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32)).reshape(-1, 1)  # noqa: E731
+        trajectory = {keys.OBSERVATION: torch.from_numpy(result.traj)} if store else {}
         return {
             "ok": torch.from_numpy(ok).reshape(-1, 1),
-            keys.OBSERVATION: torch.from_numpy(result.traj),
+            **trajectory,
             keys.REWARD: col(reward),
             keys.STATUS: torch.from_numpy(result.status.astype(np.int64)).reshape(-1, 1),
             X_MEAN_KEY: col(result.x_mean),
@@ -195,6 +197,43 @@ class LEBTEnv(EnvBase):
             EXIT_KEY: torch.from_numpy(result.exit.astype(np.float32)),
             FAIL_Z_KEY: col(np.where(ok, NO_FAILURE_Z, result.fail_z)),
         }
+
+    def predict(self, tensordict: TensorDictBase, action: torch.Tensor) -> TensorDict:
+        """What ``action`` would do if it were applied now: the KV solve of the setting it asks for under the
+        lattice ``tensordict`` holds (its beam, Q(0), magnet overrides and quad shifts: those of the current
+        observation), without applying it — no trajectory is stored, the plant's memory of the last feasible
+        setting is untouched, and nothing is written into ``tensordict``.
+
+        ``action`` has the action spec's shape with any leading rows ``(*lead, *batch, 22)``: each row is one
+        candidate for its env (the paper's supervisor integrates the KV equations for u_RL, eq. beta; a fallback
+        tries several scalings at once). Returns a TensorDict of batch ``action.shape[:-1]`` with
+        ``("diag", "status")``, ``("diag", "objective")`` (the reward the step would earn: R = 1/(1 + P), or the
+        failure reward), ``("diag", "x_mean")``, ``("diag", "y_mean")`` (NaN where it fails), ``("diag", "fail_z")``
+        and the setting Q(t+1) it asks for (``("plant", "setting")``: saturated, overridden quads replaced) — equal
+        to what :meth:`step` returns for the same action while the lattice stays as it is (a failed step then keeps
+        the last feasible setting instead). ``tensordict`` may be any 1-D sub-batch of envs (``td[rows]``).
+        """
+        lead, nq = action.shape[:-1], self.lattice.n_quads
+        if tensordict.batch_dims != 1 or tuple(action.shape[-2:]) != (tensordict.batch_size[0], nq):
+            raise ValueError(f"LEBTEnv.predict: action of shape {tuple(action.shape)} for a tensordict of batch "
+                             f"{tuple(tensordict.batch_size)} is invalid; allowed: (..., envs, {nq}) (any leading "
+                             "candidate rows, then the tensordict's envs)")
+        expand = lambda key, width: tensordict.get(key).expand(*lead[:-1], -1, width).reshape(-1, width)  # noqa: E731
+        safe, finite, _ = self._checked_action(action.reshape(-1, nq))
+        setting = self.setting_from_action(safe, expand(INITIAL_SETTING_KEY, nq), expand(OVERRIDE_KEY, nq))
+        solved = self.solve(setting, expand(INIT_KEY, 4), expand(SHIFT_KEY, nq), store=False)
+        status = torch.where(finite, solved[keys.STATUS], int(KVStatus.NONFINITE_ACTION))
+        failed = status != 0
+        nan = torch.tensor(float("nan"))
+        out = {
+            keys.STATUS: status,
+            keys.OBJECTIVE: torch.where(finite, solved[keys.REWARD], self.failure_reward),
+            X_MEAN_KEY: torch.where(failed, nan, solved[X_MEAN_KEY]),
+            Y_MEAN_KEY: torch.where(failed, nan, solved[Y_MEAN_KEY]),
+            FAIL_Z_KEY: torch.where(finite, solved[FAIL_Z_KEY], 0.0),
+            SETTING_KEY: setting.float(),
+        }
+        return TensorDict({k: v.reshape(*lead, -1) for k, v in out.items()}, batch_size=lead, device=self.device)
 
     # --- EnvBase --------------------------------------------------------------------------------------------
     def _draw_beam_init(self) -> torch.Tensor:
@@ -306,7 +345,7 @@ class LEBTEnv(EnvBase):
     def _checked_action(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The action clipped to the action spec (non-finite entries zeroed: that env fails anyway), whether each
         env's action is finite (B, 1), and how many finite components were clipped (B, 1)."""
-        low, high = self.action_spec.space.low, self.action_spec.space.high
+        low, high = self.action_spec.space.low[0], self.action_spec.space.high[0]  # the same in every env
         finite = torch.isfinite(action)
         clipped = (finite & ((action < low) | (action > high))).sum(-1, keepdim=True)
         safe = torch.where(finite, action, torch.zeros_like(action)).clamp(low, high)

@@ -210,3 +210,51 @@ def test_fail_z_is_finite_for_a_successful_solve(env):
     out = env.step(zero_action(td))["next"]
     assert (out[keys.STATUS] == KVStatus.OK).all() and (out["diag", "fail_z"] == -1.0).all()
     assert (td["diag", "fail_z"] == -1.0).all()
+
+
+def perturbed_state(n=6):
+    """A random-beam plant after reset, with Q1 and Q10 overridden and Q10 shifted in the tensordict, as the
+    perturbation transforms leave it."""
+    plant = LEBTEnv(batch_size=n, seed=3, initial_condition="random", max_steps=None)
+    td = plant.reset()
+    override = torch.full((n, 22), float("nan"))
+    override[:, 0], override[:, 9] = 1.5, 3.9
+    shift = torch.zeros(n, 22)
+    shift[:, 9] = 0.12
+    td[OVERRIDE_KEY], td[SHIFT_KEY] = override, shift
+    return plant, td
+
+
+def test_predict_equals_a_real_step_and_leaves_the_plant_and_the_tensordict_unchanged():
+    plant, td = perturbed_state()
+    gen = torch.Generator().manual_seed(0)
+    actions = 0.6 * torch.randn(3, 6, 22, generator=gen)  # three candidates per env; some fail
+    memory = (plant.last_feasible.clone(), plant.failed.clone(), plant.rng.get_state())
+    before = td.clone()
+    predicted = plant.predict(td, actions)
+    assert predicted.batch_size == (3, 6)
+    assert torch.equal(plant.last_feasible, memory[0]) and torch.equal(plant.failed, memory[1])
+    assert torch.equal(plant.rng.get_state(), memory[2])
+    for key in before.keys(True, True):  # NaN marks a quad not overridden: compare it as a value
+        assert torch.equal(td[key].nan_to_num(7.0), before[key].nan_to_num(7.0)), key
+    statuses = set()
+    for i in range(3):
+        stepped = plant.step(td.clone().set(keys.ACTION, actions[i]))["next"]
+        plant.load_plant_state({"rng": memory[2], "last_feasible": memory[0], "failed": memory[1]})
+        assert torch.equal(predicted[i][keys.STATUS], stepped[keys.STATUS])
+        assert torch.equal(predicted[i][keys.OBJECTIVE], stepped[keys.OBJECTIVE])
+        ok = stepped[keys.STATUS][:, 0] == 0
+        for key in (X_MEAN_KEY, Y_MEAN_KEY, SETTING_KEY):
+            assert torch.equal(predicted[i][key][ok], stepped[key][ok])
+        assert predicted[i][X_MEAN_KEY][~ok].isnan().all()
+        statuses |= set(stepped[keys.STATUS][:, 0].tolist())
+    assert 0 in statuses and len(statuses) > 1  # both solved and failed candidates were compared
+    # a sub-batch of envs answers for those envs
+    sub = plant.predict(td[torch.tensor([1, 4])], actions[0, [1, 4]])
+    assert torch.equal(sub[keys.OBJECTIVE], predicted[0][keys.OBJECTIVE][[1, 4]])
+
+
+def test_predict_refuses_an_action_that_does_not_fit_the_batch():
+    plant, td = perturbed_state()
+    with pytest.raises(ValueError, match="predict: action of shape \\(5, 22\\)"):
+        plant.predict(td, torch.zeros(5, 22))
