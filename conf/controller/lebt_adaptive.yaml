@@ -4,7 +4,8 @@
 # bounded: |theta_i(t+1) - theta_i(t)| <= dt * amp_max * sqrt(alpha * omega_i) = 0.084 (amp_max 2, omega_i <= 1.75).
 #   esdrl experiment=lebt_robustness controller=lebt_adaptive
 # controller.es.amp_gain=0.5 adds the gain schedule k*sqrt(A) (README, ES options). On this study the reward never
-# nears the target, A stays large and k*sqrt(A) stays above k: it helps ES-DRL as much as a constant k = 21 does.
+# nears the target, A stays large and every step is larger than the paper's: ES and ES-DRL fail more solves and
+# score below the paper's rule (README, the LEBT table of the ES options).
 defaults:
   - lebt
   - _self_
