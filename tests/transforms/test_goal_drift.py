@@ -131,3 +131,28 @@ def test_period_and_radius_are_config():
     drift = GoalDrift(radius=0.05, period=40, centre=(1.2, 0.8))
     goal = drift.goal_at(torch.tensor([[10]]), torch.tensor([[0.0, 0.0, 0.42]]))
     assert goal.squeeze(0).tolist() == pytest.approx([1.2 + 0.05 * math.sin(math.pi / 2), 0.8, 0.42], abs=1e-6)
+
+
+def test_an_episode_centred_circle_starts_about_each_initial_goal_clipped_to_the_table(base):
+    from esdrl.transforms.goal_drift import CENTRE_KEY
+
+    drift = GoalDrift(centre="episode")
+    inner = torch.tensor([[1.32, 0.70, 0.42], [1.52, 0.42, 0.42]])  # the second lies within R of the edges
+    centre = drift.episode_centre(inner)
+    assert centre.flatten().tolist() == pytest.approx([1.32, 0.70, 1.45, 0.50], abs=1e-3)  # table x ≤ 1.55, y ≥ 0.40
+    env = TransformedEnv(base, drift)
+    check_env_specs(env)
+    env.set_seed(5)
+    td = env.reset()
+    start = td[CENTRE_KEY].clone()
+    for _ in range(3):
+        td["action"] = torch.zeros(2, 4)
+        td = step_mdp(env.step(td))
+    assert torch.equal(td[CENTRE_KEY], start)  # the centre stays the episode's
+    expected = circle_goal_xy(torch.tensor([[3], [3]]), start, R, T).float()
+    np.testing.assert_allclose(td["plant", "goal"][:, :2].numpy(), expected.numpy(), atol=1e-6)
+    td["_reset"] = torch.tensor([[False], [True]])
+    td = env.reset(td)
+    assert torch.equal(td[CENTRE_KEY][0], start[0]) and not torch.equal(td[CENTRE_KEY][1], start[1])
+    with pytest.raises(ValueError, match="centre='middle' is invalid"):
+        GoalDrift(centre="middle")
