@@ -29,7 +29,7 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from esdrl import keys
 from esdrl.errors import UserError
-from esdrl.hparams import ES_WHEN, HANDBACKS, DDPGConfig, ESConfig, ReplayConfig, TrainConfig
+from esdrl.hparams import ES_WHEN, HANDBACKS, MIXES, DDPGConfig, ESConfig, ReplayConfig, TrainConfig
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
@@ -77,6 +77,8 @@ SUPERVISORS = {
     "handoff_once": SupervisorKind("esdrl.control.supervisors.HandoffOnce", {"handoff_step": "handoff_step"}),
     "threshold": SupervisorKind("esdrl.control.supervisors.Threshold", {
         "keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when"}),
+    "progress": SupervisorKind("esdrl.control.supervisors.Progress", {
+        "keys_": "keys", "window": "window", "min_drop": "min_drop"}),
     "predictive": SupervisorKind("esdrl.control.supervisors.Predictive", {
         "keys_": "keys", "threshold": "threshold", "reward_threshold": "reward_threshold", "handback": "handback",
         "margin": "margin"}, predictive=True),
@@ -111,6 +113,10 @@ class SupervisorConf:
     warm_start_checked: bool = False
     recovery_scales: List[float] = field(default_factory=list)
     cost_key: Optional[str] = None  # what this controller's ES climbs (default: controller.cost_key)
+    window: int = 40  # progress: the steps over which the watched distance must fall
+    min_drop: float = 0.0  # progress: by at least this much
+    mix: str = "switch"  # switch (eq. ESRL) or residual (RL + ES where beta = 0, clipped to the action bounds)
+    es: Dict[str, Any] = field(default_factory=dict)  # this controller's changes to controller.es ({k: 0.0})
 
     def __post_init__(self):
         _require(self.kind in SUPERVISORS, "SupervisorConf", "kind", self.kind, f"{SUPERVISOR_KINDS}")
@@ -119,6 +125,12 @@ class SupervisorConf:
         _require(self.handoff_step >= 0, "SupervisorConf", "handoff_step", self.handoff_step, "an integer ≥ 0")
         _require(self.es_when in ES_WHEN, "SupervisorConf", "es_when", self.es_when, f"one of {ES_WHEN}")
         _require(self.handback in HANDBACKS, "SupervisorConf", "handback", self.handback, f"one of {HANDBACKS}")
+        _require(self.mix in MIXES, "SupervisorConf", "mix", self.mix, f"one of {MIXES}")
+        _require(self.window >= 1, "SupervisorConf", "window", self.window, "an integer ≥ 1 [steps]")
+        _require(self.min_drop >= 0, "SupervisorConf", "min_drop", self.min_drop, "≥ 0")
+        es_fields = {f.name for f in dataclasses.fields(ESConfig)}
+        _require(set(self.es) <= es_fields, "SupervisorConf", "es", dict(self.es),
+                 f"changes to fields of controller.es ({', '.join(sorted(es_fields))})")
         for name in ("warm_start_scales", "recovery_scales"):
             scales = list(getattr(self, name))
             _require(all(0 <= v <= 1 for v in scales), "SupervisorConf", name, scales, "a list of values in [0, 1]")
@@ -328,10 +340,13 @@ class FetchMovingGoalExperimentConf:
 
     name: str = "fetch_moving_goal"
     seed: int = 0
+    tuning_seed: int = 1  # the episodes every option chosen by measurement was chosen on: never reported
+    tuning: bool = False  # true: run on tuning_seed (scripts/tune_fetch_hybrid.py), the study refuses it otherwise
     episodes: int = 5
     steps: int = 400
     controllers: List[str] = field(default_factory=lambda: ["rl", "es", "esdrl"])
     floor: bool = True  # also run the zero-action policy on the same episodes (the floor every controller must beat)
+    pusher: bool = True  # and the hand-made pusher (esdrl/plants/fetch/scripted.py), the simple hand-made reference
     moved_m: float = 0.02  # a step counts as "pushed within 5 cm" only once the block is this far from its start
     actor: str = "checkpoints/fetch/actor.pt"
     retrain: bool = False
@@ -343,6 +358,25 @@ class FetchMovingGoalExperimentConf:
         _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
         _require(len(self.controllers) >= 1, where, "controllers", list(self.controllers), "one or more names")
         _require(0 <= self.moved_m < 1, where, "moved_m", self.moved_m, "a distance in [0, 1) m")
+        _require_fresh(self, where, "episodes", "scripts/tune_fetch_hybrid.py")
+
+
+@dataclass
+class FetchGoalMapExperimentConf(FetchMovingGoalExperimentConf):
+    """The moving-goal study over the goal's radius and period, every controller on the same episodes
+    (esdrl.experiments.fetch_goal_map)."""
+
+    name: str = "fetch_goal_map"
+    radii: List[float] = field(default_factory=lambda: [0.10, 0.15])
+    periods: List[float] = field(default_factory=lambda: [200.0, 100.0, 50.0])
+
+    def __post_init__(self):
+        super().__post_init__()
+        where = "FetchGoalMapExperimentConf"
+        _require(len(self.radii) >= 1 and all(0 < r <= 0.25 for r in self.radii), where, "radii", list(self.radii),
+                 "one or more radii in (0, 0.25] m (a circle about the table's middle stays on it)")
+        _require(len(self.periods) >= 1 and all(p > 0 for p in self.periods), where, "periods", list(self.periods),
+                 "one or more periods > 0 [steps]")
 
 
 @dataclass
@@ -383,11 +417,7 @@ class LEBTRobustnessExperimentConf:
     def __post_init__(self):
         where = "LEBTRobustnessExperimentConf"
         _require(self.beams >= 2, where, "beams", self.beams, "an integer ≥ 2 (intervals over beams)")
-        _require(self.tuning or self.seed != self.tuning_seed, where, "seed", self.seed,
-                 f"any seed but tuning_seed = {self.tuning_seed}, the beams the options were chosen on (their "
-                 "numbers would overstate the options; scripts/tune_lebt_hybrid.py runs there with tuning=true)")
-        _require(not self.tuning or self.seed == self.tuning_seed, where, "tuning", self.tuning,
-                 f"false, or true with seed = tuning_seed = {self.tuning_seed}")
+        _require_fresh(self, where, "beams", "scripts/tune_lebt_hybrid.py")
         _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
         _require(len(self.plateau) == 2 and 0 <= self.plateau[0] < self.plateau[1] <= self.steps, where, "plateau",
                  list(self.plateau), f"[first, last) steps with 0 ≤ first < last ≤ steps = {self.steps}")
@@ -461,6 +491,7 @@ def register_configs() -> None:
     cs.store(group="plant", name="fetch_schema", node=FetchPlantConf)
     cs.store(group="experiment", name="fetch_train_schema", node=FetchTrainExperimentConf)
     cs.store(group="experiment", name="fetch_moving_goal_schema", node=FetchMovingGoalExperimentConf)
+    cs.store(group="experiment", name="fetch_goal_map_schema", node=FetchGoalMapExperimentConf)
     cs.store(group="experiment", name="fetch_eval_schema", node=FetchEvalExperimentConf)
 
 
@@ -488,7 +519,7 @@ PLANTS = {
 EXPERIMENT_PLANT = {
     "scalar_tv": "scalar",
     "lebt_robustness": "lebt", "lebt_kv": "lebt", "lebt_train": "lebt", "lebt_eval": "lebt",
-    "fetch_train": "fetch", "fetch_moving_goal": "fetch", "fetch_eval": "fetch",
+    "fetch_train": "fetch", "fetch_moving_goal": "fetch", "fetch_goal_map": "fetch", "fetch_eval": "fetch",
 }
 """The plant option each experiment runs on (every name of ``esdrl.experiments.EXPERIMENTS``)."""
 
@@ -625,6 +656,16 @@ def validate(cfg: DictConfig) -> Settings:
     if dt is not None and horizon is not None:
         _require_root(horizon >= dt, "experiment.horizon_s", horizon, f"≥ plant.dt = {dt:g} s (one control step)")
     return Settings(**built)
+
+
+def _require_fresh(conf, where: str, what: str, script: str) -> None:
+    """A study whose options were chosen by measurement reports only fresh ``what``: ``conf.seed`` may equal
+    ``conf.tuning_seed`` (the seed they were chosen on) only with ``conf.tuning`` (``script`` runs there)."""
+    _require(conf.tuning or conf.seed != conf.tuning_seed, where, "seed", conf.seed,
+             f"any seed but tuning_seed = {conf.tuning_seed}, the {what} the options were chosen on (their numbers "
+             f"would overstate the options; {script} runs there with tuning=true)")
+    _require(not conf.tuning or conf.seed == conf.tuning_seed, where, "tuning", conf.tuning,
+             f"false, or true with seed = tuning_seed = {conf.tuning_seed}")
 
 
 def _require_root(ok: bool, key: str, value: Any, allowed: str) -> None:

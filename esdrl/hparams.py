@@ -244,6 +244,9 @@ COLLECTIONS = ("sync", "pipelined")
 ES_WHEN = ("above", "below")
 """When a threshold supervisor (:class:`esdrl.control.supervisors.Threshold`) hands over to ES: a watched value
 at or above its threshold, or at or below it."""
+MIXES = ("switch", "residual")
+"""How a hybrid combines RL's and ES's actions (``esdrl.control.hybrid.Mixer``): the paper's switch (eq. ESRL), or
+ES as a bounded residual on RL where the supervisor hands over."""
 HANDBACKS = ("safe", "better")
 """How the predictive supervisor returns from ES to RL (``Predictive``): as soon as u_RL is predicted safe, or
 only once it is also predicted better than the setting in force."""

@@ -25,6 +25,7 @@ ES_STEP = ("es", "step")
 ES_ENGAGED = ("es", "engaged")
 SUPERVISOR_STEP = ("supervisor", "step")
 SUPERVISOR_ES_MODE = ("supervisor", "es_mode")
+SUPERVISOR_HISTORY = ("supervisor", "history")  # the last values a progress supervisor watched
 SUPERVISOR_PREDICTED = ("supervisor", "predicted_objective")  # the predicted reward of the RL action
 ES_START = ("hybrid", "es_start")  # ES's warm start at a hand-off (the RL action, or a feasible scaling of it)
 ES_TRACK = ("hybrid", "es_track")  # the setting ES steps from (the one in force, or a feasible scaling of it)

@@ -26,3 +26,12 @@ supervisors:
   es: {kind: always_es}
   # eq. (fetch_switch): beta = 1 (RL) while c_t = 0, beta = 0 (ES) while the gripper touches the block
   esdrl: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above}
+  # Options beside the paper's switch (scripts/tune_fetch_hybrid.py chose their constants on the tuning episodes,
+  # experiment.tuning_seed; the study reports fresh ones):
+  # ES as a bounded residual on the actor during contact: u = clip(u_RL + u_ES) while c_t = 1, u_RL otherwise
+  esdrl_residual: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, mix: residual}
+  # the same with ES's feedback gain ~0: the dither alone, which tells ES's feedback from its noise
+  esdrl_residual_dither: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, mix: residual,
+                          es: {k: 1.0e-9}}
+  # ES only where the actor stops getting the block to the goal: d2 has not fallen over the last window steps
+  esdrl_progress: {kind: progress, keys: [diag.d2], window: 40, min_drop: 0.0}

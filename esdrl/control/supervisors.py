@@ -14,6 +14,8 @@ controller                  supervisor
                             for FetchPush (contact, eq. fetch_switch) and for the LEBT's reactive
                             option (the envelopes of the setting already in force)
 ==========================  =====================================================================
+
+Options beside the paper's: :class:`Progress` (ES only where the RL makes no progress on a distance).
 """
 
 from __future__ import annotations
@@ -191,6 +193,40 @@ class Predictive(Supervisor):
             rl = rl & (~in_es | better)
             tensordict.set(keys.SUPERVISOR_ES_MODE, ~rl)
         return rl
+
+
+class Progress(Supervisor):
+    """β = 0 (ES) where the watched value (a distance to minimise: FetchPush's d2) has stalled: it has not fallen by
+    ``min_drop`` over the last ``window`` steps; β = 1 (RL) while it falls, and during the first ``window`` steps.
+
+    Not the paper's rule (eq. fetch_switch hands over at contact): RL keeps pushing while it makes progress, and ES
+    takes over only where the actor, out of its training distribution, stops getting the block to the goal. The
+    last ``window`` values are kept in ``("supervisor", "history")`` (a ring, oldest first after each step) and
+    their count in ``("supervisor", "step")``; both restart on reset.
+    """
+
+    def __init__(self, keys_: Sequence[NestedKey], window: int = 40, min_drop: float = 0.0):
+        keys_ = [tuple(k) if isinstance(k, (list, tuple)) else k for k in keys_]
+        if len(keys_) != 1:
+            raise ValueError(f"Progress: keys={keys_!r} is invalid; allowed: one key (the distance it watches)")
+        if int(window) < 1:
+            raise ValueError(f"Progress: window={window!r} is invalid; allowed: an integer ≥ 1 [steps]")
+        if not min_drop >= 0:
+            raise ValueError(f"Progress: min_drop={min_drop!r} is invalid; allowed: ≥ 0")
+        super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_HISTORY, keys.SUPERVISOR_STEP])
+        self.watch, self.window, self.min_drop = keys_[0], int(window), float(min_drop)
+
+    def primer_specs(self):
+        return {keys.SUPERVISOR_HISTORY: Unbounded(shape=(self.window,), dtype=torch.float32), **_STEP_SPEC}
+
+    def decide(self, tensordict):
+        value = tensordict.get(self.watch).to(torch.float32).reshape(*tensordict.batch_size, 1)
+        history, count = tensordict.get(keys.SUPERVISOR_HISTORY), tensordict.get(keys.SUPERVISOR_STEP)
+        oldest = history[..., :1]  # the value ``window`` steps ago, once the ring is full
+        stalled = (count >= self.window) & (value > oldest - self.min_drop)
+        tensordict.set(keys.SUPERVISOR_HISTORY, torch.cat([history[..., 1:], value], dim=-1))
+        tensordict.set(keys.SUPERVISOR_STEP, count + 1)
+        return ~stalled
 
 
 class SupervisorBank(Supervisor):

@@ -18,6 +18,7 @@ EXPERIMENTS = {
     "scalar_tv": "esdrl.experiments.scalar_tv",
     "fetch_train": "esdrl.experiments.fetch_train",
     "fetch_moving_goal": "esdrl.experiments.fetch_moving_goal",
+    "fetch_goal_map": "esdrl.experiments.fetch_goal_map",
     "fetch_eval": "esdrl.experiments.fetch_eval",
     "lebt_robustness": "esdrl.experiments.lebt_robustness",
     "lebt_kv": "esdrl.experiments.lebt_kv",

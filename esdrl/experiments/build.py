@@ -8,6 +8,7 @@ member (``SupervisorConf.target``, ``LoggingConf.target``). Hyperparameters come
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -90,13 +91,13 @@ def es_adjustments(conf: SupervisorConf, controller: ControllerConf, predictor: 
     return out
 
 
-def make_es(controller: ControllerConf, init_key=None, track_key=None, cost_key=None) -> BoundedES:
-    """Bounded ES from ``controller.es``, warm-started from ``init_key`` on engagement, following ``track_key``
-    (default ``controller.track_key``, if set) as its θ(t), climbing ``cost_key`` (default ``controller.cost_key``,
-    else the plant's objective)."""
+def make_es(controller: ControllerConf, init_key=None, track_key=None, cost_key=None, changes=None) -> BoundedES:
+    """Bounded ES from ``controller.es`` (with ``changes`` to its fields, a controller's own ``es``), warm-started
+    from ``init_key`` on engagement, following ``track_key`` (default ``controller.track_key``, if set) as its θ(t),
+    climbing ``cost_key`` (default ``controller.cost_key``, else the plant's objective)."""
     cost_key = cost_key or controller.key("cost_key") or keys.OBJECTIVE
-    return BoundedES(controller.es, cost_key=cost_key, init_key=init_key,
-                     track_key=track_key or controller.key("track_key"))
+    config = dataclasses.replace(controller.es, **changes) if changes else controller.es
+    return BoundedES(config, cost_key=cost_key, init_key=init_key, track_key=track_key or controller.key("track_key"))
 
 
 def make_measurement(controller: ControllerConf) -> tuple:
@@ -115,24 +116,24 @@ def make_controller(name: str, controller: ControllerConf, actor: TensorDictModu
     """
     sup_cfg = controller.supervisors[name]
     what = f"controller.supervisors.{name} (kind {sup_cfg.kind!r})"
-    adjust = es_adjustments(sup_cfg, controller, predictor, what)
-    cost_key = None if sup_cfg.cost_key is None else keys.from_dotted(sup_cfg.cost_key)
-    return _hybrid(make_supervisor(sup_cfg, predictor, what), sup_cfg.uses_rl, controller, actor, what, adjust,
-                   cost_key)
+    return _hybrid(make_supervisor(sup_cfg, predictor, what), sup_cfg.uses_rl, controller, actor, what,
+                   es_adjustments(sup_cfg, controller, predictor, what), sup_cfg)
 
 
 def _hybrid(supervisor: Supervisor, rl: bool, controller: ControllerConf, actor: TensorDictModuleBase | None,
-            what: str, adjust: Sequence[FeasibleScaling] = (), cost_key=None) -> HybridPolicy:
+            what: str, adjust: Sequence[FeasibleScaling] = (), own: SupervisorConf | None = None) -> HybridPolicy:
     """The chain around ``supervisor``: with the actor and ES warm-started from its action where RL ever drives
     (``rl``), else ES alone from ``controller.init_key``; ``adjust`` (:func:`es_adjustments`) between the
-    supervisor and ES; ES climbs ``cost_key`` (default: :func:`make_es`'s)."""
+    supervisor and ES; ``own``: the controller's own config (its ES cost key, ES changes and mix)."""
     if rl and actor is None:
         raise ValueError(f"{what} needs a trained actor")
     outs = {m.out_key for m in adjust}
     init_key = (keys.ES_START if keys.ES_START in outs else keys.ACTION_RL) if rl else controller.key("init_key")
-    es = make_es(controller, init_key=init_key, track_key=keys.ES_TRACK if keys.ES_TRACK in outs else None,
-                 cost_key=cost_key)
-    return HybridPolicy(supervisor, es, actor if rl else None, adjust)
+    cost_key = None if own is None or own.cost_key is None else keys.from_dotted(own.cost_key)
+    with config_errors(OmegaConf.create({"es": dict(own.es) if own else {}}), what):
+        es = make_es(controller, init_key=init_key, track_key=keys.ES_TRACK if keys.ES_TRACK in outs else None,
+                     cost_key=cost_key, changes=dict(own.es) if own else None)
+    return HybridPolicy(supervisor, es, actor if rl else None, adjust, own.mix if own else "switch")
 
 
 def check_bankable(controller: ControllerConf) -> None:

@@ -40,12 +40,13 @@ from esdrl.experiments.build import (
     check_study, make_controller, make_measurement, make_perturbations, require_files, uses_rl, with_transforms,
 )
 from esdrl.experiments.evaluation import run_closed_loop
-from esdrl.experiments.fetch_figures import plot_goal_tracking
+from esdrl.experiments.fetch_figures import plot_distance, plot_representative
 from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
 from esdrl.experiments.fetch_train import ZeroAction
 from esdrl.experiments.metrics import write_metrics
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, env_seeds
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
+from esdrl.plants.fetch.scripted import ScriptedPusher
 from esdrl.stats import ci_summary
 from esdrl.training.policies import shipped_path
 from esdrl.rng import seed_everything
@@ -57,7 +58,11 @@ RECORD = (D1_KEY, D2_KEY, CONTACT_KEY, GRIP_KEY, BLOCK_KEY, GOAL_KEY, keys.BETA,
 
 FLOOR = "zero_action"
 """The do-nothing policy's name in the results."""
-PAIRED = ("fraction_d2_below", "final_d2_m", "path_length_m")
+PUSHER = "pusher"
+"""The hand-made pusher's name in the results (a reference: it knows the geometry no controller is given)."""
+REFERENCES = {FLOOR: ZeroAction, PUSHER: ScriptedPusher}
+"""The policies beside the controllers, run on the same episodes."""
+PAIRED = ("fraction_d2_below", "fraction_d2_below_last_half", "mean_d2_last_half_m", "final_d2_m", "path_length_m")
 """Metrics also reported as each controller's paired difference to the floor."""
 
 
@@ -76,8 +81,12 @@ def push_metrics(trace: dict, moved_m: float = 0.02) -> dict[str, torch.Tensor]:
     block = trace[BLOCK_KEY].double()
     moved = torch.linalg.vector_norm(block[:, 1:] - block[:, :1], dim=-1) >= moved_m
     grip = trace[GRIP_KEY].double()
+    half = d2.shape[-1] // 2
     return {
         "fraction_d2_below": near.double().mean(-1),
+        # the second half (for 400 steps: the last 200, one period of the goal), once the approach is over
+        "fraction_d2_below_last_half": near[:, half:].double().mean(-1),
+        "mean_d2_last_half_m": d2[:, half:].mean(-1),
         "steps_to_d2_below": first_step(near),
         "steps_to_pushed_d2_below": first_step(near & moved),
         "path_length_m": torch.linalg.vector_norm(grip.diff(dim=-2), dim=-1).sum(-1),
@@ -103,17 +112,27 @@ def rollout(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
     seed_everything(int(exp.seed))
     # one process: the traces' batch is then (episodes,), and episode i is seeded by env_seeds(seed, n)[i]
     plant = make_fetch_plant(cfg.plant, exp.episodes, exp.seed, max_steps=exp.steps, num_workers=1)
-    if name == FLOOR:
-        policy, primers = ZeroAction(), ()
+    if name in REFERENCES:
+        policy, primers = REFERENCES[name](), ()
     else:
         policy = make_controller(name, settings.controller, actor)
         primers = (*make_measurement(settings.controller), policy.make_primer())
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
-    recorded = RECORD if name != FLOOR else tuple(k for k in RECORD if k != keys.BETA)
+    recorded = RECORD if name not in REFERENCES else tuple(k for k in RECORD if k != keys.BETA)
     trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=cfg.progress, desc=f"fetch_moving_goal {name}",
                             from_reset=(GRIP_KEY, BLOCK_KEY))  # paths and start markers from the reset position
     env.close()
     return trace
+
+
+def goal_description(cfg: DictConfig) -> str:
+    """The moving goal as the study ran it (radius, period, which centre), for the report."""
+    drift = cfg.perturbation.transforms.get("goal_drift")
+    if drift is None:
+        return "stationary goal"
+    centre = drift.get("centre", "table") or "table"
+    where = {"table": "the table's middle", "episode": "each episode's initial goal"}.get(str(centre), str(centre))
+    return f"goal circle r = {float(drift.radius):g} m, period {float(drift.period):g} steps, centred on {where}"
 
 
 def preflight(cfg: DictConfig, settings: Settings) -> None:
@@ -133,7 +152,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     preflight(cfg, settings)
     exp = cfg.experiment
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
-    names = [*exp.controllers, *([FLOOR] if exp.floor else [])]
+    names = [*exp.controllers, *([FLOOR] if exp.floor else []), *([PUSHER] if exp.pusher else [])]
     traces, per_episode, metrics = {}, {}, {}
     for name in names:
         traces[name] = rollout(cfg, settings, name, actor)
@@ -144,6 +163,10 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         log.info("fetch_moving_goal: %s done", name)
     paired = {name: {m: ci_summary(per_episode[name][m] - per_episode[FLOOR][m]) for m in PAIRED}
               for name in exp.controllers if exp.floor}
+    hybrids = [n for n in exp.controllers if settings.controller.supervisors[n].uses_rl
+               and settings.controller.supervisors[n].kind != "always_rl"]
+    versus = {name: {part: {m: ci_summary(per_episode[name][m] - per_episode[part][m]) for m in PAIRED}
+                     for part in ("rl", "es") if part in per_episode} for name in hybrids}
     result = {
         "experiment": "fetch_moving_goal",
         "episodes": int(exp.episodes),
@@ -154,10 +177,18 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         "interval": "mean ± ci95: Student t 95 % interval over episodes",
         "actor": "retrained" if exp.retrain else str(exp.actor),
         "metrics": metrics,
+        "tuning_seed": int(exp.tuning_seed),
+        "goal": goal_description(cfg),
         "paired_vs_zero_action": paired,
+        "paired_vs_parts": versus,
         "per_episode": {name: {m: v.tolist() for m, v in pe.items()} for name, pe in per_episode.items()},
     }
     result = write_metrics(run_dir / "metrics.json", result)
-    figure = plot_goal_tracking(traces, run_dir / "figures" / "fetch_moving_goal.png")
-    log.info("wrote %s and %s", run_dir / "metrics.json", figure)
+    caption = (f"n = {exp.episodes} episodes (experiment.seed = {exp.seed}), {exp.steps} steps; {goal_description(cfg)}. "
+               "Line: mean d2 over episodes; band: 95 % t-interval of the mean; dashed: 5 cm.")
+    figures = [plot_distance(traces, run_dir / "figures" / "fetch_moving_goal_d2.png", caption),
+               plot_representative(traces, per_episode, run_dir / "figures" / "fetch_moving_goal.png",
+                                   f"The median episode by the share of the last {exp.steps - exp.steps // 2} steps within "
+                                   f"5 cm, per controller (of n = {exp.episodes}); goal circle dashed, contact steps ×.")]
+    log.info("wrote %s and %s", run_dir / "metrics.json", figures)
     return result

@@ -86,11 +86,29 @@ def lebt_summary(result: dict) -> str:
             f"{result.get('tuning_seed')}); mean ± 95 % t-interval over beams.\n\n{table}")
 
 
+FETCH_COLUMNS = (("fraction_d2_below_last_half", "share of the last half d2 < 5 cm"),
+                 ("mean_d2_last_half_m", "mean d2, last half [m]"), ("fraction_d2_below", "share of steps d2 < 5 cm"),
+                 ("final_d2_m", "final d2 [m]"), ("path_length_m", "path [m]"),
+                 ("steps_to_pushed_d2_below", "first pushed d2 < 5 cm [step]"))
+
+
 def fetch_summary(result: dict) -> str:
-    metrics = ("fraction_d2_below", "final_d2_m", "path_length_m", "steps_to_pushed_d2_below")
-    rows = [[name, *(_interval(per[k]) for k in metrics)] for name, per in result["per_episode"].items()]
-    return _table(["controller", "share of steps d2 < 5 cm", "final d2 [m]", "path [m]", "first pushed d2 < 5 cm [step]"],
-                  rows)
+    """Per controller the episode means ± 95 % interval; then each hybrid's paired margin over RL and over ES on the
+    share of the last half within 5 cm (a column is left out where the study did not measure it)."""
+    first = next(iter(result["per_episode"].values()))
+    columns = [(k, title) for k, title in FETCH_COLUMNS if k in first]
+    rows = [[name, *(_interval(per[k]) for k, _ in columns)] for name, per in result["per_episode"].items()]
+    text = [f"{result.get('episodes')} episodes ({result.get('goal', 'the moving goal')}); mean ± 95 % t-interval "
+            "over episodes.", "",
+            _table(["controller", *(title for _, title in columns)], rows)]
+    versus = result.get("paired_vs_parts", {})
+    metric = "fraction_d2_below_last_half"
+    if versus:
+        margin = lambda s: "—" if s.get("mean") is None else f"{s['mean']:+.3g} ± {s['ci95']:.2g}"  # noqa: E731
+        pairs = [[name, *(margin(parts[p][metric]) if p in parts else "—" for p in ("rl", "es"))]
+                 for name, parts in versus.items()]
+        text += ["", _table(["hybrid", "− RL (share, last half; paired)", "− ES (paired)"], pairs)]
+    return "\n".join(text)
 
 
 SUMMARIES = {"scalar_tv": scalar_summary, "lebt_kv": lebt_kv_summary, "lebt_robustness": lebt_summary,

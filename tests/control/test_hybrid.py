@@ -61,3 +61,17 @@ def test_always_es_without_actor():
     td = env.rollout(4, policy)
     assert torch.equal(td[keys.ACTION], td[keys.ACTION_ES])
     assert (td[keys.BETA] == 0).all()
+
+
+def test_the_residual_mixer_adds_es_where_beta_is_zero_and_clips_to_the_bounds():
+    from esdrl.control.hybrid import Mixer
+
+    mixer = Mixer(mix="residual", low=torch.tensor([-1.0, -1.0]), high=torch.tensor([1.0, 1.0]))
+    td = TensorDict({keys.BETA: torch.tensor([[1.0], [0.0], [0.0]]),
+                     keys.ACTION_RL: torch.tensor([[0.5, 0.5], [0.5, -0.2], [0.9, -0.9]]),
+                     keys.ACTION_ES: torch.tensor([[0.3, 0.3], [0.3, 0.1], [0.3, -0.3]])}, [3])
+    assert mixer(td)[keys.ACTION].flatten().tolist() == pytest.approx([0.5, 0.5, 0.8, -0.1, 1.0, -1.0], abs=1e-6)
+    with pytest.raises(ValueError, match="mix='blend' is invalid"):
+        Mixer(mix="blend")
+    with pytest.raises(ValueError, match="needs an actor and the action bounds"):
+        Mixer(with_rl=False, mix="residual", low=-1.0, high=1.0)

@@ -101,3 +101,17 @@ def test_predictive_hands_back_only_when_rl_is_predicted_better_than_the_setting
         Predictive(envelope_predictor, [("diag", "x_mean")], threshold=2.0, handback="never")
     with pytest.raises(ValueError, match="predictor"):
         Predictive(None, [("diag", "x_mean")], threshold=2.0)
+
+
+def test_progress_hands_over_only_once_the_distance_stops_falling_over_the_window():
+    from esdrl.control.supervisors import Progress
+
+    sup = Progress([("diag", "d2")], window=3, min_drop=0.01)
+    d2 = [0.30, 0.28, 0.26, 0.24, 0.235, 0.234, 0.233, 0.232, 0.20, 0.15]
+    # RL for the first window; then ES where d2 is not 1 cm below its value 3 steps earlier (steps 6, 7:
+    # 0.233 against 0.24, 0.232 against 0.235), and back to RL once it falls again
+    assert run_sequence(sup, d2, key=("diag", "d2")) == [[1.0]] * 6 + [[0.0], [0.0], [1.0], [1.0]]
+    with pytest.raises(ValueError, match="window=0"):
+        Progress([("diag", "d2")], window=0)
+    with pytest.raises(ValueError, match="one key"):
+        Progress([("diag", "a"), ("diag", "b")])

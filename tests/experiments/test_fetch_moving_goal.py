@@ -38,6 +38,8 @@ def test_push_metrics_by_hand():
     assert torch.allclose(m["path_length_m"], torch.tensor([0.4, 0.5], dtype=torch.float64))
     assert torch.allclose(m["final_d2_m"], torch.tensor([0.01, 0.3], dtype=torch.float64))
     assert m["contact_fraction"].tolist() == [0.5, 0.0]
+    assert m["fraction_d2_below_last_half"].tolist() == [0.5, 0.0]  # steps 3-4: 0.06 and 0.01
+    assert torch.allclose(m["mean_d2_last_half_m"], torch.tensor([0.035, 0.3], dtype=torch.float64))
 
 
 def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
@@ -59,21 +61,43 @@ def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
     assert torch.allclose(radius, torch.full_like(radius, 0.10), atol=1e-4)
 
 
-def test_moving_goal_smoke_writes_metrics_and_figure(tmp_path):
+def test_moving_goal_smoke_writes_metrics_and_figures(tmp_path):
     cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=40"])
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["metrics"] == json.loads(json.dumps(result["metrics"]))
-    assert set(saved["metrics"]) == {"rl", "es", "esdrl", "zero_action"}
+    hybrids = {"esdrl", "esdrl_residual", "esdrl_residual_dither", "esdrl_progress"}
+    assert set(saved["metrics"]) == {"rl", "es", *hybrids, "zero_action", "pusher"}
     for name, stats in saved["metrics"].items():
-        assert set(stats) == {"fraction_d2_below", "steps_to_d2_below", "steps_to_pushed_d2_below", "path_length_m",
-                              "final_d2_m", "contact_fraction"}
+        assert set(stats) == {"fraction_d2_below", "fraction_d2_below_last_half", "mean_d2_last_half_m",
+                              "steps_to_d2_below", "steps_to_pushed_d2_below", "path_length_m", "final_d2_m",
+                              "contact_fraction"}
         assert stats["final_d2_m"]["n"] == 2 and stats["final_d2_m"]["ci95"] is not None
         assert (stats["path_length_m"]["mean"] > 0.05) == (name != "zero_action")  # a = 0: the gripper holds
-    assert set(saved["paired_vs_zero_action"]) == {"rl", "es", "esdrl"}
+    assert set(saved["paired_vs_zero_action"]) == {"rl", "es", *hybrids}
+    assert set(saved["paired_vs_parts"]) == hybrids and set(saved["paired_vs_parts"]["esdrl"]) == {"rl", "es"}
+    assert "centred on the table's middle" in saved["goal"] and saved["tuning_seed"] == 1
     diff = saved["paired_vs_zero_action"]["es"]["final_d2_m"]["mean"]
     per = saved["per_episode"]
     expected = sum(a - b for a, b in zip(per["es"]["final_d2_m"], per["zero_action"]["final_d2_m"])) / 2
     assert diff == pytest.approx(expected)
-    png = tmp_path / "figures" / "fetch_moving_goal.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for png in ("fetch_moving_goal.png", "fetch_moving_goal_d2.png"):
+        assert (tmp_path / "figures" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_tuning_episodes_are_refused_unless_tuning():
+    from esdrl.config import ConfigError
+
+    with pytest.raises(ConfigError, match="experiment.seed=1 is invalid.*tuning_seed = 1, the episodes"):
+        validate(compose_cfg(["experiment.seed=1"]))
+
+
+def test_the_residual_hybrid_adds_es_to_rl_only_in_contact_and_the_progress_one_waits_for_a_stall():
+    cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=50"])
+    settings = validate(cfg)
+    actor = rl_actor(cfg, settings, ROOT)
+    residual = rollout(cfg, settings, "esdrl_residual", actor)
+    beta = residual[keys.BETA][..., 0]
+    assert bool((beta == 0).any()) and bool((beta == 1).any())  # it touched the block, and not all the time
+    progress = rollout(cfg, settings, "esdrl_progress", actor)
+    assert torch.equal(progress[keys.BETA][:, :40, 0], torch.ones(2, 40))  # RL through the first window
