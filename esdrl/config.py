@@ -76,7 +76,8 @@ SUPERVISORS = {
     "always_es": SupervisorKind("esdrl.control.supervisors.AlwaysES", {}, uses_rl=False),
     "handoff_once": SupervisorKind("esdrl.control.supervisors.HandoffOnce", {"handoff_step": "handoff_step"}),
     "threshold": SupervisorKind("esdrl.control.supervisors.Threshold", {
-        "keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when"}),
+        "keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when",
+        "latch": "latch"}),
     "progress": SupervisorKind("esdrl.control.supervisors.Progress", {
         "keys_": "keys", "window": "window", "min_drop": "min_drop"}),
     "predictive": SupervisorKind("esdrl.control.supervisors.Predictive", {
@@ -106,6 +107,7 @@ class SupervisorConf:
     threshold: float = 0.0
     hysteresis: float = 0.0
     es_when: str = "above"
+    latch: bool = False  # threshold: ES for the rest of the episode once it has taken over
     reward_threshold: Optional[float] = None
     handback: str = "safe"
     margin: float = 0.0

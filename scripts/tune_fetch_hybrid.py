@@ -33,18 +33,19 @@ torch.set_num_threads(1)
 CONTACT = {"kind": "threshold", "keys": ["diag.contact"], "threshold": 0.5, "es_when": "above"}
 CANDIDATES: dict[str, dict] = {  # name: the controller's supervisor entry (a new key of controller.supervisors)
     "paper's contact switch": CONTACT,
+    "ES from the first contact on (latched)": {**CONTACT, "latch": True},
+    "residual from the first contact on (latched)": {**CONTACT, "latch": True, "mix": "residual"},
     "residual during contact": {**CONTACT, "mix": "residual"},
     "residual, dither only (k ~ 0)": {**CONTACT, "mix": "residual", "es": {"k": 1.0e-9}},
     **{f"residual, alpha {a}": {**CONTACT, "mix": "residual", "es": {"alpha": a}} for a in (0.004, 0.002, 0.001)},
     **{f"progress, window {w}": {"kind": "progress", "keys": ["diag.d2"], "window": w, "min_drop": 0.0}
        for w in (20, 40, 80)},
     "progress, window 40, drop 1 cm": {"kind": "progress", "keys": ["diag.d2"], "window": 40, "min_drop": 0.01},
-    # ES alone, faster: a higher gain, a larger dither, faster dithers (the goal moves 3.1 mm per step)
+    # ES alone around the preset's omega 18, k 140 (chosen here from omega 9..36, k 35..280: the preset's comment)
+    "ES alone (the preset)": {"kind": "always_es"},
     **{f"ES alone, {label}": {"kind": "always_es", "es": changes} for label, changes in (
-        ("k 140", {"k": 140.0}), ("alpha 0.016", {"alpha": 0.016}), ("omega 18", {"omega": 18.0}),
-        ("k 140, alpha 0.016", {"k": 140.0, "alpha": 0.016}), ("omega 18, alpha 0.004", {"omega": 18.0, "alpha": 0.004}),
-        ("omega 27", {"omega": 27.0}), ("omega 36", {"omega": 36.0}), ("omega 18, k 35", {"omega": 18.0, "k": 35.0}),
-        ("omega 18, k 140", {"omega": 18.0, "k": 140.0}))},
+        ("omega 9, k 70 (before)", {"omega": 9.0, "k": 70.0}), ("omega 14", {"omega": 14.0}),
+        ("omega 24", {"omega": 24.0}), ("k 200", {"k": 200.0}), ("alpha 0.012", {"alpha": 0.012}))},
 }
 METRIC = "fraction_d2_below_last_half"
 

@@ -26,12 +26,18 @@ supervisors:
   es: {kind: always_es}
   # eq. (fetch_switch): beta = 1 (RL) while c_t = 0, beta = 0 (ES) while the gripper touches the block
   esdrl: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above}
-  # Options beside the paper's switch (scripts/tune_fetch_hybrid.py chose their constants on the tuning episodes,
-  # experiment.tuning_seed; the study reports fresh ones):
+  # Options beside the paper's switch, their constants chosen on the tuning episodes (experiment.tuning_seed = 1,
+  # 20 episodes, with controller=fetch_push_around's ES; scripts/tune_fetch_hybrid.py; share of the last 200 steps
+  # within 5 cm, paired with RL): the contact switch -0.120 +- 0.102, latched +0.157 +- 0.145, residual +0.066 +- 0.107
+  # (alpha 0.004; 0.008: -0.002, 0.002: +0.055), progress -0.090 +- 0.109 (window 40; 20: -0.138, 80: -0.131).
+  # RL for the approach, ES from the first contact on for the rest of the episode (the paper's "switch to bounded ES
+  # once physical interaction begins", without handing back to the actor whenever contact breaks)
+  esdrl_latch: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, latch: true}
   # ES as a bounded residual on the actor during contact: u = clip(u_RL + u_ES) while c_t = 1, u_RL otherwise
-  esdrl_residual: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, mix: residual}
+  esdrl_residual: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, mix: residual,
+                   es: {alpha: 0.004}}
   # the same with ES's feedback gain ~0: the dither alone, which tells ES's feedback from its noise
   esdrl_residual_dither: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, mix: residual,
-                          es: {k: 1.0e-9}}
+                          es: {alpha: 0.004, k: 1.0e-9}}
   # ES only where the actor stops getting the block to the goal: d2 has not fallen over the last window steps
   esdrl_progress: {kind: progress, keys: [diag.d2], window: 40, min_drop: 0.0}

@@ -16,9 +16,9 @@ defaults:
 name: fetch_moving_goal
 seed: 0
 tuning_seed: 1       # the episodes the hybrids' constants were chosen on (scripts/tune_fetch_hybrid.py); refused here
-episodes: 30         # one sim per episode, seeds env_seeds(seed, episodes)
+episodes: 50         # one sim per episode, seeds env_seeds(seed, episodes)
 steps: 400           # two periods of the goal
 # the paper's three, then the hybrid options of conf/controller/fetch.yaml
-controllers: [rl, es, esdrl, esdrl_residual, esdrl_residual_dither, esdrl_progress]
+controllers: [rl, es, esdrl, esdrl_latch, esdrl_residual, esdrl_residual_dither, esdrl_progress]
 actor: checkpoints/fetch/actor.pt
 retrain: false

@@ -103,13 +103,16 @@ class Threshold(Supervisor):
 
     ``es_when="above"``: ES when a value ≥ threshold; ``"below"``: ES when a value ≤ threshold (e.g. an
     objective that dropped). With ``hysteresis`` h > 0 an env in ES mode returns to RL only once every value
-    is h clear of the threshold (the mode is kept in ``("supervisor", "es_mode")``, False after a reset). For the LEBT: keys = mean envelopes X̄, Ȳ,
+    is h clear of the threshold (the mode is kept in ``("supervisor", "es_mode")``, False after a reset); with
+    ``latch`` an env stays in ES mode for the rest of the episode once it has entered it (FetchPush: RL for the
+    approach, ES from the first contact on — the paper's "switch to bounded ES once physical interaction begins"). For the LEBT: keys = mean envelopes X̄, Ȳ,
     threshold = 0.7·r_max — ES takes over when either envelope approaches the aperture (the paper's text).
     For FetchPush: key = the contact flag, threshold = 0.5 (eq. fetch_switch).
     """
 
     def __init__(
-        self, keys_: Sequence[NestedKey], threshold: float, hysteresis: float = 0.0, es_when: str = "above"
+        self, keys_: Sequence[NestedKey], threshold: float, hysteresis: float = 0.0, es_when: str = "above",
+        latch: bool = False,
     ):
         keys_ = [tuple(k) if isinstance(k, (list, tuple)) else k for k in keys_]
         if not keys_:
@@ -118,12 +121,13 @@ class Threshold(Supervisor):
             raise ValueError(f"Threshold: es_when={es_when!r} is invalid; allowed: one of {ES_WHEN}")
         if hysteresis < 0:
             raise ValueError(f"Threshold: hysteresis={hysteresis!r} is invalid; allowed: ≥ 0")
-        super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_ES_MODE] if hysteresis > 0 else [])
-        self.watch, self.threshold, self.hysteresis = keys_, float(threshold), float(hysteresis)
+        stateful = hysteresis > 0 or latch
+        super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_ES_MODE] if stateful else [])
+        self.watch, self.threshold, self.hysteresis, self.latch = keys_, float(threshold), float(hysteresis), bool(latch)
         self.sign = 1.0 if es_when == "above" else -1.0  # compare sign·value against sign·threshold
 
     def primer_specs(self):
-        if self.hysteresis == 0:
+        if self.hysteresis == 0 and not self.latch:
             return {}
         return {keys.SUPERVISOR_ES_MODE: Binary(n=1, shape=(1,), dtype=torch.bool)}
 
@@ -135,7 +139,10 @@ class Threshold(Supervisor):
         worst = self._worst(tensordict)  # in sign-adjusted units: ES when worst ≥ sign·threshold
         limit = self.sign * self.threshold
         rl = worst < limit
-        if self.hysteresis > 0:
+        if self.latch:  # ES for the rest of the episode once it has taken over
+            rl = rl & ~tensordict.get(keys.SUPERVISOR_ES_MODE)
+            tensordict.set(keys.SUPERVISOR_ES_MODE, ~rl)
+        elif self.hysteresis > 0:
             stay_es = tensordict.get(keys.SUPERVISOR_ES_MODE) & (worst >= limit - self.hysteresis)
             rl = rl & ~stay_es
             tensordict.set(keys.SUPERVISOR_ES_MODE, ~rl)

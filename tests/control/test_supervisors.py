@@ -115,3 +115,8 @@ def test_progress_hands_over_only_once_the_distance_stops_falling_over_the_windo
         Progress([("diag", "d2")], window=0)
     with pytest.raises(ValueError, match="one key"):
         Progress([("diag", "a"), ("diag", "b")])
+
+
+def test_a_latched_threshold_stays_in_es_mode_for_the_rest_of_the_episode():
+    sup = Threshold([("diag", "contact")], threshold=0.5, latch=True)
+    assert run_sequence(sup, [0, 0, 1, 0, 0, 1, 0], key=("diag", "contact")) == [[1.0], [1.0]] + [[0.0]] * 5

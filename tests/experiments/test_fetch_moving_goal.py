@@ -66,7 +66,7 @@ def test_moving_goal_smoke_writes_metrics_and_figures(tmp_path):
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["metrics"] == json.loads(json.dumps(result["metrics"]))
-    hybrids = {"esdrl", "esdrl_residual", "esdrl_residual_dither", "esdrl_progress"}
+    hybrids = {"esdrl", "esdrl_latch", "esdrl_residual", "esdrl_residual_dither", "esdrl_progress"}
     assert set(saved["metrics"]) == {"rl", "es", *hybrids, "zero_action", "pusher"}
     for name, stats in saved["metrics"].items():
         assert set(stats) == {"fraction_d2_below", "fraction_d2_below_last_half", "mean_d2_last_half_m",
