@@ -14,7 +14,6 @@ runs the same table on fresh episodes, for the note that gives both.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from esdrl.config import CONF_DIR, SupervisorConf, validate
 from esdrl.experiments.fetch_moving_goal import FLOOR, push_metrics, rollout
 from esdrl.experiments.fetch_train import load_actor
 from esdrl.stats import mean_ci, paired_mean_ci
+from tuning_table import rank, save
 
 torch.set_num_threads(1)
 
@@ -101,12 +101,8 @@ def main(argv=None) -> dict:
                "mean_d2_last_half_m": fmt(m["mean_d2_last_half_m"])}
         table[name] = row
         print(" | ".join([name, *row.values()]))
-    ranked = sorted(names, key=lambda n: -float((runs[n][METRIC] - runs["rl"][METRIC]).mean()))
-    for place, name in enumerate(ranked[:5], 1):
-        print(f"{place}. {name}: mean share − RL {float((runs[name][METRIC] - runs['rl'][METRIC]).mean()):+.4f}")
-    if args.json:
-        args.json.write_text(json.dumps({"seed": seed, "tuning": tuning, "episodes": args.episodes, "table": table,
-                                         "ranked": ranked}, indent=1))
+    ranked = rank(names, lambda n: float((runs[n][METRIC] - runs["rl"][METRIC]).mean()), "mean share − RL")
+    save(args.json, table, ranked, seed=seed, tuning=tuning, episodes=args.episodes)
     return table
 
 

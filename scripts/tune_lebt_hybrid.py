@@ -14,7 +14,6 @@ reported. ``--judge SEED`` runs the same candidates on fresh beams, for the note
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from esdrl.config import CONF_DIR, validate
 from esdrl.experiments.lebt_actor import load_actor
 from esdrl.experiments.lebt_robustness import robustness_metrics, run_controller
 from esdrl.stats import paired_mean_ci
+from tuning_table import rank, save
 
 torch.set_num_threads(1)
 
@@ -129,14 +129,9 @@ def main(argv=None) -> dict:
         row["failed_rl_es"] = f"{float(m['failed_steps_rl_mode'].sum()):.0f}/{float(m['failed_steps_es_mode'].sum()):.0f}"
         table[name] = row
         print(" | ".join([name, *row.values()]))
-    ranked = sorted(names, key=lambda n: -float((runs[n]["mean_reward_steps_0_500"]
-                                                 - runs["es"]["mean_reward_steps_0_500"]).mean()))
-    for place, name in enumerate(ranked[:5], 1):
-        gain = float((runs[name]["mean_reward_steps_0_500"] - runs["es"]["mean_reward_steps_0_500"]).mean())
-        print(f"{place}. {name}: mean ES-DRL − ES over 0–500 {gain:+.4f}")
-    if args.json:
-        args.json.write_text(json.dumps({"seed": seed, "tuning": tuning, "beams": args.beams, "table": table,
-                                         "ranked": ranked}, indent=1))
+    key = "mean_reward_steps_0_500"
+    ranked = rank(names, lambda n: float((runs[n][key] - runs["es"][key]).mean()), "mean ES-DRL − ES over 0–500")
+    save(args.json, table, ranked, seed=seed, tuning=tuning, beams=args.beams)
     return table
 
 

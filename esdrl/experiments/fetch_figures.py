@@ -13,9 +13,11 @@ import torch  # noqa: E402
 
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, table_top_bounds  # noqa: E402
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE  # noqa: E402
+from esdrl.experiments.figures import save  # noqa: E402
 from esdrl.stats import t_975  # noqa: E402
 
-LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL (contact switch)", "esdrl_residual": "ES-DRL, residual",
+LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL (contact switch)",
+          "esdrl_latch": "ES-DRL, latched at first contact", "esdrl_residual": "ES-DRL, residual",
           "esdrl_residual_dither": "ES-DRL, residual, dither only", "esdrl_progress": "ES-DRL, progress supervisor",
           "zero_action": "zero action (floor)", "pusher": "hand-made pusher"}
 REFERENCE_STYLE = {"zero_action": dict(color="grey", lw=0.8), "pusher": dict(color="k", lw=0.8, ls=":")}
@@ -28,15 +30,6 @@ def _grid(n: int, width: float, height: float):
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     return fig, axes.flat
-
-
-def _save(fig, path: Path, caption: str) -> Path:
-    if caption:
-        fig.text(0.01, 0.005, caption, fontsize=8, va="bottom", wrap=True)
-    fig.tight_layout(rect=(0, 0.05 if caption else 0, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def plot_distance(traces: dict, path: Path, caption: str = "") -> Path:
@@ -61,7 +54,7 @@ def plot_distance(traces: dict, path: Path, caption: str = "") -> Path:
         ax.set_ylabel("d2 [m]")
         ax.set_ylim(0, max(0.3, float(mean.max()) * 1.1))
         ax.legend(loc="upper right", fontsize=7)
-    return _save(fig, path, caption)
+    return save(fig, path, caption)
 
 
 def _steps(trace: dict) -> torch.Tensor:
@@ -95,7 +88,7 @@ def plot_representative(traces: dict, per_episode: dict, path: Path, caption: st
         ax.set_ylabel("y [m]")
         ax.grid(alpha=0.3)
         ax.legend(loc="lower left", fontsize=6)
-    return _save(fig, path, caption)
+    return save(fig, path, caption)
 
 
 def plot_goal_map(result: dict, path: Path, caption: str = "") -> Path:
@@ -123,4 +116,4 @@ def plot_goal_map(result: dict, path: Path, caption: str = "") -> Path:
         ax.set_ylabel("share of the last half d2 < 5 cm")
         ax.set_ylim(0, 1)
         ax.legend(fontsize=6, loc="upper right")
-    return _save(fig, path, caption)
+    return save(fig, path, caption)

@@ -13,16 +13,21 @@ hybrid chain each, differing only in the supervisor — push the block for ``exp
   clearance term (:class:`~esdrl.transforms.push_around.PushAroundObjective`), ``controller=fetch`` the paper's
   V = −(d1 + d2) (+2 on success), on which ES alone does worse than doing nothing;
 - ES-DRL: β = 1 while c_t = 0, β = 0 while c_t = 1 (eq. fetch_switch); at each RL → ES handoff ES continues from
-  the end-effector position the RL reached (the warm start of that parametrisation).
+  the end-effector position the RL reached (the warm start of that parametrisation);
+- the hybrid options of conf/controller/fetch.yaml (latched at the first contact, ES as a residual on RL with its
+  dither-only control, the progress supervisor), their constants chosen on ``experiment.tuning_seed``, which the
+  study refuses to report (scripts/tune_fetch_hybrid.py runs there).
 
 The zero-action policy (a = 0: the gripper holds still) runs on the same episodes as the floor
-(``experiment.floor``): the circling goal passes over blocks that nobody touched, so "d2 < 5 cm" alone is not a
-push. Writes ``metrics.json`` — per controller, mean ± 95 % CI (t-interval) over episodes of the fraction of steps
-with d2 < 0.05 m, the first such step (NaN-free: over the episodes that got there, with their count), the first
-such step once the block has moved ``experiment.moved_m`` from its start (a push, not a pass-over), the
-end-effector path length, the final d2 and the contact fraction; and each controller's paired difference to the
-floor, episode by episode — and ``figures/fetch_moving_goal.png``: the goal's and the block's trajectories in the
-table plane per controller.
+(``experiment.floor``), and the hand-made pusher as the simple reference (``experiment.pusher``): the circling
+goal passes over blocks that nobody touched, so "d2 < 5 cm" alone is not a push. Writes ``metrics.json`` — per
+controller, mean ± 95 % CI (t-interval) over episodes of the fraction of steps with d2 < 0.05 m (all steps, and
+the last half), the mean d2 over the last half, the first step with d2 < 0.05 m (NaN-free: over the episodes that
+got there, with their count), the first such step once the block has moved ``experiment.moved_m`` from its start
+(a push, not a pass-over), the end-effector path length, the final d2 and the contact fraction; each controller's
+paired difference to the floor and each hybrid's to RL and to ES, episode by episode; the goal as run — and the
+figures ``fetch_moving_goal_d2.png`` (d2(t) per controller, mean with its 95 % band) and ``fetch_moving_goal.png``
+(each controller's median episode in the table plane, the goal's circle on top, contact steps marked).
 """
 
 from __future__ import annotations

@@ -24,8 +24,11 @@ def mean_with_band(ax, t: torch.Tensor, values: torch.Tensor, label: str) -> Non
     ax.fill_between(t, values.min(0).values, values.max(0).values, color=line.get_color(), alpha=0.15)
 
 
-def save(fig, path: Path) -> Path:
-    fig.tight_layout()
+def save(fig, path: Path, caption: str = "") -> Path:
+    """``fig`` as a PNG at ``path``, with ``caption`` (n, what a band is) under it."""
+    if caption:
+        fig.text(0.01, 0.005, caption, fontsize=8, va="bottom", wrap=True)
+    fig.tight_layout(rect=(0, 0.045 if caption else 0, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
@@ -106,9 +109,4 @@ def plot_lebt_robustness(traces: dict, path: Path, caption: str = "", good: floa
         if i // cols == rows - 1:
             ax.set_xlabel("step")
         ax.legend(loc="lower left", fontsize=7)
-    if caption:
-        fig.text(0.01, 0.005, caption, fontsize=8, va="bottom", wrap=True)
-    fig.tight_layout(rect=(0, 0.04 if caption else 0, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, caption)

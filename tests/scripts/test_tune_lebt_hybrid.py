@@ -1,29 +1,23 @@
 """The LEBT hybrid's tuning script: it tunes on the tuning beams only and scores fresh ones only when asked."""
 
-import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "tune_lebt_hybrid.py"
-
-
-def load():
-    spec = importlib.util.spec_from_file_location("tune_lebt_hybrid", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))  # the script imports its sibling tuning_table
+import tune_lebt_hybrid as script  # noqa: E402
 
 
 def test_the_tuning_seed_is_never_the_judged_one(capsys):
     with pytest.raises(SystemExit):
-        load().main(["--judge", "1"])
+        script.main(["--judge", "1"])
     assert "--judge=1 is invalid: it is experiment.tuning_seed" in capsys.readouterr().err
 
 
 def test_a_smoke_run_on_the_tuning_beams_prints_every_baseline_and_the_candidate(tmp_path, capsys):
-    table = load().main(["--beams", "2", "--steps", "24", "--only", "paper (u_RL warm start)", "recovery",
+    table = script.main(["--beams", "2", "--steps", "24", "--only", "paper (u_RL warm start)", "recovery",
                          "--json", str(tmp_path / "t.json")])
     out = capsys.readouterr().out
     assert out.startswith("tuning beams: seed 1, 2 beams")
@@ -35,5 +29,5 @@ def test_a_smoke_run_on_the_tuning_beams_prints_every_baseline_and_the_candidate
 
 def test_an_unknown_candidate_is_refused(capsys):
     with pytest.raises(SystemExit):
-        load().main(["--only", "magic"])
+        script.main(["--only", "magic"])
     assert "--only=['magic'] is invalid" in capsys.readouterr().err
