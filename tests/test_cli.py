@@ -78,7 +78,7 @@ def test_help_and_cfg_job_do_not_import_torch_or_a_study():
 def test_an_unknown_experiment_name_is_refused_before_its_import():
     from esdrl.experiments import EXPERIMENTS, runner
 
-    with pytest.raises(ValueError, match=r"experiment.name='nope' is invalid; allowed: \['fetch_eval', 'fetch_moving_goal'"):
+    with pytest.raises(ValueError, match=r"experiment.name='nope' is invalid; allowed: \['fetch_eval', 'fetch_goal_map', 'fetch_moving_goal'"):
         runner("nope")
     assert set(EXPERIMENTS) >= {"scalar_tv", "lebt_robustness", "lebt_kv", "fetch_train", "fetch_moving_goal"}
 
