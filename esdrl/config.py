@@ -79,7 +79,7 @@ SUPERVISORS = {
         "keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when",
         "latch": "latch"}),
     "progress": SupervisorKind("esdrl.control.supervisors.Progress", {
-        "keys_": "keys", "window": "window", "min_drop": "min_drop"}),
+        "keys_": "keys", "window": "window", "min_drop": "min_drop", "satisfied": "satisfied"}),
     "predictive": SupervisorKind("esdrl.control.supervisors.Predictive", {
         "keys_": "keys", "threshold": "threshold", "reward_threshold": "reward_threshold", "handback": "handback",
         "margin": "margin"}, predictive=True),
@@ -117,6 +117,7 @@ class SupervisorConf:
     cost_key: Optional[str] = None  # what this controller's ES climbs (default: controller.cost_key)
     window: int = 40  # progress: the steps over which the watched distance must fall
     min_drop: float = 0.0  # progress: by at least this much
+    satisfied: float = 0.0  # progress: below this value the distance is at its target, no stall
     mix: str = "switch"  # switch (eq. ESRL) or residual (RL + ES where beta = 0, clipped to the action bounds)
     es: Dict[str, Any] = field(default_factory=dict)  # this controller's changes to controller.es ({k: 0.0})
 

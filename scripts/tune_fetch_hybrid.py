@@ -37,10 +37,13 @@ CANDIDATES: dict[str, dict] = {  # name: the controller's supervisor entry (a ne
     "residual from the first contact on (latched)": {**CONTACT, "latch": True, "mix": "residual"},
     "residual during contact": {**CONTACT, "mix": "residual"},
     "residual, dither only (k ~ 0)": {**CONTACT, "mix": "residual", "es": {"k": 1.0e-9}},
-    **{f"residual, alpha {a}": {**CONTACT, "mix": "residual", "es": {"alpha": a}} for a in (0.004, 0.002, 0.001)},
+    **{f"residual, alpha {a}": {**CONTACT, "mix": "residual", "es": {"alpha": a}} for a in (0.004, 0.002)},
     **{f"progress, window {w}": {"kind": "progress", "keys": ["diag.d2"], "window": w, "min_drop": 0.0}
        for w in (20, 40, 80)},
     "progress, window 40, drop 1 cm": {"kind": "progress", "keys": ["diag.d2"], "window": 40, "min_drop": 0.01},
+    **{f"progress away from the goal, window {w}": {"kind": "progress", "keys": ["diag.d2"], "window": w,
+                                                     "satisfied": 0.05} for w in (20, 40, 80)},
+    "residual, alpha 0.001": {**CONTACT, "mix": "residual", "es": {"alpha": 0.001}},
     # ES alone around the preset's omega 18, k 140 (chosen here from omega 9..36, k 35..280: the preset's comment)
     "ES alone (the preset)": {"kind": "always_es"},
     **{f"ES alone, {label}": {"kind": "always_es", "es": changes} for label, changes in (

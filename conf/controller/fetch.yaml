@@ -27,17 +27,19 @@ supervisors:
   # eq. (fetch_switch): beta = 1 (RL) while c_t = 0, beta = 0 (ES) while the gripper touches the block
   esdrl: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above}
   # Options beside the paper's switch, their constants chosen on the tuning episodes (experiment.tuning_seed = 1,
-  # 20 episodes, with controller=fetch_push_around's ES; scripts/tune_fetch_hybrid.py; share of the last 200 steps
-  # within 5 cm, paired with RL): the contact switch -0.120 +- 0.102, latched +0.157 +- 0.145, residual +0.066 +- 0.107
-  # (alpha 0.004; 0.008: -0.002, 0.002: +0.055), progress -0.090 +- 0.109 (window 40; 20: -0.138, 80: -0.131).
+  # 20 episodes, the shipped actor, controller=fetch_push_around's ES; scripts/tune_fetch_hybrid.py; share of the
+  # last 200 steps within 5 cm, paired with RL, whose own share there is 0.806 +- 0.034): the contact switch
+  # -0.535 +- 0.052, latched -0.265 +- 0.086, residual -0.045 +- 0.052 (alpha 0.001; 0.002: -0.056, 0.004: -0.104,
+  # 0.008: -0.198), progress -0.433 +- 0.074 (window 40 away from the goal; 20: -0.495, 80: -0.446; counting stalls
+  # at the goal too, window 40: -0.579). With this actor no hybrid beats RL at the paper's setting.
   # RL for the approach, ES from the first contact on for the rest of the episode (the paper's "switch to bounded ES
   # once physical interaction begins", without handing back to the actor whenever contact breaks)
   esdrl_latch: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, latch: true}
   # ES as a bounded residual on the actor during contact: u = clip(u_RL + u_ES) while c_t = 1, u_RL otherwise
   esdrl_residual: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, mix: residual,
-                   es: {alpha: 0.004}}
+                   es: {alpha: 0.001}}
   # the same with ES's feedback gain ~0: the dither alone, which tells ES's feedback from its noise
   esdrl_residual_dither: {kind: threshold, keys: [diag.contact], threshold: 0.5, es_when: above, mix: residual,
-                          es: {alpha: 0.004, k: 1.0e-9}}
-  # ES only where the actor stops getting the block to the goal: d2 has not fallen over the last window steps
-  esdrl_progress: {kind: progress, keys: [diag.d2], window: 40, min_drop: 0.0}
+                          es: {alpha: 0.001, k: 1.0e-9}}
+  # ES only where the actor stops getting the block to the goal: d2 >= 5 cm and not fallen over the last 40 steps
+  esdrl_progress: {kind: progress, keys: [diag.d2], window: 40, min_drop: 0.0, satisfied: 0.05}

@@ -203,8 +203,10 @@ class Predictive(Supervisor):
 
 
 class Progress(Supervisor):
-    """β = 0 (ES) where the watched value (a distance to minimise: FetchPush's d2) has stalled: it has not fallen by
-    ``min_drop`` over the last ``window`` steps; β = 1 (RL) while it falls, and during the first ``window`` steps.
+    """β = 0 (ES) where the watched value (a distance to minimise: FetchPush's d2) has stalled away from its target:
+    it has not fallen by ``min_drop`` over the last ``window`` steps and is at or above ``satisfied`` (a value below
+    it — the block within 5 cm of the goal — is no stall to act on); β = 1 (RL) otherwise, and during the first
+    ``window`` steps.
 
     Not the paper's rule (eq. fetch_switch hands over at contact): RL keeps pushing while it makes progress, and ES
     takes over only where the actor, out of its training distribution, stops getting the block to the goal. The
@@ -212,7 +214,7 @@ class Progress(Supervisor):
     their count in ``("supervisor", "step")``; both restart on reset.
     """
 
-    def __init__(self, keys_: Sequence[NestedKey], window: int = 40, min_drop: float = 0.0):
+    def __init__(self, keys_: Sequence[NestedKey], window: int = 40, min_drop: float = 0.0, satisfied: float = 0.0):
         keys_ = [tuple(k) if isinstance(k, (list, tuple)) else k for k in keys_]
         if len(keys_) != 1:
             raise ValueError(f"Progress: keys={keys_!r} is invalid; allowed: one key (the distance it watches)")
@@ -221,7 +223,7 @@ class Progress(Supervisor):
         if not min_drop >= 0:
             raise ValueError(f"Progress: min_drop={min_drop!r} is invalid; allowed: ≥ 0")
         super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_HISTORY, keys.SUPERVISOR_STEP])
-        self.watch, self.window, self.min_drop = keys_[0], int(window), float(min_drop)
+        self.watch, self.window, self.min_drop, self.satisfied = keys_[0], int(window), float(min_drop), float(satisfied)
 
     def primer_specs(self):
         return {keys.SUPERVISOR_HISTORY: Unbounded(shape=(self.window,), dtype=torch.float32), **_STEP_SPEC}
@@ -230,7 +232,7 @@ class Progress(Supervisor):
         value = tensordict.get(self.watch).to(torch.float32).reshape(*tensordict.batch_size, 1)
         history, count = tensordict.get(keys.SUPERVISOR_HISTORY), tensordict.get(keys.SUPERVISOR_STEP)
         oldest = history[..., :1]  # the value ``window`` steps ago, once the ring is full
-        stalled = (count >= self.window) & (value > oldest - self.min_drop)
+        stalled = (count >= self.window) & (value >= oldest - self.min_drop) & (value >= self.satisfied)
         tensordict.set(keys.SUPERVISOR_HISTORY, torch.cat([history[..., 1:], value], dim=-1))
         tensordict.set(keys.SUPERVISOR_STEP, count + 1)
         return ~stalled

@@ -120,3 +120,11 @@ def test_progress_hands_over_only_once_the_distance_stops_falling_over_the_windo
 def test_a_latched_threshold_stays_in_es_mode_for_the_rest_of_the_episode():
     sup = Threshold([("diag", "contact")], threshold=0.5, latch=True)
     assert run_sequence(sup, [0, 0, 1, 0, 0, 1, 0], key=("diag", "contact")) == [[1.0], [1.0]] + [[0.0]] * 5
+
+
+def test_progress_does_not_act_on_a_distance_already_at_its_target():
+    from esdrl.control.supervisors import Progress
+
+    sup = Progress([("diag", "d2")], window=2, satisfied=0.05)
+    d2 = [0.04, 0.04, 0.04, 0.04, 0.08, 0.08, 0.08]  # at the goal (no stall to act on), then lost 8 cm away
+    assert run_sequence(sup, d2, key=("diag", "d2")) == [[1.0]] * 4 + [[0.0]] * 3
