@@ -3,9 +3,10 @@
 # block on the goal line, w = 0 behind the block and 1 on the goal's side. The gripper stays at the block's height
 # (it starts 1 cm below the block's centre and its dither is 0.14 of the others' in z), so it pushes on the block's
 # side, not on its top edge as with the lifted pose (PushPoseObjective approach_height). ES and the supervisors otherwise
-# as controller=fetch. Measured on the moving goal (esdrl experiment=fetch_moving_goal experiment.controllers=[es]
-# controller=fetch_push_around, 30 episodes): ES alone within 5 cm of the goal 0.135 +- 0.022 of the steps, final d2
-# 0.096 +- 0.015 m; paired with the zero-action policy +0.068 +- 0.032 and -0.082 +- 0.033 m.
+# as controller=fetch. Measured on the moving goal (esdrl experiment=fetch_moving_goal, 50 episodes of seed 0): ES
+# alone within 5 cm of the goal 0.388 +- 0.033 of all steps and 0.541 +- 0.043 of the last 200 (with omega 9, k 70
+# on 30 episodes before: 0.135 +- 0.022 of all steps); final d2 0.059 +- 0.009 m; the zero-action policy 0.061 and
+# 0.183 m.
 defaults:
   - fetch
   - _self_
