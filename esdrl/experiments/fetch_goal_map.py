@@ -26,10 +26,10 @@ from omegaconf import DictConfig, OmegaConf
 from esdrl.config import Settings
 from esdrl.experiments import fetch_moving_goal
 from esdrl.experiments.fetch_figures import plot_goal_map
-from esdrl.experiments.fetch_moving_goal import FLOOR, PUSHER, push_metrics, rl_actor, rollout
+from esdrl.experiments.fetch_moving_goal import FLOOR, PUSHER, hybrids, push_metrics, rl_actor, rollout
 from esdrl.experiments.metrics import write_metrics
-from esdrl.stats import ci_summary
 from esdrl.experiments.build import uses_rl
+from esdrl.stats import ci_summary
 
 log = logging.getLogger(__name__)
 
@@ -55,12 +55,6 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     for radius in cfg.experiment.radii:
         for period in cfg.experiment.periods:
             fetch_moving_goal.preflight(setting_config(cfg, radius, period), settings)
-
-
-def hybrids(cfg: DictConfig, settings: Settings) -> list[str]:
-    """The controllers that use both RL and ES."""
-    return [n for n in cfg.experiment.controllers
-            if settings.controller.supervisors[n].uses_rl and settings.controller.supervisors[n].kind != "always_rl"]
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:

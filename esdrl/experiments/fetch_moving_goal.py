@@ -130,6 +130,12 @@ def rollout(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
     return trace
 
 
+def hybrids(cfg: DictConfig, settings: Settings) -> list[str]:
+    """The controllers of ``experiment.controllers`` that use both RL and ES (the ones paired with each part)."""
+    return [n for n in cfg.experiment.controllers
+            if settings.controller.supervisors[n].uses_rl and settings.controller.supervisors[n].kind != "always_rl"]
+
+
 def goal_description(cfg: DictConfig) -> str:
     """The moving goal as the study ran it (radius, period, which centre), for the report."""
     drift = cfg.perturbation.transforms.get("goal_drift")
@@ -168,10 +174,8 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         log.info("fetch_moving_goal: %s done", name)
     paired = {name: {m: ci_summary(per_episode[name][m] - per_episode[FLOOR][m]) for m in PAIRED}
               for name in exp.controllers if exp.floor}
-    hybrids = [n for n in exp.controllers if settings.controller.supervisors[n].uses_rl
-               and settings.controller.supervisors[n].kind != "always_rl"]
     versus = {name: {part: {m: ci_summary(per_episode[name][m] - per_episode[part][m]) for m in PAIRED}
-                     for part in ("rl", "es") if part in per_episode} for name in hybrids}
+                     for part in ("rl", "es") if part in per_episode} for name in hybrids(cfg, settings)}
     result = {
         "experiment": "fetch_moving_goal",
         "episodes": int(exp.episodes),
