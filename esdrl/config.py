@@ -154,11 +154,6 @@ class SupervisorConf:
         """Whether a controller with this supervisor ever runs the DDPG actor."""
         return SUPERVISORS[self.kind].uses_rl
 
-    @property
-    def predicts(self) -> bool:
-        """Whether the controller needs the plant's predictor (a predictive supervisor, or a checked scaling)."""
-        return SUPERVISORS[self.kind].predictive or bool(self.recovery_scales) or self.warm_start_checked
-
     def target(self) -> dict:
         """The ``_target_`` node ``hydra.utils.instantiate`` builds this supervisor from."""
         kind = SUPERVISORS[self.kind]

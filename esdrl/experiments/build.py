@@ -115,25 +115,34 @@ def make_controller(name: str, controller: ControllerConf, actor: TensorDictModu
     plant's ``predictor`` (:func:`plant_predictor`).
     """
     sup_cfg = controller.supervisors[name]
-    what = f"controller.supervisors.{name} (kind {sup_cfg.kind!r})"
+    path = f"controller.supervisors.{name}"
+    what = f"{path} (kind {sup_cfg.kind!r})"
     return _hybrid(make_supervisor(sup_cfg, predictor, what), sup_cfg.uses_rl, controller, actor, what,
-                   es_adjustments(sup_cfg, controller, predictor, what), sup_cfg)
+                   es_adjustments(sup_cfg, controller, predictor, what), sup_cfg, path)
 
 
 def _hybrid(supervisor: Supervisor, rl: bool, controller: ControllerConf, actor: TensorDictModuleBase | None,
-            what: str, adjust: Sequence[FeasibleScaling] = (), own: SupervisorConf | None = None) -> HybridPolicy:
+            what: str, adjust: Sequence[FeasibleScaling] = (), own: SupervisorConf | None = None,
+            path: str = "controller") -> HybridPolicy:
     """The chain around ``supervisor``: with the actor and ES warm-started from its action where RL ever drives
     (``rl``), else ES alone from ``controller.init_key``; ``adjust`` (:func:`es_adjustments`) between the
-    supervisor and ES; ``own``: the controller's own config (its ES cost key, ES changes and mix)."""
+    supervisor and ES; ``own``: the controller's own config at ``path`` (its ES cost key, ES changes and mix)."""
     if rl and actor is None:
         raise ValueError(f"{what} needs a trained actor")
     outs = {m.out_key for m in adjust}
     init_key = (keys.ES_START if keys.ES_START in outs else keys.ACTION_RL) if rl else controller.key("init_key")
-    cost_key = None if own is None or own.cost_key is None else keys.from_dotted(own.cost_key)
-    with config_errors(OmegaConf.create({"es": dict(own.es) if own else {}}), what):
-        es = make_es(controller, init_key=init_key, track_key=keys.ES_TRACK if keys.ES_TRACK in outs else None,
-                     cost_key=cost_key, changes=dict(own.es) if own else None)
+    es = own_es(controller, own, path, init_key=init_key, track_key=keys.ES_TRACK if keys.ES_TRACK in outs else None)
     return HybridPolicy(supervisor, es, actor if rl else None, adjust, own.mix if own else "switch")
+
+
+def own_es(controller: ControllerConf, own: SupervisorConf | None, path: str, init_key=None,
+           track_key=None) -> BoundedES:
+    """:func:`make_es` with a controller's own ES changes and cost key (``own``, the config at ``path``; none for
+    ``None``), a bad change named by its key (``<path>.es.k``)."""
+    cost_key = None if own is None or own.cost_key is None else keys.from_dotted(own.cost_key)
+    changes = dict(own.es) if own else {}
+    with config_errors(OmegaConf.create({"es": changes}), path):
+        return make_es(controller, init_key=init_key, track_key=track_key, cost_key=cost_key, changes=changes or None)
 
 
 def check_bankable(controller: ControllerConf) -> None:
@@ -167,7 +176,7 @@ def check_controller(name: str, controller: ControllerConf, env: EnvBase) -> Non
     predictor = plant_predictor(env)
     supervisor = make_supervisor(sup_cfg, predictor, what)
     es_adjustments(sup_cfg, controller, predictor, what)
-    make_es(controller)
+    own_es(controller, sup_cfg, what)
     if not isinstance(supervisor, Threshold):
         return
     below = sup_cfg.es_when == "below"

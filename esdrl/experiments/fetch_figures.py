@@ -13,8 +13,7 @@ import torch  # noqa: E402
 
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, table_top_bounds  # noqa: E402
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE  # noqa: E402
-from esdrl.experiments.figures import save  # noqa: E402
-from esdrl.stats import t_975  # noqa: E402
+from esdrl.experiments.figures import mean_ci_band, save  # noqa: E402
 
 LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL (contact switch)",
           "esdrl_latch": "ES-DRL, latched at first contact", "esdrl_residual": "ES-DRL, residual",
@@ -42,10 +41,7 @@ def plot_distance(traces: dict, path: Path, caption: str = "") -> Path:
         for ref, style in REFERENCE_STYLE.items():
             if ref in traces:
                 ax.plot(_steps(traces[ref]), traces[ref][D2_KEY][..., 0].double().mean(0), label=LABELS[ref], **style)
-        d2 = traces[name][D2_KEY][..., 0].double()
-        n = d2.shape[0]
-        mean = d2.mean(0)
-        half = t_975(n - 1) * d2.std(0) / n ** 0.5 if n > 1 else torch.zeros_like(mean)
+        mean, half = mean_ci_band(traces[name][D2_KEY][..., 0])
         line, = ax.plot(_steps(traces[name]), mean, lw=1.3, label=f"{LABELS.get(name, name)} (mean)")
         ax.fill_between(_steps(traces[name]), mean - half, mean + half, color=line.get_color(), alpha=0.25, lw=0)
         ax.axhline(SUCCESS_DISTANCE, color="k", lw=0.6, ls="--")

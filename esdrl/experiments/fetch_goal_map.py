@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from esdrl.config import Settings
 from esdrl.experiments import fetch_moving_goal
 from esdrl.experiments.fetch_figures import plot_goal_map
-from esdrl.experiments.fetch_moving_goal import FLOOR, PUSHER, hybrids, push_metrics, rl_actor, rollout
+from esdrl.experiments.fetch_moving_goal import hybrids, push_metrics, rl_actor, rollout, rollout_names
 from esdrl.experiments.metrics import write_metrics
 from esdrl.experiments.build import uses_rl
 from esdrl.stats import ci_summary
@@ -62,7 +62,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     preflight(cfg, settings)
     exp = cfg.experiment
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
-    names = [*exp.controllers, *([FLOOR] if exp.floor else []), *([PUSHER] if exp.pusher else [])]
+    names = rollout_names(exp)
     mixed = hybrids(cfg, settings)
     settings_out = []
     for radius in exp.radii:

@@ -130,6 +130,11 @@ def rollout(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
     return trace
 
 
+def rollout_names(exp: DictConfig) -> list[str]:
+    """The controllers of ``experiment.controllers``, then the references the experiment asks for (floor, pusher)."""
+    return [*exp.controllers, *([FLOOR] if exp.floor else []), *([PUSHER] if exp.pusher else [])]
+
+
 def hybrids(cfg: DictConfig, settings: Settings) -> list[str]:
     """The controllers of ``experiment.controllers`` that use both RL and ES (the ones paired with each part)."""
     return [n for n in cfg.experiment.controllers
@@ -163,7 +168,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     preflight(cfg, settings)
     exp = cfg.experiment
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
-    names = [*exp.controllers, *([FLOOR] if exp.floor else []), *([PUSHER] if exp.pusher else [])]
+    names = rollout_names(exp)
     traces, per_episode, metrics = {}, {}, {}
     for name in names:
         traces[name] = rollout(cfg, settings, name, actor)

@@ -24,6 +24,17 @@ def mean_with_band(ax, t: torch.Tensor, values: torch.Tensor, label: str) -> Non
     ax.fill_between(t, values.min(0).values, values.max(0).values, color=line.get_color(), alpha=0.15)
 
 
+def mean_ci_band(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The mean over rows (seeds, beams, episodes) of ``values`` (rows, T) and its 95 % t-interval half-width at
+    each step (zero for a single row)."""
+    from esdrl.stats import t_975
+
+    values = values.double()
+    n, mean = values.shape[0], values.mean(0)
+    half = t_975(n - 1) * values.std(0) / n ** 0.5 if n > 1 else torch.zeros_like(mean)
+    return mean, half
+
+
 def save(fig, path: Path, caption: str = "") -> Path:
     """``fig`` as a PNG at ``path``, with ``caption`` (n, what a band is) under it."""
     if caption:
@@ -64,7 +75,6 @@ def plot_lebt_robustness(traces: dict, path: Path, caption: str = "", good: floa
     a controller switches between RL and ES during the run (a hybrid), the fraction of beams in ES mode is
     shaded. ``caption`` goes under the figure (n and what the band is)."""
     from esdrl.plants.lebt.env import SETTING_KEY, SHIFT_KEY
-    from esdrl.stats import t_975
 
     path.parent.mkdir(parents=True, exist_ok=True)
     names = [n for n in traces if n != "hold"]
@@ -89,9 +99,7 @@ def plot_lebt_robustness(traces: dict, path: Path, caption: str = "", good: floa
     for i, name in enumerate(names):
         ax = fig.add_subplot(grid[1 + i // cols, i % cols], sharex=top)
         r = traces[name][keys.OBJECTIVE][..., 0].double()
-        n = r.shape[0]
-        mean = r.mean(0)
-        half = t_975(n - 1) * r.std(0) / n ** 0.5 if n > 1 else torch.zeros_like(mean)
+        mean, half = mean_ci_band(r)
         if hold is not None:
             ax.plot(steps, hold[keys.OBJECTIVE][..., 0].double().mean(0), color="grey", lw=0.8, label="no control")
         line, = ax.plot(steps, mean, lw=1.3, label=f"{LABELS.get(name, name)} (mean)")

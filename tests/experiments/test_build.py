@@ -76,3 +76,14 @@ def test_loggers_come_from_the_backend_table(tmp_path):
 
     assert isinstance(make_logger(validate(load(["experiment=scalar_tv"])).logging, tmp_path, "x"), CSVLogger)
     assert make_logger(validate(load(["experiment=scalar_tv", "logging.backend=none"])).logging, tmp_path, "x") is None
+
+
+def test_a_controllers_own_es_change_is_checked_before_any_work_naming_its_key():
+    from esdrl.config import ConfigError
+    from esdrl.experiments.build import check_study
+    from esdrl.experiments.fetch_train import make_fetch_plant
+
+    cfg = load(["experiment=fetch_moving_goal", "controller.supervisors.esdrl_residual.es.alpha=-1"])
+    settings = validate(cfg)
+    with pytest.raises(ConfigError, match=r"^controller.supervisors.esdrl_residual.es.alpha=-1 is invalid; allowed: a finite number > 0"):
+        check_study(cfg, settings.controller, lambda: make_fetch_plant(cfg.plant, 1, 0, max_steps=10, num_workers=1))
