@@ -346,6 +346,7 @@ class FetchMovingGoalExperimentConf:
     floor: bool = True  # also run the zero-action policy on the same episodes (the floor every controller must beat)
     pusher: bool = True  # and the hand-made pusher (esdrl/plants/fetch/scripted.py), the simple hand-made reference
     moved_m: float = 0.02  # a step counts as "pushed within 5 cm" only once the block is this far from its start
+    workers: int = 0  # processes running the rollouts side by side: 0 = one per CPU this process may use, 1 = none
     actor: str = "checkpoints/fetch/actor.pt"
     retrain: bool = False
     training: FetchTrainExperimentConf = field(default_factory=FetchTrainExperimentConf)
@@ -356,6 +357,7 @@ class FetchMovingGoalExperimentConf:
         _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
         _require(len(self.controllers) >= 1, where, "controllers", list(self.controllers), "one or more names")
         _require(0 <= self.moved_m < 1, where, "moved_m", self.moved_m, "a distance in [0, 1) m")
+        _require(self.workers >= 0, where, "workers", self.workers, "an integer ≥ 0 (0: one per usable CPU)")
         _require_fresh(self, where, "episodes", "scripts/tune_fetch_hybrid.py")
 
 
@@ -442,9 +444,11 @@ class PaperExperimentConf:
     # study → Hydra overrides of that study (``experiment.overrides.scalar_tv=[experiment.seeds=[0,1]]``)
     overrides: Dict[str, List[str]] = field(default_factory=lambda: {
         "scalar_tv": [], "lebt_kv": [], "lebt_robustness": [], "fetch_moving_goal": []})
+    workers: int = 0  # studies run side by side in this many processes: 0 = one per CPU this process may use, 1 = in turn
 
     def __post_init__(self):
         where = "PaperExperimentConf"
+        _require(self.workers >= 0, where, "workers", self.workers, "an integer ≥ 0 (0: one per usable CPU)")
         allowed = sorted(EXPERIMENT_PLANT)
         _require(len(self.studies) >= 1 and len(set(self.studies)) == len(self.studies)
                  and all(s in EXPERIMENT_PLANT for s in self.studies), where, "studies", list(self.studies),

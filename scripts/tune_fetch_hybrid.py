@@ -9,6 +9,7 @@ runs the same table on fresh episodes, for the note that gives both.
 
     python scripts/tune_fetch_hybrid.py                    # tuning episodes (experiment.tuning_seed), all candidates
     python scripts/tune_fetch_hybrid.py --judge 0 --episodes 50
+    python scripts/tune_fetch_hybrid.py --only "progress beyond 0.15 m" -- perturbation.transforms.goal_drift.period=100
 """
 
 from __future__ import annotations
@@ -44,6 +45,11 @@ CANDIDATES: dict[str, dict] = {  # name: the controller's supervisor entry (a ne
     **{f"progress away from the goal, window {w}": {"kind": "progress", "keys": ["diag.d2"], "window": w,
                                                      "satisfied": 0.05} for w in (20, 40, 80)},
     "residual, alpha 0.001": {**CONTACT, "mix": "residual", "es": {"alpha": 0.001}},
+    # ES only where the actor has clearly lost the block: d2 at least `satisfied` and not falling over 40 steps
+    **{f"progress beyond {d} m{', residual' if mix == 'residual' else ''}": {
+        "kind": "progress", "keys": ["diag.d2"], "window": 40, "satisfied": d, "mix": mix,
+        **({"es": {"alpha": 0.001}} if mix == "residual" else {})}
+       for d in (0.10, 0.15, 0.20) for mix in ("switch", "residual")},
     # ES alone around the preset's omega 18, k 140 (chosen here from omega 9..36, k 35..280: the preset's comment)
     "ES alone (the preset)": {"kind": "always_es"},
     **{f"ES alone, {label}": {"kind": "always_es", "es": changes} for label, changes in (
@@ -53,11 +59,12 @@ CANDIDATES: dict[str, dict] = {  # name: the controller's supervisor entry (a ne
 METRIC = "fraction_d2_below_last_half"
 
 
-def study_config(seed: int, tuning: bool, episodes: int, steps: int | None = None):
+def study_config(seed: int, tuning: bool, episodes: int, steps: int | None = None, overrides=()):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name="config", overrides=[
             "experiment=fetch_moving_goal", f"experiment.seed={seed}", f"experiment.tuning={str(tuning).lower()}",
-            f"experiment.episodes={episodes}", "progress=false", *([f"experiment.steps={steps}"] if steps else [])])
+            f"experiment.episodes={episodes}", "progress=false", *([f"experiment.steps={steps}"] if steps else []),
+            *overrides])
 
 
 def fmt(a, b=None) -> str:
@@ -73,6 +80,8 @@ def main(argv=None) -> dict:
     parser.add_argument("--steps", type=int, default=None, help="fewer steps than the study's 400 (a smoke run)")
     parser.add_argument("--only", nargs="*", default=None, help="candidate names (default: all)")
     parser.add_argument("--json", type=Path, default=None, help="also write the table as JSON")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides of the study, e.g. "
+                        "perturbation.transforms.goal_drift.period=100 (a setting of the goal map)")
     args = parser.parse_args(argv)
     tuning_seed = int(study_config(0, False, args.episodes).experiment.tuning_seed)
     if args.judge == tuning_seed:
@@ -82,7 +91,7 @@ def main(argv=None) -> dict:
     if unknown:
         parser.error(f"--only={unknown} is invalid; allowed: {list(CANDIDATES)}")
     seed, tuning = (tuning_seed, True) if args.judge is None else (args.judge, False)
-    cfg = study_config(seed, tuning, args.episodes, args.steps)
+    cfg = study_config(seed, tuning, args.episodes, args.steps, args.overrides)
     with open_dict(cfg.controller.supervisors):
         for i, name in enumerate(names):
             cfg.controller.supervisors[f"candidate{i}"] = OmegaConf.structured(SupervisorConf(**CANDIDATES[name]))

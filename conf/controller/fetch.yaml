@@ -43,3 +43,9 @@ supervisors:
                           es: {alpha: 0.001, k: 1.0e-9}}
   # ES only where the actor stops getting the block to the goal: d2 >= 5 cm and not fallen over the last 40 steps
   esdrl_progress: {kind: progress, keys: [diag.d2], window: 40, min_drop: 0.0, satisfied: 0.05}
+  # ES as a fallback: a bounded residual on the actor only where it has lost the block (d2 >= 15 cm and not fallen
+  # over the last 40 steps). Tuning episodes, paired with RL: at the paper's setting 10, 15, 20 cm never fire
+  # (+0.000; 10 cm with the residual -0.021 +- 0.028, switching to ES -0.048 +- 0.060); at period 100 (RL 0.372)
+  # 15 cm +0.040 +- 0.038 with the residual, -0.020 +- 0.037 switching; 10 cm +0.015 +- 0.064; 20 cm +0.002 +- 0.007
+  esdrl_fallback: {kind: progress, keys: [diag.d2], window: 40, min_drop: 0.0, satisfied: 0.15, mix: residual,
+                   es: {alpha: 0.001}}

@@ -15,7 +15,8 @@ seed: 0
 tuning_seed: 1
 episodes: 50
 steps: 400
-controllers: [rl, es, esdrl, esdrl_latch, esdrl_residual, esdrl_residual_dither, esdrl_progress]
+controllers: [rl, es, esdrl, esdrl_latch, esdrl_residual, esdrl_residual_dither, esdrl_progress,
+              esdrl_fallback]
 radii: [0.10, 0.15]
 periods: [200, 100, 50]   # 3.1, 6.3, 12.6 mm/step at r = 0.10 m
 actor: checkpoints/fetch/actor.pt

@@ -19,6 +19,7 @@ tuning_seed: 1       # the episodes the hybrids' constants were chosen on (scrip
 episodes: 50         # one sim per episode, seeds env_seeds(seed, episodes)
 steps: 400           # two periods of the goal
 # the paper's three, then the hybrid options of conf/controller/fetch.yaml
-controllers: [rl, es, esdrl, esdrl_latch, esdrl_residual, esdrl_residual_dither, esdrl_progress]
+controllers: [rl, es, esdrl, esdrl_latch, esdrl_residual, esdrl_residual_dither, esdrl_progress,
+              esdrl_fallback]
 actor: checkpoints/fetch/actor.pt
 retrain: false

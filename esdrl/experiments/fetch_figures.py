@@ -18,6 +18,7 @@ from esdrl.experiments.figures import mean_ci_band, save  # noqa: E402
 LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL (contact switch)",
           "esdrl_latch": "ES-DRL, latched at first contact", "esdrl_residual": "ES-DRL, residual",
           "esdrl_residual_dither": "ES-DRL, residual, dither only", "esdrl_progress": "ES-DRL, progress supervisor",
+          "esdrl_fallback": "ES-DRL, fallback residual",
           "zero_action": "zero action (floor)", "pusher": "hand-made pusher"}
 REFERENCE_STYLE = {"zero_action": dict(color="grey", lw=0.8), "pusher": dict(color="k", lw=0.8, ls=":")}
 

@@ -26,15 +26,44 @@ from omegaconf import DictConfig, OmegaConf
 from esdrl.config import Settings
 from esdrl.experiments import fetch_moving_goal
 from esdrl.experiments.fetch_figures import plot_goal_map
-from esdrl.experiments.fetch_moving_goal import hybrids, push_metrics, rl_actor, rollout, rollout_names
+from esdrl.experiments.fetch_moving_goal import (
+    NET_WINDOW, hybrids, push_metrics, rl_actor, rollout_names, run_rollouts,
+)
 from esdrl.experiments.metrics import write_metrics
-from esdrl.experiments.build import uses_rl
+from esdrl.experiments.build import make_es, uses_rl
+from esdrl.plants.fetch.scripted import STEP_M
 from esdrl.stats import ci_summary
 
 log = logging.getLogger(__name__)
 
-METRICS = ("fraction_d2_below_last_half", "mean_d2_last_half_m")
+METRICS = ("fraction_d2_below_last_half", "mean_d2_last_half_m", "block_net_speed_m_per_step")
 SCORE = "fraction_d2_below_last_half"
+SPEED = "block_net_speed_m_per_step"
+
+
+def es_dither_bound_m(settings: Settings) -> float:
+    """ES's largest end-effector step in the table plane [m]: FetchPush moves the gripper by 0.05 m·a, and bounded
+    ES's feedback-form action is |a_i| ≤ √(α_i ω_i) (:attr:`~esdrl.control.es.BoundedES.max_step`), over x and y."""
+    return STEP_M * float(make_es(settings.controller).max_step[:2].max())
+
+
+def goal_net_speed(radius: float, period: float, window: int = NET_WINDOW) -> float:
+    """The goal's net speed over ``window`` steps on its circle, the chord 2R·sin(πW/T) / W [m/step]."""
+    return 2 * radius * math.sin(math.pi * window / period) / window
+
+
+def tracking(per: dict, goal_speed: float, dither_bound_m: float) -> dict:
+    """ES's tracking numbers at one setting: the goal's net speed (:func:`goal_net_speed`) beside the block's net
+    speed under ES and under RL over the last half (mean ± 95 % t-interval over episodes) and ES's dither bound;
+    ``es_keeps_up``: ES moves the block at least as fast as the goal moves (the upper end of its interval)."""
+    out = {"goal_net_speed_m_per_step": goal_speed, "es_dither_bound_m_per_step": dither_bound_m}
+    for part in ("es", "rl"):
+        if part in per:
+            out[f"{part}_block_net_speed_m_per_step"] = ci_summary(per[part][SPEED], "the run is shorter than the window")
+    es = out.get("es_block_net_speed_m_per_step")
+    if es and es["mean"] is not None:
+        out["es_keeps_up"] = bool(es["mean"] + (es["ci95"] or 0.0) >= goal_speed)
+    return out
 
 
 def setting_config(cfg: DictConfig, radius: float, period: float) -> DictConfig:
@@ -64,22 +93,22 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
     names = rollout_names(exp)
     mixed = hybrids(cfg, settings)
-    settings_out = []
-    for radius in exp.radii:
-        for period in exp.periods:
-            one = setting_config(cfg, radius, period)
-            per = {n: push_metrics(rollout(one, settings, n, actor), float(exp.moved_m)) for n in names}
-            versus = {h: {part: ci_summary(per[h][SCORE] - per[part][SCORE]) for part in ("rl", "es") if part in per}
-                      for h in mixed}
-            best = max(mixed, key=lambda h: float(per[h][SCORE].mean())) if mixed else None
-            settings_out.append({
-                "radius_m": float(radius), "period_steps": float(period),
-                "speed_m_per_step": 2 * math.pi * float(radius) / float(period),
-                "metrics": {n: {m: {**ci_summary(per[n][m]), "per_episode": per[n][m].tolist()} for m in METRICS}
-                            for n in names},
-                "paired_vs_parts": versus, "best_hybrid": best,
-            })
-            log.info("fetch_goal_map: radius %.2f m, period %g steps done", radius, period)
+    settings_out, bound = [], es_dither_bound_m(settings)
+    grid = [(float(radius), float(period)) for radius in exp.radii for period in exp.periods]
+    jobs = {(r, p, n): (setting_config(cfg, r, p), n) for r, p in grid for n in names}
+    traces = run_rollouts(jobs, settings, actor, int(exp.workers), bool(cfg.progress))
+    for radius, period in grid:
+        per = {n: push_metrics(traces.pop((radius, period, n)), float(exp.moved_m)) for n in names}
+        versus = {h: {part: ci_summary(per[h][SCORE] - per[part][SCORE]) for part in ("rl", "es") if part in per}
+                  for h in mixed}
+        best = max(mixed, key=lambda h: float(per[h][SCORE].mean())) if mixed else None
+        speed = 2 * math.pi * float(radius) / float(period)
+        settings_out.append({
+            "radius_m": float(radius), "period_steps": float(period), "speed_m_per_step": speed,
+            "metrics": {n: {m: {**ci_summary(per[n][m]), "per_episode": per[n][m].tolist()} for m in METRICS}
+                        for n in names},
+            "paired_vs_parts": versus, "best_hybrid": best, "tracking": tracking(per, goal_net_speed(radius, period), bound),
+        })
     result = {"experiment": "fetch_goal_map", "episodes": int(exp.episodes), "seed": int(exp.seed),
               "steps": int(exp.steps), "score": SCORE, "settings": settings_out}
     result = write_metrics(run_dir / "metrics.json", result)
@@ -87,5 +116,39 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
                "the last half of the steps with the block within 5 cm of the goal, mean ± 95 % t-interval over "
                "episodes; speed = 2πR/T.")
     figure = plot_goal_map(result, run_dir / "figures" / "fetch_goal_map.png", caption)
-    log.info("wrote %s and %s", run_dir / "metrics.json", figure)
+    (run_dir / "fetch_goal_map.md").write_text(table(result))
+    log.info("wrote %s, %s and %s", run_dir / "metrics.json", run_dir / "fetch_goal_map.md", figure)
     return result
+
+
+def _share(stats: dict) -> str:
+    return "—" if stats["mean"] is None else f"{stats['mean']:.3f} ± {stats['ci95'] or 0:.3f}"
+
+
+def _speed_mm(stats: dict | None) -> str:
+    if not stats or stats["mean"] is None:
+        return "—"
+    return f"{1e3 * stats['mean']:.1f} ± {1e3 * (stats['ci95'] or 0):.1f}"
+
+
+def table(result: dict) -> str:
+    """The map as a markdown table: per setting RL, ES and the best hybrid (share of the last half within 5 cm), the
+    best hybrid's paired margins over RL and ES, and ES's tracking numbers (the goal's net speed beside the block's
+    under ES and RL, ES's dither bound)."""
+    rows = ["| goal (r, period) | goal speed 2πR/T (mm/step) | RL | ES | best hybrid | best − RL | best − ES | goal's "
+            f"net speed over {NET_WINDOW} steps | block's net speed, ES / RL (mm/step) | ES's dither bound (mm/step) "
+            "| ES keeps up |", "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---|"]
+    for one in result["settings"]:
+        metrics, best, track = one["metrics"], one["best_hybrid"], one["tracking"]
+        margins = one["paired_vs_parts"].get(best, {}) if best else {}
+        rows.append(" | ".join([
+            f"| {one['radius_m']:g} m, {one['period_steps']:g}", f"{1e3 * one['speed_m_per_step']:.1f}",
+            *(_share(metrics[n][SCORE]) if n in metrics else "—" for n in ("rl", "es")),
+            f"{best}: {_share(metrics[best][SCORE])}" if best else "—",
+            *(f"{margins[p]['mean']:+.3f} ± {margins[p]['ci95'] or 0:.3f}" if p in margins else "—" for p in ("rl", "es")),
+            f"{1e3 * track['goal_net_speed_m_per_step']:.1f}",
+            f"{_speed_mm(track.get('es_block_net_speed_m_per_step'))} / {_speed_mm(track.get('rl_block_net_speed_m_per_step'))}",
+            f"{1e3 * track['es_dither_bound_m_per_step']:.1f}",
+            {True: "yes", False: "no"}.get(track.get("es_keeps_up"), "—") + " |"]))
+    return "\n".join([f"n = {result['episodes']} episodes (experiment.seed = {result['seed']}) per setting, "
+                      f"{result['steps']} steps; share: mean ± 95 % t-interval; margins paired by episode.", "", *rows, ""])

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig
+from tqdm.auto import tqdm
 
 from esdrl import keys
 from esdrl.config import Settings
@@ -49,6 +50,7 @@ from esdrl.experiments.fetch_figures import plot_distance, plot_representative
 from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
 from esdrl.experiments.fetch_train import ZeroAction
 from esdrl.experiments.metrics import write_metrics
+from esdrl.parallel import run_side_by_side, worker_count
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, env_seeds
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
 from esdrl.plants.fetch.scripted import ScriptedPusher
@@ -67,6 +69,9 @@ PUSHER = "pusher"
 """The hand-made pusher's name in the results (a reference: it knows the geometry no controller is given)."""
 REFERENCES = {FLOOR: ZeroAction, PUSHER: ScriptedPusher}
 """The policies beside the controllers, run on the same episodes."""
+NET_WINDOW = 10
+"""Steps over which the block's net speed is measured: longer than ES's slowest dither period (8.7 steps for the
+push preset), short against the goal's period."""
 PAIRED = ("fraction_d2_below", "fraction_d2_below_last_half", "mean_d2_last_half_m", "final_d2_m", "path_length_m")
 """Metrics also reported as each controller's paired difference to the floor."""
 
@@ -80,7 +85,10 @@ def push_metrics(trace: dict, moved_m: float = 0.02) -> dict[str, torch.Tensor]:
     """Per episode (rows, traces of shape ``(episodes, T, ...)``; the end effector's and the block's
     ``(episodes, T + 1, 3)``, from the reset): fraction of steps with d2 < 0.05 m, the first such step (1-based; NaN
     if never), the first such step with the block at least ``moved_m`` from where it started (a push), the
-    end-effector path length Σ_{t<T} ‖p(t+1) − p(t)‖ [m], the final d2 [m] and the fraction of steps in contact."""
+    end-effector path length Σ_{t<T} ‖p(t+1) − p(t)‖ [m], the final d2 [m], the fraction of steps in contact and
+    the block's net speed over the last half, ‖b(t + W) − b(t)‖ / W [m/step] averaged over the windows of
+    :data:`NET_WINDOW` steps that start there (NaN if none fits): how fast the controller moves the block, its
+    dither's back-and-forth averaged out, to set against the goal's speed."""
     d2 = trace[D2_KEY][..., 0].double()
     near = d2 < SUCCESS_DISTANCE
     block = trace[BLOCK_KEY].double()
@@ -97,6 +105,8 @@ def push_metrics(trace: dict, moved_m: float = 0.02) -> dict[str, torch.Tensor]:
         "path_length_m": torch.linalg.vector_norm(grip.diff(dim=-2), dim=-1).sum(-1),
         "final_d2_m": d2[:, -1],
         "contact_fraction": trace[CONTACT_KEY][..., 0].double().mean(-1),
+        "block_net_speed_m_per_step": (torch.linalg.vector_norm(block[:, NET_WINDOW:] - block[:, :-NET_WINDOW], dim=-1)
+                                       / NET_WINDOW)[:, half:].mean(-1),
     }
 
 
@@ -110,9 +120,10 @@ def rl_actor(cfg: DictConfig, settings: Settings, run_dir: Path):
     return deployed_policy(agent, fixed, out_key=keys.ACTION_RL)
 
 
-def rollout(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
+def rollout(cfg: DictConfig, settings: Settings, name: str, actor, progress: bool | None = None) -> dict:
     """Controller ``name`` (or :data:`FLOOR`, the zero-action policy) on the moving goal: ``episodes`` sims ×
-    ``steps`` steps, recorded keys ``RECORD`` (the end effector and the block from the reset on)."""
+    ``steps`` steps, recorded keys ``RECORD`` (the end effector and the block from the reset on); a progress bar
+    if ``progress`` (default ``cfg.progress``)."""
     exp = cfg.experiment
     seed_everything(int(exp.seed))
     # one process: the traces' batch is then (episodes,), and episode i is seeded by env_seeds(seed, n)[i]
@@ -124,10 +135,24 @@ def rollout(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
         primers = (*make_measurement(settings.controller), policy.make_primer())
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
     recorded = RECORD if name not in REFERENCES else tuple(k for k in RECORD if k != keys.BETA)
-    trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=cfg.progress, desc=f"fetch_moving_goal {name}",
+    progress = cfg.progress if progress is None else progress
+    trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=progress, desc=f"fetch_moving_goal {name}",
                             from_reset=(GRIP_KEY, BLOCK_KEY))  # paths and start markers from the reset position
     env.close()
     return trace
+
+
+def run_rollouts(jobs: dict, settings: Settings, actor, workers: int = 0, progress: bool = True) -> dict:
+    """:func:`rollout` for every ``key: (cfg, name)`` of ``jobs``, in up to ``workers`` processes side by side
+    (0: one per usable CPU; 1, or one job: in this process, with each rollout's own progress bar), one torch thread
+    each. Each rollout seeds itself and builds its own plant, so the traces are the same bit for bit however they
+    are spread (tested). A bar counts the finished rollouts."""
+    count = worker_count(workers, len(jobs))
+    if count <= 1:
+        return {key: rollout(cfg, settings, name, actor, progress) for key, (cfg, name) in jobs.items()}
+    with tqdm(total=len(jobs), disable=not progress, desc=f"rollouts ({count} processes)") as bar:
+        return run_side_by_side(rollout, {key: (cfg, settings, name, actor, False) for key, (cfg, name) in jobs.items()},
+                                count, threads=1, on_done=lambda key: bar.update())
 
 
 def rollout_names(exp: DictConfig) -> list[str]:
@@ -169,9 +194,9 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     exp = cfg.experiment
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
     names = rollout_names(exp)
-    traces, per_episode, metrics = {}, {}, {}
+    traces = run_rollouts({name: (cfg, name) for name in names}, settings, actor, int(exp.workers), bool(cfg.progress))
+    per_episode, metrics = {}, {}
     for name in names:
-        traces[name] = rollout(cfg, settings, name, actor)
         per_episode[name] = push_metrics(traces[name], float(exp.moved_m))
         metrics[name] = {m: ci_summary(v, "no episode got there") for m, v in per_episode[name].items()}
         for m in ("steps_to_d2_below", "steps_to_pushed_d2_below"):

@@ -5,7 +5,8 @@ Each study is composed exactly as ``esdrl experiment=<study>`` would compose it 
 and ``experiment.overrides.<study>``), all of them are validated and checked (:func:`esdrl.experiments.preflight`)
 before the first one starts, and each runs into ``<run dir>/<study>``. Writes ``report.md``
 (:mod:`esdrl.experiments.report`), ``metrics.json`` (every study's results and the claims) and ``timings.json``
-(wall time per study, also printed at the end, with the report's path as the last line).
+(wall time per study and of the whole job, also printed at the end, with the report's path as the last line).
+The studies run side by side in ``experiment.workers`` processes (default: one per usable CPU).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from esdrl.experiments import preflight, runner
 from esdrl.experiments.claims import judge_all
 from esdrl.experiments.metrics import write_metrics
 from esdrl.experiments.report import write_report
+from esdrl.parallel import run_side_by_side, worker_count
 from esdrl.provenance import cpu_model, git_commit
 
 log = logging.getLogger(__name__)
@@ -55,6 +57,39 @@ def study_config(cfg: DictConfig, name: str) -> DictConfig:
     return study
 
 
+def run_study(name: str, study: DictConfig, run_dir: Path, typed: Settings) -> tuple[dict, float]:
+    """Study ``name`` into ``<run_dir>/<name>``: its results and its wall time [s]."""
+    start = time.perf_counter()
+    out = run_dir / name
+    out.mkdir(parents=True, exist_ok=True)
+    return runner(name)(study, out, typed), time.perf_counter() - start
+
+
+def run_studies(studies: dict, typed: dict, run_dir: Path, workers: int = 0) -> tuple[dict, dict]:
+    """Every study, its results and wall time, in the order of ``studies``: in up to ``workers`` forked processes
+    side by side (0: one per usable CPU; 1: one after another in this process). Every study seeds itself and runs
+    from its own config, so its results do not depend on which process ran it or what ran beside it (the report is
+    the same byte for byte, tested); studies that spread their own work over processes (the FetchPush rollouts)
+    fill the cores the others leave idle."""
+    count = worker_count(workers, len(studies))
+    if count <= 1:
+        done = {}
+        for i, (name, study) in enumerate(studies.items()):
+            log.info("paper: %s (%d of %d)", name, i + 1, len(studies))
+            done[name] = run_study(name, study, run_dir, typed[name])
+    else:
+        log.info("paper: %d studies in %d processes", len(studies), count)
+        finished = []
+
+        def report_done(name: str) -> None:
+            finished.append(name)
+            log.info("paper: %s done (%d of %d)", name, len(finished), len(studies))
+
+        done = run_side_by_side(run_study, {n: (n, s, run_dir, typed[n]) for n, s in studies.items()}, count,
+                                on_done=report_done)
+    return {n: r for n, (r, _) in done.items()}, {n: t for n, (_, t) in done.items()}
+
+
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Compose, check, then run every study of ``experiment.studies``; write the report, metrics and timings."""
     studies = {name: study_config(cfg, name) for name in settings.experiment.studies}
@@ -62,19 +97,13 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     for name, study in studies.items():  # every study's config and objects, before any of them starts
         typed[name] = validate(study)
         preflight(name)(study, typed[name])
-    results, timings = {}, {}
-    for name, study in studies.items():
-        log.info("paper: %s (%d of %d)", name, len(results) + 1, len(studies))
-        start = time.perf_counter()
-        out = Path(run_dir) / name
-        out.mkdir(parents=True, exist_ok=True)
-        results[name] = runner(name)(study, out, typed[name])
-        timings[name] = time.perf_counter() - start
+    start = time.perf_counter()
+    results, timings = run_studies(studies, typed, Path(run_dir), int(settings.experiment.workers))
+    timings["total"] = time.perf_counter() - start
     rows = judge_all(results)
     header = {"commit": git_commit(), "cpu": cpu_model(), "threads": int(cfg.threads)}
     report = write_report(run_dir, rows, results, header)
     write_metrics(Path(run_dir) / "metrics.json", {"experiment": "paper", **header, "claims": rows, "studies": results})
-    timings["total"] = sum(timings.values())
     (Path(run_dir) / "timings.json").write_text(json.dumps(timings, indent=2))
     for name, seconds in timings.items():
         print(f"esdrl: {name:<20s} {seconds:7.1f} s")

@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 from esdrl import keys
 from esdrl.cli import run_experiment
 from esdrl.config import validate
-from esdrl.experiments.fetch_moving_goal import push_metrics, rl_actor, rollout
+from esdrl.experiments.fetch_moving_goal import push_metrics, rl_actor, rollout, run_rollouts
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -40,6 +40,20 @@ def test_push_metrics_by_hand():
     assert m["contact_fraction"].tolist() == [0.5, 0.0]
     assert m["fraction_d2_below_last_half"].tolist() == [0.5, 0.0]  # steps 3-4: 0.06 and 0.01
     assert torch.allclose(m["mean_d2_last_half_m"], torch.tensor([0.035, 0.3], dtype=torch.float64))
+    # 4 steps are shorter than the 10-step window of the net speed: no value
+    assert m["block_net_speed_m_per_step"].isnan().all()
+
+
+def test_the_block_net_speed_averages_the_dither_out():
+    steps = 40
+    t = torch.arange(steps + 1, dtype=torch.float64)
+    block = torch.zeros(2, steps + 1, 3, dtype=torch.float64)
+    block[0, :, 0] = 0.003 * t  # 3 mm per step, straight
+    block[1, :, 0] = 0.01 * (t % 2)  # back and forth by 1 cm every step: a fast dither, no net motion
+    trace = {D2_KEY: torch.ones(2, steps, 1), GRIP_KEY: torch.zeros(2, steps + 1, 3),
+             CONTACT_KEY: torch.ones(2, steps, 1, dtype=torch.bool), BLOCK_KEY: block}
+    speed = push_metrics(trace)["block_net_speed_m_per_step"]
+    assert speed[0].item() == pytest.approx(0.003) and speed[1].item() == pytest.approx(0.0)
 
 
 def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
@@ -66,12 +80,12 @@ def test_moving_goal_smoke_writes_metrics_and_figures(tmp_path):
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["metrics"] == json.loads(json.dumps(result["metrics"]))
-    hybrids = {"esdrl", "esdrl_latch", "esdrl_residual", "esdrl_residual_dither", "esdrl_progress"}
+    hybrids = {"esdrl", "esdrl_latch", "esdrl_residual", "esdrl_residual_dither", "esdrl_progress", "esdrl_fallback"}
     assert set(saved["metrics"]) == {"rl", "es", *hybrids, "zero_action", "pusher"}
     for name, stats in saved["metrics"].items():
         assert set(stats) == {"fraction_d2_below", "fraction_d2_below_last_half", "mean_d2_last_half_m",
                               "steps_to_d2_below", "steps_to_pushed_d2_below", "path_length_m", "final_d2_m",
-                              "contact_fraction"}
+                              "contact_fraction", "block_net_speed_m_per_step"}
         assert stats["final_d2_m"]["n"] == 2 and stats["final_d2_m"]["ci95"] is not None
         assert (stats["path_length_m"]["mean"] > 0.05) == (name != "zero_action")  # a = 0: the gripper holds
     assert set(saved["paired_vs_zero_action"]) == {"rl", "es", *hybrids}
@@ -101,3 +115,30 @@ def test_the_residual_hybrid_adds_es_to_rl_only_in_contact_and_the_progress_one_
     assert bool((beta == 0).any()) and bool((beta == 1).any())  # it touched the block, and not all the time
     progress = rollout(cfg, settings, "esdrl_progress", actor)
     assert torch.equal(progress[keys.BETA][:, :40, 0], torch.ones(2, 40))  # RL through the first window
+
+
+def test_rollouts_in_two_processes_equal_those_in_one_bit_for_bit():
+    cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=20"])
+    settings = validate(cfg)
+    actor = rl_actor(cfg, settings, ROOT)
+    jobs = {name: (cfg, name) for name in ("rl", "esdrl_residual", "zero_action")}
+    alone, side_by_side = (run_rollouts(jobs, settings, actor, workers, progress=False) for workers in (1, 2))
+    assert list(side_by_side) == list(jobs)
+    assert all(torch.equal(alone[n][k], side_by_side[n][k]) for n in jobs for k in alone[n])
+
+
+def test_the_fallback_hybrid_is_rl_until_the_block_is_lost():
+    cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=60"])
+    settings = validate(cfg)
+    actor = rl_actor(cfg, settings, ROOT)
+    rl, fallback = (rollout(cfg, settings, name, actor) for name in ("rl", "esdrl_fallback"))
+    d2 = rl[D2_KEY][..., 0]
+    # the actor keeps the block within 15 cm or brings it closer over every 40 steps here: the fallback never fires
+    assert bool((fallback[keys.BETA] == 1).all()) and torch.equal(fallback[D2_KEY][..., 0], d2)
+
+
+def test_a_negative_worker_count_is_refused_naming_the_key():
+    from esdrl.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"experiment.workers=-1 is invalid.*allowed: an integer ≥ 0"):
+        validate(compose_cfg(["experiment.workers=-1"]))

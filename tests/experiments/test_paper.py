@@ -88,3 +88,14 @@ def test_the_default_main_job_prints_its_time_per_study_and_ends_with_the_report
     timed = {line.split()[1]: float(line.split()[2]) for line in lines if line.startswith("esdrl: ") and line.endswith(" s")}
     assert set(timed) == {"scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal", "total"}
     assert timed["total"] <= 15 * 60
+
+
+def test_studies_side_by_side_give_the_report_of_studies_in_turn_byte_for_byte(tmp_path):
+    tiny = {"lebt_kv": [], "lebt_robustness": TINY["lebt_robustness"], "fetch_moving_goal": TINY["fetch_moving_goal"]}
+    studies = "experiment.studies=[lebt_kv,lebt_robustness,fetch_moving_goal]"
+    run_experiment(paper_cfg(tiny, [studies, "experiment.workers=1"]), tmp_path / "in_turn")
+    run_experiment(paper_cfg(tiny, [studies, "experiment.workers=2"]), tmp_path / "side_by_side")
+    for name in ("report.md", "metrics.json"):
+        assert (tmp_path / "in_turn" / name).read_bytes() == (tmp_path / "side_by_side" / name).read_bytes()
+    timings = json.loads((tmp_path / "side_by_side" / "timings.json").read_text())
+    assert timings["total"] < sum(timings[s] for s in ("lebt_kv", "lebt_robustness", "fetch_moving_goal")) + 1.0
