@@ -212,6 +212,9 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if not args.sweep_dir.is_dir():
         parser.error(f"sweep_dir={str(args.sweep_dir)!r} is invalid; allowed: an existing multirun folder")
+    if (args.sweep_dir / ".hydra").is_dir() and not (args.sweep_dir / "multirun.yaml").exists():
+        parser.error(f"sweep_dir={str(args.sweep_dir)!r} is invalid: it is one run's folder (it has .hydra/ and no "
+                     "multirun.yaml); allowed: the folder of a multirun (esdrl -m ...: its hydra.sweep.dir)")
     jobs = find_jobs(args.sweep_dir)
     if not jobs:
         parser.error(f"sweep_dir={str(args.sweep_dir)!r} holds no job folder (no */.hydra/overrides.yaml)")
@@ -220,6 +223,10 @@ def main(argv: list[str] | None = None) -> None:
     failed += [f"(no folder) {' '.join(f'{k}={v}' for k, v in job.items())}"
                for job in missing_jobs(args.sweep_dir, jobs)]
     rows = aggregate(jobs, keys, tuple(args.metric or ["*"]))
+    if args.metric and not rows:
+        known = sorted({m for job in jobs if job.metrics for m in job.metrics})
+        parser.error(f"--metric={args.metric} is invalid: no metric of the jobs matches; allowed: globs of "
+                     f"{known[:12]}{' ...' if len(known) > 12 else ''} (nothing was written)")
     out = args.out or args.sweep_dir
     out.mkdir(parents=True, exist_ok=True)
     written = [write_csv(rows, keys, out / "aggregate.csv"),

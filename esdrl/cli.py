@@ -29,6 +29,7 @@ from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import CONF_DIR, register_configs, validate
@@ -69,9 +70,18 @@ def with_default_launcher(args: list[str]) -> list[str]:
     installed (a default in ``conf/config.yaml`` would break every run without the optional plugin)."""
     multirun = any(a in ("-m", "--multirun") for a in args)
     named = any(a.startswith(("hydra/launcher=", "override hydra/launcher=")) for a in args)
-    if multirun and not named and importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None:
+    if multirun and not named and joblib_launcher_installed():
         return [*args, PARALLEL_LAUNCHER]
     return list(args)
+
+
+def joblib_launcher_installed() -> bool:
+    """Whether Hydra's joblib launcher plugin can be imported (without the ``sweep`` extra there is not even the
+    ``hydra_plugins`` namespace, and ``find_spec`` of a submodule raises instead of answering)."""
+    try:
+        return importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None
+    except ModuleNotFoundError:
+        return False
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
@@ -85,6 +95,11 @@ def hydra_main(cfg: DictConfig) -> None:
         print(f"esdrl: error: {err}", file=sys.stderr)
         sys.exit(2)
     log.info("results in %s", run_dir)
+    hydra_cfg = HydraConfig.get()
+    if hydra_cfg.mode == RunMode.MULTIRUN:  # one line per job: the sweep's table is esdrl-aggregate's
+        overrides = " ".join(hydra_cfg.overrides.task) or "defaults"
+        print(f"esdrl: job {hydra_cfg.job.num} ({overrides}) done; results in {run_dir}")
+        return
     print(f"esdrl: {cfg.experiment.name} done; results in {run_dir}")
     if "metrics" in result:
         print(OmegaConf.to_yaml(OmegaConf.create(result["metrics"])))

@@ -423,6 +423,8 @@ class LEBTRobustnessExperimentConf:
                  list(self.plateau), f"[first, last) steps with 0 ≤ first < last ≤ steps = {self.steps}")
         _require(len(self.controllers) >= 1 or self.hold_baseline, where, "controllers", list(self.controllers),
                  "one or more names (or hold_baseline=true)")
+        _require(0 < self.good_reward < 1, where, "good_reward", self.good_reward,
+                 "a reward in (0, 1): the LEBT's R = 1/(1 + P) is at most 1")
         _require(all(len(w) == 2 and 0 <= w[0] < w[1] <= self.steps for w in self.windows), where, "windows",
                  [list(w) for w in self.windows], f"[first, last) step ranges with 0 ≤ first < last ≤ steps = {self.steps}")
 
@@ -657,7 +659,22 @@ def validate(cfg: DictConfig) -> Settings:
     dt, horizon = cfg.plant.get("dt"), cfg.experiment.get("horizon_s")
     if dt is not None and horizon is not None:
         _require_root(horizon >= dt, "experiment.horizon_s", horizon, f"≥ plant.dt = {dt:g} s (one control step)")
+    if dt is not None:
+        _require_sampled(cfg, float(dt))
     return Settings(**built)
+
+
+def _require_sampled(cfg: DictConfig, dt: float) -> None:
+    """A time variation b(t) = b0·cos(2πft) sampled every ``dt`` is what it claims only below the Nyquist
+    frequency 1/(2·dt): at f = 1/dt every sample is b0 and the "time-varying" plant is stationary."""
+    nyquist = 1.0 / (2.0 * dt)
+    for key in ("f_values", "train_f"):
+        value = cfg.experiment.get(key)
+        values = list(value) if isinstance(value, (list, ListConfig)) else [] if value is None else [value]
+        fast = [f for f in values if f >= nyquist]
+        _require_root(not fast, f"experiment.{key}", values if key == "f_values" else value,
+                      f"frequencies below the Nyquist limit 1/(2·plant.dt) = {nyquist:g} Hz (above it b(t) "
+                      f"sampled every {dt:g} s aliases: {fast} Hz would not be the plant it names)")
 
 
 def _require_fresh(conf, where: str, what: str, script: str) -> None:

@@ -273,6 +273,10 @@ class TrainConfig:
         for name, low in (("total_frames", 1), ("frames_per_batch", 1), ("init_random_frames", 0), ("checkpoint_every", 0)):
             if int(getattr(self, name)) < low:
                 raise ValueError(f"TrainConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ {low}")
+        if int(self.init_random_frames) >= int(self.total_frames):
+            raise ValueError(f"TrainConfig: init_random_frames={self.init_random_frames!r} is invalid; allowed: fewer "
+                             f"than total_frames = {self.total_frames} (the random warm-up would take the whole budget, "
+                             "no gradient update would run and an untrained actor would be reported)")
         if self.collection not in COLLECTIONS:
             raise ValueError(f"TrainConfig: collection={self.collection!r} is invalid; allowed: {COLLECTIONS}")
         if self.updates_per_batch is not None and int(self.updates_per_batch) < 0:

@@ -100,3 +100,20 @@ def test_an_unknown_metric_to_plot_names_the_choices(tmp_path):
 def test_a_folder_without_jobs_is_refused(tmp_path):
     with pytest.raises(SystemExit):
         main([str(tmp_path)])
+
+
+def test_a_metric_glob_that_matches_nothing_is_refused_and_writes_nothing(tmp_path, capsys):
+    sweep = gain_sweep(tmp_path)
+    with pytest.raises(SystemExit) as err:
+        main([str(sweep), "--metric", "es.nope*"])
+    assert err.value.code == 2
+    assert "--metric=['es.nope*'] is invalid: no metric of the jobs matches; allowed: globs of ['es.mean_reward'" \
+        in capsys.readouterr().err
+    assert not (sweep / "aggregate.md").exists() and not (sweep / "aggregate.csv").exists()
+
+
+def test_one_runs_folder_is_refused_as_a_sweep(tmp_path, capsys):
+    run = write_job(tmp_path, "run", ["experiment=lebt_kv"], {"metrics": {"x": 1.0}})
+    with pytest.raises(SystemExit):
+        main([str(run)])
+    assert "it is one run's folder" in capsys.readouterr().err and not (run / "aggregate.md").exists()

@@ -96,3 +96,17 @@ def test_a_config_error_is_one_line_naming_the_key_and_a_debug_flag_shows_the_tr
     else:
         assert out.returncode == 2 and out.stderr.strip().splitlines() == [
             "esdrl: error: agent.actor_lr=inf is invalid; allowed: a finite number"]
+
+
+def test_a_multirun_without_the_joblib_plugin_runs_on_hydras_basic_launcher(monkeypatch):
+    """Without the ``sweep`` extra there is no ``hydra_plugins`` namespace at all: ``find_spec`` of the plugin
+    raises, and the sweep must still start (on the basic launcher) rather than crash."""
+    import importlib.util
+
+    from esdrl.cli import with_default_launcher
+
+    def no_namespace(name, *args):
+        raise ModuleNotFoundError(f"No module named {name.split('.')[0]!r}")
+
+    monkeypatch.setattr(importlib.util, "find_spec", no_namespace)
+    assert with_default_launcher(["-m", "a=1,2"]) == ["-m", "a=1,2"]

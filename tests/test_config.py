@@ -9,7 +9,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 import esdrl.cli  # noqa: F401  (registers schemas and resolvers)
-from esdrl.config import SUPERVISORS, ConfigError, validate
+from esdrl.config import CONF_DIR, SUPERVISORS, ConfigError, validate
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -92,6 +92,11 @@ def test_out_of_range_values_fail_with_the_field_name(override, field):
      ("experiment.v_threshold=2", r"experiment.v_threshold=2.0 is invalid; allowed: \[0, 1\)"),
      ("agent.network.width=0", "agent.network.width=0 is invalid"),
      ("experiment.train.total_frames=0", "experiment.train.total_frames=0 is invalid"),
+     ("experiment.train.init_random_frames=6000", "experiment.train.init_random_frames=6000 is invalid; allowed: "
+                                                  "fewer than total_frames = 6000"),
+     ("experiment.f_values=[0.05,1000]", r"experiment.f_values=\[0.05, 1000.0\] is invalid; allowed: frequencies "
+                                         r"below the Nyquist limit 1/\(2·plant.dt\) = 500 Hz"),
+     ("experiment.train_f=500", r"experiment.train_f=500.0 is invalid; allowed: frequencies below the Nyquist"),
      ("plant=lebt", "plant=lebt is invalid with experiment=scalar_tv, which runs on plant=scalar; allowed: plant=scalar, "
                     "or an experiment for plant=lebt: .*lebt_robustness")],
 )
@@ -231,3 +236,10 @@ def test_a_malformed_nested_key_names_its_config_key(override, message):
 def test_the_lebt_hybrid_options_are_checked_naming_the_key(override, message):
     with pytest.raises(ConfigError, match=f"^{message}"):
         validate(load(["experiment=lebt_robustness", override]))
+
+
+def test_a_good_reward_the_lebt_cannot_reach_is_refused():
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=lebt_robustness", "experiment.good_reward=5"])
+    with pytest.raises(ConfigError, match=r"^experiment.good_reward=5.0 is invalid; allowed: a reward in \(0, 1\)"):
+        validate(cfg)
