@@ -56,10 +56,23 @@ register_configs()
 def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
     """Validate ``cfg`` and run its experiment into ``run_dir`` with the typed configs validation returned."""
     settings = validate(cfg)
+    if cfg.resume and not trains(cfg):
+        log.warning("resume=true: experiment=%s trains nothing, so there is nothing to resume; it runs from the "
+                    "start (only training studies, or experiment.retrain=true, resume from a checkpoint)",
+                    cfg.experiment.name)
     prepare_process(cfg.threads)
     run = runner(cfg.experiment.name)
     run_dir.mkdir(parents=True, exist_ok=True)
     return run(cfg, run_dir, settings)
+
+
+TRAINING_STUDIES = ("lebt_train", "fetch_train", "paper")
+"""Studies that always train (the main job hands ``resume`` to its studies, some of which may)."""
+
+
+def trains(cfg: DictConfig) -> bool:
+    """Whether the run trains an agent (and so has a checkpoint that ``resume=true`` can continue from)."""
+    return cfg.experiment.name in TRAINING_STUDIES or bool(cfg.experiment.get("retrain", False))
 
 
 PARALLEL_LAUNCHER = "hydra/launcher=esdrl_joblib"
@@ -94,6 +107,10 @@ def hydra_main(cfg: DictConfig) -> None:
             raise
         print(f"esdrl: error: {err}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt as err:  # Ctrl-C: a training study checkpointed first (TrainingInterrupted)
+        where = f" ({err})" if str(err) else ""
+        print(f"esdrl: interrupted{where}; resume with: {resume_command(run_dir)}", file=sys.stderr)
+        sys.exit(130)
     log.info("results in %s", run_dir)
     hydra_cfg = HydraConfig.get()
     if hydra_cfg.mode == RunMode.MULTIRUN:  # one line per job: the sweep's table is esdrl-aggregate's
@@ -105,6 +122,12 @@ def hydra_main(cfg: DictConfig) -> None:
         print(OmegaConf.to_yaml(OmegaConf.create(result["metrics"])))
     if "report" in result:  # the main job: the report's path is the last line
         print(result["report"])
+
+
+def resume_command(run_dir: Path) -> str:
+    """The command line that resumes this run in ``run_dir``: its overrides, the folder, ``resume=true``."""
+    task = [o for o in HydraConfig.get().overrides.task if not o.startswith(("resume=", "hydra.run.dir="))]
+    return " ".join(["esdrl", *task, f"hydra.run.dir={run_dir}", "resume=true"])
 
 
 def main() -> None:

@@ -110,3 +110,17 @@ def test_a_multirun_without_the_joblib_plugin_runs_on_hydras_basic_launcher(monk
 
     monkeypatch.setattr(importlib.util, "find_spec", no_namespace)
     assert with_default_launcher(["-m", "a=1,2"]) == ["-m", "a=1,2"]
+
+
+def test_resume_on_a_study_that_trains_nothing_says_so(tmp_path, caplog):
+    from hydra import compose, initialize_config_dir
+
+    from esdrl.cli import CONF_DIR, run_experiment, trains
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=lebt_kv", "resume=true", "progress=false"])
+        retrain = compose(config_name="config", overrides=["experiment=scalar_tv", "experiment.retrain=true"])
+    assert not trains(cfg) and trains(retrain)
+    with caplog.at_level("WARNING", logger="esdrl"):
+        run_experiment(cfg, tmp_path)
+    assert "resume=true: experiment=lebt_kv trains nothing" in caplog.text

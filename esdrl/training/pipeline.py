@@ -10,6 +10,8 @@ while the first does the updates.
 
 from __future__ import annotations
 
+import signal
+
 import copy
 import multiprocessing as mp
 import traceback
@@ -29,6 +31,7 @@ POLL_SECONDS = 5.0
 def _serve(pipe, env_fn: Callable[[], EnvBase], policy: TensorDictModuleBase, collector_kwargs: dict, seed: int):
     """The worker: answers ``collect`` / ``state`` / ``load`` / ``close`` messages, one at a time, in order."""
     try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the trainer's: it checkpoints, then closes us
         torch.set_num_threads(1)
         seed_everything(seed)
         env = env_fn()

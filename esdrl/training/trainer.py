@@ -17,7 +17,10 @@ This module runs the loop; :func:`esdrl.training.run.train_agent` assembles it f
 from __future__ import annotations
 
 import logging
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from typing import Callable, Protocol, Sequence
 from pathlib import Path
 
@@ -40,6 +43,37 @@ from esdrl.rng import rng_state, set_rng_state
 log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "last.pt"
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C during training, after the trainer wrote a checkpoint at the end of the batch it was in: a run
+    resumed from ``checkpoint`` (``resume=true``) continues exactly from ``frames``."""
+
+    def __init__(self, checkpoint_path: Path, frames: int):
+        super().__init__(f"interrupted at {frames} frames; checkpoint {checkpoint_path}")
+        self.checkpoint_path, self.frames = checkpoint_path, frames
+
+
+@contextmanager
+def deferred_interrupt(flag: dict):
+    """While inside, the first Ctrl-C (SIGINT) only sets ``flag["interrupted"]`` — the loop checkpoints at the end of
+    its batch and raises :class:`TrainingInterrupted` — and a second one interrupts at once. Outside the main
+    thread (where no handler can be installed) Ctrl-C keeps Python's behaviour."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if flag.get("interrupted"):
+            raise KeyboardInterrupt
+        flag["interrupted"] = True
+        log.warning("Ctrl-C: finishing this batch and writing a checkpoint (Ctrl-C again to stop at once)")
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class TrainerHook(Protocol):
@@ -213,30 +247,42 @@ class DDPGTrainer:
             next_checkpoint = self._next_checkpoint()
             saved_at = self.frames if saved else None
             start = time.perf_counter()  # wall time counts collection and updates alike
-            for data in collector:
-                self._store(data)
-                losses = [self.agent.update(self.buffer.sample()) for _ in range(updates)] if (
-                    self.frames + data.numel() > cfg.init_random_frames and len(self.buffer) > 0
-                ) else []
-                self.frames += data.numel()
-                now = time.perf_counter()
-                self.wall_time, start = self.wall_time + now - start, now
-                self._log(data, losses)
-                for hook in self.hooks:
-                    hook.on_batch(self, data)
-                bar.update(data.numel())
-                if self.stop_requested or (next_checkpoint is not None and self.frames >= next_checkpoint):
-                    self.save(collector)
-                    saved_at, next_checkpoint = self.frames, self._next_checkpoint()
-                if self.stop_requested:
-                    log.info("stopped at %d frames: a hook asked to", self.frames)
-                    break
+            interrupt = {}
+            with deferred_interrupt(interrupt):
+                saved_at = self._loop(collector, updates, next_checkpoint, saved_at, start, bar, interrupt)
             if saved_at != self.frames:
                 self.save(collector)
         finally:
             bar.close()
             collector.shutdown()
         return self.summary()
+
+    def _loop(self, collector, updates: int, next_checkpoint, saved_at, start: float, bar, interrupt: dict):
+        """Batches until the collector is done, a hook asks to stop, or Ctrl-C (``interrupt``): store, update, log,
+        checkpoint on schedule. Returns the frame count of the last checkpoint written."""
+        cfg = self.config
+        for data in collector:
+            self._store(data)
+            losses = [self.agent.update(self.buffer.sample()) for _ in range(updates)] if (
+                self.frames + data.numel() > cfg.init_random_frames and len(self.buffer) > 0
+            ) else []
+            self.frames += data.numel()
+            now = time.perf_counter()
+            self.wall_time, start = self.wall_time + now - start, now
+            self._log(data, losses)
+            for hook in self.hooks:
+                hook.on_batch(self, data)
+            bar.update(data.numel())
+            stop = self.stop_requested or interrupt.get("interrupted", False)
+            if stop or (next_checkpoint is not None and self.frames >= next_checkpoint):
+                self.save(collector)
+                saved_at, next_checkpoint = self.frames, self._next_checkpoint()
+            if interrupt.get("interrupted"):
+                raise TrainingInterrupted(self.checkpoint_path, self.frames)
+            if self.stop_requested:
+                log.info("stopped at %d frames: a hook asked to", self.frames)
+                break
+        return saved_at
 
     def _collector(self, frames: int, random_frames: int) -> Collection:
         kwargs = {"frames_per_batch": self.config.frames_per_batch, "total_frames": frames,

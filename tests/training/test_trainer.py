@@ -246,3 +246,41 @@ def test_every_checkpoint_write_is_logged_with_the_run_label(tmp_path, caplog):
     lines = [r.getMessage() for r in caplog.records if "checkpoint at" in r.getMessage()]
     assert lines == [f"DDPG seed 7: checkpoint at {n} frames written to {tmp_path / 'checkpoints' / 'last.pt'}"
                      for n in (20, 40)]
+
+
+class CtrlC:
+    """Sends this process SIGINT (what Ctrl-C does) during batch ``at``."""
+
+    name = "ctrl_c"
+
+    def __init__(self, at):
+        self.at, self.batches = at, 0
+
+    def on_batch(self, trainer, data):
+        self.batches += 1
+        if self.batches == self.at:
+            import os
+            import signal
+
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def state_dict(self):
+        return {"batches": self.batches}
+
+    def load_state_dict(self, state):
+        self.batches = state["batches"]
+
+
+def test_ctrl_c_checkpoints_the_batch_it_lands_in_and_the_resumed_run_is_exact(tmp_path):
+    from esdrl.training.trainer import TrainingInterrupted
+
+    full, full_summary = train(tmp_path / "full", total=100, checkpoint_every=1000, hooks=[CtrlC(at=99)])
+    with pytest.raises(TrainingInterrupted) as err:
+        train(tmp_path / "cut", total=100, checkpoint_every=1000, hooks=[CtrlC(at=2)])
+    assert err.value.frames == 40 and err.value.checkpoint_path.exists()  # no scheduled checkpoint before 1000
+    resumed, resumed_summary = train(tmp_path / "cut", total=100, resume=True, checkpoint_every=1000,
+                                     hooks=[CtrlC(at=99)])
+    assert resumed_summary == full_summary and resumed.updates == full.updates
+    x = torch.linspace(-1, 1, 7)[:, None]
+    assert torch.equal(full.actor(TensorDict({"observation": x}, [7]))["action"],
+                       resumed.actor(TensorDict({"observation": x}, [7]))["action"])
