@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import platform
 import subprocess
@@ -31,11 +32,29 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+MANIFEST = "manifest.json"
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def file_hashes(out_dir: Path) -> dict[str, str]:
+    """``{name: sha256}`` of the actor files (``*.pt``) in ``out_dir``: a manifest's record of what it describes."""
+    return {p.name: file_sha256(p) for p in sorted(Path(out_dir).glob("*.pt"))}
+
+
 def write_manifest(out_dir: Path, fields: dict) -> Path:
-    """``manifest.json`` in ``out_dir``: the command that ran, the commit, the CPU, then ``fields``."""
+    """``manifest.json`` in ``out_dir``: the command that ran, the commit, the CPU, then ``fields``, and the SHA-256
+    of every actor file there (``files``: checked when an actor is loaded)."""
     manifest = {"command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]), "git_commit": git_commit(),
-                "cpu": cpu_model(), **fields}
-    path = Path(out_dir) / "manifest.json"
+                "cpu": cpu_model(), **fields, "files": file_hashes(out_dir)}
+    path = Path(out_dir) / MANIFEST
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(manifest, indent=2, allow_nan=False))
     return path

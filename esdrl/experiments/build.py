@@ -23,6 +23,7 @@ from esdrl import keys
 from esdrl.config import SUPERVISORS, ConfigError, ControllerConf, LoggingConf, SupervisorConf, config_errors
 from esdrl.control import BoundedES, HybridPolicy, Supervisor, SupervisorBank, Threshold
 from esdrl.control.feasibility import FeasibleScaling, Predictor, SafetyLimit
+from esdrl.training.policies import actor_file_errors
 
 
 def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int, **overrides) -> EnvBase:
@@ -227,6 +228,24 @@ def require_files(key: str, value, paths: Sequence[Path], alternative: str) -> N
     if missing:
         raise ConfigError(f"{key}={value!r} is invalid: {missing[0]} does not exist"
                           f"{f' ({len(missing)} files missing)' if len(missing) > 1 else ''}; allowed: {alternative}")
+
+
+def check_actor_files(key: str, value, paths: Sequence[Path], alternative: str, load: Callable,
+                      build_plant: Callable[[], EnvBase]) -> None:
+    """What a study will load, loaded now: every actor file of ``paths`` (config ``key`` = ``value``) exists
+    (:func:`require_files`), matches its manifest and loads (``load``), and acts on the plant's first observation
+    (``build_plant``: one env) — a damaged, replaced or other plant's actor fails here, naming its file, not after
+    the studies before it ran."""
+    require_files(key, value, paths, alternative)
+    env = build_plant()
+    try:
+        observation = env.reset()
+        for path in paths:
+            actor = load(path)
+            with actor_file_errors(path, "does not fit this study's plant"), torch.no_grad():
+                actor(observation.clone())
+    finally:
+        env.close()
 
 
 def make_logger(logging_cfg: LoggingConf | DictConfig, run_dir: Path, exp_name: str):

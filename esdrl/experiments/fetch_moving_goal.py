@@ -43,7 +43,7 @@ from tqdm.auto import tqdm
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_study, make_controller, make_measurement, make_perturbations, require_files, uses_rl, with_transforms,
+    check_actor_files, check_study, make_controller, make_measurement, make_perturbations, uses_rl, with_transforms,
 )
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_distance, plot_representative
@@ -183,8 +183,9 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     check_study(cfg, settings.controller,
                 lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
-        require_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
-                      "an actor saved by experiment=fetch_train, or experiment.retrain=true")
+        check_actor_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
+                          "an actor saved by experiment=fetch_train, or experiment.retrain=true", load_actor,
+                          lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:

@@ -14,7 +14,7 @@ from torchrl.data import Bounded
 from esdrl import keys
 from esdrl.hparams import NetworkConfig
 from esdrl.training.networks import FlatMLP, make_actor
-from esdrl.training.policies import shipped_path
+from esdrl.training.policies import actor_file_errors, read_actor_file, shipped_path
 
 PROFILE_KEY = "profile"
 """Where the shipped actor writes the decimated, standardised profile its MLP reads."""
@@ -52,10 +52,9 @@ def save_actor(net: FlatMLP, network: NetworkConfig, pre: ProfilePreprocess, act
 def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
     """The deterministic actor saved by :func:`save_actor`, on the raw observation, writing ``out_key``."""
     path = shipped_path(path)
-    if not path.exists():
-        raise ValueError(f"actor checkpoint {str(path)!r} does not exist; train one with experiment=lebt_train")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    pre = ProfilePreprocess(state["decimation"], state["loc"], state["scale"])
-    net = FlatMLP([pre.loc.shape], int(state["n_actions"]), NetworkConfig(**state["network"]))
-    net.load_state_dict(state["state_dict"])
-    return policy_actor(net, pre, float(state["action_range"]), out_key=out_key).eval()
+    state = read_actor_file(path, "train one with experiment=lebt_train")
+    with actor_file_errors(path, "is not an LEBT actor"):
+        pre = ProfilePreprocess(state["decimation"], state["loc"], state["scale"])
+        net = FlatMLP([pre.loc.shape], int(state["n_actions"]), NetworkConfig(**state["network"]))
+        net.load_state_dict(state["state_dict"])
+        return policy_actor(net, pre, float(state["action_range"]), out_key=out_key).eval()

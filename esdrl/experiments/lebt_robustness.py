@@ -41,7 +41,7 @@ from tensordict.nn import TensorDictModuleBase
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_study, make_controller, make_measurement, make_perturbations, make_plant, plant_predictor, require_files,
+    check_actor_files, check_study, make_controller, make_measurement, make_perturbations, make_plant, plant_predictor,
     uses_rl, with_transforms,
 )
 from esdrl.experiments.evaluation import run_closed_loop
@@ -138,8 +138,9 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     check_study(cfg, settings.controller,
                 lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition))
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
-        require_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
-                      "an actor saved by experiment=lebt_train, or experiment.retrain=true")
+        check_actor_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
+                          "an actor saved by experiment=lebt_train, or experiment.retrain=true", load_actor,
+                          lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition))
 
 
 def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:

@@ -34,7 +34,7 @@ from esdrl import keys
 from esdrl.config import ConfigError, Settings, config_errors
 from esdrl.experiments.build import make_logger, make_plant
 from esdrl.experiments.metrics import write_metrics
-from esdrl.provenance import cpu_model, git_commit
+from esdrl.provenance import cpu_model, file_hashes, git_commit
 from esdrl.experiments.lebt_actor import ProfilePreprocess, policy_actor, save_actor
 from esdrl.experiments.lebt_eval import LEBTEvalConf, evaluate_actor, meets_target
 from esdrl.hparams import TrainConfig
@@ -200,6 +200,7 @@ def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict,
         "per_beam_actor_reward": metrics["per_beam"]["actor_reward"],  # on eval.beams beams from eval.seed, in order
         "note": cfg.experiment.get("ship_note"),
         "config": OmegaConf.to_container(cfg, resolve=True),
+        "files": file_hashes(out_dir),
     }
     path = out_dir / MANIFEST_FILE
     path.write_text(json.dumps(manifest, indent=2, allow_nan=False))

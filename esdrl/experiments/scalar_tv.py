@@ -22,7 +22,7 @@ from torchrl.data import Bounded
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_bankable, check_study, make_controller_bank, make_logger, make_perturbations, make_plant, require_files, uses_rl,
+    check_actor_files, check_bankable, check_study, make_controller_bank, make_logger, make_perturbations, make_plant, uses_rl,
     with_transforms,
 )
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
@@ -31,7 +31,7 @@ from esdrl.experiments.metrics import failed, mean_std, tracking_metrics, write_
 from esdrl.plants.scalar import B_KEY
 from esdrl.provenance import write_manifest
 from esdrl.training.networks import actor_net
-from esdrl.training.policies import load_parts, save_actor, shipped_path
+from esdrl.training.policies import load_actor, load_parts, save_actor, shipped_path
 from esdrl.stats import ci_summary
 from esdrl.rng import seed_everything
 from esdrl.training.run import train_agent
@@ -146,8 +146,9 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
                 [{DRIFT: {"f": float(f)}} for f in fs])
     check_bankable(settings.controller)
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
-        require_files("experiment.actors", exp.actors, [actor_file(exp.actors, s) for s in exp.seeds],
-                      "a folder with seed<n>.pt for every seed of experiment.seeds, or experiment.retrain=true")
+        check_actor_files("experiment.actors", exp.actors, [actor_file(exp.actors, s) for s in exp.seeds],
+                          "a folder with seed<n>.pt for every seed of experiment.seeds, or experiment.retrain=true",
+                          load_actor, lambda: make_plant(cfg.plant, batch_size=1, seed=0))
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:

@@ -2,12 +2,15 @@
 file (weights, network shape, action bounds, normalisation) and loaded back for any plant.
 
 A shipped actor (``checkpoints/<plant>/actor.pt``) is what the studies run; :func:`load_actor` needs nothing but
-the file.
+the file. Every actor file is read through :func:`read_actor_file`: it must exist, match the SHA-256 its manifest
+records, and load; any failure names the file (:class:`ActorFileError`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -15,7 +18,9 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequ
 from torchrl.data import Bounded
 
 from esdrl import keys
+from esdrl.errors import UserError
 from esdrl.hparams import NetworkConfig
+from esdrl.provenance import MANIFEST, file_sha256
 from esdrl.training.networks import FlatMLP, make_actor
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -26,6 +31,52 @@ def shipped_path(path: str | Path) -> Path:
     """``path`` as given if absolute, else relative to :data:`REPO_ROOT` (``checkpoints/fetch/actor.pt``)."""
     given = Path(path)
     return given if given.is_absolute() else REPO_ROOT / given
+
+
+class ActorFileError(UserError):
+    """A shipped or saved actor file that is missing, damaged, replaced (its manifest's hash differs) or of another
+    plant; the message names the file."""
+
+
+@contextmanager
+def actor_file_errors(path: Path, what: str = "is not an actor this study can load"):
+    """Any failure to read or rebuild the actor in ``path`` as an :class:`ActorFileError` naming the file."""
+    try:
+        yield
+    except ActorFileError:
+        raise
+    except Exception as err:  # torch's zip errors, missing keys, shape mismatches: say which file
+        raise ActorFileError(f"actor file {str(path)!r} {what} ({type(err).__name__}: {str(err).splitlines()[0]}); "
+                             "allowed: a file written by this project's training studies") from err
+
+
+def verify_manifest(path: Path) -> None:
+    """If a ``manifest.json`` beside ``path`` records this file's SHA-256 (``files``), the file must match it."""
+    manifest = path.parent / MANIFEST
+    if not manifest.exists():
+        return
+    with actor_file_errors(manifest, "is not a readable manifest"):
+        recorded = json.loads(manifest.read_text()).get("files", {}).get(path.name)
+    if recorded is not None and file_sha256(path) != recorded:
+        raise ActorFileError(f"actor file {str(path)!r} does not match its manifest {str(manifest)!r} (SHA-256 "
+                             f"{file_sha256(path)[:12]}…, the manifest records {recorded[:12]}…): it was replaced or "
+                             "damaged; allowed: the file the manifest describes, or a retrained actor with its manifest")
+
+
+def read_actor_file(path: str | Path, train_hint: str = "train one") -> dict:
+    """The saved state of an actor file (``torch.load``, weights only), after checking that it exists and matches
+    its manifest; every failure is an :class:`ActorFileError` naming the file. A relative ``path`` is found from the
+    package's checkout (:func:`shipped_path`)."""
+    path = shipped_path(path)
+    if not path.exists():
+        raise ActorFileError(f"actor file {str(path)!r} does not exist; {train_hint}")
+    verify_manifest(path)
+    with actor_file_errors(path, "cannot be read"):
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict) or "state_dict" not in state:
+        raise ActorFileError(f"actor file {str(path)!r} holds no actor (no state_dict); allowed: a file written by "
+                             "this project's training studies")
+    return state
 
 
 NORMALISED_OBS = "observation_normalised"
@@ -80,15 +131,18 @@ def load_parts(path: str | Path, default_action_spec: Bounded | None = None,
     the tanh — and its action bounds. ``default_action_spec``: the bounds for a file written before they were
     stored in it. A relative ``path`` is found from the package's checkout (:func:`shipped_path`)."""
     path = shipped_path(path)
-    if not path.exists():
-        raise ValueError(f"actor checkpoint {str(path)!r} does not exist; {train_hint}")
-    state = torch.load(path, map_location="cpu", weights_only=True)
+    state = read_actor_file(path, train_hint)
+    with actor_file_errors(path):
+        return _rebuild(state, path, default_action_spec)
+
+
+def _rebuild(state: dict, path: Path, default_action_spec: Bounded | None) -> tuple[torch.nn.Module, Bounded]:
     if "action_low" in state:
         spec = Bounded(state["action_low"], state["action_high"], shape=state["action_low"].shape, dtype=torch.float32)
     elif default_action_spec is not None:
         spec = default_action_spec
     else:
-        raise ValueError(f"actor checkpoint {str(path)!r} holds no action bounds; allowed: a file written by save_actor")
+        raise ActorFileError(f"actor file {str(path)!r} holds no action bounds; allowed: a file written by save_actor")
     net = FlatMLP([torch.Size([state["obs_dim"]])], spec.shape[-1], NetworkConfig(**state["network"]))
     net.load_state_dict(state["state_dict"])
     saved_norm = state["obs_norm"]

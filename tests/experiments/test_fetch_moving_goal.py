@@ -142,3 +142,18 @@ def test_a_negative_worker_count_is_refused_naming_the_key():
 
     with pytest.raises(ConfigError, match=r"experiment.workers=-1 is invalid.*allowed: an integer ≥ 0"):
         validate(compose_cfg(["experiment.workers=-1"]))
+
+
+def test_the_preflight_loads_the_actor_and_refuses_one_of_another_plant_naming_the_file(tmp_path):
+    from esdrl.experiments.fetch_moving_goal import preflight
+    from esdrl.training.policies import ActorFileError
+
+    lebt_actor = ROOT / "checkpoints" / "lebt" / "actor.pt"
+    cfg = compose_cfg([f"experiment.actor={lebt_actor}"])
+    with pytest.raises(ActorFileError, match=r"lebt/actor.pt' (does not fit this study's plant|is not an actor)"):
+        preflight(cfg, validate(cfg))
+    damaged = tmp_path / "actor.pt"
+    damaged.write_bytes((ROOT / "checkpoints" / "fetch" / "actor.pt").read_bytes()[:-100])
+    cfg = compose_cfg([f"experiment.actor={damaged}"])
+    with pytest.raises(ActorFileError, match=r"actor.pt' cannot be read"):
+        preflight(cfg, validate(cfg))

@@ -25,5 +25,7 @@ def test_saved_actor_reads_the_raw_profile_and_round_trips(tmp_path):
 def test_a_missing_actor_file_names_its_path(tmp_path):
     import pytest
 
-    with pytest.raises(ValueError, match="nothing.pt.* does not exist; train one with experiment=lebt_train"):
+    from esdrl.training.policies import ActorFileError
+
+    with pytest.raises(ActorFileError, match="nothing.pt.* does not exist; train one with experiment=lebt_train"):
         load_actor(tmp_path / "nothing.pt")

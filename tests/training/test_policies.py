@@ -6,7 +6,8 @@ from torchrl.data import Bounded
 from esdrl import keys
 from esdrl.hparams import NetworkConfig
 from esdrl.training.networks import FlatMLP
-from esdrl.training.policies import ObsNorm, load_actor, policy_actor, save_actor
+from esdrl.provenance import write_manifest
+from esdrl.training.policies import ActorFileError, ObsNorm, load_actor, policy_actor, save_actor
 
 SPEC = Bounded(torch.tensor([-2.0, 0.0]), torch.tensor([2.0, 1.0]), shape=(2,))
 
@@ -30,7 +31,7 @@ def test_obs_norm_clips():
 
 
 def test_a_missing_file_names_the_path_and_the_hint(tmp_path):
-    with pytest.raises(ValueError, match="none.pt.*train it"):
+    with pytest.raises(ActorFileError, match="none.pt.*train it"):
         load_actor(tmp_path / "none.pt", train_hint="train it")
 
 
@@ -41,3 +42,31 @@ def test_relative_actor_paths_are_found_from_the_package_not_the_cwd(tmp_path, m
     assert shipped_path("checkpoints/fetch/actor.pt") == REPO_ROOT / "checkpoints" / "fetch" / "actor.pt"
     assert (REPO_ROOT / "pyproject.toml").exists()
     assert shipped_path(str(tmp_path / "a.pt")) == tmp_path / "a.pt"
+
+
+def shipped_pair(folder):
+    """Two valid actor files in ``folder`` with a manifest recording their hashes."""
+    for i, name in enumerate(("seed0.pt", "seed1.pt")):
+        torch.manual_seed(i)
+        save_actor(FlatMLP([torch.Size([3])], 2, NetworkConfig(8, 1)), NetworkConfig(8, 1), SPEC, None, folder / name)
+    write_manifest(folder, {"note": "test"})
+    return folder / "seed0.pt", folder / "seed1.pt"
+
+
+def test_an_actor_swapped_for_another_valid_one_is_refused_naming_the_file_and_manifest(tmp_path):
+    first, second = shipped_pair(tmp_path)
+    load_actor(first)  # matches its manifest
+    first.write_bytes(second.read_bytes())
+    with pytest.raises(ActorFileError, match=r"seed0.pt' does not match its manifest .*manifest.json.*replaced or damaged"):
+        load_actor(first)
+
+
+def test_a_truncated_or_foreign_file_is_an_error_naming_the_file(tmp_path):
+    path = tmp_path / "actor.pt"
+    save_actor(FlatMLP([torch.Size([3])], 2, NetworkConfig(8, 1)), NetworkConfig(8, 1), SPEC, None, path)
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(ActorFileError, match=r"actor file '.*actor.pt' cannot be read \("):
+        load_actor(path)
+    torch.save({"weights": torch.zeros(2)}, path)
+    with pytest.raises(ActorFileError, match=r"actor.pt' holds no actor"):
+        load_actor(path)
