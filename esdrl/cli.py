@@ -36,6 +36,7 @@ from esdrl.config import CONF_DIR, register_configs, validate
 from esdrl.errors import UserError
 from esdrl.experiments import runner
 from esdrl.job import prepare_process
+from esdrl.run_lock import run_folder_lock
 
 log = logging.getLogger("esdrl")
 
@@ -54,7 +55,8 @@ register_configs()
 
 
 def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
-    """Validate ``cfg`` and run its experiment into ``run_dir`` with the typed configs validation returned."""
+    """Validate ``cfg`` and run its experiment into ``run_dir`` with the typed configs validation returned, holding
+    the run folder's lock (:mod:`esdrl.run_lock`: one run per folder)."""
     settings = validate(cfg)
     if cfg.resume and not trains(cfg):
         log.warning("resume=true: experiment=%s trains nothing, so there is nothing to resume; it runs from the "
@@ -62,8 +64,8 @@ def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
                     cfg.experiment.name)
     prepare_process(cfg.threads)
     run = runner(cfg.experiment.name)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    return run(cfg, run_dir, settings)
+    with run_folder_lock(run_dir):
+        return run(cfg, run_dir, settings)
 
 
 TRAINING_STUDIES = ("lebt_train", "fetch_train", "paper")
