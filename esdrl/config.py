@@ -380,6 +380,23 @@ class FetchGoalMapExperimentConf(FetchMovingGoalExperimentConf):
 
 
 @dataclass
+class LEBTRewardWeightsConf:
+    """The LEBT reward's penalty weights (``esdrl.plants.lebt.reward.RewardWeights``, which documents and checks
+    them): ``plant.weights.w_e=500``; a weight left null keeps its documented default."""
+
+    w_e: Optional[float] = None
+    w_s: Optional[float] = None
+    w_r: Optional[float] = None
+    w_w: Optional[float] = None
+    w_t: Optional[float] = None
+
+    def __post_init__(self):
+        for name in ("w_e", "w_s", "w_r", "w_w", "w_t"):
+            value = getattr(self, name)
+            _require(value is None or value >= 0, "LEBTRewardWeightsConf", name, value, "a weight ≥ 0, or null")
+
+
+@dataclass
 class LEBTPlantConf:
     """The LEBT (``esdrl.plants.lebt.env.LEBTEnv`` arguments)."""
 
@@ -388,7 +405,7 @@ class LEBTPlantConf:
     action_mode: str = "relative"
     relative_range: float = 1.0
     initial_condition: str = "fixed"
-    weights: Optional[Dict[str, float]] = None  # None: the reward's documented weights (RewardWeights)
+    weights: LEBTRewardWeightsConf = field(default_factory=lambda: LEBTRewardWeightsConf())
     failure_reward: float = -1.0
     max_steps: Optional[int] = 50
     waist_resolution: float = 6.0
@@ -649,6 +666,8 @@ def validate(cfg: DictConfig) -> Settings:
     for group in ("agent", "buffer", "experiment", "logging", "controller"):
         with config_errors(cfg[group], group):
             built[group] = OmegaConf.to_object(cfg[group])
+    with config_errors(cfg.plant, "plant"):  # its schema's checks (the plant itself is built by the study)
+        OmegaConf.to_object(cfg.plant)
     controller = built["controller"]
     unknown = [c for c in cfg.experiment.get("controllers", []) if c not in controller.supervisors]
     if unknown:

@@ -149,7 +149,13 @@ def _defaults(fn):
 
 
 def _schema_defaults(schema):
-    return {f.name: f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    """A schema's field defaults; a nested schema of unset (null) fields counts as None: "the documented defaults",
+    as the constructor's None says (``plant.weights``)."""
+    def unset_as_none(value):
+        unset = dataclasses.is_dataclass(value) and all(getattr(value, f.name) is None for f in dataclasses.fields(value))
+        return None if unset else value
+
+    return {f.name: unset_as_none(f.default if f.default is not dataclasses.MISSING else f.default_factory())
             for f in dataclasses.fields(schema)
             if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
 
@@ -242,4 +248,19 @@ def test_a_good_reward_the_lebt_cannot_reach_is_refused():
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["experiment=lebt_robustness", "experiment.good_reward=5"])
     with pytest.raises(ConfigError, match=r"^experiment.good_reward=5.0 is invalid; allowed: a reward in \(0, 1\)"):
+        validate(cfg)
+
+
+def test_one_lebt_reward_weight_is_set_from_the_command_line_and_the_others_keep_their_defaults():
+    from esdrl.experiments.build import make_plant
+    from esdrl.plants.lebt.reward import RewardWeights
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=lebt_kv", "plant.weights.w_e=500"])
+    validate(cfg)
+    weights = make_plant(cfg.plant, batch_size=1, seed=0).weights
+    assert weights == RewardWeights(w_e=500.0)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=lebt_kv", "plant.weights.w_e=-1"])
+    with pytest.raises(ConfigError, match=r"^plant.weights.w_e=-1.0 is invalid; allowed: a weight ≥ 0"):
         validate(cfg)

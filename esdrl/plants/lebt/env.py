@@ -106,7 +106,8 @@ class LEBTEnv(EnvBase):
         self.lattice = lattice if isinstance(lattice, Lattice) else load_lattice(lattice)
         self.action_mode, self.relative_range = action_mode, float(relative_range)
         self.initial_condition = initial_condition
-        self.weights = weights if isinstance(weights, RewardWeights) else RewardWeights(**(weights or {}))
+        self.weights = weights if isinstance(weights, RewardWeights) else RewardWeights(
+            **{name: value for name, value in (weights or {}).items() if value is not None})  # None: the default
         self.failure_reward, self.max_steps = float(failure_reward), max_steps
         self.waist_resolution = float(waist_resolution)
         self.rng = torch.Generator(device=device)
