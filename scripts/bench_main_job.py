@@ -2,7 +2,8 @@
 
 Part 1 runs the main job ``--runs`` times as a fresh process (``esdrl hydra.run.dir=<tmp>``; the first run is the
 cold one) and prints, per study and for the whole job, min / median / max of the wall times it writes in
-``timings.json``, and the peak resident memory of the job's whole process tree (sampled every 0.2 s).
+``timings.json``, and the peak memory of the job's whole process tree (the sum of the processes' proportional set
+sizes, sampled every 0.2 s).
 
 Part 2 measures, in this process and in the same run, each study's floor — the plant alone on the same work:
 
@@ -15,7 +16,7 @@ Part 2 measures, in this process and in the same run, each study's floor — the
 and prints each study's time in the main job beside its floor, as a ratio.
 
     python scripts/bench_main_job.py            # 3 runs of the main job, then the floors
-    python scripts/bench_main_job.py --runs 1
+    python scripts/bench_main_job.py --runs 1 --keep /tmp/main   # and keep the run folder
 """
 
 from __future__ import annotations
@@ -41,22 +42,31 @@ torch.set_num_threads(1)
 ESDRL = Path(sys.executable).with_name("esdrl")
 
 
-def tree_rss_bytes(root: int) -> int:
-    """Resident memory of process ``root`` and all its descendants (``/proc``)."""
+def pss_bytes(pid: int) -> int:
+    """Proportional set size of process ``pid`` (``/proc/<pid>/smaps_rollup``): its private memory plus its share
+    of the pages it shares — forked workers share most of their parent's pages, which resident sizes would count
+    once per process."""
+    try:
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+            if line.startswith("Pss:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError):
+        pass
+    return 0
+
+
+def tree_memory_bytes(root: int) -> int:
+    """Memory of process ``root`` and all its descendants: the sum of their proportional set sizes."""
     children: dict[int, list[int]] = {}
-    rss: dict[int, int] = {}
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-            pid = int(stat.parent.name)
-            children.setdefault(int(fields[1]), []).append(pid)
-            rss[pid] = int(fields[21]) * 4096
+            children.setdefault(int(stat.read_text().rsplit(")", 1)[1].split()[1]), []).append(int(stat.parent.name))
         except (OSError, ValueError, IndexError):
             continue
     total, stack = 0, [root]
     while stack:
         pid = stack.pop()
-        total += rss.get(pid, 0)
+        total += pss_bytes(pid)
         stack.extend(children.get(pid, []))
     return total
 
@@ -70,7 +80,7 @@ def run_main_job(out: Path) -> tuple[dict, int]:
     def sample():
         nonlocal peak
         while proc.poll() is None:
-            peak = max(peak, tree_rss_bytes(proc.pid))
+            peak = max(peak, tree_memory_bytes(proc.pid))
             time.sleep(0.2)
 
     watcher = threading.Thread(target=sample, daemon=True)
@@ -99,7 +109,9 @@ def fetch_floor() -> dict:
     exp = cfg.experiment
     spent, calls, original = [0.0], [0], mujoco.mj_step
 
-    def timed(model, data):
+    def timed(model, data, *args, **kwargs):
+        if args or kwargs:  # gym's own multi-step calls (setting the sims up, resets): not the rollout's substeps
+            return original(model, data, *args, **kwargs)
         start = time.perf_counter()
         original(model, data)
         spent[0] += time.perf_counter() - start
@@ -168,12 +180,13 @@ def spread(values: list[float]) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="main-job runs (the first is the cold one)")
+    parser.add_argument("--keep", type=Path, default=None, help="keep the runs' folders here (run0, run1, ...)")
     args = parser.parse_args(argv)
     print(f"bench_main_job: {usable_cpus()} usable CPUs; {args.runs} runs of `esdrl`")
     runs, peaks = [], []
     with TemporaryDirectory() as tmp:
         for i in range(args.runs):
-            timings, peak = run_main_job(Path(tmp) / f"run{i}")
+            timings, peak = run_main_job((args.keep or Path(tmp)) / f"run{i}")
             runs.append(timings)
             peaks.append(peak)
             print(f"  run {i + 1}: {timings['total']:.1f} s, peak memory {peak / 2**30:.2f} GiB", flush=True)

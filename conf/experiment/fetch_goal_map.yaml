@@ -1,6 +1,7 @@
 # The moving-goal study over the goal's speed (esdrl/experiments/fetch_goal_map.py): every controller of
 # fetch_moving_goal and the references at every radius x period, on the same episodes; its own study, not part of
-# the main job (8 rollouts x 6 settings x 50 episodes x 400 steps: ~15 minutes on one core here).
+# the main job (10 rollouts x 6 settings x 50 episodes x 400 steps), its rollouts side by side in experiment.workers
+# processes (one per CPU by default).
 defaults:
   - fetch_goal_map_schema
   - fetch_train@training

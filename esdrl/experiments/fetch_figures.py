@@ -21,6 +21,8 @@ LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL (contact switch)",
           "esdrl_fallback": "ES-DRL, fallback residual",
           "zero_action": "zero action (floor)", "pusher": "hand-made pusher"}
 REFERENCE_STYLE = {"zero_action": dict(color="grey", lw=0.8), "pusher": dict(color="k", lw=0.8, ls=":")}
+CONTROLLER_COLORS = [f"tab:{c}" for c in ("blue", "orange", "green", "red", "purple", "brown", "pink", "olive", "cyan")]
+"""One colour per controller of a map panel, none of them the references' grey or black."""
 
 
 def _grid(n: int, width: float, height: float):
@@ -104,9 +106,9 @@ def plot_goal_map(result: dict, path: Path, caption: str = "") -> Path:
             stats = [p["metrics"][name][score] for p in points]
             mean = [s["mean"] for s in stats]
             err = [s["ci95"] or 0.0 for s in stats]
-            style = REFERENCE_STYLE.get(name, {})
+            style = REFERENCE_STYLE.get(name, {"color": CONTROLLER_COLORS[j % len(CONTROLLER_COLORS)]})
             ax.errorbar(speed, mean, yerr=err, marker="o", ms=3, capsize=2, label=LABELS.get(name, name),
-                        color=style.get("color"), ls=style.get("ls", "-"), lw=style.get("lw", 1.2))
+                        color=style["color"], ls=style.get("ls", "-"), lw=style.get("lw", 1.2))
         ax.set_xscale("log")
         ax.set_title(f"goal circle r = {radius:g} m", fontsize=10)
         ax.set_xlabel("goal speed 2πR/T [mm/step]")

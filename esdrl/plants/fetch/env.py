@@ -36,6 +36,7 @@ from torchrl.envs import EnvBase, ParallelEnv
 
 from esdrl import keys
 from esdrl.plants.batching import done_specs, reset_mask
+from esdrl.plants.fetch.joint_obs import JointAddressUtils
 from esdrl.plants.fetch.contact import BlockContact, step_detecting_contact
 from esdrl.plants.fetch.reward import PushTerms, push_terms
 
@@ -117,6 +118,8 @@ class FetchPushEnv(EnvBase):
         super().__init__(batch_size=torch.Size([int(num_envs)]), device=device)
         self.max_steps = int(max_steps)
         self.sims = tuple(gym.make(GYM_ID, max_episode_steps=-1).unwrapped for _ in range(int(num_envs)))
+        for sim in self.sims:  # the robot's joints read by address, not looked up by name every step
+            sim._utils = JointAddressUtils(sim._utils, sim.model, sim._model_names.joint_names)
         self._contact = BlockContact(self.sims[0].model)  # same model file, same geom ids in every sim
         self._step_count = np.zeros(len(self.sims), dtype=np.int64)
         self._touched = np.zeros(len(self.sims), dtype=bool)
