@@ -21,6 +21,7 @@ Seeding: ``set_seed(s)`` gives sim i the generator ``np.random.default_rng(env_s
 ``gym_env.reset(seed=env_seeds(s, N)[i])`` would give it.
 """
 import functools
+from contextlib import contextmanager
 from enum import IntEnum
 from pathlib import Path
 
@@ -102,6 +103,28 @@ def table_top_bounds() -> tuple[float, float, float, float]:
     return float(cx - hx), float(cx + hx), float(cy - hy), float(cy + hy)
 
 
+@contextmanager
+def one_model_per_file():
+    """While inside, ``mujoco.MjModel.from_xml_path`` parses each file once and hands every later caller the same
+    model, so sims built here share one MjModel and each has its own MjData. FetchPush writes its model only when
+    it renders (the target marker's site position, no physics), so the sims' dynamics and observations are those of
+    separate models bit for bit (tests/plants/fetch/test_env.py steps them beside gym's own envs)."""
+    original, models = mujoco.MjModel.from_xml_path, {}
+
+    def parse_once(path, *args, **kwargs):
+        if args or kwargs:
+            return original(path, *args, **kwargs)
+        if path not in models:
+            models[path] = original(path)
+        return models[path]
+
+    mujoco.MjModel.from_xml_path = staticmethod(parse_once)
+    try:
+        yield
+    finally:
+        mujoco.MjModel.from_xml_path = original
+
+
 class FetchPushEnv(EnvBase):
     """``num_envs`` FetchPush sims in one ``EnvBase`` of batch ``[num_envs]``; keys in the module docstring.
 
@@ -117,7 +140,8 @@ class FetchPushEnv(EnvBase):
         _require(int(max_steps) >= 1, "max_steps", "an integer ≥ 1", max_steps)
         super().__init__(batch_size=torch.Size([int(num_envs)]), device=device)
         self.max_steps = int(max_steps)
-        self.sims = tuple(gym.make(GYM_ID, max_episode_steps=-1).unwrapped for _ in range(int(num_envs)))
+        with one_model_per_file():  # the sims share one MjModel (8.6 MB of meshes each otherwise)
+            self.sims = tuple(gym.make(GYM_ID, max_episode_steps=-1).unwrapped for _ in range(int(num_envs)))
         for sim in self.sims:  # the robot's joints read by address, not looked up by name every step
             sim._utils = JointAddressUtils(sim._utils, sim.model, sim._model_names.joint_names)
         self._contact = BlockContact(self.sims[0].model)  # same model file, same geom ids in every sim
