@@ -7,7 +7,8 @@ the references (the zero-action floor, the hand-made pusher) run the moving-goal
 (:func:`esdrl.experiments.fetch_moving_goal.rollout`, the same ``experiment.episodes`` of ``experiment.seed`` at
 every setting). Writes ``metrics.json`` — per setting and controller the share of the last half of the steps with
 the block within 5 cm of the goal and the mean d2 there (mean ± 95 % t-interval over episodes, the per-episode
-values), and per setting each hybrid's paired margin over RL and over ES, and which hybrid is best — and
+values), and per setting each hybrid's paired margin over RL and over ES, the best hybrid (:func:`best_hybrid`),
+ES's tracking numbers (:func:`tracking`) — ``fetch_goal_map.md``, the same as a table (:func:`table`), and
 ``figures/fetch_goal_map.png``: the share against the goal's speed, one panel per radius.
 
 One setting of the map is the moving-goal study with ``perturbation.transforms.goal_drift.radius`` and ``.period``
@@ -45,6 +46,18 @@ def es_dither_bound_m(settings: Settings) -> float:
     """ES's largest end-effector step in the table plane [m]: FetchPush moves the gripper by 0.05 m·a, and bounded
     ES's feedback-form action is |a_i| ≤ √(α_i ω_i) (:attr:`~esdrl.control.es.BoundedES.max_step`), over x and y."""
     return STEP_M * float(make_es(settings.controller).max_step[:2].max())
+
+
+def best_hybrid(versus: dict) -> str | None:
+    """The hybrid whose paired margin over RL has the highest lower end (mean − 95 % half-width; ties: the higher
+    mean): the one that is most surely not worse than RL, the question the map asks of a hybrid."""
+    def lower_end(name):
+        margin = versus[name].get("rl")
+        if not margin or margin["mean"] is None:
+            return (-math.inf, -math.inf)
+        return (margin["mean"] - (margin["ci95"] or 0.0), margin["mean"])
+
+    return max(versus, key=lower_end) if versus else None
 
 
 def goal_net_speed(radius: float, period: float, window: int = NET_WINDOW) -> float:
@@ -101,8 +114,8 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         per = {n: push_metrics(traces.pop((radius, period, n)), float(exp.moved_m)) for n in names}
         versus = {h: {part: ci_summary(per[h][SCORE] - per[part][SCORE]) for part in ("rl", "es") if part in per}
                   for h in mixed}
-        best = max(mixed, key=lambda h: float(per[h][SCORE].mean())) if mixed else None
-        speed = 2 * math.pi * float(radius) / float(period)
+        best = best_hybrid(versus)
+        speed = 2 * math.pi * radius / period
         settings_out.append({
             "radius_m": float(radius), "period_steps": float(period), "speed_m_per_step": speed,
             "metrics": {n: {m: {**ci_summary(per[n][m]), "per_episode": per[n][m].tolist()} for m in METRICS}

@@ -63,3 +63,11 @@ def test_tracking_says_es_keeps_up_only_when_it_pushes_as_fast_as_the_goal_moves
     assert out["es_block_net_speed_m_per_step"]["n"] == 4 and out["es_keeps_up"] is False
     assert out["rl_block_net_speed_m_per_step"]["mean"] == pytest.approx(0.005)
     assert tracking(slow, goal_speed=0.001, dither_bound_m=0.02)["es_keeps_up"] is True
+
+
+def test_the_best_hybrid_is_the_one_most_surely_not_worse_than_rl():
+    from esdrl.experiments.fetch_goal_map import best_hybrid
+
+    versus = {"wide": {"rl": {"mean": 0.02, "ci95": 0.07}}, "tight": {"rl": {"mean": 0.0, "ci95": 0.01}},
+              "worse": {"rl": {"mean": -0.05, "ci95": 0.01}}}
+    assert best_hybrid(versus) == "tight" and best_hybrid({}) is None
