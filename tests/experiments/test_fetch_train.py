@@ -99,7 +99,9 @@ def test_pipelined_collection_with_a_parallel_env_is_rejected_by_name(tmp_path):
 
 
 def test_missing_actor_file_names_the_path(tmp_path):
-    with pytest.raises(ValueError, match="nothing.pt"):
+    from esdrl.training.policies import ActorFileError
+
+    with pytest.raises(ActorFileError, match="nothing.pt"):
         load_actor(tmp_path / "nothing.pt")
 
 
