@@ -24,7 +24,7 @@ from pathlib import Path
 
 import yaml
 
-from esdrl.stats import mean_ci
+from esdrl.stats import format_interval, mean_ci
 
 SEED_NAMES = ("seed", "seeds")
 NOT_GROUPED = ("resume", "progress", "threads")
@@ -148,11 +148,6 @@ def write_csv(rows: list[dict], keys: list[str], path: Path) -> Path:
     return path
 
 
-def fmt(x: float) -> str:
-    """Four significant digits; a dash for an undefined value."""
-    return "–" if math.isnan(x) else f"{x:.4g}"
-
-
 def write_markdown(rows: list[dict], keys: list[str], failed: list[str], seed_keys: list[str], path: Path) -> Path:
     """The rows as a Markdown table (mean ± 95 % CI, n of jobs), then the failed jobs."""
     over = ", ".join(seed_keys) if seed_keys else "jobs"
@@ -161,7 +156,7 @@ def write_markdown(rows: list[dict], keys: list[str], failed: list[str], seed_ke
              "| " + " | ".join([*keys, "metric", "mean ± 95 % CI", "n"]) + " |",
              "|" + "---|" * (len(keys) + 3)]
     for row in rows:
-        cell = fmt(row["mean"]) + ("" if math.isnan(row["ci95"]) else f" ± {fmt(row['ci95'])}")
+        cell = format_interval(row["mean"], row["ci95"])
         lines.append("| " + " | ".join([*(row[k] for k in keys), row["metric"], cell, f"{row['n']}/{row['jobs']}"])
                      + " |")
     lines += ["", f"Failed jobs: {len(failed)}"] + [f"- {line}" for line in failed]

@@ -20,6 +20,16 @@ def git_commit() -> str:
         return "unknown"
 
 
+def git_dirty() -> bool:
+    """Whether the package's checkout has uncommitted changes to tracked files (False outside a git checkout)."""
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                             text=True, check=True, cwd=Path(__file__).resolve().parent)
+        return bool(out.stdout.strip())
+    except (OSError, subprocess.CalledProcessError):
+        return False
+
+
 def cpu_model() -> str:
     """The CPU's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere). Evaluations are bit-exact on
     one CPU model, but another one's matrix kernels round differently and chaotic dynamics (contacts) amplify it."""

@@ -86,7 +86,7 @@ def test_the_command_writes_csv_markdown_and_a_figure_and_lists_failed_jobs(tmp_
                                                                             ("15", "es.mean_reward", "1")]
     assert float(table[0]["ci95"]) == pytest.approx(T_975_2 / math.sqrt(3)) and table[1]["ci95"] == ""
     md = (sweep / "aggregate.md").read_text()
-    assert "| 5 | es.mean_reward | 2 ± 2.484 | 3/3 |" in md
+    assert "| 5 | es.mean_reward | 2.0 ± 2.5 | 3/3 |" in md
     assert "Failed jobs: 3" in md and "9_corrupt: metrics.json is not valid JSON" in md
     assert "4_x4: no metrics.json" in md and "(no folder) experiment=lebt_robustness experiment.seeds=[2]" in md
     assert (sweep / "aggregate_es.mean_reward.png").stat().st_size > 1000

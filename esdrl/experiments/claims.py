@@ -15,7 +15,7 @@ import statistics
 from dataclasses import asdict, dataclass
 from typing import Callable, Sequence
 
-from esdrl.stats import mean_ci, paired_mean_ci
+from esdrl.stats import format_interval, mean_ci, paired_mean_ci
 
 HOLDS, FAILS, NOT_COMPARABLE = "holds", "does not hold", "not comparable"
 
@@ -37,11 +37,12 @@ class Claim:
     study: str
     section: str
     quote: str
+    paper: str  # what the paper gives for it: a value, or the statement its figure makes
     judge: Callable[[dict], Finding]
 
     def finding(self, studies: dict) -> dict:
         """The claim and its finding as a row of the report (``studies``: experiment name → its metrics.json)."""
-        row = {"id": self.id, "study": self.study, "section": self.section, "claim": self.quote}
+        row = {"id": self.id, "study": self.study, "section": self.section, "claim": self.quote, "paper": self.paper}
         if self.study not in studies:
             found = Finding("—", NOT_COMPARABLE, f"the {self.study} study did not run")
         else:
@@ -60,11 +61,10 @@ def _values(raw: Sequence) -> list[float]:
     return [math.nan if v is None else float(v) for v in raw]
 
 
-def _format(n: int, mean: float, half: float, unit: str = "") -> str:
+def _format(n: int, mean: float, half: float, unit: str = "", signed: bool = False) -> str:
     if n == 0:
         return "undefined"
-    ci = "" if math.isnan(half) else f" ± {half:.3g}"
-    return f"{mean:.3g}{ci}{unit} (n={n})"
+    return f"{format_interval(mean, half, unit, signed)} (n={n})"
 
 
 def bound_finding(values: Sequence[float], bound: float, above: bool, what: str, unit: str = "") -> Finding:
@@ -85,7 +85,7 @@ def paired_finding(a: Sequence[float], b: Sequence[float], a_name: str, b_name: 
     """``a − b`` on the same seeds or episodes (pairs where both are finite): the paper claims it is positive
     (``higher_is_claimed``) or negative; the whole interval must say so."""
     n, mean, half = paired_mean_ci(_values(a), _values(b))
-    value = f"{a_name} − {b_name} {what}: {_format(n, mean, half, unit)}"
+    value = f"{a_name} − {b_name} {what}: {_format(n, mean, half, unit, signed=True)}"
     if n < 2:
         return Finding(value, NOT_COMPARABLE, f"fewer than two {what} pairs give no interval")
     low, high = mean - half, mean + half
@@ -302,39 +302,46 @@ def esdrl_beats_both(r: dict) -> Finding:
 
 CLAIMS: tuple[Claim, ...] = (
     Claim("fig1-es-low", "scalar_tv", FIG1, "at low f, ES successfully maximizes V(x) by driving x → 0",
-          es_maximises_low_f),
+          "V → 1 (x → 0) at the low f (Fig. 1a); judged as mean V over the last half > 0.9", es_maximises_low_f),
     Claim("fig1-rl-low", "scalar_tv", FIG1, "at low f, the RL policy can reach the maximizer but fails to remain there",
-          rl_reaches_but_leaves_low_f),
+          "RL reaches V ≈ 1, then V falls as b(t) drifts (Fig. 1a); judged: reached V > 0.9, and below ES over "
+          "the last half", rl_reaches_but_leaves_low_f),
     Claim("fig1-rl-high", "scalar_tv", FIG1, "as the drift rate increases, the V that RL attains degrades (below ES)",
-          rl_degrades_high_f),
+          "RL's V degrades at the high f, ES's does not (Fig. 1b); judged: RL − ES < 0", rl_degrades_high_f),
     Claim("fig1-es-high", "scalar_tv", FIG1, "ES continues to ascend V even as the control direction flips (high f)",
-          es_ascends_high_f),
+          "ES keeps V high while b(t) flips sign (Fig. 1b); judged as mean V over the last half > 0.9", es_ascends_high_f),
     Claim("kv-nominal", "lebt_kv", "Simulator (Fig. Beam_KV)", "the nominal setting transports the beam inside r_max",
-          kv_within_aperture),
+          "the example solution stays inside r_max = 25.4 mm (Fig. Beam_KV)", kv_within_aperture),
     Claim("lebt-drl-early", "lebt_robustness", LEBT, "standalone DRL maintains a high reward (≈ 0.8) up to ~step 160",
-          drl_high_until_160),
+          "≈ 0.8 up to ~step 160 (judged as > 0.7)", drl_high_until_160),
     Claim("lebt-drl-plateau", "lebt_robustness", LEBT, "as the spacing reaches 150 mm, the DRL reward degrades",
-          drl_degrades_on_plateau),
-    Claim("lebt-handoff", "lebt_robustness", LEBT, "the supervisor hands control off to ES", supervisor_hands_off),
+          "DRL's reward degrades once the spacing reaches 150 mm (plateau below steps 0–160)", drl_degrades_on_plateau),
+    Claim("lebt-handoff", "lebt_robustness", LEBT, "the supervisor hands control off to ES",
+          "the supervisor hands off to ES as DRL degrades (~step 160): judged as every beam, median in [140, "
+          "180]", supervisor_hands_off),
     Claim("lebt-handback", "lebt_robustness", LEBT, "when the spacing decreases and the perturbation weakens, the DRL "
-          "policy recovers and β returns toward 1", drl_recovers),
+          "policy recovers and β returns toward 1",
+          "β returns toward 1 as the spacing falls to 100 mm: judged as ES share over 400–500 < 0.5", drl_recovers),
     Claim("lebt-esdrl-06", "lebt_robustness", LEBT,
-          "ES-DRL maintains rewards well above 0.6 throughout the plateau and the return ramp", esdrl_above_06),
+          "ES-DRL maintains rewards well above 0.6 throughout the plateau and the return ramp",
+          "well above 0.6 over the plateau and the return ramp (judged: minimum > 0.6)", esdrl_above_06),
     Claim("lebt-warm", "lebt_robustness", LEBT, "warm-starting ES with DRL actions improves transients over standalone ES",
-          warm_start_transient),
+          "warm-started ES has better transients than ES (judged: mean reward over 0–100 higher)", warm_start_transient),
     Claim("lebt-esdrl-best", "lebt_robustness", LEBT, "ES-DRL achieves the highest reward over the full 500 steps",
-          esdrl_highest),
+          "ES-DRL highest over the 500 steps (above DRL, ES and ES warm)", esdrl_highest),
     Claim("lebt-esdrl-stable", "lebt_robustness", LEBT, "ES-DRL's reward trajectory is the most stable (highest minimum)",
-          esdrl_most_stable),
+          "ES-DRL most stable (judged: highest minimum reward)", esdrl_most_stable),
     Claim("robot-rl-stagnates", "fetch_moving_goal", ROBOT, "under the moving goal the RL policy's block stagnates away "
-          "from the goal", rl_stagnates_away),
-    Claim("robot-es-pushes", "fetch_moving_goal", ROBOT, "ES eventually discovers a pushing direction", es_finds_push),
+          "from the goal",
+          "RL's block stagnates away from the moving goal (judged: final d2 > 5 cm)", rl_stagnates_away),
+    Claim("robot-es-pushes", "fetch_moving_goal", ROBOT, "ES eventually discovers a pushing direction",
+          "ES eventually discovers a pushing direction (judged: more steps within 5 cm than doing nothing)", es_finds_push),
     Claim("robot-es-path", "fetch_moving_goal", ROBOT, "ES needs a longer, more exploratory path than ES-DRL",
-          es_longer_path),
+          "ES takes a longer, more exploratory path than ES-DRL (larger path length)", es_longer_path),
     Claim("robot-esdrl-sooner", "fetch_moving_goal", ROBOT, "ES-DRL reaches the moving goal more quickly",
-          esdrl_reaches_sooner),
+          "ES-DRL reaches the moving goal more quickly than RL and ES", esdrl_reaches_sooner),
     Claim("robot-esdrl-best", "fetch_moving_goal", "Conclusions", "ES-DRL outperforms either method alone (final d2)",
-          esdrl_beats_both),
+          "ES-DRL outperforms either method alone (judged on the final d2)", esdrl_beats_both),
 )
 
 

@@ -20,7 +20,7 @@ from typing import Iterator
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import CONF_DIR, Settings, validate
 from esdrl.experiments import preflight, runner
@@ -28,7 +28,7 @@ from esdrl.experiments.claims import judge_all
 from esdrl.experiments.metrics import write_metrics
 from esdrl.experiments.report import write_report
 from esdrl.parallel import run_side_by_side, worker_count
-from esdrl.provenance import cpu_model, git_commit
+from esdrl.provenance import cpu_model, git_commit, git_dirty
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +55,29 @@ def study_config(cfg: DictConfig, name: str) -> DictConfig:
         study = compose(config_name="config", overrides=overrides)
     study.logging = cfg.logging
     return study
+
+
+NOT_SETTINGS = ("hydra", "progress", "resume", "logging", "experiment.workers")
+"""Keys (and the keys under them) that change how a run shows, logs or spreads itself, not its numbers: left out
+of the report's overrides."""
+
+
+def _leaves(node, prefix: str = "") -> dict:
+    if isinstance(node, dict):
+        return {k: v for key, value in node.items() for k, v in _leaves(value, f"{prefix}{key}.").items()}
+    return {prefix[:-1]: node}
+
+
+def overrides_from_defaults(cfg: DictConfig) -> list[str]:
+    """Every setting of ``cfg`` that differs from the main job's defaults, as ``key=value`` (sorted; lists compared
+    whole), leaving out :data:`NOT_SETTINGS`: what the report must say about how it was run, whether the overrides
+    came from the command line or from a caller's compose."""
+    with hydra_context():
+        default = compose(config_name="config")
+    mine, theirs = ({k: v for k, v in _leaves(OmegaConf.to_container(c, resolve=True)).items()
+                     if not any(k == n or k.startswith(n + ".") for n in NOT_SETTINGS)} for c in (cfg, default))
+    keys = sorted(set(mine) | set(theirs))
+    return [f"{k}={mine.get(k, '<unset>')}" for k in keys if mine.get(k, "<unset>") != theirs.get(k, "<unset>")]
 
 
 def run_study(name: str, study: DictConfig, run_dir: Path, typed: Settings) -> tuple[dict, float]:
@@ -101,7 +124,8 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     results, timings = run_studies(studies, typed, Path(run_dir), int(settings.experiment.workers))
     timings["total"] = time.perf_counter() - start
     rows = judge_all(results)
-    header = {"commit": git_commit(), "cpu": cpu_model(), "threads": int(cfg.threads)}
+    header = {"commit": git_commit(), "dirty": git_dirty(), "cpu": cpu_model(), "threads": int(cfg.threads),
+              "overrides": overrides_from_defaults(cfg)}
     report = write_report(run_dir, rows, results, header)
     write_metrics(Path(run_dir) / "metrics.json", {"experiment": "paper", **header, "claims": rows, "studies": results})
     (Path(run_dir) / "timings.json").write_text(json.dumps(timings, indent=2))

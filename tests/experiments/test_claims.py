@@ -16,7 +16,7 @@ def test_a_bound_holds_only_when_the_whole_interval_clears_it():
     half = stats.t.ppf(0.975, 2) * 0.01 / math.sqrt(3)
     found = bound_finding(values, 0.9, True, "V")
     assert found.verdict == HOLDS
-    assert found.value == f"0.96 ± {half:.3g} (n=3)"
+    assert found.value == "0.960 ± 0.025 (n=3)" and round(half, 3) == 0.025  # digits the interval supports
     assert bound_finding(values, 0.955, True, "V").verdict == FAILS  # the interval reaches below 0.955
     assert bound_finding(values, 1.0, False, "V").verdict == HOLDS
     assert bound_finding([0.99], 0.9, True, "V").verdict == NOT_COMPARABLE  # one value: no interval
@@ -49,7 +49,7 @@ def test_lebt_windows_are_combined_by_length_and_must_tile_the_range():
     }}}
     assert lebt_window(result, "drl", "mean", 0, 160) == pytest.approx([100 / 160, 60 / 160])
     assert lebt_window(result, "drl", "min", 0, 160) == [0.1, 0.2]
-    row = Claim("x", "lebt_robustness", "s", "q", lambda r: Finding(str(lebt_window(r, "drl", "mean", 0, 200)), HOLDS, ""))
+    row = Claim("x", "lebt_robustness", "s", "q", "p", lambda r: Finding(str(lebt_window(r, "drl", "mean", 0, 200)), HOLDS, ""))
     assert row.finding({"lebt_robustness": result})["verdict"] == NOT_COMPARABLE  # [160, 200) is missing
 
 

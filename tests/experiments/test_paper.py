@@ -32,7 +32,10 @@ def test_the_main_job_is_the_default_and_runs_every_study(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert result["report"] == str(tmp_path / "report.md")
     for claim in CLAIMS:
-        assert f"| {claim.quote} ({claim.section}) |" in report
+        assert f"| {claim.quote} ({claim.section}) | {claim.paper} |" in report
+    # the tiny settings are overrides: the header names them and says these verdicts are not the published ones
+    assert "`experiment.overrides.scalar_tv=['experiment.seeds=[0,1]', 'experiment.horizon_s=0.3']`" in report
+    assert "These are not the published settings" in report
     figures = sorted(tmp_path.glob("*/figures/*.png"))
     assert {p.parts[-3] for p in figures} == {"scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal"}
     for png in figures:

@@ -11,15 +11,15 @@ COMMITTED = ROOT / "docs" / "report"
 
 
 def row(**fields):
-    return {"id": "x", "study": "s", "section": "Sec", "claim": "a | b", "value": "1 ± 2 (n=3)", "verdict": "holds",
-            "why": "because", **fields}
+    return {"id": "x", "study": "s", "section": "Sec", "claim": "a | b", "paper": "≈ 0.8", "value": "1 ± 2 (n=3)",
+            "verdict": "holds", "why": "because", **fields}
 
 
 def test_the_claims_table_escapes_cells_and_bolds_the_verdict():
     table = claims_table([row(), row(verdict="does not hold", why="line\nbreak")])
     lines = table.splitlines()
-    assert lines[0] == "| claim (paper section) | measured | verdict | why |"
-    assert lines[2] == "| a \\| b (Sec) | 1 ± 2 (n=3) | **holds** | because |"
+    assert lines[0] == "| claim (paper section) | the paper | measured | verdict | why |"
+    assert lines[2] == "| a \\| b (Sec) | ≈ 0.8 | 1 ± 2 (n=3) | **holds** | because |"
     assert lines[3].endswith("| **does not hold** | line break |")
 
 
@@ -41,3 +41,14 @@ def test_the_readme_quotes_the_committed_report_and_the_report_follows_from_its_
     start, end = readme.index(README_BEGIN), readme.index(README_END) + len(README_END)
     assert readme[start:end] == readme_block(saved["claims"]), \
         "README's claims table is stale: python scripts/update_readme_claims.py docs/report"
+
+
+def test_the_header_lists_the_overrides_and_says_a_run_with_them_is_not_the_published_one():
+    published = render([row()], {}, {}, {"commit": "abc", "cpu": "cpu", "threads": 1, "overrides": []})
+    assert "Commit `abc` on cpu, 1 thread(s). Overrides: none (the defaults)." in published
+    assert "not the published settings" not in published
+    tiny = render([row()], {}, {}, {"commit": "abc", "dirty": True, "cpu": "cpu", "threads": 1,
+                                    "overrides": ["experiment.overrides.scalar_tv=['experiment.seeds=[0]']"]})
+    assert "Commit `abc` with uncommitted changes" in tiny
+    assert "Overrides: `experiment.overrides.scalar_tv=['experiment.seeds=[0]']`." in tiny
+    assert "These are not the published settings" in tiny
