@@ -35,6 +35,7 @@ from omegaconf import DictConfig, OmegaConf
 from esdrl.config import CONF_DIR, register_configs, validate
 from esdrl.errors import UserError
 from esdrl.experiments import runner
+from esdrl.experiments.study_log import log_study
 from esdrl.job import prepare_process
 from esdrl.run_lock import run_folder_lock
 
@@ -65,7 +66,9 @@ def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
     prepare_process(cfg.threads)
     run = runner(cfg.experiment.name)
     with run_folder_lock(run_dir):
-        return run(cfg, run_dir, settings)
+        result = run(cfg, run_dir, settings)
+        log_study(cfg, run_dir, str(cfg.experiment.name), result, group=f"{cfg.experiment.name}/{run_dir.name}")
+        return result
 
 
 TRAINING_STUDIES = ("lebt_train", "fetch_train", "paper")

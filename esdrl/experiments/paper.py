@@ -27,6 +27,7 @@ from esdrl.experiments import preflight, runner
 from esdrl.experiments.claims import judge_all
 from esdrl.experiments.metrics import write_metrics
 from esdrl.experiments.report import write_report
+from esdrl.experiments.study_log import log_study
 from esdrl.parallel import run_side_by_side, worker_count
 from esdrl.provenance import cpu_model, git_commit, git_dirty
 
@@ -123,6 +124,8 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     start = time.perf_counter()
     results, timings = run_studies(studies, typed, Path(run_dir), int(settings.experiment.workers))
     timings["total"] = time.perf_counter() - start
+    for name, result in results.items():  # with logging=wandb: one run per study, grouped under this job
+        log_study(studies[name], Path(run_dir) / name, name, result, group=f"paper/{Path(run_dir).name}")
     rows = judge_all(results)
     header = {"commit": git_commit(), "dirty": git_dirty(), "cpu": cpu_model(), "threads": int(cfg.threads),
               "overrides": overrides_from_defaults(cfg)}

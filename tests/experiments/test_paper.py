@@ -102,3 +102,17 @@ def test_studies_side_by_side_give_the_report_of_studies_in_turn_byte_for_byte(t
         assert (tmp_path / "in_turn" / name).read_bytes() == (tmp_path / "side_by_side" / name).read_bytes()
     timings = json.loads((tmp_path / "side_by_side" / "timings.json").read_text())
     assert timings["total"] < sum(timings[s] for s in ("lebt_kv", "lebt_robustness", "fetch_moving_goal")) + 1.0
+
+
+def test_the_main_job_with_wandb_writes_one_offline_run_per_study_and_one_with_the_claims(tmp_path, monkeypatch):
+    pytest.importorskip("wandb")
+    monkeypatch.delenv("WANDB_MODE", raising=False)
+    tiny = {"lebt_kv": [], "fetch_moving_goal": TINY["fetch_moving_goal"]}
+    cfg = paper_cfg(tiny, ["experiment.studies=[lebt_kv,fetch_moving_goal]", "logging=wandb"])
+    run_experiment(cfg, tmp_path)
+    for folder in (tmp_path / "lebt_kv", tmp_path / "fetch_moving_goal", tmp_path):
+        runs = list((folder / "wandb").glob("offline-run-*"))
+        assert len(runs) == 1, folder
+    main_run = next((tmp_path / "wandb").glob("offline-run-*"))
+    assert list((main_run / "files" / "media" / "table").glob("claims_*.table.json"))
+    assert f"paper/{tmp_path.name}".encode() in next(main_run.glob("run-*.wandb")).read_bytes()  # the group
