@@ -47,6 +47,7 @@ from esdrl.experiments.build import (
 )
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_distance, plot_representative
+from esdrl.experiments.figures import plot_es_share
 from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
 from esdrl.experiments.fetch_train import ZeroAction
 from esdrl.experiments.metrics import write_metrics
@@ -230,5 +231,11 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
                plot_representative(traces, per_episode, run_dir / "figures" / "fetch_moving_goal.png",
                                    f"The median episode by the share of the last {exp.steps - exp.steps // 2} steps within "
                                    f"5 cm, per controller (of n = {exp.episodes}); goal circle dashed, contact steps ×.")]
+    mixed = hybrids(cfg, settings)
+    if mixed:
+        figures.append(plot_es_share({n: traces[n][keys.BETA][..., 0] for n in mixed},
+                                     run_dir / "figures" / "fetch_moving_goal_beta.png",
+                                     f"β(t) of each hybrid: the share of the n = {exp.episodes} episodes in ES mode at each "
+                                     "step."))
     log.info("wrote %s and %s", run_dir / "metrics.json", figures)
     return result

@@ -45,6 +45,22 @@ def save(fig, path: Path, caption: str = "") -> Path:
     return path
 
 
+def plot_es_share(beta: dict[str, torch.Tensor], path: Path, caption: str = "", dt: float | None = None) -> Path:
+    """The supervisor's switch over time (paper eq. ESRL's β): per hybrid, the fraction of runs in ES mode (β = 0)
+    at each step, from ``beta``: name → β of shape (runs, steps); the time axis in seconds with ``dt``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7.0, 3.0))
+    for name, values in beta.items():
+        share = (values.double() < 0.5).double().mean(0)
+        steps = torch.arange(1, share.numel() + 1, dtype=torch.float64)
+        ax.plot(steps * dt if dt else steps, share, lw=1.0, label=name)
+    ax.set_xlabel("t [s]" if dt else "step")
+    ax.set_ylabel("share of runs in ES mode (β = 0)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=7, loc="best")
+    return save(fig, path, caption)
+
+
 def plot_scalar_tv(traces: dict, dt: float, f_values: list[float], path: Path) -> Path:
     """Fig. 1: V(t) per controller (mean over seeds, band = min..max) above b(t), one column per f."""
     path.parent.mkdir(parents=True, exist_ok=True)

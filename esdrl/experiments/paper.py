@@ -29,7 +29,8 @@ from esdrl.experiments.metrics import write_metrics
 from esdrl.experiments.report import write_report
 from esdrl.experiments.study_log import log_study
 from esdrl.parallel import run_side_by_side, worker_count
-from esdrl.provenance import cpu_model, git_commit, git_dirty
+from esdrl.provenance import MANIFEST, cpu_model, git_commit, git_dirty
+from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)
 
@@ -114,6 +115,23 @@ def run_studies(studies: dict, typed: dict, run_dir: Path, workers: int = 0) -> 
     return {n: r for n, (r, _) in done.items()}, {n: t for n, (_, t) in done.items()}
 
 
+def shipped_recipes(studies: dict) -> dict:
+    """Per study that runs a shipped actor, the agent and buffer settings it was trained with (its manifest's
+    ``config``; a retrained actor's are the study's own, reported in its run folder instead)."""
+    recipes = {}
+    for name, study in studies.items():
+        exp = study.experiment
+        path = exp.get("actor") or exp.get("actors")
+        if path is None or exp.get("retrain", False):
+            continue
+        folder = shipped_path(path)
+        manifest = (folder if folder.is_dir() else folder.parent) / MANIFEST
+        if manifest.exists():
+            config = json.loads(manifest.read_text()).get("config", {})
+            recipes[name] = {"agent": config.get("agent", {}), "buffer": config.get("buffer", {})}
+    return recipes
+
+
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Compose, check, then run every study of ``experiment.studies``; write the report, metrics and timings."""
     studies = {name: study_config(cfg, name) for name in settings.experiment.studies}
@@ -129,8 +147,10 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     rows = judge_all(results)
     header = {"commit": git_commit(), "dirty": git_dirty(), "cpu": cpu_model(), "threads": int(cfg.threads),
               "overrides": overrides_from_defaults(cfg)}
-    report = write_report(run_dir, rows, results, header)
-    write_metrics(Path(run_dir) / "metrics.json", {"experiment": "paper", **header, "claims": rows, "studies": results})
+    recipes = shipped_recipes(studies)
+    report = write_report(run_dir, rows, results, header, recipes)
+    write_metrics(Path(run_dir) / "metrics.json",
+                  {"experiment": "paper", **header, "claims": rows, "studies": results, "shipped_recipes": recipes})
     (Path(run_dir) / "timings.json").write_text(json.dumps(timings, indent=2))
     for name, seconds in timings.items():
         print(f"esdrl: {name:<20s} {seconds:7.1f} s")

@@ -110,6 +110,40 @@ def fetch_summary(result: dict) -> str:
     return "\n".join(text)
 
 
+PAPER_DDPG = {  # the paper's Table "DDPG training hyperparameters": particle accelerator, robot
+    "discount γ": ("0.99", "0.99"), "actor learning rate": ("1e-05", "0.0001"),
+    "critic learning rate": ("0.0001", "0.0001"), "replay buffer": ("1e+06 (uniform)", "1e+06"),
+    "batch size": ("128", "256"), "target update τ": ("0.005", "0.005"), "exploration noise σ": ("0.1", "0.1"),
+    "networks": ("3 × 512, LayerNorm", "—"),
+}
+PAPER_COLUMN = {"lebt_robustness": 0, "fetch_moving_goal": 1}
+"""Which column of the paper's table a study's agent answers to (the 1-D plant has none)."""
+
+
+def _recipe_row(recipe: dict) -> dict[str, str]:
+    agent, buffer = recipe.get("agent", {}), recipe.get("buffer", {})
+    net = agent.get("network", {})
+    her = f", HER {buffer['her_ratio']:g}" if buffer.get("her_ratio") else ""
+    return {"discount γ": f"{agent.get('gamma', '—'):g}", "actor learning rate": f"{agent.get('actor_lr', '—'):g}",
+            "critic learning rate": f"{agent.get('critic_lr', '—'):g}",
+            "replay buffer": f"{buffer.get('size', '—'):g}{her}", "batch size": f"{agent.get('batch_size', '—')}",
+            "target update τ": f"{agent.get('tau', '—'):g}", "exploration noise σ": f"{agent.get('noise_sigma', '—'):g}",
+            "networks": f"{net.get('depth', '—')} × {net.get('width', '—')}"
+                        + (", LayerNorm" if net.get("layer_norm") else "")}
+
+
+def hyperparameter_table(recipes: dict) -> str:
+    """The paper's DDPG table beside the settings each shipped actor was trained with (from its manifest)."""
+    header, columns = ["hyperparameter"], []
+    for study, recipe in recipes.items():
+        if study in PAPER_COLUMN:
+            header.append(f"paper ({('accelerator', 'robot')[PAPER_COLUMN[study]]})")
+            columns.append({k: v[PAPER_COLUMN[study]] for k, v in PAPER_DDPG.items()})
+        header.append(f"{study}'s shipped actor")
+        columns.append(_recipe_row(recipe))
+    return _table(header, [[name, *(c[name] for c in columns)] for name in PAPER_DDPG])
+
+
 SUMMARIES = {"scalar_tv": scalar_summary, "lebt_kv": lebt_kv_summary, "lebt_robustness": lebt_summary,
              "fetch_moving_goal": fetch_summary}
 TITLES = {"scalar_tv": "Fig. 1 — the 1-D plant with a sign-changing control direction",
@@ -131,9 +165,11 @@ def provenance_line(header: dict) -> str:
     return line
 
 
-def render(rows: list[dict], studies: dict, figures: dict[str, list[str]], header: dict) -> str:
+def render(rows: list[dict], studies: dict, figures: dict[str, list[str]], header: dict,
+           recipes: dict | None = None) -> str:
     """The report's text: provenance, the claims table, then per study its headline numbers and figures
-    (``figures``: study → paths relative to the report)."""
+    (``figures``: study → paths relative to the report), then the shipped actors' hyperparameters beside the
+    paper's (``recipes``: study → the agent and buffer settings of its actor's manifest)."""
     counts = {v: sum(r["verdict"] == v for r in rows) for v in ("holds", "does not hold", "not comparable")}
     parts = [
         "# esdrl — the paper's claims, measured",
@@ -154,14 +190,19 @@ def render(rows: list[dict], studies: dict, figures: dict[str, list[str]], heade
         if name in SUMMARIES:
             parts += [SUMMARIES[name](result), ""]
         parts += [f"![{Path(f).stem}]({f})" for f in figures.get(name, [])]
+    if recipes:
+        parts += ["", "## The shipped actors' DDPG settings beside the paper's table", "",
+                  "The paper's \"DDPG training hyperparameters\" table, and what each shipped actor was trained with "
+                  "(its manifest in `checkpoints/`; the project's choices are explained in the training presets).", "",
+                  hyperparameter_table(recipes)]
     return "\n".join(parts) + "\n"
 
 
-def write_report(run_dir: Path, rows: list[dict], studies: dict, header: dict) -> Path:
+def write_report(run_dir: Path, rows: list[dict], studies: dict, header: dict, recipes: dict | None = None) -> Path:
     """``report.md`` in ``run_dir``; each study's figures are found under ``run_dir/<study>/figures``."""
     run_dir = Path(run_dir)
     figures = {name: sorted(str(p.relative_to(run_dir)) for p in (run_dir / name / "figures").glob("*.png"))
                for name in studies}
     path = run_dir / "report.md"
-    path.write_text(render(rows, studies, figures, header))
+    path.write_text(render(rows, studies, figures, header, recipes))
     return path

@@ -26,7 +26,7 @@ from esdrl.experiments.build import (
     with_transforms,
 )
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
-from esdrl.experiments.figures import plot_scalar_tv
+from esdrl.experiments.figures import plot_es_share, plot_scalar_tv
 from esdrl.experiments.metrics import failed, mean_std, tracking_metrics, write_metrics
 from esdrl.plants.scalar import B_KEY
 from esdrl.provenance import write_manifest
@@ -167,5 +167,13 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     }
     result = write_metrics(run_dir / "metrics.json", result)
     figure = plot_scalar_tv(traces, cfg.plant.dt, list(cfg.experiment.f_values), run_dir / "figures" / "fig1_scalar_tv.png")
+    mixed = [n for n in cfg.experiment.controllers
+             if settings.controller.supervisors[n].kind not in ("always_rl", "always_es")]
+    if mixed:
+        fs = list(cfg.experiment.f_values)
+        beta = {f"{n}, f = {f:g} Hz": traces[n][keys.BETA][:, j] for n in mixed for j, f in enumerate(fs)}
+        plot_es_share(beta, run_dir / "figures" / "fig1_beta.png",
+                      f"β(t) of each hybrid: the share of the {len(cfg.experiment.seeds)} seeds in ES mode at each step.",
+                      dt=float(cfg.plant.dt))
     log.info("wrote %s and %s", run_dir / "metrics.json", figure)
     return result

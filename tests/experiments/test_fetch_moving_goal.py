@@ -95,7 +95,7 @@ def test_moving_goal_smoke_writes_metrics_and_figures(tmp_path):
     per = saved["per_episode"]
     expected = sum(a - b for a, b in zip(per["es"]["final_d2_m"], per["zero_action"]["final_d2_m"])) / 2
     assert diff == pytest.approx(expected)
-    for png in ("fetch_moving_goal.png", "fetch_moving_goal_d2.png"):
+    for png in ("fetch_moving_goal.png", "fetch_moving_goal_d2.png", "fetch_moving_goal_beta.png"):
         assert (tmp_path / "figures" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -36,6 +36,8 @@ def test_the_main_job_is_the_default_and_runs_every_study(tmp_path):
     # the tiny settings are overrides: the header names them and says these verdicts are not the published ones
     assert "`experiment.overrides.scalar_tv=['experiment.seeds=[0,1]', 'experiment.horizon_s=0.3']`" in report
     assert "These are not the published settings" in report
+    # the shipped actors' recipes beside the paper's DDPG table
+    assert "| hyperparameter | scalar_tv's shipped actor | paper (accelerator) | lebt_robustness's shipped actor |" in report
     figures = sorted(tmp_path.glob("*/figures/*.png"))
     assert {p.parts[-3] for p in figures} == {"scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal"}
     for png in figures:

@@ -52,3 +52,15 @@ def test_the_header_lists_the_overrides_and_says_a_run_with_them_is_not_the_publ
     assert "Commit `abc` with uncommitted changes" in tiny
     assert "Overrides: `experiment.overrides.scalar_tv=['experiment.seeds=[0]']`." in tiny
     assert "These are not the published settings" in tiny
+
+
+def test_the_hyperparameter_table_sets_each_shipped_recipe_beside_the_papers_column():
+    from esdrl.experiments.report import hyperparameter_table
+
+    recipe = {"agent": {"gamma": 0.98, "actor_lr": 0.001, "critic_lr": 0.001, "batch_size": 256, "tau": 0.05,
+                        "noise_sigma": 0.2, "network": {"width": 256, "depth": 3, "layer_norm": False}},
+              "buffer": {"size": 1000000, "her_ratio": 0.8}}
+    lines = hyperparameter_table({"fetch_moving_goal": recipe}).splitlines()
+    assert lines[0] == "| hyperparameter | paper (robot) | fetch_moving_goal's shipped actor |"
+    assert "| batch size | 256 | 256 |" in lines and "| target update τ | 0.005 | 0.05 |" in lines
+    assert "| replay buffer | 1e+06 | 1e+06, HER 0.8 |" in lines

@@ -64,8 +64,8 @@ def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
     # ES keeps V high at both frequencies even in one second
     for f in ("f=0.05", "f=5"):
         assert saved["metrics"]["es"][f]["mean_v_last_half"]["mean"] > 0.95
-    png = tmp_path / "figures" / "fig1_scalar_tv.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in ("fig1_scalar_tv.png", "fig1_beta.png"):  # the figure and its hybrid's β(t)
+        assert (tmp_path / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for seed in (0, 1):
         assert (tmp_path / "train" / f"seed{seed}" / "checkpoints" / "last.pt").exists()
         assert list((tmp_path / "train" / f"seed{seed}").glob("*/scalars/train_*.csv"))
