@@ -37,6 +37,7 @@ from esdrl.errors import UserError
 from esdrl.experiments import runner
 from esdrl.experiments.study_log import log_study
 from esdrl.job import prepare_process
+from esdrl.progress import bars_and_logs
 from esdrl.run_lock import run_folder_lock
 
 log = logging.getLogger("esdrl")
@@ -65,7 +66,7 @@ def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
                     cfg.experiment.name)
     prepare_process(cfg.threads)
     run = runner(cfg.experiment.name)
-    with run_folder_lock(run_dir):
+    with run_folder_lock(run_dir), bars_and_logs():
         result = run(cfg, run_dir, settings)
         log_study(cfg, run_dir, str(cfg.experiment.name), result, group=f"{cfg.experiment.name}/{run_dir.name}")
         return result

@@ -13,8 +13,8 @@ from tensordict.utils import NestedKey
 from torchrl.data import Bounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
-from tqdm.auto import trange
 
+from esdrl.progress import trange
 from esdrl import keys
 from esdrl.training.networks import FlatMLP
 

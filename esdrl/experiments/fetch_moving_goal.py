@@ -38,8 +38,8 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig
-from tqdm.auto import tqdm
 
+from esdrl.progress import tqdm
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (

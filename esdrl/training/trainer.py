@@ -30,8 +30,8 @@ from tensordict.utils import NestedKey
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 from torchrl.record.loggers.csv import CSVExperiment
-from tqdm.auto import tqdm
 
+from esdrl.progress import tqdm
 from esdrl import keys
 from esdrl.hparams import TrainConfig
 from esdrl.training import buffer_state, checkpoint, resume_guard
