@@ -136,9 +136,40 @@ def resume_command(run_dir: Path) -> str:
     return " ".join(["esdrl", *task, f"hydra.run.dir={run_dir}", "resume=true"])
 
 
+def sweep_jobs(args: list[str]) -> list[list[str]]:
+    """The override lists of the jobs a multirun ``args`` expands to (Hydra's basic sweeper's expansion, without
+    the ``hydra`` overrides, which choose where and how the jobs run rather than what they are)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    task = [a for a in args if not a.startswith("-") and not a.removeprefix("override ").startswith("hydra")]
+    parsed = OverridesParser.create().parse_overrides(task)
+    return [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
+
+
+def check_sweep(args: list[str]) -> None:
+    """Before a multirun's first job starts: compose and validate every job's config, so that a bad value in the
+    last job fails now, in one line naming the job and the key, not after the others ran (exit code 2)."""
+    from hydra import compose, initialize_config_dir
+
+    jobs = sweep_jobs(args)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        for number, job in enumerate(jobs):
+            try:
+                validate(compose(config_name="config", overrides=job))
+            except Exception as err:  # a composition error (Hydra's) or a ConfigError: name the job and stop
+                message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+                print(f"esdrl: error: sweep job {number} ({' '.join(job) or 'defaults'}): {message}", file=sys.stderr)
+                sys.exit(2)
+    log.info("sweep: all %d jobs' configs are valid", len(jobs))
+
+
 def main() -> None:
     """The ``esdrl`` console script."""
-    sys.argv[1:] = with_default_launcher(sys.argv[1:])
+    args = sys.argv[1:]
+    if any(a in ("-m", "--multirun") for a in args) and not any(a.startswith(("--cfg", "--help", "-h")) for a in args):
+        check_sweep(args)
+    sys.argv[1:] = with_default_launcher(args)
     hydra_main()
 
 

@@ -124,3 +124,23 @@ def test_resume_on_a_study_that_trains_nothing_says_so(tmp_path, caplog):
     with caplog.at_level("WARNING", logger="esdrl"):
         run_experiment(cfg, tmp_path)
     assert "resume=true: experiment=lebt_kv trains nothing" in caplog.text
+
+
+def test_a_sweep_is_expanded_into_its_jobs_without_the_hydra_overrides():
+    from esdrl.cli import sweep_jobs
+
+    jobs = sweep_jobs(["-m", "experiment=lebt_kv", "experiment.scale=0.9,1.1", "hydra.sweep.dir=/x",
+                       "hydra/launcher=basic", "controller.es.k=5,15"])
+    assert len(jobs) == 4 and all("experiment=lebt_kv" in job for job in jobs)
+    assert not any(o.startswith("hydra") for job in jobs for o in job)
+
+
+def test_a_bad_value_in_the_last_job_of_a_sweep_stops_it_before_the_first_starts(capsys):
+    from esdrl.cli import check_sweep
+
+    check_sweep(["-m", "experiment=lebt_kv", "experiment.scale=0.9,1.1"])  # all valid: no exit
+    with pytest.raises(SystemExit) as err:
+        check_sweep(["-m", "experiment=lebt_kv", "experiment.scale=0.9,1.1,nan"])
+    assert err.value.code == 2
+    assert ("sweep job 2 (experiment=lebt_kv experiment.scale=nan): experiment.scale=nan is invalid; allowed: a "
+            "finite number") in capsys.readouterr().err
