@@ -164,11 +164,62 @@ def check_sweep(args: list[str]) -> None:
     log.info("sweep: all %d jobs' configs are valid", len(jobs))
 
 
+def composition_message(err: Exception, overrides: list[str]) -> str:
+    """Hydra's composition error as one line: what it says without its stack-trace and ``+key`` hints (this project
+    refuses keys no schema has), and, for a key the main job does not have, how to set it on its studies."""
+    lines, cause = [], err
+    while cause is not None:  # Hydra's exception, then the OmegaConf error under it (which names the key)
+        lines += [line.strip() for line in str(cause).splitlines() if line.strip()]
+        cause = cause.__cause__
+    if any(line.startswith("Available options in") for line in lines):  # a config choice that does not exist
+        head = next(line for line in lines if "Could not find" in line)
+        options = [line for line in lines[lines.index(next(l for l in lines if l.startswith("Available options"))) + 1:]
+                   if not line.startswith(("Config search path", "provider=")) and not line.endswith("_schema")]
+        head = head.removeprefix("In 'config': ")
+        return f"{head}; allowed: {', '.join(options)}"
+    skip = ("To append", "Set the environment", "full_key:", "object_type=", "reference_type=", "provider=",
+            "Config search path")
+    kept = list(dict.fromkeys(line for line in lines if not line.startswith(skip)))
+    message = "; ".join(kept) or type(err).__name__
+    missing = next((line for line in lines if line.startswith("Key '") and "not in 'PaperExperimentConf'" in line), None)
+    if missing:
+        key = missing.split("'")[1]
+        given = next((o for o in overrides if o.startswith(f"experiment.{key}=")), f"experiment.{key}=...")
+        message += (f"; allowed: set it for one study of the main job, e.g. \"experiment.overrides.scalar_tv="
+                    f"['{given}']\", or run that study alone (esdrl experiment=scalar_tv {given})")
+    return message
+
+
+def check_composes(args: list[str]) -> None:
+    """A single run's overrides compose (types, choices, known keys), else one line and exit code 2 before Hydra
+    starts the job — where Hydra itself would print a multi-line report and exit 1."""
+    from hydra import compose, initialize_config_dir
+
+    overrides = [a for a in args if not a.startswith("-") and not a.removeprefix("override ").startswith("hydra")]
+    schema = next((o for o in overrides if "=" in o and o.split("=", 1)[1].endswith("_schema")), None)
+    if schema:  # a group's typed schema is composed under its presets, never chosen on its own
+        group, choice = schema.lstrip("+~").split("=", 1)
+        print(f"esdrl: error: {group}={choice} is invalid: it is the schema of the {group} presets, not one of them; "
+              f"allowed: a preset of conf/{group}/ (esdrl --help lists them)", file=sys.stderr)
+        sys.exit(2)
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            compose(config_name="config", overrides=overrides)
+    except Exception as err:  # Hydra's composition errors (unknown keys, bad types, missing config choices)
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"esdrl: error: {composition_message(err, overrides)}", file=sys.stderr)
+        sys.exit(2)
+
+
 def main() -> None:
     """The ``esdrl`` console script."""
     args = sys.argv[1:]
-    if any(a in ("-m", "--multirun") for a in args) and not any(a.startswith(("--cfg", "--help", "-h")) for a in args):
+    informational = any(a.startswith(("--cfg", "--help", "-h", "--info", "--shell-completion")) for a in args)
+    if any(a in ("-m", "--multirun") for a in args) and not informational:
         check_sweep(args)
+    elif not informational:
+        check_composes(args)
     sys.argv[1:] = with_default_launcher(args)
     hydra_main()
 

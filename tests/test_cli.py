@@ -144,3 +144,21 @@ def test_a_bad_value_in_the_last_job_of_a_sweep_stops_it_before_the_first_starts
     assert err.value.code == 2
     assert ("sweep job 2 (experiment=lebt_kv experiment.scale=nan): experiment.scale=nan is invalid; allowed: a "
             "finite number") in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("override, message", [
+    ("experiment.seeds=[0,1]", "Key 'seeds' not in 'PaperExperimentConf'; allowed: set it for one study of the main "
+                               "job, e.g. \"experiment.overrides.scalar_tv=['experiment.seeds=[0,1]']\""),
+    ("experiment=nope", "Could not find 'experiment/nope'; allowed: fetch_eval, fetch_goal_map"),
+    ("agent.batch_size=lots", "Error merging override agent.batch_size=lots; Value 'lots' of type 'str' could not "
+                              "be converted to Integer"),
+    ("experiment=paper_schema", "experiment=paper_schema is invalid: it is the schema of the experiment presets"),
+])
+def test_an_override_that_does_not_compose_is_one_line_and_exit_code_2(override, message, capsys):
+    from esdrl.cli import check_composes
+
+    with pytest.raises(SystemExit) as err:
+        check_composes([override])
+    printed = capsys.readouterr().err
+    assert err.value.code == 2 and printed.count("\n") == 1 and printed.startswith("esdrl: error: ")
+    assert message in printed and "_schema" not in printed.replace("paper_schema", "")
