@@ -26,6 +26,7 @@ from typing import Any, Dict, Iterator, List, Optional
 from hydra.core.config_store import ConfigStore
 from hydra.errors import InstantiationException
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import InterpolationResolutionError
 
 from esdrl import keys
 from esdrl.errors import UserError
@@ -659,7 +660,14 @@ def validate(cfg: DictConfig) -> Settings:
                           f"keys of {extra[0].rpartition('.')[0] or 'the root config'} (esdrl --cfg job lists them)")
     check_plant_fits(cfg)
     _require_root(cfg.threads >= 1, "threads", cfg.threads, "an integer ≥ 1 (torch and numba threads)")
-    bad = _nonfinite(OmegaConf.to_container(cfg, resolve=True), "")
+    try:
+        resolved = OmegaConf.to_container(cfg, resolve=True)
+    except InterpolationResolutionError as err:  # e.g. a plant override under the main job, whose studies choose theirs
+        main_job = cfg.experiment.get("name") == "paper"
+        hint = ("the main job's studies each choose their plant: run one study with it (esdrl experiment=<study> "
+                "plant=...) or set it per study with experiment.overrides.<study>=[...]") if main_job else             "a value that the keys it refers to can give"
+        raise ConfigError(f"{err.full_key} cannot be resolved ({str(err).splitlines()[0]}); allowed: {hint}") from None
+    bad = _nonfinite(resolved, "")
     if bad:
         raise ConfigError(f"{bad[0][0]}={bad[0][1]!r} is invalid; allowed: a finite number")
     built = {}

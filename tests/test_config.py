@@ -264,3 +264,10 @@ def test_one_lebt_reward_weight_is_set_from_the_command_line_and_the_others_keep
         cfg = compose(config_name="config", overrides=["experiment=lebt_kv", "plant.weights.w_e=-1"])
     with pytest.raises(ConfigError, match=r"^plant.weights.w_e=-1.0 is invalid; allowed: a weight ≥ 0"):
         validate(cfg)
+
+
+def test_a_plant_override_under_the_main_job_is_a_one_line_config_error_not_a_traceback():
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["plant=lebt"])
+    with pytest.raises(ConfigError, match=r"cannot be resolved .*the main job's studies each choose their plant"):
+        validate(cfg)
