@@ -106,7 +106,8 @@ def test_studies_side_by_side_give_the_report_of_studies_in_turn_byte_for_byte(t
     assert timings["total"] < sum(timings[s] for s in ("lebt_kv", "lebt_robustness", "fetch_moving_goal")) + 1.0
 
 
-def test_the_main_job_with_wandb_writes_one_offline_run_per_study_and_one_with_the_claims(tmp_path, monkeypatch):
+def test_the_main_job_with_wandb_writes_one_offline_run_per_study_and_one_with_the_claims(tmp_path, monkeypatch,
+                                                                                          written):
     pytest.importorskip("wandb")
     monkeypatch.delenv("WANDB_MODE", raising=False)
     tiny = {"lebt_kv": [], "fetch_moving_goal": TINY["fetch_moving_goal"]}
@@ -117,4 +118,4 @@ def test_the_main_job_with_wandb_writes_one_offline_run_per_study_and_one_with_t
         assert len(runs) == 1, folder
     main_run = next((tmp_path / "wandb").glob("offline-run-*"))
     assert list((main_run / "files" / "media" / "table").glob("claims_*.table.json"))
-    assert f"paper/{tmp_path.name}".encode() in next(main_run.glob("run-*.wandb")).read_bytes()  # the group
+    assert written(next(main_run.glob("run-*.wandb")), f"paper/{tmp_path.name}".encode())  # the group

@@ -36,13 +36,13 @@ def no_network(monkeypatch):
     yield attempts
 
 
-def test_a_study_logged_to_wandb_writes_an_offline_run_with_config_summary_and_figures(tmp_path, no_network):
+def test_a_study_logged_to_wandb_writes_an_offline_run_with_config_summary_and_figures(tmp_path, no_network, written):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["experiment=lebt_kv", "logging=wandb", "progress=false"])
     run_experiment(cfg, tmp_path)
     runs = sorted((tmp_path / "wandb").glob("offline-run-*"))
     assert len(runs) == 1 and no_network == []
-    record = next(runs[0].glob("run-*.wandb")).read_bytes()
-    assert b"lebt_kv" in record and b"x_peak_mm" in record  # the run's name and config, the summary's numbers
+    record = next(runs[0].glob("run-*.wandb"))
+    assert written(record, b"lebt_kv") and written(record, b"x_peak_mm")  # the run's name, its summary's numbers
     images = list((runs[0] / "files" / "media" / "images" / "figures").glob("*.png"))
     assert {p.name.split("_0_")[0] for p in images} == {p.stem for p in (tmp_path / "figures").glob("*.png")}
