@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 from contextlib import contextmanager
 from pathlib import Path
@@ -688,7 +689,25 @@ def validate(cfg: DictConfig) -> Settings:
         _require_root(horizon >= dt, "experiment.horizon_s", horizon, f"≥ plant.dt = {dt:g} s (one control step)")
     if dt is not None:
         _require_sampled(cfg, float(dt))
+    ship_to = cfg.experiment.get("ship_to")
+    if ship_to:
+        _require_writable_folder("experiment.ship_to", str(ship_to))
     return Settings(**built)
+
+
+def _require_writable_folder(key: str, value: str) -> None:
+    """``value`` can become a folder this process writes into: its nearest existing ancestor is a writable folder
+    (a path under a file, or in a read-only place, is refused now, not after hours of training)."""
+    path = Path(value).expanduser()
+    ancestor = path
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigError(f"{key}={value!r} is invalid: {ancestor} is a file, so no folder can be made under it; "
+                          "allowed: a folder path (it is created if missing)")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ConfigError(f"{key}={value!r} is invalid: {ancestor} is not writable; allowed: a folder this user can "
+                          "write into")
 
 
 def _require_sampled(cfg: DictConfig, dt: float) -> None:

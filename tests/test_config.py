@@ -271,3 +271,15 @@ def test_a_plant_override_under_the_main_job_is_a_one_line_config_error_not_a_tr
         cfg = compose(config_name="config", overrides=["plant=lebt"])
     with pytest.raises(ConfigError, match=r"cannot be resolved .*the main job's studies each choose their plant"):
         validate(cfg)
+
+
+def test_a_ship_to_folder_under_a_file_is_refused_before_any_training(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=scalar_tv", "experiment.retrain=true",
+                                                      f"experiment.ship_to={blocker}/actors"])
+        ok = compose(config_name="config", overrides=["experiment=scalar_tv", f"experiment.ship_to={tmp_path}/new/x"])
+    with pytest.raises(ConfigError, match=r"^experiment.ship_to=.* is invalid: .*a_file is a file"):
+        validate(cfg)
+    validate(ok)  # a folder that does not exist yet is fine: it is created

@@ -22,6 +22,10 @@ from tensordict._reductions import _make_td
 from esdrl.errors import UserError
 
 
+class DiskFull(UserError, OSError):
+    """No space left while writing a checkpoint; the previous file at that path is intact."""
+
+
 class CheckpointError(UserError, RuntimeError):
     """A checkpoint that is missing, corrupt, incomplete, or holds something a checkpoint never holds."""
 
@@ -60,6 +64,8 @@ def _write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) ->
     """``write`` into a temporary file in the same folder, fsync, then rename over ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    for stale in path.parent.glob(f".{path.name}.*.tmp"):  # a write killed mid-way (kill -9 runs no finally);
+        stale.unlink(missing_ok=True)                      # one run per folder (esdrl.run_lock): none is live
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
@@ -75,7 +81,7 @@ def _write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) ->
         os.replace(tmp, path)
     except OSError as err:
         if err.errno == errno.ENOSPC:
-            raise OSError(errno.ENOSPC, f"no space left writing {path}; the previous file there is intact") from err
+            raise DiskFull(errno.ENOSPC, f"no space left writing {path}; the previous file there is intact") from err
         raise
     finally:
         if os.path.exists(tmp):

@@ -12,6 +12,12 @@ from typing import Any, Iterable, Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
+from esdrl.errors import UserError
+
+
+class ResumeRefused(UserError, ValueError):
+    """``resume=true`` on a checkpoint written under other settings (or storing none): the message lists them."""
+
 RESUME_MAY_CHANGE = ("total_frames", "progress", "logging", "threads", "resume", "eval", "ship_to", "ship_note")
 """Config keys that may differ on resume: a key is exempt when any part of its dotted name is one of these
 (``experiment.train.total_frames``, ``logging.backend``, ``experiment.train.progress``; the final evaluation and
@@ -48,17 +54,17 @@ def check_resume_config(
     stored: Mapping | None, current: DictConfig | Mapping, path: str | Path,
     may_change: Iterable[str] = RESUME_MAY_CHANGE,
 ) -> None:
-    """Raise ``ValueError`` if the checkpoint at ``path`` was written under settings other than ``current``,
+    """Raise :class:`ResumeRefused` if the checkpoint at ``path`` was written under settings other than ``current``,
     listing each differing key with its stored and current value; ``stored`` ``None`` (a checkpoint written
     before configs were stored) is refused too."""
     if stored is None:
-        raise ValueError(f"resume=true: checkpoint {path} stores no config, so its settings cannot be checked; "
+        raise ResumeRefused(f"resume=true: checkpoint {path} stores no config, so its settings cannot be checked; "
                          "allowed: resume a checkpoint that stores its config, or resume=false")
     old, new = _flatten(stored), _flatten(config_snapshot(current))
     diff = changed_keys(stored, config_snapshot(current), may_change)
     if diff:
         shown = "; ".join(f"{k}: {old.get(k, '<absent>')!r} -> {new.get(k, '<absent>')!r}" for k in diff)
-        raise ValueError(
+        raise ResumeRefused(
             f"resume=true: checkpoint {path} was written with other settings ({shown}); allowed to change on "
             f"resume: {', '.join(may_change)} — resume with the stored values, or start a new run folder"
         )

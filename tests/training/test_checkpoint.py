@@ -14,6 +14,13 @@ def test_round_trip_and_atomic_replace(tmp_path):
     assert os.listdir(path.parent) == ["last.pt"]  # no temporary files left behind
 
 
+def test_a_temporary_file_left_by_a_killed_write_is_cleared_by_the_next_write(tmp_path):
+    path = tmp_path / "last.pt"
+    (tmp_path / ".last.pt.abc123.tmp").write_bytes(b"")  # kill -9 mid-write leaves one (no finally runs)
+    checkpoint.save_atomic({"a": torch.arange(3)}, path)
+    assert os.listdir(tmp_path) == ["last.pt"]
+
+
 def test_failed_write_keeps_previous_checkpoint(tmp_path):
     path = tmp_path / "last.pt"
     checkpoint.save_atomic({"v": 1}, path)
@@ -89,7 +96,7 @@ def test_a_full_disk_is_named_and_keeps_the_previous_checkpoint(tmp_path, monkey
     monkeypatch.setattr(os, "fdopen", full_disk)
     with pytest.raises(OSError, match=f"no space left writing {path}") as err:
         checkpoint.save_atomic({"v": torch.randn(1000, 100)}, path)
-    assert err.value.errno == 28
+    assert err.value.errno == 28 and isinstance(err.value, checkpoint.DiskFull)  # one line from the CLI, exit 2
     monkeypatch.undo()
     assert torch.equal(checkpoint.load(path)["v"], torch.arange(3))
     assert os.listdir(tmp_path) == ["last.pt"]

@@ -39,3 +39,12 @@ def test_an_added_or_removed_key_counts_and_a_checkpoint_without_config_is_refus
     assert changed_keys({"a": {}}, {"a": {"x": 1}}) == ["a", "a.x"]
     with pytest.raises(ValueError, match="stores no config"):
         check_resume_config(None, {"a": 1}, "last.pt")
+
+
+def test_a_refused_resume_is_a_user_error_the_cli_prints_as_one_line():
+    from esdrl.errors import UserError
+    from esdrl.training.resume_guard import ResumeRefused, check_resume_config
+
+    with pytest.raises(ResumeRefused) as err:
+        check_resume_config(None, {"agent": {"actor_lr": 1.0}}, "last.pt")
+    assert isinstance(err.value, UserError) and isinstance(err.value, ValueError)

@@ -16,6 +16,12 @@ import numpy as np
 import yaml
 from scipy import constants
 
+from esdrl.errors import UserError
+
+
+class LatticeError(UserError, ValueError):
+    """A lattice file or value that cannot describe a beamline: the message names the field."""
+
 DEFAULT_LATTICE_PATH = Path(__file__).resolve().parents[3] / "conf/lebt/lattice.yaml"
 
 
@@ -49,7 +55,7 @@ class Lattice:
         for name in ("brho", "eps_x", "eps_y", "r_max"):
             _positive(getattr(self, name), f"Lattice.{name}")
         if not np.isfinite(self.K) or self.K < 0.0:
-            raise ValueError(f"Lattice.K: must be finite and >= 0, got {self.K!r}")
+            raise LatticeError(f"Lattice.K: must be finite and >= 0, got {self.K!r}")
 
     @property
     def z_max(self) -> float:
@@ -72,7 +78,7 @@ class Lattice:
         try:
             return self.quad_names.index(name)
         except ValueError:
-            raise ValueError(f"quads: no quad named {name!r}; names are {', '.join(self.quad_names)}") from None
+            raise LatticeError(f"quads: no quad named {name!r}; names are {', '.join(self.quad_names)}") from None
 
 
 SPECIES = {"H+": ("proton mass energy equivalent in MeV", 1)}
@@ -84,7 +90,7 @@ def beam_constants(species: str, kinetic_energy_MeV: float, current_A: float) ->
     coefficient of K/(X + Y) in eq. kvx/kvy, twice Reiser's generalised perveance (physical constants from
     ``scipy.constants``)."""
     if species not in SPECIES:
-        raise ValueError(f"beam.species: {species!r} is not known; allowed: {sorted(SPECIES)}")
+        raise LatticeError(f"beam.species: {species!r} is not known; allowed: {sorted(SPECIES)}")
     rest_name, charge = SPECIES[species]
     rest_MeV = constants.physical_constants[rest_name][0]
     mass = rest_MeV * 1e6 * constants.e / constants.c**2
@@ -93,28 +99,28 @@ def beam_constants(species: str, kinetic_energy_MeV: float, current_A: float) ->
     brho = gamma * beta * mass * constants.c / (charge * constants.e)
     current = float(current_A)
     if not np.isfinite(current) or current < 0.0:
-        raise ValueError(f"beam.current_A: must be finite and >= 0, got {current_A!r}")
+        raise LatticeError(f"beam.current_A: must be finite and >= 0, got {current_A!r}")
     i0 = 4.0 * np.pi * constants.epsilon_0 * mass * constants.c**3 / (charge * constants.e)
     return float(brho), float(4.0 * current / (i0 * beta**3 * gamma**3))
 
 
 def _field(mapping: Any, key: str, where: str) -> Any:
     if not isinstance(mapping, dict) or key not in mapping:
-        raise ValueError(f"{where}.{key}: missing (required field)")
+        raise LatticeError(f"{where}.{key}: missing (required field)")
     return mapping[key]
 
 
 def _positive(value: Any, name: str) -> float:
     v = float(value)
     if not np.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+        raise LatticeError(f"{name}: must be a finite number > 0, got {value!r}")
     return v
 
 
 def _vector4(value: Any, name: str) -> np.ndarray:
     v = np.asarray(value, dtype=np.float64)
     if v.shape != (4,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name}: must be 4 finite numbers [X, Y, X', Y'] (m, m, rad, rad), got {value!r}")
+        raise LatticeError(f"{name}: must be 4 finite numbers [X, Y, X', Y'] (m, m, rad, rad), got {value!r}")
     return v
 
 
@@ -128,38 +134,38 @@ def _parse_initial_condition(ic: Any) -> tuple[np.ndarray, np.ndarray, np.ndarra
     nominal, low, high = (_vector4(_field(ic, k, "initial_condition"), f"initial_condition.{k}")
                           for k in ("nominal", "low", "high"))
     if low[0] <= 0.0 or low[1] <= 0.0:
-        raise ValueError(f"initial_condition.low: X and Y must be > 0, got {low.tolist()}")
+        raise LatticeError(f"initial_condition.low: X and Y must be > 0, got {low.tolist()}")
     if np.any(low > nominal) or np.any(nominal > high):
-        raise ValueError("initial_condition: must satisfy low <= nominal <= high element-wise, got "
+        raise LatticeError("initial_condition: must satisfy low <= nominal <= high element-wise, got "
                          f"low={low.tolist()}, nominal={nominal.tolist()}, high={high.tolist()}")
     return nominal, low, high
 
 
 def _parse_quads(rows: Any, z_max: float, limits: tuple[float, float]) -> dict[str, Any]:
     if not isinstance(rows, list) or not rows:
-        raise ValueError("quads: must be a non-empty list of [name, start_m, length_m, sigma, nominal_T_per_m]")
+        raise LatticeError("quads: must be a non-empty list of [name, start_m, length_m, sigma, nominal_T_per_m]")
     names, start, length, sigma, nominal = [], [], [], [], []
     for i, row in enumerate(rows):
         if not isinstance(row, (list, tuple)) or len(row) != 5:
-            raise ValueError(f"quads[{i}]: must be [name, start_m, length_m, sigma, nominal_T_per_m], got {row!r}")
+            raise LatticeError(f"quads[{i}]: must be [name, start_m, length_m, sigma, nominal_T_per_m], got {row!r}")
         name, s, ell, sg, g = row
         name = str(name)
         if name in names:
-            raise ValueError(f"quads[{i}].name: duplicate name {name!r}")
+            raise LatticeError(f"quads[{i}].name: duplicate name {name!r}")
         s = float(s)
         if not np.isfinite(s) or s < 0.0:
-            raise ValueError(f"quads[{i}] ({name}).start: must be finite and >= 0, got {row[1]!r}")
+            raise LatticeError(f"quads[{i}] ({name}).start: must be finite and >= 0, got {row[1]!r}")
         ell = _positive(ell, f"quads[{i}] ({name}).length")
         if s + ell > z_max:
-            raise ValueError(f"quads[{i}] ({name}): ends at {s + ell} m, beyond grid.z_max_m = {z_max} m")
+            raise LatticeError(f"quads[{i}] ({name}): ends at {s + ell} m, beyond grid.z_max_m = {z_max} m")
         if sg not in (1, -1):
-            raise ValueError(f"quads[{i}] ({name}).sigma: must be +1 or -1, got {sg!r}")
+            raise LatticeError(f"quads[{i}] ({name}).sigma: must be +1 or -1, got {sg!r}")
         g = float(g)
         if not (limits[0] <= g <= limits[1]):
-            raise ValueError(f"quads[{i}] ({name}).nominal: must lie in gradient_limits_T_per_m "
+            raise LatticeError(f"quads[{i}] ({name}).nominal: must lie in gradient_limits_T_per_m "
                              f"{list(limits)}, got {row[4]!r}")
         if names and s < start[-1] + length[-1]:
-            raise ValueError(f"quads[{i}] ({name}): starts at {s} m, before the previous quad {names[-1]} ends at "
+            raise LatticeError(f"quads[{i}] ({name}): starts at {s} m, before the previous quad {names[-1]} ends at "
                              f"{start[-1] + length[-1]} m; quads must be listed in order and must not overlap")
         names.append(name), start.append(s), length.append(ell), sigma.append(float(sg)), nominal.append(g)
     return dict(quad_names=tuple(names), quad_start=_readonly(np.array(start)), quad_length=_readonly(np.array(length)),
@@ -173,13 +179,13 @@ def lattice_from_dict(cfg: dict[str, Any]) -> Lattice:
     z_max = _positive(_field(grid, "z_max_m", "grid"), "grid.z_max_m")
     n_points = _field(grid, "n_points", "grid")
     if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 2:
-        raise ValueError(f"grid.n_points: must be an integer >= 2, got {n_points!r}")
+        raise LatticeError(f"grid.n_points: must be an integer >= 2, got {n_points!r}")
     brho, K = beam_constants(str(_field(beam, "species", "beam")), _field(beam, "kinetic_energy_MeV", "beam"),
                              _field(beam, "current_A", "beam"))
     limits = _field(cfg, "gradient_limits_T_per_m", "lattice")
     if (not isinstance(limits, (list, tuple)) or len(limits) != 2 or not all(np.isfinite(limits))
             or not 0.0 <= limits[0] < limits[1]):
-        raise ValueError(f"gradient_limits_T_per_m: must be [low, high] with 0 <= low < high, got {limits!r}")
+        raise LatticeError(f"gradient_limits_T_per_m: must be [low, high] with 0 <= low < high, got {limits!r}")
     limits = (float(limits[0]), float(limits[1]))
     nominal, low, high = _parse_initial_condition(_field(cfg, "initial_condition", "lattice"))
     return Lattice(
@@ -209,13 +215,13 @@ def _per_env(a: Any, n: int, name: str, batch: int | None = None) -> np.ndarray:
     if a.ndim == 1:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != n:
-        raise ValueError(f"{name}: must have shape (B, {n}) or ({n},), got {a.shape}")
+        raise LatticeError(f"{name}: must have shape (B, {n}) or ({n},), got {a.shape}")
     if batch is not None and a.shape[0] != batch:
         if a.shape[0] != 1:
-            raise ValueError(f"{name}: batch size {a.shape[0]} does not match {batch}")
+            raise LatticeError(f"{name}: batch size {a.shape[0]} does not match {batch}")
         a = np.broadcast_to(a, (batch, n))
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: must be finite")
+        raise LatticeError(f"{name}: must be finite")
     return np.ascontiguousarray(a)
 
 
@@ -225,12 +231,12 @@ def _check_shifted(lattice: Lattice, q_start: np.ndarray, q_end: np.ndarray) -> 
     overlap = q_start[:, 1:] < q_end[:, :-1]
     if off.any():
         env, i = map(int, np.argwhere(off)[0])
-        raise ValueError(f"quad_shift: env {env} moves {lattice.quad_names[i]} to [{q_start[env, i]:.4f}, "
+        raise LatticeError(f"quad_shift: env {env} moves {lattice.quad_names[i]} to [{q_start[env, i]:.4f}, "
                          f"{q_end[env, i]:.4f}] m; allowed: shifts that keep every quad inside [0, {lattice.z_max}] m")
     if overlap.any():
         env, i = map(int, np.argwhere(overlap)[0])
         a, b = lattice.quad_names[i], lattice.quad_names[i + 1]
-        raise ValueError(f"quad_shift: env {env} makes {a} [{q_start[env, i]:.4f}, {q_end[env, i]:.4f}] m and {b} "
+        raise LatticeError(f"quad_shift: env {env} makes {a} [{q_start[env, i]:.4f}, {q_end[env, i]:.4f}] m and {b} "
                          f"[{q_start[env, i + 1]:.4f}, {q_end[env, i + 1]:.4f}] m overlap; allowed: shifts that "
                          "keep the quads in order and apart")
 
@@ -259,7 +265,7 @@ def gradient_profile(lattice: Lattice, gradients: Any, z: Any, quad_shift: Any =
     """Signed gradient G(z; u) in T/m at the points ``z`` for one setting (eq. G-map), shape ``z.shape``."""
     u = _per_env(gradients, lattice.n_quads, "gradients")
     if u.shape[0] != 1:
-        raise ValueError(f"gradients: gradient_profile takes one setting, got batch {u.shape[0]}")
+        raise LatticeError(f"gradients: gradient_profile takes one setting, got batch {u.shape[0]}")
     q_start, q_end, kx, _ = quad_focusing(lattice, u, quad_shift)
     z = np.asarray(z, dtype=np.float64)
     inside = (z[..., None] >= q_start[0]) & (z[..., None] <= q_end[0])

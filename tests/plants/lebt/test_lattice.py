@@ -149,3 +149,12 @@ def test_a_shift_that_overlaps_quads_or_leaves_the_grid_is_rejected(lat, quad, s
     shifts[1, quad] = shift
     with pytest.raises(ValueError, match=message):
         quad_focusing(lat, np.tile(lat.quad_nominal, (2, 1)), shifts)
+
+
+def test_a_bad_lattice_value_is_a_user_error_naming_the_field():
+    from esdrl.errors import UserError
+    from esdrl.plants.lebt.lattice import LatticeError, lattice_from_dict
+
+    with pytest.raises(LatticeError, match=r"lattice.grid: missing \(required field\)") as err:
+        lattice_from_dict({"beam": {}, "quads": []})
+    assert isinstance(err.value, UserError)
