@@ -114,3 +114,10 @@ def test_a_sweep_with_a_bad_last_job_stops_before_the_first_starts(capsys):
     with pytest.raises(SystemExit) as err:
         check_sweep(["-m", "experiment=lebt_kv", "experiment.scale=0.9,nan"])
     assert err.value.code == 2 and "sweep job 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("override", ["controller.es.k=7", "agent=ddpg_robot", "buffer.size=1000",
+                                      "perturbation=none"])
+def test_a_root_override_of_a_group_the_main_jobs_studies_compose_is_refused(tmp_path, override):
+    message = fails_as_user_error(composed(override), tmp_path / "run", "is invalid for the main job")
+    assert "experiment.overrides.<study>" in message
