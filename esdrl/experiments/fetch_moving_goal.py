@@ -26,8 +26,10 @@ the last half), the mean d2 over the last half, the first step with d2 < 0.05 m 
 got there, with their count), the first such step once the block has moved ``experiment.moved_m`` from its start
 (a push, not a pass-over), the end-effector path length, the final d2 and the contact fraction; each controller's
 paired difference to the floor and each hybrid's to RL and to ES, episode by episode; the goal as run — and the
-figures ``fetch_moving_goal_d2.png`` (d2(t) per controller, mean with its 95 % band) and ``fetch_moving_goal.png``
-(each controller's median episode in the table plane, the goal's circle on top, contact steps marked).
+figures ``fetch_moving_goal_d2.png`` (d2(t) per controller, mean with its 95 % band), ``fetch_moving_goal.png``
+(each controller's median episode in the table plane, the goal's circle on top, contact steps marked) and
+``fetch_moving_goal_beta.png`` (each hybrid's β(t): the share of episodes in ES mode per step). The rollouts run
+side by side in ``experiment.workers`` processes (:func:`run_rollouts`; the same traces as in one process).
 """
 
 from __future__ import annotations
