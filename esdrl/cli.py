@@ -204,12 +204,20 @@ def check_composes(args: list[str]) -> None:
         sys.exit(2)
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            compose(config_name="config", overrides=overrides)
+            cfg = compose(config_name="config", overrides=overrides)
     except Exception as err:  # Hydra's composition errors (unknown keys, bad types, missing config choices)
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
         print(f"esdrl: error: {composition_message(err, overrides)}", file=sys.stderr)
         sys.exit(2)
+    if cfg.experiment.name == "paper":  # the main job: a root override of a study's own group would be dropped
+        from esdrl.experiments.paper import refuse_root_study_overrides
+
+        try:
+            refuse_root_study_overrides(cfg, list(cfg.experiment.studies), given=overrides)
+        except UserError as err:
+            print(f"esdrl: error: {err}", file=sys.stderr)
+            sys.exit(2)
 
 
 def main() -> None:

@@ -87,7 +87,8 @@ def test_an_unknown_experiment_name_is_refused_before_its_import():
 @pytest.mark.parametrize("debug", [False, True])
 def test_a_config_error_is_one_line_naming_the_key_and_a_debug_flag_shows_the_traceback(tmp_path, debug):
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **({"HYDRA_FULL_ERROR": "1"} if debug else {})}
-    out = subprocess.run([str(SCRIPT), "agent.actor_lr=inf", f"hydra.run.dir={tmp_path / 'run'}"], cwd=tmp_path,
+    out = subprocess.run([str(SCRIPT), "experiment=lebt_kv", "agent.actor_lr=inf", f"hydra.run.dir={tmp_path / 'run'}"],
+                         cwd=tmp_path,
                          capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode != 0
     assert "agent.actor_lr=inf is invalid; allowed: a finite number" in out.stderr

@@ -102,6 +102,7 @@ def test_a_run_folder_held_by_a_live_run_is_refused_naming_it(tmp_path):
     (["experiment=paper_schema"], "experiment=paper_schema is invalid"),
     (["experiment=nope"], "Could not find 'experiment/nope'"),
     (["agent.batch_size=lots"], "agent.batch_size=lots"),
+    (["controller.es.k=5"], "controller.es.k=5 is invalid for the main job"),  # equal to its default: still dropped
 ])
 def test_an_override_that_does_not_compose_is_one_line_with_exit_code_2(args, names, capsys):
     with pytest.raises(SystemExit) as err:

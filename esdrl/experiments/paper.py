@@ -86,31 +86,20 @@ STUDY_GROUPS = ("plant", "perturbation", "controller", "agent", "buffer")
 """Groups each study composes for itself: a root override of one would reach no study, so it is refused."""
 
 
-def refuse_root_study_overrides(cfg: DictConfig, studies: list[str]) -> None:
+def refuse_root_study_overrides(cfg: DictConfig, studies: list[str], given: list[str] | None = None) -> None:
     """The main job hands its studies only :data:`ROOT_SWITCHES` and ``logging``; a root override of a group a study
     composes itself (``controller.es.k=5``, ``agent=...``) would be accepted and dropped, so it is refused in one
-    line that says how to give it to a study (``experiment.overrides.<study>``). The overrides are the command
-    line's where there is one (even one equal to the main job's default reaches no study), else every setting
-    that differs from the defaults."""
+    line that says how to give it to a study (``experiment.overrides.<study>``). ``given``: the command line's
+    overrides (the CLI passes them: one equal to the main job's default reaches no study either); without them,
+    every setting of ``cfg`` that differs from the defaults."""
     def group(override: str) -> str:
         return override.lstrip("+~").removeprefix("override ").split("=", 1)[0].split(".")[0].split("/")[0]
 
-    given = run_overrides()
     routed = [o for o in (given if given is not None else overrides_from_defaults(cfg)) if group(o) in STUDY_GROUPS]
     if routed:
         raise ConfigError(f"{routed[0]} is invalid for the main job: each study composes its own {group(routed[0])}; "
                           f"allowed: experiment.overrides.<study>=['{routed[0]}'] for each study that should get it "
                           f"({', '.join(studies)}), or esdrl experiment=<study> {routed[0]}")
-
-
-def run_overrides() -> list[str] | None:
-    """The command line's overrides of this Hydra run (``None`` outside one, e.g. called as a library)."""
-    try:
-        from hydra.core.hydra_config import HydraConfig
-
-        return list(HydraConfig.get().overrides.task)
-    except ValueError:
-        return None
 
 
 def run_study(name: str, study: DictConfig, run_dir: Path, typed: Settings) -> tuple[dict, float]:
