@@ -136,14 +136,19 @@ def resume_command(run_dir: Path) -> str:
     return " ".join(["esdrl", *task, f"hydra.run.dir={run_dir}", "resume=true"])
 
 
+def task_overrides(args: list[str]) -> list[str]:
+    """The overrides of ``args`` that say what a job is: not flags (``-m``, ``--cfg``), not the ``hydra`` ones, which
+    choose where and how it runs."""
+    return [a for a in args if not a.startswith("-") and not a.removeprefix("override ").startswith("hydra")]
+
+
 def sweep_jobs(args: list[str]) -> list[list[str]]:
     """The override lists of the jobs a multirun ``args`` expands to (Hydra's basic sweeper's expansion, without
     the ``hydra`` overrides, which choose where and how the jobs run rather than what they are)."""
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    task = [a for a in args if not a.startswith("-") and not a.removeprefix("override ").startswith("hydra")]
-    parsed = OverridesParser.create().parse_overrides(task)
+    parsed = OverridesParser.create().parse_overrides(task_overrides(args))
     return [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
 
 
@@ -195,7 +200,7 @@ def check_composes(args: list[str]) -> None:
     starts the job — where Hydra itself would print a multi-line report and exit 1."""
     from hydra import compose, initialize_config_dir
 
-    overrides = [a for a in args if not a.startswith("-") and not a.removeprefix("override ").startswith("hydra")]
+    overrides = task_overrides(args)
     schema = next((o for o in overrides if "=" in o and o.split("=", 1)[1].endswith("_schema")), None)
     if schema:  # a group's typed schema is composed under its presets, never chosen on its own
         group, choice = schema.lstrip("+~").split("=", 1)
@@ -214,7 +219,7 @@ def check_composes(args: list[str]) -> None:
         from esdrl.experiments.paper import refuse_root_study_overrides
 
         try:
-            refuse_root_study_overrides(cfg, list(cfg.experiment.studies), given=overrides)
+            refuse_root_study_overrides(overrides, list(cfg.experiment.studies))
         except UserError as err:
             print(f"esdrl: error: {err}", file=sys.stderr)
             sys.exit(2)

@@ -393,9 +393,9 @@ class LEBTRewardWeightsConf:
     w_t: Optional[float] = None
 
     def __post_init__(self):
-        for name in ("w_e", "w_s", "w_r", "w_w", "w_t"):
-            value = getattr(self, name)
-            _require(value is None or value >= 0, "LEBTRewardWeightsConf", name, value, "a weight ≥ 0, or null")
+        for weight in dataclasses.fields(self):
+            value = getattr(self, weight.name)
+            _require(value is None or value >= 0, "LEBTRewardWeightsConf", weight.name, value, "a weight ≥ 0, or null")
 
 
 @dataclass

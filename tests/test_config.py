@@ -9,7 +9,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 import esdrl.cli  # noqa: F401  (registers schemas and resolvers)
-from esdrl.config import CONF_DIR, SUPERVISORS, ConfigError, validate
+from esdrl.config import SUPERVISORS, ConfigError, validate
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -245,8 +245,7 @@ def test_the_lebt_hybrid_options_are_checked_naming_the_key(override, message):
 
 
 def test_a_good_reward_the_lebt_cannot_reach_is_refused():
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=lebt_robustness", "experiment.good_reward=5"])
+    cfg = load(["experiment=lebt_robustness", "experiment.good_reward=5"])
     with pytest.raises(ConfigError, match=r"^experiment.good_reward=5.0 is invalid; allowed: a reward in \(0, 1\)"):
         validate(cfg)
 
@@ -255,20 +254,17 @@ def test_one_lebt_reward_weight_is_set_from_the_command_line_and_the_others_keep
     from esdrl.experiments.build import make_plant
     from esdrl.plants.lebt.reward import RewardWeights
 
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=lebt_kv", "plant.weights.w_e=500"])
+    cfg = load(["experiment=lebt_kv", "plant.weights.w_e=500"])
     validate(cfg)
     weights = make_plant(cfg.plant, batch_size=1, seed=0).weights
     assert weights == RewardWeights(w_e=500.0)
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=lebt_kv", "plant.weights.w_e=-1"])
+    cfg = load(["experiment=lebt_kv", "plant.weights.w_e=-1"])
     with pytest.raises(ConfigError, match=r"^plant.weights.w_e=-1.0 is invalid; allowed: a weight ≥ 0"):
         validate(cfg)
 
 
 def test_a_plant_override_under_the_main_job_is_a_one_line_config_error_not_a_traceback():
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["plant=lebt"])
+    cfg = load(["experiment=paper", "plant=lebt"])
     with pytest.raises(ConfigError, match=r"cannot be resolved .*the main job's studies each choose their plant"):
         validate(cfg)
 
@@ -276,10 +272,8 @@ def test_a_plant_override_under_the_main_job_is_a_one_line_config_error_not_a_tr
 def test_a_ship_to_folder_under_a_file_is_refused_before_any_training(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=scalar_tv", "experiment.retrain=true",
-                                                      f"experiment.ship_to={blocker}/actors"])
-        ok = compose(config_name="config", overrides=["experiment=scalar_tv", f"experiment.ship_to={tmp_path}/new/x"])
+    cfg = load(["experiment.retrain=true", f"experiment.ship_to={blocker}/actors"])
+    ok = load([f"experiment.ship_to={tmp_path}/new/x"])
     with pytest.raises(ConfigError, match=r"^experiment.ship_to=.* is invalid: .*a_file is a file"):
         validate(cfg)
     validate(ok)  # a folder that does not exist yet is fine: it is created

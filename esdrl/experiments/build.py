@@ -204,6 +204,12 @@ def uses_rl(controller: ControllerConf, names: Sequence[str]) -> bool:
     return any(controller.supervisors[name].uses_rl for name in names)
 
 
+def hybrids(controller: ControllerConf, names: Sequence[str]) -> list[str]:
+    """The controllers of ``names`` that use both RL and ES (a supervisor other than always-RL and always-ES): the
+    ones paired with each of their parts, and whose switch β(t) is worth a figure."""
+    return [n for n in names if controller.supervisors[n].uses_rl and controller.supervisors[n].kind != "always_rl"]
+
+
 def check_study(cfg: DictConfig, controller: ControllerConf, build_plant: Callable[[], EnvBase],
                 perturbation_overrides: Sequence[dict | None] = (None,)) -> None:
     """A study's preflight: build its plant (``build_plant``, one env), its perturbations (once per entry of

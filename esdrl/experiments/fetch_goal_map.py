@@ -28,10 +28,10 @@ from esdrl.config import Settings
 from esdrl.experiments import fetch_moving_goal
 from esdrl.experiments.fetch_figures import plot_goal_map
 from esdrl.experiments.fetch_moving_goal import (
-    NET_WINDOW, hybrids, push_metrics, rl_actor, rollout_names, run_rollouts,
+    NET_WINDOW, push_metrics, rl_actor, rollout_names, run_rollouts,
 )
 from esdrl.experiments.metrics import write_metrics
-from esdrl.experiments.build import make_es, uses_rl
+from esdrl.experiments.build import hybrids, make_es, uses_rl
 from esdrl.plants.fetch.scripted import STEP_M
 from esdrl.stats import ci_summary
 
@@ -105,7 +105,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     exp = cfg.experiment
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
     names = rollout_names(exp)
-    mixed = hybrids(cfg, settings)
+    mixed = hybrids(settings.controller, exp.controllers)
     settings_out, bound = [], es_dither_bound_m(settings)
     grid = [(float(radius), float(period)) for radius in exp.radii for period in exp.periods]
     jobs = {(r, p, n): (setting_config(cfg, r, p), n) for r, p in grid for n in names}

@@ -45,7 +45,8 @@ from esdrl.progress import tqdm
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_actor_files, check_study, make_controller, make_measurement, make_perturbations, uses_rl, with_transforms,
+    check_actor_files, check_study, hybrids, make_controller, make_measurement, make_perturbations, uses_rl,
+    with_transforms,
 )
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_distance, plot_representative
@@ -163,12 +164,6 @@ def rollout_names(exp: DictConfig) -> list[str]:
     return [*exp.controllers, *([FLOOR] if exp.floor else []), *([PUSHER] if exp.pusher else [])]
 
 
-def hybrids(cfg: DictConfig, settings: Settings) -> list[str]:
-    """The controllers of ``experiment.controllers`` that use both RL and ES (the ones paired with each part)."""
-    return [n for n in cfg.experiment.controllers
-            if settings.controller.supervisors[n].uses_rl and settings.controller.supervisors[n].kind != "always_rl"]
-
-
 def goal_description(cfg: DictConfig) -> str:
     """The moving goal as the study ran it (radius, period, which centre), for the report."""
     drift = cfg.perturbation.transforms.get("goal_drift")
@@ -206,10 +201,11 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         for m in ("steps_to_d2_below", "steps_to_pushed_d2_below"):
             metrics[name][m]["episodes_reached"] = int(torch.isfinite(per_episode[name][m]).sum())
         log.info("fetch_moving_goal: %s done", name)
+    mixed = hybrids(settings.controller, exp.controllers)
     paired = {name: {m: ci_summary(per_episode[name][m] - per_episode[FLOOR][m]) for m in PAIRED}
               for name in exp.controllers if exp.floor}
     versus = {name: {part: {m: ci_summary(per_episode[name][m] - per_episode[part][m]) for m in PAIRED}
-                     for part in ("rl", "es") if part in per_episode} for name in hybrids(cfg, settings)}
+                     for part in ("rl", "es") if part in per_episode} for name in mixed}
     result = {
         "experiment": "fetch_moving_goal",
         "episodes": int(exp.episodes),
@@ -233,7 +229,6 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
                plot_representative(traces, per_episode, run_dir / "figures" / "fetch_moving_goal.png",
                                    f"The median episode by the share of the last {exp.steps - exp.steps // 2} steps within "
                                    f"5 cm, per controller (of n = {exp.episodes}); goal circle dashed, contact steps ×.")]
-    mixed = hybrids(cfg, settings)
     if mixed:
         figures.append(plot_es_share({n: traces[n][keys.BETA][..., 0] for n in mixed},
                                      run_dir / "figures" / "fetch_moving_goal_beta.png",

@@ -86,16 +86,16 @@ STUDY_GROUPS = ("plant", "perturbation", "controller", "agent", "buffer")
 """Groups each study composes for itself: a root override of one would reach no study, so it is refused."""
 
 
-def refuse_root_study_overrides(cfg: DictConfig, studies: list[str], given: list[str] | None = None) -> None:
+def refuse_root_study_overrides(overrides: list[str], studies: list[str]) -> None:
     """The main job hands its studies only :data:`ROOT_SWITCHES` and ``logging``; a root override of a group a study
     composes itself (``controller.es.k=5``, ``agent=...``) would be accepted and dropped, so it is refused in one
-    line that says how to give it to a study (``experiment.overrides.<study>``). ``given``: the command line's
-    overrides (the CLI passes them: one equal to the main job's default reaches no study either); without them,
-    every setting of ``cfg`` that differs from the defaults."""
+    line that says how to give it to a study (``experiment.overrides.<study>``). ``overrides``: the command line's
+    (the CLI passes them: one equal to the main job's default reaches no study either), or, called as a library,
+    the settings that differ from the defaults (:func:`overrides_from_defaults`)."""
     def group(override: str) -> str:
         return override.lstrip("+~").removeprefix("override ").split("=", 1)[0].split(".")[0].split("/")[0]
 
-    routed = [o for o in (given if given is not None else overrides_from_defaults(cfg)) if group(o) in STUDY_GROUPS]
+    routed = [o for o in overrides if group(o) in STUDY_GROUPS]
     if routed:
         raise ConfigError(f"{routed[0]} is invalid for the main job: each study composes its own {group(routed[0])}; "
                           f"allowed: experiment.overrides.<study>=['{routed[0]}'] for each study that should get it "
@@ -154,7 +154,8 @@ def shipped_recipes(studies: dict) -> dict:
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Compose, check, then run every study of ``experiment.studies``; write the report, metrics and timings."""
-    refuse_root_study_overrides(cfg, list(settings.experiment.studies))
+    changed = overrides_from_defaults(cfg)  # composed once: for the refusal and for the report's header
+    refuse_root_study_overrides(changed, list(settings.experiment.studies))
     studies = {name: study_config(cfg, name) for name in settings.experiment.studies}
     typed = {}
     for name, study in studies.items():  # every study's config and objects, before any of them starts
@@ -167,7 +168,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         log_study(studies[name], Path(run_dir) / name, name, result, group=f"paper/{Path(run_dir).name}")
     rows = judge_all(results)
     header = {"commit": git_commit(), "dirty": git_dirty(), "cpu": cpu_model(), "threads": int(cfg.threads),
-              "overrides": overrides_from_defaults(cfg)}
+              "overrides": changed}
     recipes = shipped_recipes(studies)
     report = write_report(run_dir, rows, results, header, recipes)
     write_metrics(Path(run_dir) / "metrics.json",

@@ -22,8 +22,8 @@ from torchrl.data import Bounded
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_actor_files, check_bankable, check_study, make_controller_bank, make_logger, make_perturbations, make_plant, uses_rl,
-    with_transforms,
+    check_actor_files, check_bankable, check_study, hybrids, make_controller_bank, make_logger, make_perturbations,
+    make_plant, uses_rl, with_transforms,
 )
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 from esdrl.experiments.figures import plot_es_share, plot_scalar_tv
@@ -167,8 +167,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     }
     result = write_metrics(run_dir / "metrics.json", result)
     figure = plot_scalar_tv(traces, cfg.plant.dt, list(cfg.experiment.f_values), run_dir / "figures" / "fig1_scalar_tv.png")
-    mixed = [n for n in cfg.experiment.controllers
-             if settings.controller.supervisors[n].kind not in ("always_rl", "always_es")]
+    mixed = hybrids(settings.controller, cfg.experiment.controllers)
     if mixed:
         fs = list(cfg.experiment.f_values)
         beta = {f"{n}, f = {f:g} Hz": traces[n][keys.BETA][:, j] for n in mixed for j, f in enumerate(fs)}
