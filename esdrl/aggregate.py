@@ -124,8 +124,18 @@ def aggregate(jobs: list[Job], keys: list[str], patterns: tuple[str, ...] = ("*"
         members = groups[values]
         for metric in metrics:
             n, mean, ci = mean_ci([job.metrics.get(metric, math.nan) for job in members])
-            rows.append({**dict(zip(keys, values)), "metric": metric, "jobs": len(members), "n": n,
-                         "mean": mean, "ci95": ci, "low": mean - ci, "high": mean + ci})
+            rows.append(
+                {
+                    **dict(zip(keys, values)),
+                    "metric": metric,
+                    "jobs": len(members),
+                    "n": n,
+                    "mean": mean,
+                    "ci95": ci,
+                    "low": mean - ci,
+                    "high": mean + ci,
+                }
+            )
     return rows
 
 
@@ -151,14 +161,17 @@ def write_csv(rows: list[dict], keys: list[str], path: Path) -> Path:
 def write_markdown(rows: list[dict], keys: list[str], failed: list[str], seed_keys: list[str], path: Path) -> Path:
     """The rows as a Markdown table (mean ± 95 % CI, n of jobs), then the failed jobs."""
     over = ", ".join(seed_keys) if seed_keys else "jobs"
-    lines = [f"Mean ± 95 % CI over {over} (Student t); n: jobs with a finite value / the group's jobs with metrics.",
-             "",
-             "| " + " | ".join([*keys, "metric", "mean ± 95 % CI", "n"]) + " |",
-             "|" + "---|" * (len(keys) + 3)]
+    lines = [
+        f"Mean ± 95 % CI over {over} (Student t); n: jobs with a finite value / the group's jobs with metrics.",
+        "",
+        "| " + " | ".join([*keys, "metric", "mean ± 95 % CI", "n"]) + " |",
+        "|" + "---|" * (len(keys) + 3),
+    ]
     for row in rows:
         cell = format_interval(row["mean"], row["ci95"])
-        lines.append("| " + " | ".join([*(row[k] for k in keys), row["metric"], cell, f"{row['n']}/{row['jobs']}"])
-                     + " |")
+        lines.append(
+            "| " + " | ".join([*(row[k] for k in keys), row["metric"], cell, f"{row['n']}/{row['jobs']}"]) + " |"
+        )
     lines += ["", f"Failed jobs: {len(failed)}"] + [f"- {line}" for line in failed]
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -182,9 +195,14 @@ def plot(rows: list[dict], keys: list[str], metric: str, x_key: str, path: Path)
         line = sorted((r for r in chosen if tuple(r[k] for k in others) == label), key=lambda r: sort_key(r[x_key]))
         xs = [r[x_key] for r in line]
         numeric = all(sort_key(x)[0] == 0 for x in xs)
-        ax.errorbar([float(x) for x in xs] if numeric else xs, [r["mean"] for r in line],
-                    yerr=[0.0 if math.isnan(r["ci95"]) else r["ci95"] for r in line], marker="o", capsize=3,
-                    label=", ".join(f"{k}={v}" for k, v in zip(others, label)) or None)
+        ax.errorbar(
+            [float(x) for x in xs] if numeric else xs,
+            [r["mean"] for r in line],
+            yerr=[0.0 if math.isnan(r["ci95"]) else r["ci95"] for r in line],
+            marker="o",
+            capsize=3,
+            label=", ".join(f"{k}={v}" for k, v in zip(others, label)) or None,
+        )
     ax.set_xlabel(x_key)
     ax.set_ylabel(f"{metric} (mean ± 95 % CI)")
     if others:
@@ -208,30 +226,39 @@ def main(argv: list[str] | None = None) -> None:
     if not args.sweep_dir.is_dir():
         parser.error(f"sweep_dir={str(args.sweep_dir)!r} is invalid; allowed: an existing multirun folder")
     if (args.sweep_dir / ".hydra").is_dir() and not (args.sweep_dir / "multirun.yaml").exists():
-        parser.error(f"sweep_dir={str(args.sweep_dir)!r} is invalid: it is one run's folder (it has .hydra/ and no "
-                     "multirun.yaml); allowed: the folder of a multirun (esdrl -m ...: its hydra.sweep.dir)")
+        parser.error(
+            f"sweep_dir={str(args.sweep_dir)!r} is invalid: it is one run's folder (it has .hydra/ and no "
+            "multirun.yaml); allowed: the folder of a multirun (esdrl -m ...: its hydra.sweep.dir)"
+        )
     jobs = find_jobs(args.sweep_dir)
     if not jobs:
         parser.error(f"sweep_dir={str(args.sweep_dir)!r} holds no job folder (no */.hydra/overrides.yaml)")
     keys, seed_keys = grouping_keys(jobs, tuple(args.seed_key) if args.seed_key else None)
     failed = [f"{job.folder.name}: {job.error}" for job in jobs if job.error]
-    failed += [f"(no folder) {' '.join(f'{k}={v}' for k, v in job.items())}"
-               for job in missing_jobs(args.sweep_dir, jobs)]
+    failed += [
+        f"(no folder) {' '.join(f'{k}={v}' for k, v in job.items())}" for job in missing_jobs(args.sweep_dir, jobs)
+    ]
     rows = aggregate(jobs, keys, tuple(args.metric or ["*"]))
     if args.metric and not rows:
         known = sorted({m for job in jobs if job.metrics for m in job.metrics})
-        parser.error(f"--metric={args.metric} is invalid: no metric of the jobs matches; allowed: globs of "
-                     f"{known[:12]}{' ...' if len(known) > 12 else ''} (nothing was written)")
+        parser.error(
+            f"--metric={args.metric} is invalid: no metric of the jobs matches; allowed: globs of "
+            f"{known[:12]}{' ...' if len(known) > 12 else ''} (nothing was written)"
+        )
     out = args.out or args.sweep_dir
     out.mkdir(parents=True, exist_ok=True)
-    written = [write_csv(rows, keys, out / "aggregate.csv"),
-               write_markdown(rows, keys, failed, seed_keys, out / "aggregate.md")]
+    written = [
+        write_csv(rows, keys, out / "aggregate.csv"),
+        write_markdown(rows, keys, failed, seed_keys, out / "aggregate.md"),
+    ]
     if args.plot:
         safe = args.plot.replace("/", "_")
         written.append(plot(rows, keys, args.plot, args.x or (keys[0] if keys else ""), out / f"aggregate_{safe}.png"))
     done = sum(job.metrics is not None for job in jobs)
-    print(f"esdrl-aggregate: {done} jobs with metrics, {len(failed)} failed; grouped by {keys or 'nothing'}, "
-          f"over {seed_keys or 'jobs'}")
+    print(
+        f"esdrl-aggregate: {done} jobs with metrics, {len(failed)} failed; grouped by {keys or 'nothing'}, "
+        f"over {seed_keys or 'jobs'}"
+    )
     for line in failed:
         print(f"  failed: {line}")
     for path in written:

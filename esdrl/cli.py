@@ -61,9 +61,11 @@ def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
     the run folder's lock (:mod:`esdrl.run_lock`: one run per folder)."""
     settings = validate(cfg)
     if cfg.resume and not trains(cfg):
-        log.warning("resume=true: experiment=%s trains nothing, so there is nothing to resume; it runs from the "
-                    "start (only training studies, or experiment.retrain=true, resume from a checkpoint)",
-                    cfg.experiment.name)
+        log.warning(
+            "resume=true: experiment=%s trains nothing, so there is nothing to resume; it runs from the "
+            "start (only training studies, or experiment.retrain=true, resume from a checkpoint)",
+            cfg.experiment.name,
+        )
     prepare_process(cfg.threads)
     run = runner(cfg.experiment.name)
     with run_folder_lock(run_dir), bars_and_logs():
@@ -178,20 +180,34 @@ def composition_message(err: Exception, overrides: list[str]) -> str:
         cause = cause.__cause__
     if any(line.startswith("Available options in") for line in lines):  # a config choice that does not exist
         head = next(line for line in lines if "Could not find" in line)
-        options = [line for line in lines[lines.index(next(l for l in lines if l.startswith("Available options"))) + 1:]
-                   if not line.startswith(("Config search path", "provider=")) and not line.endswith("_schema")]
+        options = [
+            line
+            for line in lines[lines.index(next(x for x in lines if x.startswith("Available options"))) + 1 :]
+            if not line.startswith(("Config search path", "provider=")) and not line.endswith("_schema")
+        ]
         head = head.removeprefix("In 'config': ")
         return f"{head}; allowed: {', '.join(options)}"
-    skip = ("To append", "Set the environment", "full_key:", "object_type=", "reference_type=", "provider=",
-            "Config search path")
+    skip = (
+        "To append",
+        "Set the environment",
+        "full_key:",
+        "object_type=",
+        "reference_type=",
+        "provider=",
+        "Config search path",
+    )
     kept = list(dict.fromkeys(line for line in lines if not line.startswith(skip)))
     message = "; ".join(kept) or type(err).__name__
-    missing = next((line for line in lines if line.startswith("Key '") and "not in 'PaperExperimentConf'" in line), None)
+    missing = next(
+        (line for line in lines if line.startswith("Key '") and "not in 'PaperExperimentConf'" in line), None
+    )
     if missing:
         key = missing.split("'")[1]
         given = next((o for o in overrides if o.startswith(f"experiment.{key}=")), f"experiment.{key}=...")
-        message += (f"; allowed: set it for one study of the main job, e.g. \"experiment.overrides.scalar_tv="
-                    f"['{given}']\", or run that study alone (esdrl experiment=scalar_tv {given})")
+        message += (
+            f'; allowed: set it for one study of the main job, e.g. "experiment.overrides.scalar_tv='
+            f"['{given}']\", or run that study alone (esdrl experiment=scalar_tv {given})"
+        )
     return message
 
 
@@ -204,8 +220,11 @@ def check_composes(args: list[str]) -> None:
     schema = next((o for o in overrides if "=" in o and o.split("=", 1)[1].endswith("_schema")), None)
     if schema:  # a group's typed schema is composed under its presets, never chosen on its own
         group, choice = schema.lstrip("+~").split("=", 1)
-        print(f"esdrl: error: {group}={choice} is invalid: it is the schema of the {group} presets, not one of them; "
-              f"allowed: a preset of conf/{group}/ (esdrl --help lists them)", file=sys.stderr)
+        print(
+            f"esdrl: error: {group}={choice} is invalid: it is the schema of the {group} presets, not one of them; "
+            f"allowed: a preset of conf/{group}/ (esdrl --help lists them)",
+            file=sys.stderr,
+        )
         sys.exit(2)
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):

@@ -19,10 +19,11 @@ import dataclasses
 import math
 import os
 import re
+from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from dataclasses import dataclass, field
-from typing import Any, Dict, Iterator, List, Optional
+from pathlib import Path
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from hydra.errors import InstantiationException
@@ -52,14 +53,14 @@ class ScalarPlantConf:
     x0_low: float = -0.5
     x0_high: float = 0.5
     x_max: float = 10.0
-    max_steps: Optional[int] = 500
+    max_steps: int | None = 500
 
 
 @dataclass
 class PerturbationConf:
     """Named time-variation transforms, applied in order: ``{name: {_target_: ..., **arguments}}``; empty for none."""
 
-    transforms: Dict[str, Any] = field(default_factory=dict)
+    transforms: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ class SupervisorKind:
     field}``, and whether a controller with it ever runs the DDPG actor."""
 
     target: str
-    arguments: Dict[str, str]
+    arguments: dict[str, str]
     uses_rl: bool = True
     predictive: bool = False  # its constructor takes the plant's ``predictor`` (handed over by the builder)
 
@@ -77,14 +78,25 @@ SUPERVISORS = {
     "always_rl": SupervisorKind("esdrl.control.supervisors.AlwaysRL", {}),
     "always_es": SupervisorKind("esdrl.control.supervisors.AlwaysES", {}, uses_rl=False),
     "handoff_once": SupervisorKind("esdrl.control.supervisors.HandoffOnce", {"handoff_step": "handoff_step"}),
-    "threshold": SupervisorKind("esdrl.control.supervisors.Threshold", {
-        "keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when",
-        "latch": "latch"}),
-    "progress": SupervisorKind("esdrl.control.supervisors.Progress", {
-        "keys_": "keys", "window": "window", "min_drop": "min_drop", "satisfied": "satisfied"}),
-    "predictive": SupervisorKind("esdrl.control.supervisors.Predictive", {
-        "keys_": "keys", "threshold": "threshold", "reward_threshold": "reward_threshold", "handback": "handback",
-        "margin": "margin"}, predictive=True),
+    "threshold": SupervisorKind(
+        "esdrl.control.supervisors.Threshold",
+        {"keys_": "keys", "threshold": "threshold", "hysteresis": "hysteresis", "es_when": "es_when", "latch": "latch"},
+    ),
+    "progress": SupervisorKind(
+        "esdrl.control.supervisors.Progress",
+        {"keys_": "keys", "window": "window", "min_drop": "min_drop", "satisfied": "satisfied"},
+    ),
+    "predictive": SupervisorKind(
+        "esdrl.control.supervisors.Predictive",
+        {
+            "keys_": "keys",
+            "threshold": "threshold",
+            "reward_threshold": "reward_threshold",
+            "handback": "handback",
+            "margin": "margin",
+        },
+        predictive=True,
+    ),
 }
 """Every supervisor kind (``controller.supervisors.<name>.kind``): the one list of them."""
 SUPERVISOR_KINDS = tuple(SUPERVISORS)
@@ -105,28 +117,33 @@ class SupervisorConf:
 
     kind: str = MISSING
     handoff_step: int = 1
-    keys: List[str] = field(default_factory=list)
+    keys: list[str] = field(default_factory=list)
     threshold: float = 0.0
     hysteresis: float = 0.0
     es_when: str = "above"
     latch: bool = False  # threshold: ES for the rest of the episode once it has taken over
-    reward_threshold: Optional[float] = None
+    reward_threshold: float | None = None
     handback: str = "safe"
     margin: float = 0.0
-    warm_start_scales: List[float] = field(default_factory=list)
+    warm_start_scales: list[float] = field(default_factory=list)
     warm_start_checked: bool = False
-    recovery_scales: List[float] = field(default_factory=list)
-    cost_key: Optional[str] = None  # what this controller's ES climbs (default: controller.cost_key)
+    recovery_scales: list[float] = field(default_factory=list)
+    cost_key: str | None = None  # what this controller's ES climbs (default: controller.cost_key)
     window: int = 40  # progress: the steps over which the watched distance must fall
     min_drop: float = 0.0  # progress: by at least this much
     satisfied: float = 0.0  # progress: below this value the distance is at its target, no stall
     mix: str = "switch"  # switch (eq. ESRL) or residual (RL + ES where beta = 0, clipped to the action bounds)
-    es: Dict[str, Any] = field(default_factory=dict)  # this controller's changes to controller.es ({k: 0.0})
+    es: dict[str, Any] = field(default_factory=dict)  # this controller's changes to controller.es ({k: 0.0})
 
     def __post_init__(self):
         _require(self.kind in SUPERVISORS, "SupervisorConf", "kind", self.kind, f"{SUPERVISOR_KINDS}")
-        _require(all(keys.is_dotted(k) for k in self.keys), "SupervisorConf", "keys", list(self.keys),
-                 f"a list of keys, {keys.DOTTED}")
+        _require(
+            all(keys.is_dotted(k) for k in self.keys),
+            "SupervisorConf",
+            "keys",
+            list(self.keys),
+            f"a list of keys, {keys.DOTTED}",
+        )
         _require(self.handoff_step >= 0, "SupervisorConf", "handoff_step", self.handoff_step, "an integer ≥ 0")
         _require(self.es_when in ES_WHEN, "SupervisorConf", "es_when", self.es_when, f"one of {ES_WHEN}")
         _require(self.handback in HANDBACKS, "SupervisorConf", "handback", self.handback, f"one of {HANDBACKS}")
@@ -134,22 +151,47 @@ class SupervisorConf:
         _require(self.window >= 1, "SupervisorConf", "window", self.window, "an integer ≥ 1 [steps]")
         _require(self.min_drop >= 0, "SupervisorConf", "min_drop", self.min_drop, "≥ 0")
         es_fields = {f.name for f in dataclasses.fields(ESConfig)}
-        _require(set(self.es) <= es_fields, "SupervisorConf", "es", dict(self.es),
-                 f"changes to fields of controller.es ({', '.join(sorted(es_fields))})")
+        _require(
+            set(self.es) <= es_fields,
+            "SupervisorConf",
+            "es",
+            dict(self.es),
+            f"changes to fields of controller.es ({', '.join(sorted(es_fields))})",
+        )
         for name in ("warm_start_scales", "recovery_scales"):
             scales = list(getattr(self, name))
             _require(all(0 <= v <= 1 for v in scales), "SupervisorConf", name, scales, "a list of values in [0, 1]")
-        _require(not self.warm_start_checked or self.warm_start_scales, "SupervisorConf", "warm_start_checked",
-                 self.warm_start_checked, "false, or true with warm_start_scales (the candidates to check)")
-        _require(self.cost_key is None or keys.is_dotted(self.cost_key), "SupervisorConf", "cost_key", self.cost_key,
-                 f"null or a key, {keys.DOTTED}")
+        _require(
+            not self.warm_start_checked or self.warm_start_scales,
+            "SupervisorConf",
+            "warm_start_checked",
+            self.warm_start_checked,
+            "false, or true with warm_start_scales (the candidates to check)",
+        )
+        _require(
+            self.cost_key is None or keys.is_dotted(self.cost_key),
+            "SupervisorConf",
+            "cost_key",
+            self.cost_key,
+            f"null or a key, {keys.DOTTED}",
+        )
         checks = bool(self.recovery_scales) or self.warm_start_checked
-        _require(not checks or (self.keys and self.threshold > 0), "SupervisorConf", "threshold", self.threshold,
-                 "> 0 with keys (the safety limit recovery_scales and warm_start_checked check against)")
+        _require(
+            not checks or (self.keys and self.threshold > 0),
+            "SupervisorConf",
+            "threshold",
+            self.threshold,
+            "> 0 with keys (the safety limit recovery_scales and warm_start_checked check against)",
+        )
         # back to RL only once the value is hysteresis clear of the threshold: beyond |threshold| a value that
         # cannot change sign (an objective in [0, 1], a mean envelope, a contact flag) never gets there
-        _require(0 <= self.hysteresis <= abs(self.threshold), "SupervisorConf", "hysteresis", self.hysteresis,
-                 f"0 ≤ hysteresis ≤ |threshold| = {abs(self.threshold):g} (a larger one latches ES on for good)")
+        _require(
+            0 <= self.hysteresis <= abs(self.threshold),
+            "SupervisorConf",
+            "hysteresis",
+            self.hysteresis,
+            f"0 ≤ hysteresis ≤ |threshold| = {abs(self.threshold):g} (a larger one latches ES on for good)",
+        )
 
     @property
     def uses_rl(self) -> bool:
@@ -160,8 +202,11 @@ class SupervisorConf:
         """The ``_target_`` node ``hydra.utils.instantiate`` builds this supervisor from."""
         kind = SUPERVISORS[self.kind]
         values = {"keys": [keys.from_dotted(k) for k in self.keys]}
-        return {"_target_": kind.target, "_convert_": "all",
-                **{arg: values.get(name, getattr(self, name)) for arg, name in kind.arguments.items()}}
+        return {
+            "_target_": kind.target,
+            "_convert_": "all",
+            **{arg: values.get(name, getattr(self, name)) for arg, name in kind.arguments.items()},
+        }
 
 
 @dataclass
@@ -169,16 +214,18 @@ class ControllerConf:
     """Bounded-ES parameters and the named supervisors that make the paper's controllers."""
 
     es: ESConfig = field(default_factory=lambda: ESConfig(n_params=1))
-    init_key: Optional[str] = None  # tensordict keys, dotted (plant.applied_action)
-    track_key: Optional[str] = None
-    cost_key: Optional[str] = None  # what ES maximises (default: the plant's objective, diag.objective)
-    measurement: Dict[str, Any] = field(default_factory=dict)  # transform that writes cost_key ({_target_: ...})
-    supervisors: Dict[str, SupervisorConf] = field(default_factory=dict)
+    init_key: str | None = None  # tensordict keys, dotted (plant.applied_action)
+    track_key: str | None = None
+    cost_key: str | None = None  # what ES maximises (default: the plant's objective, diag.objective)
+    measurement: dict[str, Any] = field(default_factory=dict)  # transform that writes cost_key ({_target_: ...})
+    supervisors: dict[str, SupervisorConf] = field(default_factory=dict)
 
     def __post_init__(self):
         for name in ("init_key", "track_key", "cost_key"):
             value = getattr(self, name)
-            _require(value is None or keys.is_dotted(value), "ControllerConf", name, value, f"null or a key, {keys.DOTTED}")
+            _require(
+                value is None or keys.is_dotted(value), "ControllerConf", name, value, f"null or a key, {keys.DOTTED}"
+            )
 
     def key(self, name: str):
         """The tensordict key of ``init_key``, ``track_key`` or ``cost_key`` (``None`` where unset)."""
@@ -188,10 +235,17 @@ class ControllerConf:
 
 LOGGERS = {
     "csv": lambda conf, run_dir, exp_name: {
-        "_target_": "torchrl.record.loggers.CSVLogger", "exp_name": exp_name, "log_dir": str(run_dir)},
+        "_target_": "torchrl.record.loggers.CSVLogger",
+        "exp_name": exp_name,
+        "log_dir": str(run_dir),
+    },
     "wandb": lambda conf, run_dir, exp_name: {
-        "_target_": "torchrl.record.loggers.WandbLogger", "exp_name": exp_name, "offline": True,
-        "save_dir": str(run_dir), "project": conf.project},
+        "_target_": "torchrl.record.loggers.WandbLogger",
+        "exp_name": exp_name,
+        "offline": True,
+        "save_dir": str(run_dir),
+        "project": conf.project,
+    },
     "none": lambda conf, run_dir, exp_name: None,
 }
 """Every logging backend (``logging.backend``) and the ``_target_`` node of its TorchRL logger (``None``: no
@@ -220,24 +274,34 @@ class ScalarTVExperimentConf:
     and a high f."""
 
     name: str = "scalar_tv"
-    seeds: List[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
-    f_values: List[float] = field(default_factory=lambda: [0.05, 5.0])
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
+    f_values: list[float] = field(default_factory=lambda: [0.05, 5.0])
     train_f: float = 0.0
     horizon_s: float = 20.0
-    controllers: List[str] = field(default_factory=lambda: ["drl", "es", "esdrl"])
+    controllers: list[str] = field(default_factory=lambda: ["drl", "es", "esdrl"])
     v_threshold: float = 0.9
     actors: str = "checkpoints/scalar"  # the shipped DDPG actors, one seed<n>.pt per seed (relative: the checkout)
     retrain: bool = False  # train one actor per seed now (with ``train``) instead of loading ``actors``
-    ship_to: Optional[str] = None  # with retrain: save the trained actors and a manifest into this folder
+    ship_to: str | None = None  # with retrain: save the trained actors and a manifest into this folder
     train: TrainConfig = field(default_factory=TrainConfig)
     train_envs: int = 4
 
     def __post_init__(self):
         where = "ScalarTVExperimentConf"
-        _require(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), where, "seeds", list(self.seeds),
-                 "one or more distinct integers")
-        _require(len(self.f_values) >= 1 and all(f > 0 for f in self.f_values), where, "f_values",
-                 list(self.f_values), "one or more frequencies > 0 [Hz]")
+        _require(
+            len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds),
+            where,
+            "seeds",
+            list(self.seeds),
+            "one or more distinct integers",
+        )
+        _require(
+            len(self.f_values) >= 1 and all(f > 0 for f in self.f_values),
+            where,
+            "f_values",
+            list(self.f_values),
+            "one or more frequencies > 0 [Hz]",
+        )
         _require(self.train_f >= 0, where, "train_f", self.train_f, "≥ 0 [Hz] (0: the stationary plant)")
         _require(self.horizon_s > 0, where, "horizon_s", self.horizon_s, "> 0 [s]")
         _require(0 <= self.v_threshold < 1, where, "v_threshold", self.v_threshold, "[0, 1): V = exp(−x²) ≤ 1")
@@ -313,8 +377,8 @@ class FetchTrainExperimentConf:
     eval: FetchEvalConf = field(default_factory=FetchEvalConf)
     select: FetchSelectConf = field(default_factory=lambda: FetchSelectConf())
     demos: FetchDemoConf = field(default_factory=lambda: FetchDemoConf())
-    ship_to: Optional[str] = None
-    ship_note: Optional[str] = None  # free text for the manifest (e.g. how the shipped checkpoint was chosen)
+    ship_to: str | None = None
+    ship_note: str | None = None  # free text for the manifest (e.g. how the shipped checkpoint was chosen)
 
 
 @dataclass
@@ -344,7 +408,7 @@ class FetchMovingGoalExperimentConf:
     tuning: bool = False  # true: run on tuning_seed (scripts/tune_fetch_hybrid.py), the study refuses it otherwise
     episodes: int = 5
     steps: int = 400
-    controllers: List[str] = field(default_factory=lambda: ["rl", "es", "esdrl"])
+    controllers: list[str] = field(default_factory=lambda: ["rl", "es", "esdrl"])
     floor: bool = True  # also run the zero-action policy on the same episodes (the floor every controller must beat)
     pusher: bool = True  # and the hand-made pusher (esdrl/plants/fetch/scripted.py), the simple hand-made reference
     moved_m: float = 0.02  # a step counts as "pushed within 5 cm" only once the block is this far from its start
@@ -369,16 +433,26 @@ class FetchGoalMapExperimentConf(FetchMovingGoalExperimentConf):
     (esdrl.experiments.fetch_goal_map)."""
 
     name: str = "fetch_goal_map"
-    radii: List[float] = field(default_factory=lambda: [0.10, 0.15])
-    periods: List[float] = field(default_factory=lambda: [200.0, 100.0, 50.0])
+    radii: list[float] = field(default_factory=lambda: [0.10, 0.15])
+    periods: list[float] = field(default_factory=lambda: [200.0, 100.0, 50.0])
 
     def __post_init__(self):
         super().__post_init__()
         where = "FetchGoalMapExperimentConf"
-        _require(len(self.radii) >= 1 and all(0 < r <= 0.25 for r in self.radii), where, "radii", list(self.radii),
-                 "one or more radii in (0, 0.25] m (a circle about the table's middle stays on it)")
-        _require(len(self.periods) >= 1 and all(p > 0 for p in self.periods), where, "periods", list(self.periods),
-                 "one or more periods > 0 [steps]")
+        _require(
+            len(self.radii) >= 1 and all(0 < r <= 0.25 for r in self.radii),
+            where,
+            "radii",
+            list(self.radii),
+            "one or more radii in (0, 0.25] m (a circle about the table's middle stays on it)",
+        )
+        _require(
+            len(self.periods) >= 1 and all(p > 0 for p in self.periods),
+            where,
+            "periods",
+            list(self.periods),
+            "one or more periods > 0 [steps]",
+        )
 
 
 @dataclass
@@ -386,11 +460,11 @@ class LEBTRewardWeightsConf:
     """The LEBT reward's penalty weights (``esdrl.plants.lebt.reward.RewardWeights``, which documents and checks
     them): ``plant.weights.w_e=500``; a weight left null keeps its documented default."""
 
-    w_e: Optional[float] = None
-    w_s: Optional[float] = None
-    w_r: Optional[float] = None
-    w_w: Optional[float] = None
-    w_t: Optional[float] = None
+    w_e: float | None = None
+    w_s: float | None = None
+    w_r: float | None = None
+    w_w: float | None = None
+    w_t: float | None = None
 
     def __post_init__(self):
         for weight in dataclasses.fields(self):
@@ -403,19 +477,20 @@ class LEBTPlantConf:
     """The LEBT (``esdrl.plants.lebt.env.LEBTEnv`` arguments)."""
 
     _target_: str = "esdrl.plants.lebt.env.LEBTEnv"
-    lattice: Optional[str] = None
+    lattice: str | None = None
     action_mode: str = "relative"
     relative_range: float = 1.0
     initial_condition: str = "fixed"
     weights: LEBTRewardWeightsConf = field(default_factory=lambda: LEBTRewardWeightsConf())
     failure_reward: float = -1.0
-    max_steps: Optional[int] = 50
+    max_steps: int | None = 50
     waist_resolution: float = 6.0
 
 
 @dataclass
 class LEBTRobustnessExperimentConf:
-    """Controllers on the LEBT under the magnet perturbation and the geometric drift (esdrl.experiments.lebt_robustness)."""
+    """Controllers on the LEBT under the magnet perturbation and the geometric drift
+    (esdrl.experiments.lebt_robustness)."""
 
     name: str = "lebt_robustness"
     seed: int = 0  # the beams' seed: beam i is the i-th draw of the plant's generator seeded with it
@@ -423,29 +498,49 @@ class LEBTRobustnessExperimentConf:
     tuning_seed: int = 1  # the seed every option chosen by measurement was chosen on: never reported
     tuning: bool = False  # true: run on tuning_seed (scripts/tune_lebt_hybrid.py), the study refuses it otherwise
     steps: int = 500
-    controllers: List[str] = field(default_factory=lambda: ["es"])
-    plateau: List[int] = field(default_factory=lambda: [200, 300])
+    controllers: list[str] = field(default_factory=lambda: ["es"])
+    plateau: list[int] = field(default_factory=lambda: [200, 300])
     good_reward: float = 0.6
     initial_condition: str = "random"
     hold_baseline: bool = True
     actor: str = "checkpoints/lebt/actor.pt"  # the DDPG actor of the drl/es_warm/esdrl controllers
     retrain: bool = False  # train one now with ``training`` (the lebt_train preset) instead
-    training: Dict[str, Any] = field(default_factory=dict)
-    windows: List[List[int]] = field(default_factory=list)  # [first, last) step ranges reported as mean rewards
+    training: dict[str, Any] = field(default_factory=dict)
+    windows: list[list[int]] = field(default_factory=list)  # [first, last) step ranges reported as mean rewards
 
     def __post_init__(self):
         where = "LEBTRobustnessExperimentConf"
         _require(self.beams >= 2, where, "beams", self.beams, "an integer ≥ 2 (intervals over beams)")
         _require_fresh(self, where, "beams", "scripts/tune_lebt_hybrid.py")
         _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
-        _require(len(self.plateau) == 2 and 0 <= self.plateau[0] < self.plateau[1] <= self.steps, where, "plateau",
-                 list(self.plateau), f"[first, last) steps with 0 ≤ first < last ≤ steps = {self.steps}")
-        _require(len(self.controllers) >= 1 or self.hold_baseline, where, "controllers", list(self.controllers),
-                 "one or more names (or hold_baseline=true)")
-        _require(0 < self.good_reward < 1, where, "good_reward", self.good_reward,
-                 "a reward in (0, 1): the LEBT's R = 1/(1 + P) is at most 1")
-        _require(all(len(w) == 2 and 0 <= w[0] < w[1] <= self.steps for w in self.windows), where, "windows",
-                 [list(w) for w in self.windows], f"[first, last) step ranges with 0 ≤ first < last ≤ steps = {self.steps}")
+        _require(
+            len(self.plateau) == 2 and 0 <= self.plateau[0] < self.plateau[1] <= self.steps,
+            where,
+            "plateau",
+            list(self.plateau),
+            f"[first, last) steps with 0 ≤ first < last ≤ steps = {self.steps}",
+        )
+        _require(
+            len(self.controllers) >= 1 or self.hold_baseline,
+            where,
+            "controllers",
+            list(self.controllers),
+            "one or more names (or hold_baseline=true)",
+        )
+        _require(
+            0 < self.good_reward < 1,
+            where,
+            "good_reward",
+            self.good_reward,
+            "a reward in (0, 1): the LEBT's R = 1/(1 + P) is at most 1",
+        )
+        _require(
+            all(len(w) == 2 and 0 <= w[0] < w[1] <= self.steps for w in self.windows),
+            where,
+            "windows",
+            [list(w) for w in self.windows],
+            f"[first, last) step ranges with 0 ≤ first < last ≤ steps = {self.steps}",
+        )
 
 
 @dataclass
@@ -461,22 +556,36 @@ class PaperExperimentConf:
     """The main job: the studies of ``studies`` in order, then report.md (esdrl.experiments.paper)."""
 
     name: str = "paper"
-    studies: List[str] = field(default_factory=lambda: ["scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal"])
+    studies: list[str] = field(default_factory=lambda: ["scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal"])
     # study → Hydra overrides of that study (``experiment.overrides.scalar_tv=[experiment.seeds=[0,1]]``)
-    overrides: Dict[str, List[str]] = field(default_factory=lambda: {
-        "scalar_tv": [], "lebt_kv": [], "lebt_robustness": [], "fetch_moving_goal": []})
-    workers: int = 0  # studies run side by side in this many processes: 0 = one per CPU this process may use, 1 = in turn
+    overrides: dict[str, list[str]] = field(
+        default_factory=lambda: {"scalar_tv": [], "lebt_kv": [], "lebt_robustness": [], "fetch_moving_goal": []}
+    )
+    workers: int = (
+        0  # studies run side by side in this many processes: 0 = one per CPU this process may use, 1 = in turn
+    )
 
     def __post_init__(self):
         where = "PaperExperimentConf"
         _require(self.workers >= 0, where, "workers", self.workers, "an integer ≥ 0 (0: one per usable CPU)")
         allowed = sorted(EXPERIMENT_PLANT)
-        _require(len(self.studies) >= 1 and len(set(self.studies)) == len(self.studies)
-                 and all(s in EXPERIMENT_PLANT for s in self.studies), where, "studies", list(self.studies),
-                 f"one or more distinct names of {allowed}")
+        _require(
+            len(self.studies) >= 1
+            and len(set(self.studies)) == len(self.studies)
+            and all(s in EXPERIMENT_PLANT for s in self.studies),
+            where,
+            "studies",
+            list(self.studies),
+            f"one or more distinct names of {allowed}",
+        )
         idle = sorted(name for name, given in self.overrides.items() if given and name not in self.studies)
-        _require(not idle, where, "overrides", {k: list(v) for k, v in self.overrides.items() if v},
-                 f"override lists for studies of experiment.studies={list(self.studies)} (not for {idle})")
+        _require(
+            not idle,
+            where,
+            "overrides",
+            {k: list(v) for k, v in self.overrides.items() if v},
+            f"override lists for studies of experiment.studies={list(self.studies)} (not for {idle})",
+        )
 
 
 @dataclass
@@ -541,8 +650,14 @@ PLANTS = {
 
 EXPERIMENT_PLANT = {
     "scalar_tv": "scalar",
-    "lebt_robustness": "lebt", "lebt_kv": "lebt", "lebt_train": "lebt", "lebt_eval": "lebt",
-    "fetch_train": "fetch", "fetch_moving_goal": "fetch", "fetch_goal_map": "fetch", "fetch_eval": "fetch",
+    "lebt_robustness": "lebt",
+    "lebt_kv": "lebt",
+    "lebt_train": "lebt",
+    "lebt_eval": "lebt",
+    "fetch_train": "fetch",
+    "fetch_moving_goal": "fetch",
+    "fetch_goal_map": "fetch",
+    "fetch_eval": "fetch",
 }
 """The plant option each experiment runs on (every name of ``esdrl.experiments.EXPERIMENTS``)."""
 
@@ -556,8 +671,12 @@ def _key_of_field(node: DictConfig, schema: str, name: str, value: str, path: st
     found, level = [], [(path, node)]
     while level:
         found += [(f"{where}.{name}", sub) for where, sub in level if name in sub]
-        level = [(f"{where}.{k}", sub._get_node(k)) for where, sub in level for k in sub
-                 if isinstance(sub._get_node(k), DictConfig) and not sub._get_node(k)._is_none()]
+        level = [
+            (f"{where}.{k}", sub._get_node(k))
+            for where, sub in level
+            for k in sub
+            if isinstance(sub._get_node(k), DictConfig) and not sub._get_node(k)._is_none()
+        ]
 
     def matches(sub: DictConfig) -> bool:
         return value.startswith(repr(sub._get_node(name)._value()))
@@ -607,9 +726,15 @@ def unknown_keys(node: DictConfig, path: str = "") -> list[str]:
         child = node._get_node(key)
         if child._is_none() or child._is_missing() or child._is_interpolation():
             continue
-        children = [(full, child)] if isinstance(child, DictConfig) else (
-            [(f"{full}[{i}]", c) for i, c in enumerate(child._iter_ex(resolve=False)) if isinstance(c, DictConfig)]
-            if isinstance(child, ListConfig) else [])
+        children = (
+            [(full, child)]
+            if isinstance(child, DictConfig)
+            else (
+                [(f"{full}[{i}]", c) for i, c in enumerate(child._iter_ex(resolve=False)) if isinstance(c, DictConfig)]
+                if isinstance(child, ListConfig)
+                else []
+            )
+        )
         for where, sub in children:
             found += unknown_keys(sub, where)
     return found
@@ -657,16 +782,24 @@ def validate(cfg: DictConfig) -> Settings:
     naming the config key (``agent.actor_lr``), whatever object checked it."""
     extra = unknown_keys(cfg)
     if extra:
-        raise ConfigError(f"{extra[0]}={OmegaConf.select(cfg, extra[0])!r} is invalid: no such key; allowed: the "
-                          f"keys of {extra[0].rpartition('.')[0] or 'the root config'} (esdrl --cfg job lists them)")
+        raise ConfigError(
+            f"{extra[0]}={OmegaConf.select(cfg, extra[0])!r} is invalid: no such key; allowed: the "
+            f"keys of {extra[0].rpartition('.')[0] or 'the root config'} (esdrl --cfg job lists them)"
+        )
     check_plant_fits(cfg)
     _require_root(cfg.threads >= 1, "threads", cfg.threads, "an integer ≥ 1 (torch and numba threads)")
     try:
         resolved = OmegaConf.to_container(cfg, resolve=True)
     except InterpolationResolutionError as err:  # e.g. a plant override under the main job, whose studies choose theirs
         main_job = cfg.experiment.get("name") == "paper"
-        hint = ("the main job's studies each choose their plant: run one study with it (esdrl experiment=<study> "
-                "plant=...) or set it per study with experiment.overrides.<study>=[...]") if main_job else             "a value that the keys it refers to can give"
+        hint = (
+            (
+                "the main job's studies each choose their plant: run one study with it (esdrl experiment=<study> "
+                "plant=...) or set it per study with experiment.overrides.<study>=[...]"
+            )
+            if main_job
+            else "a value that the keys it refers to can give"
+        )
         raise ConfigError(f"{err.full_key} cannot be resolved ({str(err).splitlines()[0]}); allowed: {hint}") from None
     bad = _nonfinite(resolved, "")
     if bad:
@@ -703,11 +836,14 @@ def _require_writable_folder(key: str, value: str) -> None:
     while not ancestor.exists() and ancestor != ancestor.parent:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
-        raise ConfigError(f"{key}={value!r} is invalid: {ancestor} is a file, so no folder can be made under it; "
-                          "allowed: a folder path (it is created if missing)")
+        raise ConfigError(
+            f"{key}={value!r} is invalid: {ancestor} is a file, so no folder can be made under it; "
+            "allowed: a folder path (it is created if missing)"
+        )
     if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ConfigError(f"{key}={value!r} is invalid: {ancestor} is not writable; allowed: a folder this user can "
-                          "write into")
+        raise ConfigError(
+            f"{key}={value!r} is invalid: {ancestor} is not writable; allowed: a folder this user can write into"
+        )
 
 
 def _require_sampled(cfg: DictConfig, dt: float) -> None:
@@ -718,19 +854,33 @@ def _require_sampled(cfg: DictConfig, dt: float) -> None:
         value = cfg.experiment.get(key)
         values = list(value) if isinstance(value, (list, ListConfig)) else [] if value is None else [value]
         fast = [f for f in values if f >= nyquist]
-        _require_root(not fast, f"experiment.{key}", values if key == "f_values" else value,
-                      f"frequencies below the Nyquist limit 1/(2·plant.dt) = {nyquist:g} Hz (above it b(t) "
-                      f"sampled every {dt:g} s aliases: {fast} Hz would not be the plant it names)")
+        _require_root(
+            not fast,
+            f"experiment.{key}",
+            values if key == "f_values" else value,
+            f"frequencies below the Nyquist limit 1/(2·plant.dt) = {nyquist:g} Hz (above it b(t) "
+            f"sampled every {dt:g} s aliases: {fast} Hz would not be the plant it names)",
+        )
 
 
 def _require_fresh(conf, where: str, what: str, script: str) -> None:
     """A study whose options were chosen by measurement reports only fresh ``what``: ``conf.seed`` may equal
     ``conf.tuning_seed`` (the seed they were chosen on) only with ``conf.tuning`` (``script`` runs there)."""
-    _require(conf.tuning or conf.seed != conf.tuning_seed, where, "seed", conf.seed,
-             f"any seed but tuning_seed = {conf.tuning_seed}, the {what} the options were chosen on (their numbers "
-             f"would overstate the options; {script} runs there with tuning=true)")
-    _require(not conf.tuning or conf.seed == conf.tuning_seed, where, "tuning", conf.tuning,
-             f"false, or true with seed = tuning_seed = {conf.tuning_seed}")
+    _require(
+        conf.tuning or conf.seed != conf.tuning_seed,
+        where,
+        "seed",
+        conf.seed,
+        f"any seed but tuning_seed = {conf.tuning_seed}, the {what} the options were chosen on (their numbers "
+        f"would overstate the options; {script} runs there with tuning=true)",
+    )
+    _require(
+        not conf.tuning or conf.seed == conf.tuning_seed,
+        where,
+        "tuning",
+        conf.tuning,
+        f"false, or true with seed = tuning_seed = {conf.tuning_seed}",
+    )
 
 
 def _require_root(ok: bool, key: str, value: Any, allowed: str) -> None:

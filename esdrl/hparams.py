@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, List, Optional
+from typing import Any
 
 from omegaconf import MISSING
-
 
 FORMS = ("feedback", "parameter")
 NONFINITE_POLICIES = ("raise", "hold")
@@ -33,7 +32,8 @@ class ESConfig:
         dt: control interval Δt [s] > 0 (the dither clock is t = n·Δt).
         form: ``"feedback"`` or ``"parameter"``.
         maximize: climb the cost (s = −1) instead of descending it.
-        ratios: explicit r_i, or ``None`` for :func:`esdrl.control.es.dither_ratios` with ``spread``, ``r_min``, ``r_max``.
+        ratios: explicit r_i, or ``None`` for :func:`esdrl.control.es.dither_ratios` with ``spread``, ``r_min``,
+        ``r_max``.
         low, high: per-parameter (or scalar) bounds on θ / u; ``None`` for unbounded.
         cost_offset, cost_scale: the cost is normalised as y = (cost − offset) / scale before use.
         on_nonfinite: ``"raise"`` (default) or ``"hold"`` — keep θ (feedback form: u = 0) for envs whose cost
@@ -65,7 +65,7 @@ class ESConfig:
     dt: float = 1e-3
     form: str = "feedback"
     maximize: bool = True
-    ratios: Optional[List[float]] = None
+    ratios: list[float] | None = None
     spread: str = "linear"
     r_min: float = 1.0
     r_max: float = 1.75
@@ -74,7 +74,7 @@ class ESConfig:
     cost_offset: float = 0.0
     cost_scale: float = 1.0
     on_nonfinite: str = "raise"
-    alpha_scale: Optional[List[float]] = None
+    alpha_scale: list[float] | None = None
     normalize: bool = False
     alpha_total: bool = False
     cost_norm: str = "fixed"
@@ -109,21 +109,30 @@ class ESConfig:
             need(len(set(r)) == len(r), "ratios", "pairwise distinct values (ω_i ≠ ω_j)")
         if self.alpha_scale is not None:
             a = list(self.alpha_scale)
-            need(len(a) == self.n_params and all(math.isfinite(x) and x > 0 for x in a), "alpha_scale",
-                 f"{self.n_params} finite values > 0, or None")
+            need(
+                len(a) == self.n_params and all(math.isfinite(x) and x > 0 for x in a),
+                "alpha_scale",
+                f"{self.n_params} finite values > 0, or None",
+            )
         need(self.cost_norm in COST_NORMS, "cost_norm", f"one of {COST_NORMS}")
         need(self.amplitude in AMPLITUDES, "amplitude", f"one of {AMPLITUDES}")
         for name in ("cost_rate", "amp_rate", "amp_decay"):
             need(0 < getattr(self, name) <= 1, name, "a number in (0, 1]")
         for name in ("cost_scale_min", "amp_min", "amp_sensitivity"):
             need(math.isfinite(getattr(self, name)) and getattr(self, name) > 0, name, "a finite number > 0")
-        need(math.isfinite(self.amp_max) and self.amp_max >= self.amp_min, "amp_max",
-             f"a finite number ≥ amp_min={self.amp_min}")
+        need(
+            math.isfinite(self.amp_max) and self.amp_max >= self.amp_min,
+            "amp_max",
+            f"a finite number ≥ amp_min={self.amp_min}",
+        )
         for name in ("amp_target", "amp_midpoint"):
             need(math.isfinite(getattr(self, name)), name, "a finite number")
         need(self.amp_gain in AMP_GAINS, "amp_gain", f"one of {AMP_GAINS}")
-        need(self.amp_gain == 0 or self.amplitude != "constant", "amp_gain",
-             "0 with amplitude='constant' (the gain follows an amplitude schedule)")
+        need(
+            self.amp_gain == 0 or self.amplitude != "constant",
+            "amp_gain",
+            "0 with amplitude='constant' (the gain follows an amplitude schedule)",
+        )
 
 
 HIDDEN_DTYPES = ("float32", "bfloat16")
@@ -150,9 +159,6 @@ class NetworkConfig:
                 raise ValueError(f"NetworkConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ 1")
         if self.hidden_dtype not in HIDDEN_DTYPES:
             raise ValueError(f"NetworkConfig: hidden_dtype={self.hidden_dtype!r} is invalid; allowed: {HIDDEN_DTYPES}")
-
-
-
 
 
 @dataclass
@@ -200,8 +206,16 @@ class DDPGConfig:
             "obs_clip": self.obs_clip > 0 and math.isfinite(self.obs_clip),
             "random_eps": 0 <= self.random_eps <= 1,
         }
-        allowed = {"gamma": "[0, 1)", "tau": "(0, 1]", "noise_sigma": "≥ 0", "batch_size": "≥ 1", "action_l2": "≥ 0",
-                   "held_l2": "≥ 0", "obs_clip": "a finite number > 0", "random_eps": "[0, 1]"}
+        allowed = {
+            "gamma": "[0, 1)",
+            "tau": "(0, 1]",
+            "noise_sigma": "≥ 0",
+            "batch_size": "≥ 1",
+            "action_l2": "≥ 0",
+            "held_l2": "≥ 0",
+            "obs_clip": "a finite number > 0",
+            "random_eps": "[0, 1]",
+        }
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(
@@ -264,20 +278,29 @@ class TrainConfig:
     total_frames: int = 20_000
     frames_per_batch: int = 100
     init_random_frames: int = 1_000
-    updates_per_batch: Optional[int] = None
+    updates_per_batch: int | None = None
     checkpoint_every: int = 5_000
     progress: bool = True
     collection: str = "sync"
 
     def __post_init__(self):
-        for name, low in (("total_frames", 1), ("frames_per_batch", 1), ("init_random_frames", 0), ("checkpoint_every", 0)):
+        for name, low in (
+            ("total_frames", 1),
+            ("frames_per_batch", 1),
+            ("init_random_frames", 0),
+            ("checkpoint_every", 0),
+        ):
             if int(getattr(self, name)) < low:
                 raise ValueError(f"TrainConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ {low}")
         if int(self.init_random_frames) >= int(self.total_frames):
-            raise ValueError(f"TrainConfig: init_random_frames={self.init_random_frames!r} is invalid; allowed: fewer "
-                             f"than total_frames = {self.total_frames} (the random warm-up would take the whole budget, "
-                             "no gradient update would run and an untrained actor would be reported)")
+            raise ValueError(
+                f"TrainConfig: init_random_frames={self.init_random_frames!r} is invalid; allowed: fewer "
+                f"than total_frames = {self.total_frames} (the random warm-up would take the whole budget, "
+                "no gradient update would run and an untrained actor would be reported)"
+            )
         if self.collection not in COLLECTIONS:
             raise ValueError(f"TrainConfig: collection={self.collection!r} is invalid; allowed: {COLLECTIONS}")
         if self.updates_per_batch is not None and int(self.updates_per_batch) < 0:
-            raise ValueError(f"TrainConfig: updates_per_batch={self.updates_per_batch!r} is invalid; allowed: ≥ 0 or null")
+            raise ValueError(
+                f"TrainConfig: updates_per_batch={self.updates_per_batch!r} is invalid; allowed: ≥ 0 or null"
+            )

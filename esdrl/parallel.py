@@ -24,8 +24,13 @@ def worker_count(workers: int, jobs: int) -> int:
     return min(jobs, workers or usable_cpus())
 
 
-def run_side_by_side(fn: Callable, jobs: dict[Hashable, tuple], count: int, threads: int | None = None,
-                     on_done: Callable[[Hashable], None] | None = None) -> dict:
+def run_side_by_side(
+    fn: Callable,
+    jobs: dict[Hashable, tuple],
+    count: int,
+    threads: int | None = None,
+    on_done: Callable[[Hashable], None] | None = None,
+) -> dict:
     """``fn(*args)`` for every ``key: args`` of ``jobs`` in ``count`` forked processes (each with ``threads`` torch
     threads, default the parent's); the results in the order of ``jobs``. ``on_done(key)`` runs in this process as
     each job finishes. A job's exception is raised here."""

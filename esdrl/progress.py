@@ -9,8 +9,8 @@ through :func:`bars_and_logs`, which routes them around a live bar instead of gl
 from __future__ import annotations
 
 import sys
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator
 
 from tqdm.auto import tqdm as _tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm

@@ -13,8 +13,13 @@ from pathlib import Path
 def git_commit() -> str:
     """``git rev-parse HEAD`` of the package's checkout (``"unknown"`` outside a git checkout)."""
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
-                             cwd=Path(__file__).resolve().parent)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parent,
+        )
         return out.stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
@@ -23,8 +28,13 @@ def git_commit() -> str:
 def git_dirty() -> bool:
     """Whether the package's checkout has uncommitted changes to tracked files (False outside a git checkout)."""
     try:
-        out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                             text=True, check=True, cwd=Path(__file__).resolve().parent)
+        out = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parent,
+        )
         return bool(out.stdout.strip())
     except (OSError, subprocess.CalledProcessError):
         return False
@@ -62,8 +72,13 @@ def file_hashes(out_dir: Path) -> dict[str, str]:
 def write_manifest(out_dir: Path, fields: dict) -> Path:
     """``manifest.json`` in ``out_dir``: the command that ran, the commit, the CPU, then ``fields``, and the SHA-256
     of every actor file there (``files``: checked when an actor is loaded)."""
-    manifest = {"command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]), "git_commit": git_commit(),
-                "cpu": cpu_model(), **fields, "files": file_hashes(out_dir)}
+    manifest = {
+        "command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]),
+        "git_commit": git_commit(),
+        "cpu": cpu_model(),
+        **fields,
+        "files": file_hashes(out_dir),
+    }
     path = Path(out_dir) / MANIFEST
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(manifest, indent=2, allow_nan=False))

@@ -11,9 +11,9 @@ from __future__ import annotations
 import logging
 import os
 import socket
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 from esdrl.errors import UserError
 
@@ -67,12 +67,14 @@ def run_folder_lock(run_dir: Path) -> Iterator[Path]:
         if pid is not None and (not here or _alive(pid)):
             raise RunFolderInUse(
                 f"hydra.run.dir={str(run_dir)!r} is in use by process {pid}{'' if here else f' on {host}'} "
-                f"({lock} exists); allowed: another hydra.run.dir, or wait until that run ends")
+                f"({lock} exists); allowed: another hydra.run.dir, or wait until that run ends"
+            )
         log.warning("run folder %s: taking over the stale lock of process %s, which is gone", run_dir, pid)
         lock.unlink(missing_ok=True)
         if not _create(lock):
-            raise RunFolderInUse(f"hydra.run.dir={str(run_dir)!r} was locked by another run just now; allowed: "
-                                 "another hydra.run.dir")
+            raise RunFolderInUse(
+                f"hydra.run.dir={str(run_dir)!r} was locked by another run just now; allowed: another hydra.run.dir"
+            )
     try:
         yield lock
     finally:

@@ -9,7 +9,8 @@ from __future__ import annotations
 import functools
 import math
 import statistics
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 
 @functools.lru_cache
@@ -54,7 +55,8 @@ def format_interval(mean: float | None, half: float | None = None, unit: str = "
     The half-width keeps two significant digits if its first is 1 or 2, else one; the mean is rounded to the same
     decimal place, but to no more than three significant digits of its own — a half-width below that last digit
     is shown as ``< 0.001`` (e.g. ``0.999 ± < 0.001``, not ``0.999 ± 1.17e-11``). Where the larger of |mean| and
-    the half-width is below 1e-3 or from 1e5, both share an exponent, ``(2.6 ± 0.5)e-41``. No interval (``half`` None or NaN): three
+    the half-width is below 1e-3 or from 1e5, both share an exponent, ``(2.6 ± 0.5)e-41``. No interval (``half`` None
+    or NaN): three
     significant digits. No mean: ``—``. ``signed``: the mean's sign always shown (a paired difference)."""
     if mean is None or not math.isfinite(mean):
         return "—"
@@ -62,7 +64,7 @@ def format_interval(mean: float | None, half: float | None = None, unit: str = "
     size = max(abs(mean), half if has_half else 0.0)  # a difference near 0 with a wide interval stays fixed-point
     if size != 0 and not 1e-3 <= size < 1e5:
         exponent = math.floor(math.log10(size))
-        scale = 10.0 ** exponent
+        scale = 10.0**exponent
         inner = format_interval(mean / scale, half / scale if has_half else None, signed=signed)
         return (f"({inner})e{exponent}" if has_half else f"{inner}e{exponent}") + unit
     sign = "+" if signed else ""
@@ -75,6 +77,6 @@ def format_interval(mean: float | None, half: float | None = None, unit: str = "
     else:
         decimals = own + 1
     decimals = max(0, min(decimals, max(own, 0)))
-    step = 10.0 ** -decimals
+    step = 10.0**-decimals
     shown = f"< {step:.{decimals}f}" if round(half, decimals) < step else f"{half:.{decimals}f}"
     return f"{mean:{sign}.{decimals}f} ± {shown}{unit}"

@@ -21,9 +21,19 @@ from esdrl.training.ddpg import DDPGAgent
 
 def batch(n: int = 256) -> TensorDict:
     done = torch.zeros(n, 1, dtype=torch.bool)
-    return TensorDict({"observation": torch.randn(n, 28), "action": torch.rand(n, 4) * 2 - 1,
-                       "next": {"observation": torch.randn(n, 28), "reward": -torch.ones(n, 1), "done": done,
-                                "terminated": done.clone()}}, [n])
+    return TensorDict(
+        {
+            "observation": torch.randn(n, 28),
+            "action": torch.rand(n, 4) * 2 - 1,
+            "next": {
+                "observation": torch.randn(n, 28),
+                "reward": -torch.ones(n, 1),
+                "done": done,
+                "terminated": done.clone(),
+            },
+        },
+        [n],
+    )
 
 
 def cpu_ms_per_update(agent: DDPGAgent, updates: int) -> float:
@@ -42,8 +52,16 @@ def main() -> None:
     torch.set_num_threads(1)
     agents = {}
     for dtype in ("float32", "bfloat16"):
-        cfg = DDPGConfig(gamma=0.98, actor_lr=1e-3, critic_lr=1e-3, batch_size=256, tau=0.05, action_l2=1.0,
-                         obs_norm=True, network=NetworkConfig(256, 3, layer_norm=False, hidden_dtype=dtype))
+        cfg = DDPGConfig(
+            gamma=0.98,
+            actor_lr=1e-3,
+            critic_lr=1e-3,
+            batch_size=256,
+            tau=0.05,
+            action_l2=1.0,
+            obs_norm=True,
+            network=NetworkConfig(256, 3, layer_norm=False, hidden_dtype=dtype),
+        )
         agents[dtype] = DDPGAgent(torch.Size([28]), Bounded(-1.0, 1.0, shape=(4,)), cfg)
         cpu_ms_per_update(agents[dtype], 5)  # warm-up
     times = {dtype: [] for dtype in agents}
@@ -54,8 +72,10 @@ def main() -> None:
     base = statistics.median(times["float32"])
     for dtype, values in times.items():
         median = statistics.median(values)
-        print(f"{dtype}: {median:.1f} ms CPU per update (rounds {', '.join(f'{v:.1f}' for v in values)}); "
-              f"{median / base:.2f}x float32")
+        print(
+            f"{dtype}: {median:.1f} ms CPU per update (rounds {', '.join(f'{v:.1f}' for v in values)}); "
+            f"{median / base:.2f}x float32"
+        )
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ timed right before it in the same repeat. Without the ``bench`` extra the cernml
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import statistics
 import time
@@ -27,12 +28,17 @@ from esdrl.control.es import BoundedES, ESConfig
 # the adaptive rule as bench_es_quality.py tunes it, then with the gain schedule (its cost measured from the target,
 # so that its phase rises all the way: es_adaptive.phase_turning_point) and the running cost normalisation added
 # (every option at once: the costliest call)
-TUNED = dict(amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_rate=1.0, normalize=True,
-             alpha_total=True)
-RULES = (("parameter", "parameter", {}), ("feedback", "feedback", {}), ("parameter adaptive", "parameter", TUNED),
-         ("+ gain schedule", "parameter", dict(TUNED, amp_gain=0.5, cost_offset=1.0)),
-         ("+ running cost", "parameter", dict(TUNED, amp_gain=0.5, cost_norm="running")),
-         ("parameter decay", "parameter", dict(amplitude="decay", amp_max=2.0, normalize=True)))
+TUNED = dict(
+    amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_rate=1.0, normalize=True, alpha_total=True
+)
+RULES = (
+    ("parameter", "parameter", {}),
+    ("feedback", "feedback", {}),
+    ("parameter adaptive", "parameter", TUNED),
+    ("+ gain schedule", "parameter", dict(TUNED, amp_gain=0.5, cost_offset=1.0)),
+    ("+ running cost", "parameter", dict(TUNED, amp_gain=0.5, cost_norm="running")),
+    ("parameter decay", "parameter", dict(amplitude="decay", amp_max=2.0, normalize=True)),
+)
 
 
 def state(batch: int, n: int, es: BoundedES | None = None) -> TensorDict:
@@ -102,13 +108,17 @@ def main() -> None:
         for name, (es, one, many) in rows.items():
             # cernml timed right before each row: the machine's speed can change within a repeat
             base = cpu_best_of(cernml, args.calls) if cernml is not None else math.nan
-            b1 = cpu_best_of(lambda: es(one), args.calls)
-            b1024 = cpu_best_of(lambda: es(many), max(3, args.calls // 100)) / 1024
+            b1 = cpu_best_of(functools.partial(es, one), args.calls)
+            b1024 = cpu_best_of(functools.partial(es, many), max(3, args.calls // 100)) / 1024
             samples[name].append((b1, b1024, base, b1 / base))
-    print(f"bounded ES, {n} parameters, torch threads {args.threads}; median of {args.repeats} repeats "
-          "(CPU time of this thread)")
-    print(f"{'rule':>18} | {'µs/call b=1':>11} | {'µs/env-step b=1024':>18} | {'cernml µs/call':>14} | "
-          f"{'ES / cernml':>11}")
+    print(
+        f"bounded ES, {n} parameters, torch threads {args.threads}; median of {args.repeats} repeats "
+        "(CPU time of this thread)"
+    )
+    print(
+        f"{'rule':>18} | {'µs/call b=1':>11} | {'µs/env-step b=1024':>18} | {'cernml µs/call':>14} | "
+        f"{'ES / cernml':>11}"
+    )
     for name, values in samples.items():
         b1, b1024, base, ratio = (statistics.median(column) for column in zip(*values))
         print(f"{name:>18} | {b1:>11.1f} | {b1024:>18.3f} | {base:>14.1f} | {ratio:>11.2f}")

@@ -48,14 +48,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from bench_es import best_of  # scripts/ is on sys.path when a script runs
+from bench_es import state as es_state
 from tensordict import TensorDict
 
 from esdrl import keys
 from esdrl.control.es import BoundedES, ESConfig, dither_ratios
 from esdrl.provenance import cpu_model
 from esdrl.stats import mean_ci, paired_mean_ci
-
-from bench_es import best_of, state as es_state  # scripts/ is on sys.path when a script runs
 
 SCENARIOS = ("static", "drift", "jump")
 WIDTH = 0.3  # optimum width, in half-ranges
@@ -70,7 +70,7 @@ class Problem:
     drift: float = 1.0  # widths per parameter moved during the drift third
     evals: int = 1500
 
-    def instance(self, scenario: str, seed: int) -> "Instance":
+    def instance(self, scenario: str, seed: int) -> Instance:
         return Instance(self, scenario, seed)
 
 
@@ -117,12 +117,21 @@ def _on_sphere(rng, n: int, radius: float) -> np.ndarray:
 
 # --- the methods: each returns the evaluated points, shape (evals, n), for one instance or a batch ----------
 
+
 def run_bounded_es(instances: list[Instance], params: dict) -> np.ndarray:
     """All seeds in one batch of BoundedES (parameter form, θ in physical units, steps in half-ranges)."""
     first, evals = instances[0], instances[0].problem.evals
     n, batch = first.problem.n, len(instances)
-    cfg = ESConfig(n_params=n, form="parameter", dt=1.0, maximize=True, normalize=True,
-                   low=first.low.tolist(), high=first.high.tolist(), **params)
+    cfg = ESConfig(
+        n_params=n,
+        form="parameter",
+        dt=1.0,
+        maximize=True,
+        normalize=True,
+        low=first.low.tolist(),
+        high=first.high.tolist(),
+        **params,
+    )
     es = BoundedES(cfg, init_key=("start",))
     td = TensorDict(
         {
@@ -173,8 +182,10 @@ def run_xopt(inst: Instance, params: dict) -> np.ndarray:
     from xopt.vocs import VOCS
 
     names = [f"x{i}" for i in range(inst.problem.n)]
-    vocs = VOCS(variables={k: [float(lo), float(hi)] for k, lo, hi in zip(names, inst.low, inst.high)},
-                objectives={"f": "MAXIMIZE"})
+    vocs = VOCS(
+        variables={k: [float(lo), float(hi)] for k, lo, hi in zip(names, inst.low, inst.high)},
+        objectives={"f": "MAXIMIZE"},
+    )
     gen = ExtremumSeekingGenerator(vocs=vocs, k=params["k"], oscillation_size=params["osc"])
     x = np.asarray(inst.x0, dtype=float)
     points = np.empty((inst.problem.evals, inst.problem.n))
@@ -187,6 +198,7 @@ def run_xopt(inst: Instance, params: dict) -> np.ndarray:
 
 
 # --- runs and metrics -----------------------------------------------------------------------------------------
+
 
 def trajectories(method: str, params: dict, problem: Problem, scenario: str, seeds: list[int]):
     """Per seed: the noise-free J and the RMS distance (in widths) of each evaluated point."""
@@ -213,9 +225,13 @@ def first_reach(value: np.ndarray, start: int = 0) -> np.ndarray:
 
 def metrics(inst: Instance, value: np.ndarray, dist: np.ndarray) -> dict[str, np.ndarray]:
     t = value.shape[1]
-    final = value[:, -t // 10:].mean(1)
-    out = {"evals_to_0.9": first_reach(value), "mean_J": value.mean(1), "final_J": final,
-           "lost": (final < LOST).astype(float)}
+    final = value[:, -t // 10 :].mean(1)
+    out = {
+        "evals_to_0.9": first_reach(value),
+        "mean_J": value.mean(1),
+        "final_J": final,
+        "lost": (final < LOST).astype(float),
+    }
     if inst.scenario == "drift":
         lo, hi = inst.drift_window
         out["rms_dist_drift"] = np.sqrt((dist[:, lo:hi] ** 2).mean(1))
@@ -270,12 +286,27 @@ def adaptive_grid(method: str, plain: dict, n_params: int) -> list[dict]:
     out = []
     for shrink, top, bottom, (a, b) in itertools.product((1.0, 0.5), (2.0, 4.0), (0.25, 0.5), OWN_KNOBS[method]):
         if method == "es adaptive":  # α scales the step's square: α/4 halves the amplitude; α_total = n·α
-            out.append({**plain, "alpha": plain["alpha"] * shrink**2 * n_params, "alpha_total": True,
-                        "amplitude": "adaptive", "amp_target": 1.0, "amp_min": bottom, "amp_max": top,
-                        "amp_gain": a, "amp_rate": b})
+            out.append(
+                {
+                    **plain,
+                    "alpha": plain["alpha"] * shrink**2 * n_params,
+                    "alpha_total": True,
+                    "amplitude": "adaptive",
+                    "amp_target": 1.0,
+                    "amp_min": bottom,
+                    "amp_max": top,
+                    "amp_gain": a,
+                    "amp_rate": b,
+                }
+            )
         else:
-            out.append({**plain, "osc": plain["osc"] * shrink,
-                        "adaptive": dict(amplitude_min=bottom, amplitude_max=top, midpoint=a, sensitivity=b)})
+            out.append(
+                {
+                    **plain,
+                    "osc": plain["osc"] * shrink,
+                    "adaptive": dict(amplitude_min=bottom, amplitude_max=top, midpoint=a, sensitivity=b),
+                }
+            )
     return out
 
 
@@ -304,7 +335,9 @@ def refine_grid(method: str, best: dict) -> list[dict]:
 def refine(method: str, best: dict, problem: Problem, seeds: list[int], pool, rounds: int = 3) -> tuple:
     """:func:`refine_grid` around ``best`` until its centre wins (a local optimum at the refinement's resolution),
     at most ``rounds`` times: the refined point, its score and the number of rounds run."""
-    for done in range(1, rounds + 1):
+    done = 0
+    while done < rounds:
+        done += 1
         grid = refine_grid(method, best)
         best, found = tune(method, grid, problem, seeds, pool)
         if best is grid[len(grid) // 2]:  # the centre: factors 1 and 1
@@ -333,11 +366,20 @@ def from_cernml(cernml_adaptive: dict, n_params: int) -> dict:
     omega = 2 * math.pi / (cernml_adaptive["sampling"] * 1.75)  # ω_max Δt = 2π / sampling, at Δt = 1
     ratios = dither_ratios(n_params).numpy()  # cernml's linspace(1, 1.75, n), the project's default spread
     alpha = cernml_adaptive["osc"] ** 2 * omega * (ratios.mean() / np.sqrt(ratios).mean()) ** 2
-    return dict(alpha=float(alpha) * n_params, alpha_total=True, k=cernml_adaptive["gain"], omega=omega,
-                amplitude="adaptive", amp_target=1.0,
-                amp_min=adaptive["amplitude_min"], amp_max=adaptive["amplitude_max"],
-                amp_midpoint=adaptive["midpoint"], amp_sensitivity=adaptive["sensitivity"], amp_rate=1.0,
-                amp_gain=0.0)
+    return dict(
+        alpha=float(alpha) * n_params,
+        alpha_total=True,
+        k=cernml_adaptive["gain"],
+        omega=omega,
+        amplitude="adaptive",
+        amp_target=1.0,
+        amp_min=adaptive["amplitude_min"],
+        amp_max=adaptive["amplitude_max"],
+        amp_midpoint=adaptive["midpoint"],
+        amp_sensitivity=adaptive["sensitivity"],
+        amp_rate=1.0,
+        amp_gain=0.0,
+    )
 
 
 def per_parameter(adaptive: dict, n_params: int) -> dict:
@@ -354,8 +396,13 @@ def pinned(adaptive: dict) -> dict:
 
 def variants(problem: Problem) -> dict[str, Problem]:
     """The problems not tuned for, by the name ``--variants`` takes."""
-    return {"n10": replace(problem, n=10), "n40": replace(problem, n=40), "noise3": replace(problem, noise=0.03),
-            "drift_half": replace(problem, drift=0.5), "drift2": replace(problem, drift=2.0)}
+    return {
+        "n10": replace(problem, n=10),
+        "n40": replace(problem, n=40),
+        "noise3": replace(problem, noise=0.03),
+        "drift_half": replace(problem, drift=0.5),
+        "drift2": replace(problem, drift=2.0),
+    }
 
 
 VARIANTS = tuple(variants(Problem()))
@@ -373,13 +420,19 @@ def score(method: str, params: dict, problem: Problem, seeds: list[int]) -> floa
 
 def tune(method: str, grid: list[dict], problem: Problem, seeds: list[int], pool) -> tuple[dict, float]:
     """The grid point with the best score."""
-    scores = list(progress(pool.map(score, [method] * len(grid), grid, [problem] * len(grid), [seeds] * len(grid)),
-                           len(grid), f"tune {method}"))
+    scores = list(
+        progress(
+            pool.map(score, [method] * len(grid), grid, [problem] * len(grid), [seeds] * len(grid)),
+            len(grid),
+            f"tune {method}",
+        )
+    )
     best = int(np.argmax(scores))
     return grid[best], scores[best]
 
 
 # --- speed ----------------------------------------------------------------------------------------------------
+
 
 def speed_calls(tuned: dict[str, dict], n: int) -> dict[str, tuple]:
     """Per method: one call at batch 1 and, for the project's ES, one at batch 1024 (``None`` for the libraries,
@@ -399,9 +452,12 @@ def speed_calls(tuned: dict[str, dict], n: int) -> dict[str, tuple]:
     for method in ("cernml plain", "cernml adaptive"):
         p = dict(tuned[method])
         adaptive = p.pop("adaptive", None)
-        seeker = ces.ExtremumSeeker(gain=-p["gain"], oscillation_size=p["osc"], oscillation_sampling=p["sampling"],
-                                    adaptive_amplitude=None if adaptive is None else
-                                    ces.AdaptiveAmplitude(cost_target=1.0, **adaptive))
+        seeker = ces.ExtremumSeeker(
+            gain=-p["gain"],
+            oscillation_size=p["osc"],
+            oscillation_sampling=p["sampling"],
+            adaptive_amplitude=None if adaptive is None else ces.AdaptiveAmplitude(cost_target=1.0, **adaptive),
+        )
         step = ces.Step(np.zeros(n), bounds=(-np.ones(n), np.ones(n)))
         calls[method] = (lambda seeker=seeker, step=step: seeker.calc_next_step(step, cost=0.5)), None
     names = [f"x{i}" for i in range(n)]
@@ -427,13 +483,18 @@ def speed(tuned: dict[str, dict], n: int, repeats: int, outer: int = 5) -> dict[
         for method, (one, many) in calls.items():
             slow = method == "xopt"  # ~ms per ask/tell
             base = best_of(calls["cernml plain"][0], repeats, rounds=8)  # right before: the machine's speed drifts
-            b1 = base if method == "cernml plain" else best_of(one, max(3, repeats // 100) if slow else repeats,
-                                                               rounds=3 if slow else 8)
+            b1 = (
+                base
+                if method == "cernml plain"
+                else best_of(one, max(3, repeats // 100) if slow else repeats, rounds=3 if slow else 8)
+            )
             b1024 = b1 if many is None else best_of(many, max(3, repeats // 100), rounds=8) / 1024
             samples[method].append((b1 * 1e6, b1024 * 1e6, b1 / base))
     names = ("us_per_call_b1", "us_per_env_step_b1024", "b1_ratio_to_cernml_plain")
-    return {method: {name: statistics.median(column) for name, column in zip(names, zip(*rows))}
-            for method, rows in samples.items()}
+    return {
+        method: {name: statistics.median(column) for name, column in zip(names, zip(*rows))}
+        for method, rows in samples.items()
+    }
 
 
 # --- report ---------------------------------------------------------------------------------------------------
@@ -446,8 +507,11 @@ def evaluate_one(method: str, params: dict, problem: Problem, scenario: str, see
     J the noise-free value of every evaluated point (seeds × evaluations, for the figure; not in the report)."""
     inst, value, dist = trajectories(method, params, problem, scenario, seeds)
     found = metrics(inst, value, dist)
-    return {"summary": {m: ci95(v) for m, v in found.items()}, "per_seed": {m: v.tolist() for m, v in found.items()},
-            CURVES: value}
+    return {
+        "summary": {m: ci95(v) for m, v in found.items()},
+        "per_seed": {m: v.tolist() for m, v in found.items()},
+        CURVES: value,
+    }
 
 
 def progress(results, total: int, desc: str):
@@ -489,17 +553,28 @@ def plot(table: dict, problem: Problem, path: Path) -> None:
     save(fig, path)
 
 
-def evaluate(tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[int], pool,
-             scenarios: tuple = SCENARIOS) -> dict:
+def evaluate(
+    tuned: dict, problem: Problem, seeds: list[int], xopt_seeds: list[int], pool, scenarios: tuple = SCENARIOS
+) -> dict:
     tasks = [(scenario, method) for scenario in scenarios for method in tuned]
-    rows = pool.map(evaluate_one, [m for _, m in tasks], [tuned[m] for _, m in tasks], [problem] * len(tasks),
-                    [s for s, _ in tasks], [xopt_seeds if m == "xopt" else seeds for _, m in tasks])
-    return dict(zip(tasks, progress(rows, len(tasks), f"evaluate n={problem.n}, noise={problem.noise}, "
-                                                      f"drift={problem.drift}")))
+    rows = pool.map(
+        evaluate_one,
+        [m for _, m in tasks],
+        [tuned[m] for _, m in tasks],
+        [problem] * len(tasks),
+        [s for s, _ in tasks],
+        [xopt_seeds if m == "xopt" else seeds for _, m in tasks],
+    )
+    return dict(
+        zip(tasks, progress(rows, len(tasks), f"evaluate n={problem.n}, noise={problem.noise}, drift={problem.drift}"))
+    )
 
 
-PAIRED = {"static": ("evals_to_0.9", "final_J"), "drift": ("final_J", "rms_dist_drift"),  # the targets
-          "jump": ("final_J", "recovery_evals")}
+PAIRED = {
+    "static": ("evals_to_0.9", "final_J"),
+    "drift": ("final_J", "rms_dist_drift"),  # the targets
+    "jump": ("final_J", "recovery_evals"),
+}
 
 
 def print_paired(table: dict, ours: str = "es adaptive") -> None:
@@ -545,18 +620,33 @@ def main() -> None:
     parser.add_argument("--tune-seeds", type=int, default=3)
     parser.add_argument("--variant-seeds", type=int, default=5, help="seeds 0… of the problems not tuned for")
     parser.add_argument("--evals", type=int, default=800)
-    parser.add_argument("--variants", nargs="*", choices=VARIANTS, default=None, metavar="NAME",
-                        help=f"also the problems not tuned for: all, or those named ({', '.join(VARIANTS)})")
-    parser.add_argument("--variant-evals", type=int, default=None,
-                        help="their evaluations (default: --evals); the drift window and the jump keep their place "
-                        "as fractions of the run, so a longer run drifts slower per evaluation")
+    parser.add_argument(
+        "--variants",
+        nargs="*",
+        choices=VARIANTS,
+        default=None,
+        metavar="NAME",
+        help=f"also the problems not tuned for: all, or those named ({', '.join(VARIANTS)})",
+    )
+    parser.add_argument(
+        "--variant-evals",
+        type=int,
+        default=None,
+        help="their evaluations (default: --evals); the drift window and the jump keep their place "
+        "as fractions of the run, so a longer run drifts slower per evaluation",
+    )
     parser.add_argument("--repeats", type=int, default=200, help="calls per timing round (speed)")
-    parser.add_argument("--speed-only", default=None, metavar="JSON", help="only the speed, with the tuned "
-                        "parameters of an earlier --json report")
+    parser.add_argument(
+        "--speed-only",
+        default=None,
+        metavar="JSON",
+        help="only the speed, with the tuned parameters of an earlier --json report",
+    )
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--json", default=None, help="write all numbers here")
-    parser.add_argument("--figure", type=Path, default=None, metavar="PNG", help="draw the tuned problem's J against "
-                        "evaluations here")
+    parser.add_argument(
+        "--figure", type=Path, default=None, metavar="PNG", help="draw the tuned problem's J against evaluations here"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     problem = Problem(evals=args.evals)
@@ -578,8 +668,10 @@ def main() -> None:
             print(f"refined {method}: {rounds} round(s) of {len(REFINE_GAIN) * len(REFINE_STEP)} points", flush=True)
         # the adaptive ES: the better scoring of its own tuned values and cernml adaptive's, translated
         candidates = {OWN_GRID: tuned["es adaptive"], FROM_CERNML: from_cernml(tuned["cernml adaptive"], problem.n)}
-        candidate_scores = {OWN_GRID: scores["es adaptive"],
-                            FROM_CERNML: score("es adaptive", candidates[FROM_CERNML], problem, tune_seeds)}
+        candidate_scores = {
+            OWN_GRID: scores["es adaptive"],
+            FROM_CERNML: score("es adaptive", candidates[FROM_CERNML], problem, tune_seeds),
+        }
         chosen = max(candidate_scores, key=candidate_scores.get)
         runner_up = next(name for name in candidates if name != chosen)
         tuned["es adaptive"], scores["es adaptive"] = candidates[chosen], candidate_scores[chosen]
@@ -587,15 +679,26 @@ def main() -> None:
         tuned[HOLD], scores[HOLD] = {}, math.nan
         for method in tuned:
             print(f"tuned {method:>16}: {tuned[method]} (mean J over scenarios {scores[method]:.4f})", flush=True)
-        print(f"es adaptive = {chosen} (mean J {candidate_scores[chosen]:.4f}); row {runner_up!r}: "
-              f"{candidates[runner_up]} (mean J {candidate_scores[runner_up]:.4f})", flush=True)
+        print(
+            f"es adaptive = {chosen} (mean J {candidate_scores[chosen]:.4f}); row {runner_up!r}: "
+            f"{candidates[runner_up]} (mean J {candidate_scores[runner_up]:.4f})",
+            flush=True,
+        )
         seeds, xopt_seeds = list(range(args.seeds)), list(range(args.xopt_seeds))
-        report = {"problem": problem.__dict__, "tuned": tuned, "es_adaptive_from": chosen,
-                  "runner_up": {runner_up: candidates[runner_up]}, "tables": {}}
+        report = {
+            "problem": problem.__dict__,
+            "tuned": tuned,
+            "es_adaptive_from": chosen,
+            "runner_up": {runner_up: candidates[runner_up]},
+            "tables": {},
+        }
         ablation = {runner_up: candidates[runner_up]}
         table = evaluate({**tuned, **ablation}, problem, seeds, xopt_seeds, pool)
-        print_table(f"tuned problem: n={problem.n}, noise={problem.noise}, drift={problem.drift} "
-                    f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)", table)
+        print_table(
+            f"tuned problem: n={problem.n}, noise={problem.noise}, drift={problem.drift} "
+            f"(seeds: {len(seeds)}, xopt {len(xopt_seeds)}; [k] = seeds that reached 0.9)",
+            table,
+        )
         print_paired(table)
         print_paired(table, runner_up)
         report["tables"]["tuned"] = reported(table)
@@ -615,7 +718,8 @@ def main() -> None:
                 scenarios = ("drift",) if replace(variant, drift=problem.drift) == horizon else SCENARIOS
                 table = evaluate(methods, variant, list(range(args.variant_seeds)), xopt_seeds, pool, scenarios)
                 title = f"n={variant.n}, noise={variant.noise}, drift={variant.drift}" + (
-                    "" if variant.evals == problem.evals else f", evals={variant.evals}")
+                    "" if variant.evals == problem.evals else f", evals={variant.evals}"
+                )
                 print_table(f"not tuned for: {title} (seeds {args.variant_seeds}; Xopt not run)", table)
                 print_paired(table)
                 print_paired(table, runner_up)

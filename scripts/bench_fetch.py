@@ -3,6 +3,7 @@
 Rows: gym's own ``step`` on one unwrapped env (reference), FetchPushEnv with N sims stepped in a loop, and a
 ParallelEnv of ``--workers`` batched envs. Usage: ``python scripts/bench_fetch.py [--steps 300] [--workers 2]``.
 """
+
 import argparse
 import time
 

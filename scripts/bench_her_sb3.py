@@ -53,19 +53,28 @@ def run_esdrl(row: str, args, out: Path, utd: float | None = None) -> list[dict]
         row = f"{row}-utd{utd:g}"
     run_dir = out / row
     overrides = [
-        "experiment=fetch_train", f"hydra.run.dir={run_dir}", "progress=false", "threads=1", "logging.backend=none",
-        f"experiment.train.total_frames={args.frames}", f"experiment.select.every={args.every}",
-        f"experiment.select.seed={SELECT_SEED}", f"experiment.select.episodes={SELECT_EPISODES}",
+        "experiment=fetch_train",
+        f"hydra.run.dir={run_dir}",
+        "progress=false",
+        "threads=1",
+        "logging.backend=none",
+        f"experiment.train.total_frames={args.frames}",
+        f"experiment.select.every={args.every}",
+        f"experiment.select.seed={SELECT_SEED}",
+        f"experiment.select.episodes={SELECT_EPISODES}",
         "experiment.eval.episodes=2",  # the final evaluation is not part of this comparison
     ]
     if row.startswith("esdrl-nodemo"):
         overrides.append("experiment.demos.episodes=0")
     if utd is not None:
-        overrides += [f"experiment.train.frames_per_batch={FRAMES_PER_BATCH}",
-                      f"experiment.train.updates_per_batch={round(utd * FRAMES_PER_BATCH)}"]
+        overrides += [
+            f"experiment.train.frames_per_batch={FRAMES_PER_BATCH}",
+            f"experiment.train.updates_per_batch={round(utd * FRAMES_PER_BATCH)}",
+        ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    subprocess.run([sys.executable, "-m", "esdrl.cli", *overrides], check=True, env=env, cwd=ROOT,
-                   stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, "-m", "esdrl.cli", *overrides], check=True, env=env, cwd=ROOT, stdout=subprocess.DEVNULL
+    )
     return read_curve(run_dir / "heldout.csv", row)
 
 
@@ -73,8 +82,15 @@ def read_curve(path: Path, row: str | None = None) -> list[dict]:
     """The (row, frames, wall_time_s, success_rate) rows of a held-out CSV; ``row`` names them, else the CSV's own
     ``row`` column does."""
     with open(path) as f:
-        return [{"row": row or r["row"], "frames": int(r["frames"]), "wall_time_s": float(r["wall_time_s"]),
-                 "success_rate": float(r["success_rate"])} for r in csv.DictReader(f)]
+        return [
+            {
+                "row": row or r["row"],
+                "frames": int(r["frames"]),
+                "wall_time_s": float(r["wall_time_s"]),
+                "success_rate": float(r["success_rate"]),
+            }
+            for r in csv.DictReader(f)
+        ]
 
 
 def run_sb3(args) -> list[dict]:
@@ -114,18 +130,36 @@ def run_sb3(args) -> list[dict]:
                 t0 = time.perf_counter()
                 rate = success(self.model)
                 self.eval_time += time.perf_counter() - t0
-                rows.append({"row": "sb3", "frames": self.num_timesteps,
-                             "wall_time_s": round(time.perf_counter() - self.start, 3), "success_rate": rate})
+                rows.append(
+                    {
+                        "row": "sb3",
+                        "frames": self.num_timesteps,
+                        "wall_time_s": round(time.perf_counter() - self.start, 3),
+                        "success_rate": rate,
+                    }
+                )
                 print(f"sb3 {self.num_timesteps} frames: held-out success {rate:.2f}", flush=True)
             return True
 
     env = gym.make(GYM_ID, max_episode_steps=50)
-    model = DDPG("MultiInputPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=1000,
-                 batch_size=256, tau=0.05, gamma=0.98, train_freq=(100, "step"), gradient_steps=40,
-                 action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
-                 replay_buffer_class=HerReplayBuffer,
-                 replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-                 policy_kwargs={"net_arch": [256, 256, 256]}, seed=0, device="cpu")
+    model = DDPG(
+        "MultiInputPolicy",
+        env,
+        learning_rate=1e-3,
+        buffer_size=1_000_000,
+        learning_starts=1000,
+        batch_size=256,
+        tau=0.05,
+        gamma=0.98,
+        train_freq=(100, "step"),
+        gradient_steps=40,
+        action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        policy_kwargs={"net_arch": [256, 256, 256]},
+        seed=0,
+        device="cpu",
+    )
     model.learn(total_timesteps=args.frames, callback=HeldOut())
     return rows
 
@@ -142,13 +176,24 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=20000)
     parser.add_argument("--every", type=int, default=5000)
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "bench_her")
-    parser.add_argument("--rows", nargs="+", default=["esdrl", "esdrl-nodemo", "sb3"],
-                        choices=["esdrl", "esdrl-nodemo", "sb3"])
-    parser.add_argument("--utd", nargs="+", type=float, default=None,
-                        help="update-to-data ratios for the esdrl rows (default: the recipe's 0.4 only)")
+    parser.add_argument(
+        "--rows", nargs="+", default=["esdrl", "esdrl-nodemo", "sb3"], choices=["esdrl", "esdrl-nodemo", "sb3"]
+    )
+    parser.add_argument(
+        "--utd",
+        nargs="+",
+        type=float,
+        default=None,
+        help="update-to-data ratios for the esdrl rows (default: the recipe's 0.4 only)",
+    )
     parser.add_argument("--level", type=float, default=0.8, help="the success level for the time-to-level table")
-    parser.add_argument("--merge", nargs="+", type=Path, default=None,
-                        help="her_curves.csv files of earlier runs: combine them instead of training")
+    parser.add_argument(
+        "--merge",
+        nargs="+",
+        type=Path,
+        default=None,
+        help="her_curves.csv files of earlier runs: combine them instead of training",
+    )
     args = parser.parse_args()
     if args.utd is not None and not all(0 < u <= 10 for u in args.utd):
         parser.error(f"--utd {args.utd} is invalid; allowed: ratios in (0, 10]")
@@ -174,7 +219,8 @@ def main() -> None:
     print("| row | frames | wall time (min) | success |\n|---|---:|---:|---:|")
     for r in rows:
         print(f"| {r['row']} | {r['frames']} | {r['wall_time_s'] / 60:.1f} | {r['success_rate']:.2f} |")
-    print(f"\n| row | first held-out success >= {args.level:g}: frames | wall time (min) | best success |\n|---|---:|---:|---:|")
+    print(f"\n| row | first held-out success >= {args.level:g}: frames | wall time (min) | best success |")
+    print("|---|---:|---:|---:|")
     for name in dict.fromkeys(r["row"] for r in rows):
         curve = [r for r in rows if r["row"] == name]
         hit = next((r for r in curve if r["success_rate"] >= args.level), None)

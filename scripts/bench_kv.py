@@ -5,6 +5,7 @@ atol 1e-12). Output buffers are reused (``out=``). Best of --repeats timings; th
 
     python scripts/bench_kv.py [--repeats 5] [--threads N] [--batches 1 64 1024 4096]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,10 +45,14 @@ def main() -> None:
     lat = load_lattice()
     rng = np.random.default_rng(0)
 
-    print(f"numba threads {numba.get_num_threads()}, load average {os.getloadavg()[0]:.2f} "
-          f"(other processes on these cores lower the numbers)")
-    print(f"{'B':>6} {'trajectory+reward':>18} {'diagnostics+reward':>19} {'trajectory, 1 thread':>21} "
-          f"{'trajectory per CPU-s':>21}   [solves/s]")
+    print(
+        f"numba threads {numba.get_num_threads()}, load average {os.getloadavg()[0]:.2f} "
+        f"(other processes on these cores lower the numbers)"
+    )
+    print(
+        f"{'B':>6} {'trajectory+reward':>18} {'diagnostics+reward':>19} {'trajectory, 1 thread':>21} "
+        f"{'trajectory per CPU-s':>21}   [solves/s]"
+    )
     rate = {}
     for b in args.batches:
         g = lat.quad_nominal * rng.uniform(0.97, 1.03, (b, lat.n_quads))
@@ -56,7 +61,7 @@ def main() -> None:
         for store, parallel in ((True, None), (False, None), (True, False)):
             out = KVResult.empty(b, lat.n_points, store)
 
-            def step():
+            def step(g=g, init=init, out=out, store=store, parallel=parallel):
                 reward(solve_kv(lat, g, init, out=out, store=store, parallel=parallel), lat.r_max)
 
             wall, cpu = best_time(step, args.repeats)
@@ -67,16 +72,23 @@ def main() -> None:
         print(f"{b:>6} {row[0]:>18,.0f} {row[1]:>19,.0f} {row[2]:>21,.0f} {per_cpu:>21,.0f}")
 
     ref = reference_solve(lat, lat.quad_nominal)
-    t_rk45, _ = best_time(lambda: reference_solve(lat, lat.quad_nominal, method="RK45", rtol=1e-6, atol=1e-12),
-                          max(1, args.repeats // 2), min_seconds=0.5)
+    t_rk45, _ = best_time(
+        lambda: reference_solve(lat, lat.quad_nominal, method="RK45", rtol=1e-6, atol=1e-12),
+        max(1, args.repeats // 2),
+        min_seconds=0.5,
+    )
     rk45 = reference_solve(lat, lat.quad_nominal, method="RK45", rtol=1e-6, atol=1e-12)
     kv = solve_kv(lat, lat.quad_nominal)
-    print(f"\nscipy solve_ivp RK45 (with breakpoints at the 44 edges, rtol 1e-6, atol 1e-12), one solve: "
-          f"{1 / t_rk45:,.0f} solves/s, max rel. envelope error {max(envelope_error(rk45, ref)):.1e}")
+    print(
+        f"\nscipy solve_ivp RK45 (with breakpoints at the 44 edges, rtol 1e-6, atol 1e-12), one solve: "
+        f"{1 / t_rk45:,.0f} solves/s, max rel. envelope error {max(envelope_error(rk45, ref)):.1e}"
+    )
     print(f"kernel, B = 1: max rel. envelope error {max(envelope_error(kv.traj[0], ref)):.1e} (vs DOP853 rtol 1e-10)")
     for b, row in rate.items():
-        print(f"  speed-up over RK45 at B = {b:>5}: {row[0] * t_rk45:8,.0f}x (trajectory), {row[1] * t_rk45:8,.0f}x "
-              f"(diagnostics)")
+        print(
+            f"  speed-up over RK45 at B = {b:>5}: {row[0] * t_rk45:8,.0f}x (trajectory), {row[1] * t_rk45:8,.0f}x "
+            f"(diagnostics)"
+        )
 
 
 if __name__ == "__main__":

@@ -53,8 +53,15 @@ class SolveCounter:
 
 def study_config(beams: int):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=lebt_robustness", f"experiment.beams={beams}",
-                                                       "progress=false", "logging.backend=none"])
+        cfg = compose(
+            config_name="config",
+            overrides=[
+                "experiment=lebt_robustness",
+                f"experiment.beams={beams}",
+                "progress=false",
+                "logging.backend=none",
+            ],
+        )
     return cfg, validate(cfg)
 
 
@@ -92,8 +99,10 @@ def main(argv=None) -> None:
         small, large = min(times), max(times)
         print(f"ratio {large} / {small} beams: {times[large] / times[small]:.2f} (beams ratio {large / small:g})")
     beams = max(args.beams)
-    print(f"KV solves per env and step at {beams} beams (stored = plant steps and kept-setting observations; "
-          "predicted = no trajectory):")
+    print(
+        f"KV solves per env and step at {beams} beams (stored = plant steps and kept-setting observations; "
+        "predicted = no trajectory):"
+    )
     for name, (stored, predicted) in solves_per_step(beams).items():
         print(f"  {name:15s} stored {stored:.3f}  predicted {predicted:.3f}")
 

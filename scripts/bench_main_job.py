@@ -73,8 +73,9 @@ def tree_memory_bytes(root: int) -> int:
 
 def run_main_job(out: Path) -> tuple[dict, int]:
     """One main job into ``out``: its timings.json and the peak memory of its process tree [bytes]."""
-    proc = subprocess.Popen([str(ESDRL), f"hydra.run.dir={out}", "progress=false"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        [str(ESDRL), f"hydra.run.dir={out}", "progress=false"], stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT
+    )
     peak = 0
 
     def sample():
@@ -126,9 +127,13 @@ def fetch_floor() -> dict:
         contact.mujoco.mj_step = original
     env_steps = int(exp.episodes) * int(exp.steps)
     rollouts = len(study.rollout_names(exp))
-    return {"mujoco_s_per_env_step": spent[0] / env_steps, "rollout_s_per_env_step": rollout_s / env_steps,
-            "substeps_per_env_step": calls[0] / env_steps, "env_steps": env_steps * rollouts,
-            "workers": worker_count(int(exp.workers), rollouts)}
+    return {
+        "mujoco_s_per_env_step": spent[0] / env_steps,
+        "rollout_s_per_env_step": rollout_s / env_steps,
+        "substeps_per_env_step": calls[0] / env_steps,
+        "env_steps": env_steps * rollouts,
+        "workers": worker_count(int(exp.workers), rollouts),
+    }
 
 
 def lebt_floor() -> dict:
@@ -199,22 +204,32 @@ def main(argv=None) -> None:
     print("\nfloors, measured here now (the plant alone on the same work):")
     fetch = fetch_floor()
     mujoco_s = fetch["mujoco_s_per_env_step"] * fetch["env_steps"]
-    print(f"  FetchPush: {fetch['env_steps']} env steps; MuJoCo {1e3 * fetch['mujoco_s_per_env_step']:.3f} ms per env "
-          f"step ({fetch['substeps_per_env_step']:.0f} mj_step), a whole rollout "
-          f"{1e3 * fetch['rollout_s_per_env_step']:.3f} ms per env step (×{fetch['rollout_s_per_env_step'] / fetch['mujoco_s_per_env_step']:.2f})")
+    print(
+        f"  FetchPush: {fetch['env_steps']} env steps; MuJoCo {1e3 * fetch['mujoco_s_per_env_step']:.3f} ms per env "
+        f"step ({fetch['substeps_per_env_step']:.0f} mj_step), a whole rollout "
+        f"{1e3 * fetch['rollout_s_per_env_step']:.3f} ms per env step "
+        f"(×{fetch['rollout_s_per_env_step'] / fetch['mujoco_s_per_env_step']:.2f})"
+    )
     if "fetch_moving_goal" in median:
         on_workers = mujoco_s / fetch["workers"]
-        print(f"    study {median['fetch_moving_goal']:.1f} s against MuJoCo alone {mujoco_s:.1f} s on one core, "
-              f"{on_workers:.1f} s over its {fetch['workers']} workers: ×{median['fetch_moving_goal'] / on_workers:.2f}")
+        print(
+            f"    study {median['fetch_moving_goal']:.1f} s against MuJoCo alone {mujoco_s:.1f} s on one core, "
+            f"{on_workers:.1f} s over its {fetch['workers']} workers: ×{median['fetch_moving_goal'] / on_workers:.2f}"
+        )
     lebt = lebt_floor()
     if "lebt_robustness" in median:
-        print(f"  LEBT: KV kernel {lebt['kernel_s']:.1f} s of the study's {lebt['study_here_s']:.1f} s here "
-              f"(×{lebt['study_here_s'] / lebt['kernel_s']:.2f}); in the main job {median['lebt_robustness']:.1f} s "
-              f"(×{median['lebt_robustness'] / lebt['kernel_s']:.2f})")
+        print(
+            f"  LEBT: KV kernel {lebt['kernel_s']:.1f} s of the study's {lebt['study_here_s']:.1f} s here "
+            f"(×{lebt['study_here_s'] / lebt['kernel_s']:.2f}); in the main job {median['lebt_robustness']:.1f} s "
+            f"(×{median['lebt_robustness'] / lebt['kernel_s']:.2f})"
+        )
     scalar = scalar_floor()
     if "scalar_tv" in median:
-        print(f"  1-D plant: its update alone {scalar['update_s']:.2f} s for {scalar['steps']} steps of {scalar['batch']} "
-              f"envs; the study {median['scalar_tv']:.1f} s (×{median['scalar_tv'] / scalar['update_s']:.0f})")
+        print(
+            f"  1-D plant: its update alone {scalar['update_s']:.2f} s for {scalar['steps']} steps "
+            f"of {scalar['batch']} "
+            f"envs; the study {median['scalar_tv']:.1f} s (×{median['scalar_tv'] / scalar['update_s']:.0f})"
+        )
 
 
 if __name__ == "__main__":

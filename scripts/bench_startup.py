@@ -31,8 +31,13 @@ def timed(command: list[str]) -> tuple[float, float]:
     """(wall, CPU) seconds of one run of ``command`` (its output discarded; a failure raises)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   env={**os.environ, "OMP_NUM_THREADS": "1"})
+    subprocess.run(
+        command,
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -54,8 +59,10 @@ def main() -> None:
     print(f"{'command':<18} {'wall s':>8} {'cpu s':>8} {'wall / import torch':>20}")
     for name, values in runs.items():
         ratio = statistics.median(w / b[0] for (w, _), b in zip(values, base))
-        print(f"{name:<18} {statistics.median(w for w, _ in values):>8.2f} "
-              f"{statistics.median(c for _, c in values):>8.2f} {ratio:>20.2f}")
+        print(
+            f"{name:<18} {statistics.median(w for w, _ in values):>8.2f} "
+            f"{statistics.median(c for _, c in values):>8.2f} {ratio:>20.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -26,12 +26,25 @@ ESDRL = str(Path(sys.executable).parent / "esdrl")
 def sweep(launcher: list[str], jobs: int, out: Path) -> float:
     """Wall seconds of one sweep of ``jobs`` jobs (its output discarded; a failure raises)."""
     seeds = ",".join(str(s) for s in range(10, 10 + jobs))  # the study's default beams: 0; its tuning seed: 1
-    command = [ESDRL, "-m", "experiment=lebt_robustness", f"experiment.seed={seeds}", "experiment.beams=2",
-               "progress=false",
-               "logging.backend=none", f"hydra.sweep.dir={out}", *launcher]
+    command = [
+        ESDRL,
+        "-m",
+        "experiment=lebt_robustness",
+        f"experiment.seed={seeds}",
+        "experiment.beams=2",
+        "progress=false",
+        "logging.backend=none",
+        f"hydra.sweep.dir={out}",
+        *launcher,
+    ]
     start = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   env={**os.environ, "OMP_NUM_THREADS": "1"})
+    subprocess.run(
+        command,
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
     return time.perf_counter() - start
 
 
@@ -41,8 +54,10 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--n-jobs", type=int, default=2, help="joblib worker processes")
     args = parser.parse_args()
-    launchers = {"basic": ["hydra/launcher=basic"],
-                 "joblib": ["hydra/launcher=esdrl_joblib", f"hydra.launcher.n_jobs={args.n_jobs}"]}
+    launchers = {
+        "basic": ["hydra/launcher=basic"],
+        "joblib": ["hydra/launcher=esdrl_joblib", f"hydra.launcher.n_jobs={args.n_jobs}"],
+    }
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; joblib with {args.n_jobs} workers")
     print(f"{'N':>3} {'basic s':>9} {'joblib s':>9} {'joblib / basic':>15}")
     with tempfile.TemporaryDirectory() as scratch:
@@ -52,8 +67,10 @@ def main() -> None:
                 for name, launcher in launchers.items():
                     walls[name].append(sweep(launcher, n, Path(scratch) / f"{name}_{n}_{r}"))
             ratio = statistics.median(j / b for j, b in zip(walls["joblib"], walls["basic"]))
-            print(f"{n:>3} {statistics.median(walls['basic']):>9.1f} {statistics.median(walls['joblib']):>9.1f} "
-                  f"{ratio:>15.2f}")
+            print(
+                f"{n:>3} {statistics.median(walls['basic']):>9.1f} {statistics.median(walls['joblib']):>9.1f} "
+                f"{ratio:>15.2f}"
+            )
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ each of ``--nets`` (``paper``: Linear → LayerNorm → ReLU; ``plain``: the Lin
 builds) × ``--dtypes`` (hidden layers in float32 or bfloat16, ``network.hidden_dtype``) × ``--collections``
 (``sync``: TorchRL ``Collector`` in the learner's process; ``pipelined``: a worker process steps the sims one
 batch ahead, ``train.collection``); and — if ``stable_baselines3`` imports (``PYTHONPATH`` to a throwaway install
-is enough) — SB3 DDPG on the same task side by side. Same settings everywhere: ``--depth`` × ``--width`` (default 3 × 256), batch 256, γ 0.99, lr 1e-4,
+is enough) — SB3 DDPG on the same task side by side. Same settings everywhere: ``--depth`` × ``--width`` (default 3 ×
+256), batch 256, γ 0.99, lr 1e-4,
 τ 0.005, N(0, 0.1), one update per env step, ``--threads`` torch intra-op threads (default 1). The rate is
 measured after ``--warmup`` random frames, over ``--frames`` frames with updates; the rows take turns
 ``--repeats`` times (the cores are shared, so the load drifts) and the median is printed with every value and its
@@ -15,6 +16,7 @@ ratio to SB3's median. Usage::
                                         [--width 256] [--depth 3] [--nets paper plain]
                                         [--dtypes float32 bfloat16] [--collections sync pipelined]
 """
+
 import argparse
 import functools
 import itertools
@@ -31,10 +33,10 @@ import torch
 os.environ.setdefault("RL_WARNINGS", "False")  # torchrl's per-call warnings would bury the table
 
 from esdrl.plants.fetch.env import GYM_ID, make_fetch_env
+from esdrl.rng import seed_everything
 from esdrl.training.ddpg import DDPGConfig
 from esdrl.training.networks import NetworkConfig
 from esdrl.training.replay import ReplayConfig
-from esdrl.rng import seed_everything
 from esdrl.training.run import train_agent
 from esdrl.training.trainer import TrainConfig
 
@@ -61,12 +63,20 @@ def esdrl_rate(args, layer_norm: bool, hidden_dtype: str, collection: str) -> fl
     num_envs = args.sims
     env_fn = functools.partial(make_fetch_env, num_envs, max_steps=50, seed=0)
     network = NetworkConfig(width=args.width, depth=args.depth, layer_norm=layer_norm, hidden_dtype=hidden_dtype)
-    agent = DDPGConfig(gamma=0.99, actor_lr=1e-4, critic_lr=1e-4, batch_size=256, tau=0.005, noise_sigma=0.1,
-                       network=network)
+    agent = DDPGConfig(
+        gamma=0.99, actor_lr=1e-4, critic_lr=1e-4, batch_size=256, tau=0.005, noise_sigma=0.1, network=network
+    )
     frames_per_batch = 50 * num_envs
     total = args.warmup + args.frames
-    train = TrainConfig(total_frames=total, frames_per_batch=frames_per_batch, init_random_frames=args.warmup,
-                        updates_per_batch=None, checkpoint_every=0, progress=False, collection=collection)
+    train = TrainConfig(
+        total_frames=total,
+        frames_per_batch=frames_per_batch,
+        init_random_frames=args.warmup,
+        updates_per_batch=None,
+        checkpoint_every=0,
+        progress=False,
+        collection=collection,
+    )
     logger = RateLogger()
     with tempfile.TemporaryDirectory() as run_dir:
         train_agent(env_fn, agent, ReplayConfig(size=1_000_000), train, Path(run_dir), logger=logger)
@@ -103,10 +113,22 @@ def sb3_rate(args) -> float | None:
             return True
 
     env = FlatObs(gym.make(GYM_ID, max_episode_steps=50))
-    model = DDPG("MlpPolicy", env, learning_rate=1e-4, buffer_size=1_000_000, learning_starts=args.warmup,
-                 batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1,
-                 action_noise=NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)),
-                 policy_kwargs={"net_arch": [args.width] * args.depth}, seed=0, device="cpu")
+    model = DDPG(
+        "MlpPolicy",
+        env,
+        learning_rate=1e-4,
+        buffer_size=1_000_000,
+        learning_starts=args.warmup,
+        batch_size=256,
+        tau=0.005,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        action_noise=NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)),
+        policy_kwargs={"net_arch": [args.width] * args.depth},
+        seed=0,
+        device="cpu",
+    )
     clock = Clock()
     model.learn(total_timesteps=args.warmup + args.frames, callback=clock)
     (f0, t0), (f1, t1) = clock.marks
@@ -132,8 +154,10 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # one storage-initialised line per row otherwise
-    print(f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, "
-          f"{args.threads} torch thread(s), {args.sims} sims per env in our rows")
+    print(
+        f"DDPG on FetchPush, {args.depth}x{args.width} nets, batch 256, 1 update per env step, "
+        f"{args.threads} torch thread(s), {args.sims} sims per env in our rows"
+    )
     rows = {
         f"esdrl, {net} net, {dtype}, {collection}": functools.partial(esdrl_rate, args, NETS[net], dtype, collection)
         for net, dtype, collection in itertools.product(args.nets, args.dtypes, args.collections)

@@ -15,15 +15,36 @@ from __future__ import annotations
 import math
 import warnings
 
-from esdrl.control.es import ESConfig, STALL_RATE
+from bench_es_quality import (
+    Problem,
+    ci95,
+    metrics,
+    study_problem,
+    trajectories,
+)  # scripts/ is on sys.path when a script runs
+
+from esdrl.control.es import STALL_RATE, ESConfig
 from esdrl.control.es_adaptive import phase_turning_point
 
-from bench_es_quality import Problem, ci95, metrics, study_problem, trajectories  # scripts/ is on sys.path when a script runs
-
-EXAMPLE = dict(alpha=2.73e-3, alpha_total=True, k=8.0, omega=2 * math.pi / 7, amplitude="adaptive", amp_target=1.0,
-               amp_min=0.25, amp_max=4.0, amp_midpoint=0.3, amp_sensitivity=7.0)
+EXAMPLE = dict(
+    alpha=2.73e-3,
+    alpha_total=True,
+    k=8.0,
+    omega=2 * math.pi / 7,
+    amplitude="adaptive",
+    amp_target=1.0,
+    amp_min=0.25,
+    amp_max=4.0,
+    amp_midpoint=0.3,
+    amp_sensitivity=7.0,
+)
 ROWS = (  # (amp_gain, amp_rate, cost_offset)
-    (0.0, 1.0, 0.0), (0.5, 1.0, 0.0), (0.5, 0.9, 0.0), (0.5, 0.7, 0.0), (0.5, 0.5, 0.0), (0.5, 1.0, 1.0),
+    (0.0, 1.0, 0.0),
+    (0.5, 1.0, 0.0),
+    (0.5, 0.9, 0.0),
+    (0.5, 0.7, 0.0),
+    (0.5, 0.5, 0.0),
+    (0.5, 1.0, 1.0),
 )
 
 
@@ -35,8 +56,13 @@ def row(gain: float, rate: float, offset: float, problem: Problem, seeds: list[i
         warnings.simplefilter("always")
         measured = metrics(*trajectories("es adaptive", params, problem, "static", seeds))
     final = measured["final_J"]
-    return {"turning_point": phase_turning_point(config), "warns": any("stops rising" in str(w.message) for w in caught),
-            "evals_to_0.9": ci95(measured["evals_to_0.9"]), "final_J": ci95(final), "final_min": float(final.min())}
+    return {
+        "turning_point": phase_turning_point(config),
+        "warns": any("stops rising" in str(w.message) for w in caught),
+        "evals_to_0.9": ci95(measured["evals_to_0.9"]),
+        "final_J": ci95(final),
+        "final_min": float(final.min()),
+    }
 
 
 def main() -> None:
@@ -48,8 +74,11 @@ def main() -> None:
         turn = "—" if r["turning_point"] is None else f"{r['turning_point']:.3f}"
         (reach, reach_ci, reached), (final, final_ci, _) = r["evals_to_0.9"], r["final_J"]
         reach_text = "never" if reached == 0 else f"{reach:.0f} ± {reach_ci:.0f} [{reached}]"
-        print(f"{gain:8} | {rate:8} | {offset:11} | {turn:>13} | {'yes' if r['warns'] else 'no':>5} | "
-              f"{reach_text:>20} | {final:.3f} ± {final_ci:.3f} ({r['final_min']:.3f})", flush=True)
+        print(
+            f"{gain:8} | {rate:8} | {offset:11} | {turn:>13} | {'yes' if r['warns'] else 'no':>5} | "
+            f"{reach_text:>20} | {final:.3f} ± {final_ci:.3f} ({r['final_min']:.3f})",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

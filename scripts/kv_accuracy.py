@@ -7,6 +7,7 @@ Targets: <= 1e-6 on nominal and every shift; random median <= 1e-6, max <= 1e-3.
 
     python scripts/kv_accuracy.py [--n-random 200] [--seed 0]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -48,8 +49,9 @@ def main() -> None:
     shifts = np.zeros((len(SHIFTS_MM), lat.n_quads))
     shifts[:, q10] = np.array(SHIFTS_MM) * 1e-3
     n_s = len(SHIFTS_MM)
-    errs, _, _, status = kernel_errors(lat, np.tile(lat.quad_nominal, (n_s, 1)),
-                                       np.tile(lat.init_nominal, (n_s, 1)), shifts)
+    errs, _, _, status = kernel_errors(
+        lat, np.tile(lat.quad_nominal, (n_s, 1)), np.tile(lat.init_nominal, (n_s, 1)), shifts
+    )
     for mm, e, s in zip(SHIFTS_MM, errs, status):
         print(f"nominal, Q10 +{mm:3d} mm   {e[0]:.2e}   {e[1]:.2e}   {KVStatus(s).name}")
     worst_det = np.nanmax(errs)
@@ -74,11 +76,13 @@ def main() -> None:
 
     n_flag = int(np.sum(flag & compared))
     order = np.argsort(-np.where(compared, err, -np.inf))
-    top = order[:max(n_flag, 10)]
-    print(f"\n  UNDER_RESOLVED (waist_resolution c = {DEFAULT_WAIST_RESOLUTION}: X^2 <= c eps h, "
-          f"X <= {np.sqrt(DEFAULT_WAIST_RESOLUTION * lat.eps_x * lat.dz) * 1e3:.3f} mm, "
-          f"Y <= {np.sqrt(DEFAULT_WAIST_RESOLUTION * lat.eps_y * lat.dz) * 1e3:.3f} mm): {n_flag} of the compared "
-          f"envs; {int(np.sum(flag[order[:n_flag]]))} of them are among the {n_flag} largest errors")
+    top = order[: max(n_flag, 10)]
+    print(
+        f"\n  UNDER_RESOLVED (waist_resolution c = {DEFAULT_WAIST_RESOLUTION}: X^2 <= c eps h, "
+        f"X <= {np.sqrt(DEFAULT_WAIST_RESOLUTION * lat.eps_x * lat.dz) * 1e3:.3f} mm, "
+        f"Y <= {np.sqrt(DEFAULT_WAIST_RESOLUTION * lat.eps_y * lat.dz) * 1e3:.3f} mm): {n_flag} of the compared "
+        f"envs; {int(np.sum(flag[order[:n_flag]]))} of them are among the {n_flag} largest errors"
+    )
     rho = spearmanr(waist[compared], err[compared]).statistic
     print(f"  Spearman rank correlation of error with waist length min(X^2/(eps h)): {rho:.3f}")
     print("  worst envs:   error     waist [steps]   status")

@@ -36,8 +36,12 @@ torch.set_num_threads(1)
 
 def frozen_lattice(cfg, step: int):
     """The study's plant after reset, its tensordict carrying the lattice of ``step`` (overrides and shifts)."""
-    plant = make_plant(cfg.plant, batch_size=int(cfg.experiment.beams), seed=int(cfg.experiment.seed),
-                       initial_condition=cfg.experiment.initial_condition)
+    plant = make_plant(
+        cfg.plant,
+        batch_size=int(cfg.experiment.beams),
+        seed=int(cfg.experiment.seed),
+        initial_condition=cfg.experiment.initial_condition,
+    )
     env = with_transforms(plant, *make_perturbations(cfg.perturbation))
     td = env.reset()
     t = torch.full((plant.batch_size[0], 1), step, dtype=torch.int64)
@@ -46,8 +50,9 @@ def frozen_lattice(cfg, step: int):
     return plant, env, td
 
 
-def search(plant, td, starts: list[torch.Tensor], limit: SafetyLimit, generations: int, lam: int, seed: int,
-           free: torch.Tensor) -> torch.Tensor:
+def search(
+    plant, td, starts: list[torch.Tensor], limit: SafetyLimit, generations: int, lam: int, seed: int, free: torch.Tensor
+) -> torch.Tensor:
     """The best safe predicted reward per beam of a (1+λ) ES from each of ``starts``, over the ``free`` quads."""
     gen = torch.Generator().manual_seed(seed)
     bound = float(plant.relative_range)
@@ -80,15 +85,26 @@ def main(argv=None) -> None:
     parser.add_argument("--lam", type=int, default=16)
     args = parser.parse_args(argv)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=lebt_robustness", f"experiment.seed={args.seed}",
-                                                       f"experiment.beams={args.beams}", "progress=false"])
+        cfg = compose(
+            config_name="config",
+            overrides=[
+                "experiment=lebt_robustness",
+                f"experiment.seed={args.seed}",
+                f"experiment.beams={args.beams}",
+                "progress=false",
+            ],
+        )
     settings = validate(cfg)
     actor = load_actor(cfg.experiment.actor)
-    traces = {name: run_controller(cfg, settings, name, None if name == "es" else actor)[keys.OBJECTIVE][..., 0]
-              for name in ("esdrl", "es")}
+    traces = {
+        name: run_controller(cfg, settings, name, None if name == "es" else actor)[keys.OBJECTIVE][..., 0]
+        for name in ("esdrl", "es")
+    }
     limit = SafetyLimit([X_MEAN_KEY, Y_MEAN_KEY], 0.7 * 25.4e-3)
-    print(f"seed {args.seed}, {args.beams} beams; (1+{args.lam}) ES, {args.generations} generations from Q(0) and "
-          "from the actor's action; safe = solves with both mean envelopes < 0.7 r_max")
+    print(
+        f"seed {args.seed}, {args.beams} beams; (1+{args.lam}) ES, {args.generations} generations from Q(0) and "
+        "from the actor's action; safe = solves with both mean envelopes < 0.7 r_max"
+    )
     print("step | search: median / worst beam | ES-DRL at the step: median / worst | ES: median / worst")
     worst = []
     for step in args.steps:

@@ -7,6 +7,7 @@ gradients clipped to the lattice's limits; failed solves score R = 0). Nominal i
 
     python scripts/lebt_reward_calibration.py [--generations 800] [--lam 256] [--weights W_E W_S W_R W_W W_T]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +39,10 @@ def main() -> None:
     def report(name, g):
         r, p, res = evaluate(g)
         x, y, xp, yp = res.exit[0]
-        print(f"{name:<28} R = {r[0]:.4f}   P_env {p.env[0]:.3f}  P_smooth {p.smooth[0]:.3f}  P_term {p.term[0]:.3f}"
-              f"   exit X {x * 1e3:.2f} mm, Y {y * 1e3:.2f} mm, X' {xp * 1e3:.2f}, Y' {yp * 1e3:.2f} mrad")
+        print(
+            f"{name:<28} R = {r[0]:.4f}   P_env {p.env[0]:.3f}  P_smooth {p.smooth[0]:.3f}  P_term {p.term[0]:.3f}"
+            f"   exit X {x * 1e3:.2f} mm, Y {y * 1e3:.2f} mm, X' {xp * 1e3:.2f}, Y' {yp * 1e3:.2f} mrad"
+        )
 
     print(f"weights: {weights}")
     report("nominal", lat.quad_nominal)

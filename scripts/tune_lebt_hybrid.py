@@ -20,6 +20,7 @@ from pathlib import Path
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
+from tuning_table import rank, save
 
 import esdrl.cli  # noqa: F401  (registers the config schemas)
 from esdrl import keys
@@ -27,7 +28,6 @@ from esdrl.config import CONF_DIR, validate
 from esdrl.experiments.lebt_actor import load_actor
 from esdrl.experiments.lebt_robustness import robustness_metrics, run_controller
 from esdrl.stats import paired_mean_ci
-from tuning_table import rank, save
 
 torch.set_num_threads(1)
 
@@ -49,8 +49,15 @@ CANDIDATES: dict[str, dict] = {  # name: the options of controller.supervisors.e
     "blend 0.5 + recovery, hand back if better": {**BLEND_RECOVERY, "handback": "better"},
     "blend 0.5 + recovery + graded, hand back if better": {**BLEND_RECOVERY, **GRADED, "handback": "better"},
     **{f"blend 0.5 + recovery, predicted R < {r}": {**BLEND_RECOVERY, "reward_threshold": r} for r in (0.5, 0.6, 0.7)},
-    **{f"blend 0.5 + recovery + graded, predicted R < {r}, hand back if better": {
-        **BLEND_RECOVERY, **GRADED, "reward_threshold": r, "handback": "better"} for r in (0.5, 0.6, 0.7)},
+    **{
+        f"blend 0.5 + recovery + graded, predicted R < {r}, hand back if better": {
+            **BLEND_RECOVERY,
+            **GRADED,
+            "reward_threshold": r,
+            "handback": "better",
+        }
+        for r in (0.5, 0.6, 0.7)
+    },
 }
 BASELINES = ("es", "drl", "es_warm")
 WINDOWS = ((0, 160), (160, 500), (0, 500))
@@ -60,9 +67,17 @@ def study_config(seed: int, tuning: bool, beams: int, esdrl: dict | None = None,
     """The study's config on ``beams`` beams of ``seed`` (and ``steps``, if given), with ES-DRL's options ``esdrl``
     (on top of none) if given."""
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[
-            "experiment=lebt_robustness", f"experiment.seed={seed}", f"experiment.tuning={str(tuning).lower()}",
-            f"experiment.beams={beams}", "progress=false", *(short_run(steps) if steps else [])])
+        cfg = compose(
+            config_name="config",
+            overrides=[
+                "experiment=lebt_robustness",
+                f"experiment.seed={seed}",
+                f"experiment.tuning={str(tuning).lower()}",
+                f"experiment.beams={beams}",
+                "progress=false",
+                *(short_run(steps) if steps else []),
+            ],
+        )
     for key, value in ({} if esdrl is None else {**NONE, **esdrl}).items():
         OmegaConf.update(cfg, f"controller.supervisors.esdrl.{key}", value, force_add=True)
     return cfg, validate(cfg)
@@ -94,8 +109,9 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--judge", type=int, default=None, help="score on fresh beams of this seed instead")
     parser.add_argument("--beams", type=int, default=20)
-    parser.add_argument("--steps", type=int, default=None, help="fewer steps than the study's (a smoke run; the "
-                        "windows need 500)")
+    parser.add_argument(
+        "--steps", type=int, default=None, help="fewer steps than the study's (a smoke run; the windows need 500)"
+    )
     parser.add_argument("--only", nargs="*", default=None, help="candidate names (default: all)")
     parser.add_argument("--json", type=Path, default=None, help="also write the table as JSON")
     args = parser.parse_args(argv)
@@ -116,17 +132,23 @@ def main(argv=None) -> dict:
     for name in names:
         c_cfg, c_settings = study_config(seed, tuning, args.beams, CANDIDATES[name], args.steps)
         runs[name] = scores(run_controller(c_cfg, c_settings, "esdrl", actor), plateau, good)
-    print(f"{'tuning' if tuning else 'fresh'} beams: seed {seed}, {args.beams} beams, "
-          f"{time.perf_counter() - start:.0f} s; paired differences, mean ± 95 % t-interval over beams")
+    print(
+        f"{'tuning' if tuning else 'fresh'} beams: seed {seed}, {args.beams} beams, "
+        f"{time.perf_counter() - start:.0f} s; paired differences, mean ± 95 % t-interval over beams"
+    )
     header = ["controller"] + [f"− ES {a}–{b}" for a, b in WINDOWS] + ["− DRL 0–500", "min 200–400", "failed RL/ES"]
     print(" | ".join(header))
     table = {}
     for name, m in runs.items():
-        row = {f"minus_es_{a}_{b}": fmt(m[f"mean_reward_steps_{a}_{b}"], runs["es"][f"mean_reward_steps_{a}_{b}"])
-               for a, b in WINDOWS}
+        row = {
+            f"minus_es_{a}_{b}": fmt(m[f"mean_reward_steps_{a}_{b}"], runs["es"][f"mean_reward_steps_{a}_{b}"])
+            for a, b in WINDOWS
+        }
         row["minus_drl_0_500"] = fmt(m["mean_reward_steps_0_500"], runs["drl"]["mean_reward_steps_0_500"])
         row["min_200_400"] = f"{float(m['min_reward_steps_200_400'].mean()):.3f}"
-        row["failed_rl_es"] = f"{float(m['failed_steps_rl_mode'].sum()):.0f}/{float(m['failed_steps_es_mode'].sum()):.0f}"
+        row["failed_rl_es"] = (
+            f"{float(m['failed_steps_rl_mode'].sum()):.0f}/{float(m['failed_steps_es_mode'].sum()):.0f}"
+        )
         table[name] = row
         print(" | ".join([name, *row.values()]))
     key = "mean_reward_steps_0_500"

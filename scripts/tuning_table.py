@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 
 def rank(names: Sequence[str], gain: Callable[[str], float], what: str, top: int = 5) -> list[str]:

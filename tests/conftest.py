@@ -1,4 +1,5 @@
 """Shared test setup: deterministic, single-threaded torch (2 shared cores; see README); derandomized hypothesis."""
+
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")

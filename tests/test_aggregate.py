@@ -20,8 +20,10 @@ def write_job(sweep, name, overrides, metrics=None):
 
 
 def write_multirun(sweep, task):
-    hydra = {"sweeper": {"_target_": "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"},
-             "overrides": {"task": task}}
+    hydra = {
+        "sweeper": {"_target_": "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"},
+        "overrides": {"task": task},
+    }
     (sweep / "multirun.yaml").write_text(yaml.safe_dump({"hydra": hydra}))
 
 
@@ -32,18 +34,32 @@ def gain_sweep(tmp_path):
     num = 0
     for k in ("5", "15"):
         for seed in range(3):
-            overrides = ["experiment=lebt_robustness", f"experiment.seeds=[{seed}]", f"controller.es.k={k}",  # as Hydra writes them
-                         "progress=False"]
+            overrides = [
+                "experiment=lebt_robustness",
+                f"experiment.seeds=[{seed}]",
+                f"controller.es.k={k}",  # as Hydra writes them
+                "progress=False",
+            ]
             if (k, seed) == ("15", 2):
                 continue
-            metrics = None if (k, seed) == ("15", 1) else {
-                "experiment": "lebt_robustness",
-                "metrics": {"es": {"mean_reward": {"mean": values[k, seed], "std": None, "n": 1},
-                                   "solver_failures": {"mean": None, "std": None, "n": 0, "why": "no value"}}}}
+            metrics = (
+                None
+                if (k, seed) == ("15", 1)
+                else {
+                    "experiment": "lebt_robustness",
+                    "metrics": {
+                        "es": {
+                            "mean_reward": {"mean": values[k, seed], "std": None, "n": 1},
+                            "solver_failures": {"mean": None, "std": None, "n": 0, "why": "no value"},
+                        }
+                    },
+                }
+            )
             write_job(sweep, f"{num}_x{num}", overrides, metrics)
             num += 1
-    write_multirun(sweep, ["experiment=lebt_robustness", "experiment.seeds=[0],[1],[2]", "controller.es.k=5,15",
-                           "progress=false"])
+    write_multirun(
+        sweep, ["experiment=lebt_robustness", "experiment.seeds=[0],[1],[2]", "controller.es.k=5,15", "progress=false"]
+    )
     return sweep
 
 
@@ -69,21 +85,25 @@ def test_jobs_group_by_the_swept_keys_other_than_the_seed(tmp_path):
 def test_jobs_without_a_folder_are_found_from_the_sweep(tmp_path):
     sweep = gain_sweep(tmp_path)
     missing = missing_jobs(sweep, find_jobs(sweep))
-    assert missing == [{"experiment": "lebt_robustness", "experiment.seeds": "[2]", "controller.es.k": "15",
-                        "progress": "False"}]
+    assert missing == [
+        {"experiment": "lebt_robustness", "experiment.seeds": "[2]", "controller.es.k": "15", "progress": "False"}
+    ]
 
 
 def test_the_command_writes_csv_markdown_and_a_figure_and_lists_failed_jobs(tmp_path, capsys):
     sweep = gain_sweep(tmp_path)
-    write_job(sweep, "9_corrupt", ["experiment=lebt_robustness", "experiment.seeds=[9]", "controller.es.k=5"],
-              "{not json")
+    write_job(
+        sweep, "9_corrupt", ["experiment=lebt_robustness", "experiment.seeds=[9]", "controller.es.k=5"], "{not json"
+    )
     main([str(sweep), "--metric", "es.mean_reward", "--plot", "es.mean_reward"])
     out = capsys.readouterr().out
     assert "4 jobs with metrics, 3 failed" in out
     with (sweep / "aggregate.csv").open() as f:
         table = list(csv.DictReader(f))
-    assert [(r["controller.es.k"], r["metric"], r["n"]) for r in table] == [("5", "es.mean_reward", "3"),
-                                                                            ("15", "es.mean_reward", "1")]
+    assert [(r["controller.es.k"], r["metric"], r["n"]) for r in table] == [
+        ("5", "es.mean_reward", "3"),
+        ("15", "es.mean_reward", "1"),
+    ]
     assert float(table[0]["ci95"]) == pytest.approx(T_975_2 / math.sqrt(3)) and table[1]["ci95"] == ""
     md = (sweep / "aggregate.md").read_text()
     assert "| 5 | es.mean_reward | 2.0 ± 2.5 | 3/3 |" in md
@@ -107,8 +127,10 @@ def test_a_metric_glob_that_matches_nothing_is_refused_and_writes_nothing(tmp_pa
     with pytest.raises(SystemExit) as err:
         main([str(sweep), "--metric", "es.nope*"])
     assert err.value.code == 2
-    assert "--metric=['es.nope*'] is invalid: no metric of the jobs matches; allowed: globs of ['es.mean_reward'" \
+    assert (
+        "--metric=['es.nope*'] is invalid: no metric of the jobs matches; allowed: globs of ['es.mean_reward'"
         in capsys.readouterr().err
+    )
     assert not (sweep / "aggregate.md").exists() and not (sweep / "aggregate.csv").exists()
 
 

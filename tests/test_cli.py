@@ -10,8 +10,13 @@ SCRIPT = Path(sys.executable).parent / "esdrl"
 @pytest.mark.skipif(not SCRIPT.exists(), reason="the esdrl console script is not installed beside this Python")
 def test_the_console_script_finds_the_configs_from_any_folder(tmp_path):
     """The README's command (the console script of the editable install), run outside the project folder."""
-    out = subprocess.run([str(SCRIPT), "--cfg", "job", "experiment=fetch_train"], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [str(SCRIPT), "--cfg", "job", "experiment=fetch_train"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert "name: fetch_train" in out.stdout
 
@@ -36,8 +41,9 @@ def test_resume_progress_and_threads_leave_the_job_folder_name_alone():
     """A multirun resumed with resume=true (and other progress/threads) must find the first launch's folders."""
     first = hydra_cfg(["experiment=lebt_kv", "experiment.scale=0.9"], job_num=3)
     first_dir = first.hydra.sweep.subdir
-    again = hydra_cfg(["experiment=lebt_kv", "experiment.scale=0.9", "resume=true", "progress=false", "threads=2"],
-                      job_num=3)
+    again = hydra_cfg(
+        ["experiment=lebt_kv", "experiment.scale=0.9", "resume=true", "progress=false", "threads=2"], job_num=3
+    )
     assert again.hydra.sweep.subdir == first_dir
     other = hydra_cfg(["experiment=lebt_kv", "experiment.scale=1.1"], job_num=3)
     assert other.hydra.sweep.subdir != first_dir
@@ -65,10 +71,12 @@ def test_a_multirun_runs_on_joblib_unless_a_launcher_is_named():
 
 def test_help_and_cfg_job_do_not_import_torch_or_a_study():
     """``esdrl --cfg job`` composes the config from the torch-free schemas; a study's modules load when it runs."""
-    code = ("import sys; sys.argv = ['esdrl', '--cfg', 'job', 'experiment=lebt_robustness']\n"
-            "import esdrl.cli\n"
-            "try:\n    esdrl.cli.main()\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('torch', 'tensordict', 'torchrl', 'numba', 'matplotlib') if m in sys.modules))")
+    code = (
+        "import sys; sys.argv = ['esdrl', '--cfg', 'job', 'experiment=lebt_robustness']\n"
+        "import esdrl.cli\n"
+        "try:\n    esdrl.cli.main()\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('torch', 'tensordict', 'torchrl', 'numba', 'matplotlib') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "name: lebt_robustness" in out.stdout
@@ -78,7 +86,10 @@ def test_help_and_cfg_job_do_not_import_torch_or_a_study():
 def test_an_unknown_experiment_name_is_refused_before_its_import():
     from esdrl.experiments import EXPERIMENTS, runner
 
-    with pytest.raises(ValueError, match=r"experiment.name='nope' is invalid; allowed: \['fetch_eval', 'fetch_goal_map', 'fetch_moving_goal'"):
+    with pytest.raises(
+        ValueError,
+        match=r"experiment.name='nope' is invalid; allowed: \['fetch_eval', 'fetch_goal_map', 'fetch_moving_goal'",
+    ):
         runner("nope")
     assert set(EXPERIMENTS) >= {"scalar_tv", "lebt_robustness", "lebt_kv", "fetch_train", "fetch_moving_goal"}
 
@@ -87,16 +98,22 @@ def test_an_unknown_experiment_name_is_refused_before_its_import():
 @pytest.mark.parametrize("debug", [False, True])
 def test_a_config_error_is_one_line_naming_the_key_and_a_debug_flag_shows_the_traceback(tmp_path, debug):
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **({"HYDRA_FULL_ERROR": "1"} if debug else {})}
-    out = subprocess.run([str(SCRIPT), "experiment=lebt_kv", "agent.actor_lr=inf", f"hydra.run.dir={tmp_path / 'run'}"],
-                         cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120, env=env)
+    out = subprocess.run(
+        [str(SCRIPT), "experiment=lebt_kv", "agent.actor_lr=inf", f"hydra.run.dir={tmp_path / 'run'}"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert out.returncode != 0
     assert "agent.actor_lr=inf is invalid; allowed: a finite number" in out.stderr
     if debug:
         assert "Traceback" in out.stderr
     else:
         assert out.returncode == 2 and out.stderr.strip().splitlines() == [
-            "esdrl: error: agent.actor_lr=inf is invalid; allowed: a finite number"]
+            "esdrl: error: agent.actor_lr=inf is invalid; allowed: a finite number"
+        ]
 
 
 def test_a_multirun_without_the_joblib_plugin_runs_on_hydras_basic_launcher(monkeypatch):
@@ -130,8 +147,16 @@ def test_resume_on_a_study_that_trains_nothing_says_so(tmp_path, caplog):
 def test_a_sweep_is_expanded_into_its_jobs_without_the_hydra_overrides():
     from esdrl.cli import sweep_jobs
 
-    jobs = sweep_jobs(["-m", "experiment=lebt_kv", "experiment.scale=0.9,1.1", "hydra.sweep.dir=/x",
-                       "hydra/launcher=basic", "controller.es.k=5,15"])
+    jobs = sweep_jobs(
+        [
+            "-m",
+            "experiment=lebt_kv",
+            "experiment.scale=0.9,1.1",
+            "hydra.sweep.dir=/x",
+            "hydra/launcher=basic",
+            "controller.es.k=5,15",
+        ]
+    )
     assert len(jobs) == 4 and all("experiment=lebt_kv" in job for job in jobs)
     assert not any(o.startswith("hydra") for job in jobs for o in job)
 
@@ -143,18 +168,29 @@ def test_a_bad_value_in_the_last_job_of_a_sweep_stops_it_before_the_first_starts
     with pytest.raises(SystemExit) as err:
         check_sweep(["-m", "experiment=lebt_kv", "experiment.scale=0.9,1.1,nan"])
     assert err.value.code == 2
-    assert ("sweep job 2 (experiment=lebt_kv experiment.scale=nan): experiment.scale=nan is invalid; allowed: a "
-            "finite number") in capsys.readouterr().err
+    assert (
+        "sweep job 2 (experiment=lebt_kv experiment.scale=nan): experiment.scale=nan is invalid; allowed: a "
+        "finite number"
+    ) in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("override, message", [
-    ("experiment.seeds=[0,1]", "Key 'seeds' not in 'PaperExperimentConf'; allowed: set it for one study of the main "
-                               "job, e.g. \"experiment.overrides.scalar_tv=['experiment.seeds=[0,1]']\""),
-    ("experiment=nope", "Could not find 'experiment/nope'; allowed: fetch_eval, fetch_goal_map"),
-    ("agent.batch_size=lots", "Error merging override agent.batch_size=lots; Value 'lots' of type 'str' could not "
-                              "be converted to Integer"),
-    ("experiment=paper_schema", "experiment=paper_schema is invalid: it is the schema of the experiment presets"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            "experiment.seeds=[0,1]",
+            "Key 'seeds' not in 'PaperExperimentConf'; allowed: set it for one study of the main "
+            "job, e.g. \"experiment.overrides.scalar_tv=['experiment.seeds=[0,1]']\"",
+        ),
+        ("experiment=nope", "Could not find 'experiment/nope'; allowed: fetch_eval, fetch_goal_map"),
+        (
+            "agent.batch_size=lots",
+            "Error merging override agent.batch_size=lots; Value 'lots' of type 'str' could not "
+            "be converted to Integer",
+        ),
+        ("experiment=paper_schema", "experiment=paper_schema is invalid: it is the schema of the experiment presets"),
+    ],
+)
 def test_an_override_that_does_not_compose_is_one_line_and_exit_code_2(override, message, capsys):
     from esdrl.cli import check_composes
 

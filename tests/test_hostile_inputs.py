@@ -34,17 +34,22 @@ def fails_as_user_error(cfg, run_dir, names: str):
     return str(err.value)
 
 
-@pytest.mark.parametrize("overrides, names", [
-    (["experiment=scalar_tv", "experiment.f_values=[0.05,1000]"], "experiment.f_values"),  # at/above Nyquist
-    (["experiment=scalar_tv", "experiment.train_f=600"], "experiment.train_f"),
-    (["experiment=scalar_tv", "experiment.retrain=true", "experiment.train.init_random_frames=6000"],
-     "experiment.train.init_random_frames"),  # no gradient update would run
-    (["experiment=lebt_robustness", "experiment.good_reward=5"], "experiment.good_reward"),  # R <= 1
-    (["experiment=lebt_kv", "plant.weights.w_e=-1"], "plant.weights.w_e"),
-    (["experiment=fetch_moving_goal", "experiment.workers=-1"], "experiment.workers"),
-    (["plant=lebt"], "cannot be resolved"),  # a plant under the main job, whose studies choose theirs
-    (["experiment=lebt_kv", "experiment.scale=nan"], "experiment.scale"),
-])
+@pytest.mark.parametrize(
+    "overrides, names",
+    [
+        (["experiment=scalar_tv", "experiment.f_values=[0.05,1000]"], "experiment.f_values"),  # at/above Nyquist
+        (["experiment=scalar_tv", "experiment.train_f=600"], "experiment.train_f"),
+        (
+            ["experiment=scalar_tv", "experiment.retrain=true", "experiment.train.init_random_frames=6000"],
+            "experiment.train.init_random_frames",
+        ),  # no gradient update would run
+        (["experiment=lebt_robustness", "experiment.good_reward=5"], "experiment.good_reward"),  # R <= 1
+        (["experiment=lebt_kv", "plant.weights.w_e=-1"], "plant.weights.w_e"),
+        (["experiment=fetch_moving_goal", "experiment.workers=-1"], "experiment.workers"),
+        (["plant=lebt"], "cannot be resolved"),  # a plant under the main job, whose studies choose theirs
+        (["experiment=lebt_kv", "experiment.scale=nan"], "experiment.scale"),
+    ],
+)
 def test_a_bad_value_fails_before_any_work_naming_the_key(tmp_path, overrides, names):
     fails_as_user_error(composed(*overrides), tmp_path / "run", names)
 
@@ -97,13 +102,16 @@ def test_a_run_folder_held_by_a_live_run_is_refused_naming_it(tmp_path):
     assert sorted(p.name for p in run.iterdir()) == [LOCK_NAME]  # nothing else written; the holder's lock kept
 
 
-@pytest.mark.parametrize("args, names", [
-    (["experiment.seeds=[0,1]"], "experiment.overrides.scalar_tv"),  # the main job's studies take their own seeds
-    (["experiment=paper_schema"], "experiment=paper_schema is invalid"),
-    (["experiment=nope"], "Could not find 'experiment/nope'"),
-    (["agent.batch_size=lots"], "agent.batch_size=lots"),
-    (["controller.es.k=5"], "controller.es.k=5 is invalid for the main job"),  # equal to its default: still dropped
-])
+@pytest.mark.parametrize(
+    "args, names",
+    [
+        (["experiment.seeds=[0,1]"], "experiment.overrides.scalar_tv"),  # the main job's studies take their own seeds
+        (["experiment=paper_schema"], "experiment=paper_schema is invalid"),
+        (["experiment=nope"], "Could not find 'experiment/nope'"),
+        (["agent.batch_size=lots"], "agent.batch_size=lots"),
+        (["controller.es.k=5"], "controller.es.k=5 is invalid for the main job"),  # equal to its default: still dropped
+    ],
+)
 def test_an_override_that_does_not_compose_is_one_line_with_exit_code_2(args, names, capsys):
     with pytest.raises(SystemExit) as err:
         check_composes(args)
@@ -117,8 +125,7 @@ def test_a_sweep_with_a_bad_last_job_stops_before_the_first_starts(capsys):
     assert err.value.code == 2 and "sweep job 1" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("override", ["controller.es.k=7", "agent=ddpg_robot", "buffer.size=1000",
-                                      "perturbation=none"])
+@pytest.mark.parametrize("override", ["controller.es.k=7", "agent=ddpg_robot", "buffer.size=1000", "perturbation=none"])
 def test_a_root_override_of_a_group_the_main_jobs_studies_compose_is_refused(tmp_path, override):
     message = fails_as_user_error(composed(override), tmp_path / "run", "is invalid for the main job")
     assert "experiment.overrides.<study>" in message

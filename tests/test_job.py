@@ -8,16 +8,23 @@ import pytest
 def run_child(code: str, **env) -> str:
     """``code``'s output in a fresh Python whose numba settings come from ``env`` only."""
     clean = {k: v for k, v in os.environ.items() if k not in ("NUMBA_NUM_THREADS", "NUMBA_CACHE_DIR")}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                         env={**clean, "OMP_NUM_THREADS": "1", **env})
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**clean, "OMP_NUM_THREADS": "1", **env},
+    )
     assert out.returncode == 0, out.stderr
     return out.stdout.strip()
 
 
 def test_a_fresh_job_takes_torch_and_numba_threads_from_the_config(tmp_path):
-    code = ("from esdrl.job import prepare_process; prepare_process(2)\n"
-            "import numba, torch, os; print(torch.get_num_threads(), numba.get_num_threads(),"
-            " os.environ['NUMBA_CACHE_DIR'])")
+    code = (
+        "from esdrl.job import prepare_process; prepare_process(2)\n"
+        "import numba, torch, os; print(torch.get_num_threads(), numba.get_num_threads(),"
+        " os.environ['NUMBA_CACHE_DIR'])"
+    )
     out = run_child(code, XDG_CACHE_HOME=str(tmp_path))
     torch_threads, numba_threads, cache = out.split()
     assert (int(torch_threads), int(numba_threads)) == (2, 2)
@@ -25,8 +32,7 @@ def test_a_fresh_job_takes_torch_and_numba_threads_from_the_config(tmp_path):
 
 
 def test_a_process_that_imported_numba_already_gets_its_threads_set():
-    code = ("import numba\nfrom esdrl.job import prepare_process; prepare_process(1)\n"
-            "print(numba.get_num_threads())")
+    code = "import numba\nfrom esdrl.job import prepare_process; prepare_process(1)\nprint(numba.get_num_threads())"
     assert run_child(code) == "1"
 
 

@@ -5,8 +5,15 @@ import pytest
 from esdrl import keys
 
 
-@pytest.mark.parametrize("text, key", [("diag.x_mean", ("diag", "x_mean")), ("observation", "observation"),
-                                       ("plant.applied_action", ("plant", "applied_action")), ("_a.b1", ("_a", "b1"))])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("diag.x_mean", ("diag", "x_mean")),
+        ("observation", "observation"),
+        ("plant.applied_action", ("plant", "applied_action")),
+        ("_a.b1", ("_a", "b1")),
+    ],
+)
 def test_dotted_keys_become_tensordict_keys(text, key):
     assert keys.is_dotted(text)
     assert keys.from_dotted(text) == key

@@ -26,14 +26,16 @@ PLUGINS = {
 def launcher_cfg(preset, *overrides):
     pytest.importorskip(PLUGINS[preset])
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[f"hydra/launcher={preset}", *overrides],
-                      return_hydra_config=True)
+        cfg = compose(
+            config_name="config", overrides=[f"hydra/launcher={preset}", *overrides], return_hydra_config=True
+        )
     return OmegaConf.to_container(cfg.hydra.launcher, resolve=False), cfg
 
 
 def test_the_slurm_preset_composes_with_the_cluster_settings_from_config():
-    launcher, cfg = launcher_cfg("esdrl_slurm", "hydra.launcher.partition=cpu", "threads=4",
-                                 "hydra.launcher.timeout_min=240")
+    launcher, cfg = launcher_cfg(
+        "esdrl_slurm", "hydra.launcher.partition=cpu", "threads=4", "hydra.launcher.timeout_min=240"
+    )
     assert launcher["_target_"].endswith("submitit_launcher.SlurmLauncher")
     assert (launcher["partition"], launcher["timeout_min"], launcher["mem_gb"]) == ("cpu", 240, 8)
     assert cfg.hydra.launcher.cpus_per_task == 4 and launcher["gpus_per_node"] == 0
@@ -54,10 +56,23 @@ def test_the_ray_preset_starts_a_local_cluster_unless_given_an_address():
 def sweep(tmp_path, *launcher, env=None, timeout=600):
     """A two-job ``esdrl -m`` (the KV solution at 0.9 and 1.1 x the nominal gradients); the job folders' metrics."""
     sweep_dir = tmp_path / "sweep"
-    command = [str(SCRIPT), "-m", *launcher, "experiment=lebt_kv", "experiment.scale=0.9,1.1", "progress=false",
-               f"hydra.sweep.dir={sweep_dir}"]
-    out = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=timeout,
-                         env={**os.environ, "OMP_NUM_THREADS": "1", **(env or {})})
+    command = [
+        str(SCRIPT),
+        "-m",
+        *launcher,
+        "experiment=lebt_kv",
+        "experiment.scale=0.9,1.1",
+        "progress=false",
+        f"hydra.sweep.dir={sweep_dir}",
+    ]
+    out = subprocess.run(
+        command,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "OMP_NUM_THREADS": "1", **(env or {})},
+    )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     jobs = sorted(p for p in sweep_dir.iterdir() if (p / ".hydra").is_dir())
     assert [p.name.split("_")[0] for p in jobs] == ["0", "1"]
@@ -94,7 +109,8 @@ exec "$@"
         "sacct": """#!/bin/bash
 echo "JobID|State|NodeList"
 for i in 0 1; do
-  if [ -e "$(dirname "$0")/done_$i" ]; then echo "4242_$i|COMPLETED|localhost"; else echo "4242_$i|RUNNING|localhost"; fi
+  state=RUNNING; [ -e "$(dirname "$0")/done_$i" ] && state=COMPLETED
+  echo "4242_$i|$state|localhost"
 done
 """,
     }
@@ -108,8 +124,14 @@ done
 @pytest.mark.parametrize("preset", ["esdrl_joblib", "esdrl_submitit_local"])
 def test_a_two_job_sweep_runs_through_the_local_launchers(tmp_path, preset, basic_metrics):
     pytest.importorskip(PLUGINS[preset])
-    assert sweep(tmp_path, f"hydra/launcher={preset}", "hydra.launcher.n_jobs=2" if preset == "esdrl_joblib"
-                 else "hydra.launcher.timeout_min=10") == basic_metrics
+    assert (
+        sweep(
+            tmp_path,
+            f"hydra/launcher={preset}",
+            "hydra.launcher.n_jobs=2" if preset == "esdrl_joblib" else "hydra.launcher.timeout_min=10",
+        )
+        == basic_metrics
+    )
     assert len({m["x_peak_mm"] for m in basic_metrics.values()}) == 2
 
 
@@ -117,13 +139,24 @@ def test_a_two_job_sweep_runs_through_the_local_launchers(tmp_path, preset, basi
 def test_the_slurm_submission_carries_the_config_and_its_array_runs(tmp_path, basic_metrics):
     pytest.importorskip(PLUGINS["esdrl_slurm"])
     bin_dir = stand_in_slurm(tmp_path / "bin")
-    metrics = sweep(tmp_path, "hydra/launcher=esdrl_slurm", "hydra.launcher.partition=debugq", "threads=1",
-                    env={"PATH": f"{bin_dir}:{os.environ['PATH']}"})
+    metrics = sweep(
+        tmp_path,
+        "hydra/launcher=esdrl_slurm",
+        "hydra.launcher.partition=debugq",
+        "threads=1",
+        env={"PATH": f"{bin_dir}:{os.environ['PATH']}"},
+    )
     assert metrics == basic_metrics
     submitted = (bin_dir / "submitted.sh").read_text()
     # the array runs at most array_parallelism tasks at once, and no more than it has
-    for flag in ("--partition=debugq", "--cpus-per-task=1", "--time=120", "--mem=8GB", "--array=0-1%2",
-                 "--gpus-per-node=0"):
+    for flag in (
+        "--partition=debugq",
+        "--cpus-per-task=1",
+        "--time=120",
+        "--mem=8GB",
+        "--array=0-1%2",
+        "--gpus-per-node=0",
+    ):
         assert f"#SBATCH {flag}\n" in submitted, submitted
 
 

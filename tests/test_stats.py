@@ -26,18 +26,21 @@ def test_paired_interval_is_over_the_differences_of_pairs_where_both_are_finite(
     assert paired_mean_ci(a, b) == mean_ci([2.0, 3.0, 1.0])  # the NaN and the inf pair drop out
 
 
-@pytest.mark.parametrize("mean, half, kwargs, text", [
-    (0.775, 0.025, {}, "0.775 ± 0.025"),  # a half-width starting with 1 or 2 keeps two digits
-    (0.0613, 0.019, {}, "0.061 ± 0.019"),
-    (13.28, 1.361, {}, "13.3 ± 1.4"),
-    (0.042, 0.00512, {"unit": " m"}, "0.042 ± 0.005 m"),  # otherwise one
-    (0.999, 1.17e-11, {}, "0.999 ± < 0.001"),  # below the mean's third significant digit
-    (2.63e-41, 5.3e-42, {}, "(2.6 ± 0.5)e-41"),  # a common exponent far from 1
-    (-0.0003, 0.019, {"signed": True}, "-0.000 ± 0.019"),  # a difference near 0 with a wide interval stays fixed
-    (0.233, 0.051, {"signed": True}, "+0.23 ± 0.05"),
-    (0.5, None, {}, "0.5"),
-    (None, None, {}, "—"),
-])
+@pytest.mark.parametrize(
+    "mean, half, kwargs, text",
+    [
+        (0.775, 0.025, {}, "0.775 ± 0.025"),  # a half-width starting with 1 or 2 keeps two digits
+        (0.0613, 0.019, {}, "0.061 ± 0.019"),
+        (13.28, 1.361, {}, "13.3 ± 1.4"),
+        (0.042, 0.00512, {"unit": " m"}, "0.042 ± 0.005 m"),  # otherwise one
+        (0.999, 1.17e-11, {}, "0.999 ± < 0.001"),  # below the mean's third significant digit
+        (2.63e-41, 5.3e-42, {}, "(2.6 ± 0.5)e-41"),  # a common exponent far from 1
+        (-0.0003, 0.019, {"signed": True}, "-0.000 ± 0.019"),  # a difference near 0 with a wide interval stays fixed
+        (0.233, 0.051, {"signed": True}, "+0.23 ± 0.05"),
+        (0.5, None, {}, "0.5"),
+        (None, None, {}, "—"),
+    ],
+)
 def test_an_interval_is_shown_with_the_digits_it_supports(mean, half, kwargs, text):
     from esdrl.stats import format_interval
 

@@ -34,7 +34,13 @@ from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
 from esdrl.control.es_adaptive import (
-    adaptive_one, amplitude, f32_bounds, gain_factor, phase_turning_point, running_cost, running_step_one,
+    adaptive_one,
+    amplitude,
+    f32_bounds,
+    gain_factor,
+    phase_turning_point,
+    running_cost,
+    running_step_one,
 )
 from esdrl.control.es_backend import NumpyIO, ScalarOps, TorchIO
 from esdrl.hparams import ESConfig
@@ -168,8 +174,10 @@ class BoundedES(TensorDictModuleBase):
         """The lean path's constants (the buffers depend on the config only), as numpy arrays of shape (n,)."""
         self._np = {name: getattr(self, name).cpu().numpy() for name in ("omega_dt", "amplitudes", "low", "high")}
         self._phase_table = (0, np.empty((0, len(self._np["low"]))))  # (first clock, rows): see _clock_phases
-        self._np_ok = self.omega_dt.device.type == "cpu" and self.omega_dt.dtype == torch.float64 and all(
-            getattr(self, name).dtype == torch.float32 for name in ("amplitudes", "low", "high")
+        self._np_ok = (
+            self.omega_dt.device.type == "cpu"
+            and self.omega_dt.dtype == torch.float64
+            and all(getattr(self, name).dtype == torch.float32 for name in ("amplitudes", "low", "high"))
         )
         self._io = NumpyIO()
         self._amp_bounds = f32_bounds(self.config)
@@ -291,8 +299,22 @@ class BoundedES(TensorDictModuleBase):
         kept = np.empty(theta.shape, np.float32) if feedback and clip_theta else out  # θ(t+1) (feedback: θ(t))
         rows = (theta, kept, out) if theta.ndim == 2 else [a.reshape(1, -1) for a in (theta, kept, out)]  # (1, n)
         kernel, flat = self._kernel or self._import_kernel(), self._np
-        if not kernel(rows[0], phases, row, self.sign * cfg.k * y, flat["amplitudes"], scale, self._dt32,
-                      flat["low"], flat["high"], clip_theta, feedback, engaged is not False, rows[1], rows[2]):
+        if not kernel(
+            rows[0],
+            phases,
+            row,
+            self.sign * cfg.k * y,
+            flat["amplitudes"],
+            scale,
+            self._dt32,
+            flat["low"],
+            flat["high"],
+            clip_theta,
+            feedback,
+            engaged is not False,
+            rows[1],
+            rows[2],
+        ):
             self._raise_nonfinite_theta(io, td, None if just is None else np.full(shape, just))
         if not feedback or clip_theta:
             theta = kept
@@ -467,7 +489,7 @@ def _bound(name: str, value, n: int, default: float) -> torch.Tensor:
     if tensor.ndim == 0:
         return tensor.expand(n).clone()
     if tensor.shape != (n,):
-        raise ValueError(f"BoundedES: {name} of shape {tuple(tensor.shape)} is invalid; allowed: a scalar or ({n},) "
-                         f"(n_params={n})")
+        raise ValueError(
+            f"BoundedES: {name} of shape {tuple(tensor.shape)} is invalid; allowed: a scalar or ({n},) (n_params={n})"
+        )
     return tensor
-

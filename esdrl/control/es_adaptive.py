@@ -25,7 +25,8 @@ so |θ_i(t+1) − θ_i(t)| ≤ Δt · amp_max · √(α_i ω_i) whatever the cos
   BoundedES warns). Measuring y from the target (``cost_offset`` = ``amp_target``) keeps it rising.
 
 Every function takes an ops backend (:mod:`esdrl.control.es_backend`) and works on batched arrays of shape
-``(*batch, 1)`` or, with ``ScalarOps``, on one env's numbers; the state it returns lives in the tensordict, so a run resumes exactly.
+``(*batch, 1)`` or, with ``ScalarOps``, on one env's numbers; the state it returns lives in the tensordict, so a run
+resumes exactly.
 """
 
 from __future__ import annotations

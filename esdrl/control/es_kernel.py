@@ -24,8 +24,9 @@ _JIT = dict(cache=True, error_model="numpy", fastmath=False, nogil=True)
 
 
 @nb.njit(**_JIT)
-def es_step(theta, phases, row, shift, amplitudes, scale, dt, low, high, clip_theta, feedback, engaged, theta_out,
-            out) -> bool:
+def es_step(
+    theta, phases, row, shift, amplitudes, scale, dt, low, high, clip_theta, feedback, engaged, theta_out, out
+) -> bool:
     """Write one env's output into ``out`` and, in the feedback form with ``clip_theta``, its θ into
     ``theta_out`` (float32 arrays of shape (1, n)); ``False`` if some θ_i is not finite (the outputs are then
     incomplete).

@@ -61,8 +61,15 @@ class FeasibleScaling(TensorDictModuleBase):
     rows cost ``len(scales)`` predicted solves each, in one batched call.
     """
 
-    def __init__(self, source_key: NestedKey, out_key: NestedKey, scales: Sequence[float], rows: str,
-                 predictor: Predictor | None = None, limit: SafetyLimit | None = None):
+    def __init__(
+        self,
+        source_key: NestedKey,
+        out_key: NestedKey,
+        scales: Sequence[float],
+        rows: str,
+        predictor: Predictor | None = None,
+        limit: SafetyLimit | None = None,
+    ):
         super().__init__()
         scales = [float(s) for s in scales]
         if not scales or any(not 0.0 <= s <= 1.0 for s in scales):

@@ -24,8 +24,6 @@ from esdrl.control.supervisors import Supervisor
 from esdrl.hparams import MIXES
 
 
-
-
 class Mixer(TensorDictModuleBase):
     """``mix="switch"`` (eq. ESRL): ``action = β·action_rl + (1 − β)·action_es``; ``mix="residual"``: ``action =
     clip(action_rl + (1 − β)·action_es, low, high)`` — where the supervisor hands over (β = 0), ES's bounded dither
@@ -63,11 +61,18 @@ class Mixer(TensorDictModuleBase):
 
 class HybridPolicy(TensorDictSequential):
     """actor (optional) → supervisor → adjustments (optional) → bounded ES → mixer (``mix``: :data:`MIXES`; a
-    residual is clipped to ES's bounds, which are the action bounds), with the env primer for their state. ``adjust``: modules that prepare ES's inputs once β is known (``esdrl.control.feasibility``: a warm start
+    residual is clipped to ES's bounds, which are the action bounds), with the env primer for their state. ``adjust``:
+    modules that prepare ES's inputs once β is known (``esdrl.control.feasibility``: a warm start
     scaled into the feasible set, θ moved out of an infeasible region after a failed step)."""
 
-    def __init__(self, supervisor: Supervisor, es: BoundedES, actor: TensorDictModuleBase | None = None,
-                 adjust: Sequence[TensorDictModuleBase] = (), mix: str = "switch"):
+    def __init__(
+        self,
+        supervisor: Supervisor,
+        es: BoundedES,
+        actor: TensorDictModuleBase | None = None,
+        adjust: Sequence[TensorDictModuleBase] = (),
+        mix: str = "switch",
+    ):
         mixer = Mixer(with_rl=actor is not None, mix=mix, low=es.low, high=es.high)
         modules = [*([actor] if actor is not None else []), supervisor, *adjust, es, mixer]
         super().__init__(*modules)

@@ -105,13 +105,18 @@ class Threshold(Supervisor):
     objective that dropped). With ``hysteresis`` h > 0 an env in ES mode returns to RL only once every value
     is h clear of the threshold (the mode is kept in ``("supervisor", "es_mode")``, False after a reset); with
     ``latch`` an env stays in ES mode for the rest of the episode once it has entered it (FetchPush: RL for the
-    approach, ES from the first contact on — the paper's "switch to bounded ES once physical interaction begins"). For the LEBT: keys = mean envelopes X̄, Ȳ,
+    approach, ES from the first contact on — the paper's "switch to bounded ES once physical interaction begins"). For
+    the LEBT: keys = mean envelopes X̄, Ȳ,
     threshold = 0.7·r_max — ES takes over when either envelope approaches the aperture (the paper's text).
     For FetchPush: key = the contact flag, threshold = 0.5 (eq. fetch_switch).
     """
 
     def __init__(
-        self, keys_: Sequence[NestedKey], threshold: float, hysteresis: float = 0.0, es_when: str = "above",
+        self,
+        keys_: Sequence[NestedKey],
+        threshold: float,
+        hysteresis: float = 0.0,
+        es_when: str = "above",
         latch: bool = False,
     ):
         keys_ = [tuple(k) if isinstance(k, (list, tuple)) else k for k in keys_]
@@ -123,7 +128,12 @@ class Threshold(Supervisor):
             raise ValueError(f"Threshold: hysteresis={hysteresis!r} is invalid; allowed: ≥ 0")
         stateful = hysteresis > 0 or latch
         super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_ES_MODE] if stateful else [])
-        self.watch, self.threshold, self.hysteresis, self.latch = keys_, float(threshold), float(hysteresis), bool(latch)
+        self.watch, self.threshold, self.hysteresis, self.latch = (
+            keys_,
+            float(threshold),
+            float(hysteresis),
+            bool(latch),
+        )
         self.sign = 1.0 if es_when == "above" else -1.0  # compare sign·value against sign·threshold
 
     def primer_specs(self):
@@ -166,17 +176,28 @@ class Predictive(Supervisor):
     ``("supervisor", "predicted_objective")``.
     """
 
-    def __init__(self, predictor: Predictor, keys_: Sequence[NestedKey], threshold: float,
-                 reward_threshold: float | None = None, handback: str = "safe", margin: float = 0.0,
-                 action_key: NestedKey = keys.ACTION_RL):
+    def __init__(
+        self,
+        predictor: Predictor,
+        keys_: Sequence[NestedKey],
+        threshold: float,
+        reward_threshold: float | None = None,
+        handback: str = "safe",
+        margin: float = 0.0,
+        action_key: NestedKey = keys.ACTION_RL,
+    ):
         if handback not in HANDBACKS:
             raise ValueError(f"Predictive: handback={handback!r} is invalid; allowed: one of {HANDBACKS}")
         if predictor is None:
-            raise ValueError("Predictive: predictor=None is invalid; allowed: a callable (tensordict, action) -> "
-                             "prediction (the plant's predict; the experiment builder hands it over)")
+            raise ValueError(
+                "Predictive: predictor=None is invalid; allowed: a callable (tensordict, action) -> "
+                "prediction (the plant's predict; the experiment builder hands it over)"
+            )
         stateful = handback == "better"
-        super().__init__(in_keys=[action_key] + ([keys.OBJECTIVE] if stateful else []),
-                         state_keys=[keys.SUPERVISOR_ES_MODE] if stateful else [])
+        super().__init__(
+            in_keys=[action_key] + ([keys.OBJECTIVE] if stateful else []),
+            state_keys=[keys.SUPERVISOR_ES_MODE] if stateful else [],
+        )
         self.out_keys.append(keys.SUPERVISOR_PREDICTED)
         self.predictor, self.limit, self.action_key = predictor, SafetyLimit(keys_, threshold), action_key
         self.reward_threshold = None if reward_threshold is None else float(reward_threshold)
@@ -223,7 +244,12 @@ class Progress(Supervisor):
         if not min_drop >= 0:
             raise ValueError(f"Progress: min_drop={min_drop!r} is invalid; allowed: ≥ 0")
         super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_HISTORY, keys.SUPERVISOR_STEP])
-        self.watch, self.window, self.min_drop, self.satisfied = keys_[0], int(window), float(min_drop), float(satisfied)
+        self.watch, self.window, self.min_drop, self.satisfied = (
+            keys_[0],
+            int(window),
+            float(min_drop),
+            float(satisfied),
+        )
 
     def primer_specs(self):
         return {keys.SUPERVISOR_HISTORY: Unbounded(shape=(self.window,), dtype=torch.float32), **_STEP_SPEC}
@@ -250,8 +276,10 @@ class SupervisorBank(Supervisor):
         state = [k for s in supervisors for k in s.primer_specs()]
         shared = sorted({str(k) for k in state if state.count(k) > 1})
         if shared:
-            raise ValueError(f"SupervisorBank: supervisors share the state keys {shared}; allowed: supervisors "
-                             "whose state keys differ (run the others in their own env)")
+            raise ValueError(
+                f"SupervisorBank: supervisors share the state keys {shared}; allowed: supervisors "
+                "whose state keys differ (run the others in their own env)"
+            )
         inputs = [k for s in supervisors for k in s.in_keys if k not in state]
         super().__init__(in_keys=list(dict.fromkeys(inputs)), state_keys=state)
         self.supervisors = torch.nn.ModuleList(supervisors)

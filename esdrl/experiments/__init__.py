@@ -12,7 +12,7 @@ sweep job, ``esdrl --help`` or ``--cfg job`` should not pay for the studies it d
 from __future__ import annotations
 
 import importlib
-from typing import Callable
+from collections.abc import Callable
 
 EXPERIMENTS = {
     "scalar_tv": "esdrl.experiments.scalar_tv",

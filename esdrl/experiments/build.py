@@ -9,8 +9,8 @@ member (``SupervisorConf.target``, ``LoggingConf.target``). Hyperparameters come
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import torch
 from hydra.utils import instantiate
@@ -38,7 +38,9 @@ def make_perturbations(perturbation_cfg: DictConfig, overrides: dict | None = No
     overrides = overrides or {}
     unknown = set(overrides) - set(perturbation_cfg.transforms)
     if unknown:
-        raise ValueError(f"perturbation.transforms has no {sorted(unknown)}; it has {sorted(perturbation_cfg.transforms)}")
+        raise ValueError(
+            f"perturbation.transforms has no {sorted(unknown)}; it has {sorted(perturbation_cfg.transforms)}"
+        )
     return [
         instantiate(spec, **overrides.get(name, {}))
         for name, spec in OmegaConf.to_container(perturbation_cfg.transforms, resolve=True).items()
@@ -66,29 +68,40 @@ def make_supervisor(conf: SupervisorConf, predictor: Predictor | None = None, wh
 
 def _require_predictor(predictor: Predictor | None, conf: SupervisorConf, what: str) -> Predictor:
     if predictor is None:
-        raise ConfigError(f"{what}: kind={conf.kind!r} (or a checked warm start / recovery) needs a plant that "
-                          "predicts an action's outcome (a predict method, as the LEBT's); allowed on this plant: "
-                          "kinds without prediction and no recovery_scales / warm_start_checked")
+        raise ConfigError(
+            f"{what}: kind={conf.kind!r} (or a checked warm start / recovery) needs a plant that "
+            "predicts an action's outcome (a predict method, as the LEBT's); allowed on this plant: "
+            "kinds without prediction and no recovery_scales / warm_start_checked"
+        )
     return predictor
 
 
-def es_adjustments(conf: SupervisorConf, controller: ControllerConf, predictor: Predictor | None,
-                   what: str) -> list[FeasibleScaling]:
+def es_adjustments(
+    conf: SupervisorConf, controller: ControllerConf, predictor: Predictor | None, what: str
+) -> list[FeasibleScaling]:
     """The modules between the supervisor and ES that ``conf`` asks for: the warm start's scaling of u_RL
     (``warm_start_scales``) and the recovery after a failed ES step (``recovery_scales``)."""
     limit = SafetyLimit([keys.from_dotted(k) for k in conf.keys], conf.threshold) if conf.keys else None
     out = []
     if conf.warm_start_scales:
         check = _require_predictor(predictor, conf, what) if conf.warm_start_checked else None
-        out.append(FeasibleScaling(keys.ACTION_RL, keys.ES_START, conf.warm_start_scales, "handoff",
-                                   check, limit if check else None))
+        out.append(
+            FeasibleScaling(
+                keys.ACTION_RL, keys.ES_START, conf.warm_start_scales, "handoff", check, limit if check else None
+            )
+        )
     if conf.recovery_scales:
         track = controller.key("track_key")
         if track is None:
-            raise ConfigError(f"{what}: recovery_scales={list(conf.recovery_scales)} needs controller.track_key "
-                              "(the setting in force it scales); allowed: recovery_scales=[] without a track_key")
-        out.append(FeasibleScaling(track, keys.ES_TRACK, conf.recovery_scales, "failed",
-                                   _require_predictor(predictor, conf, what), limit))
+            raise ConfigError(
+                f"{what}: recovery_scales={list(conf.recovery_scales)} needs controller.track_key "
+                "(the setting in force it scales); allowed: recovery_scales=[] without a track_key"
+            )
+        out.append(
+            FeasibleScaling(
+                track, keys.ES_TRACK, conf.recovery_scales, "failed", _require_predictor(predictor, conf, what), limit
+            )
+        )
     return out
 
 
@@ -107,8 +120,9 @@ def make_measurement(controller: ControllerConf) -> tuple:
     return (instantiate(spec),) if spec else ()
 
 
-def make_controller(name: str, controller: ControllerConf, actor: TensorDictModuleBase | None,
-                    predictor: Predictor | None = None) -> HybridPolicy:
+def make_controller(
+    name: str, controller: ControllerConf, actor: TensorDictModuleBase | None, predictor: Predictor | None = None
+) -> HybridPolicy:
     """The hybrid chain for controller ``name`` (a key of ``controller.supervisors``).
 
     Controllers that ever use RL need ``actor`` (writing ``action_rl``); the warm start of ES then reads the
@@ -118,13 +132,28 @@ def make_controller(name: str, controller: ControllerConf, actor: TensorDictModu
     sup_cfg = controller.supervisors[name]
     path = f"controller.supervisors.{name}"
     what = f"{path} (kind {sup_cfg.kind!r})"
-    return _hybrid(make_supervisor(sup_cfg, predictor, what), sup_cfg.uses_rl, controller, actor, what,
-                   es_adjustments(sup_cfg, controller, predictor, what), sup_cfg, path)
+    return _hybrid(
+        make_supervisor(sup_cfg, predictor, what),
+        sup_cfg.uses_rl,
+        controller,
+        actor,
+        what,
+        es_adjustments(sup_cfg, controller, predictor, what),
+        sup_cfg,
+        path,
+    )
 
 
-def _hybrid(supervisor: Supervisor, rl: bool, controller: ControllerConf, actor: TensorDictModuleBase | None,
-            what: str, adjust: Sequence[FeasibleScaling] = (), own: SupervisorConf | None = None,
-            path: str = "controller") -> HybridPolicy:
+def _hybrid(
+    supervisor: Supervisor,
+    rl: bool,
+    controller: ControllerConf,
+    actor: TensorDictModuleBase | None,
+    what: str,
+    adjust: Sequence[FeasibleScaling] = (),
+    own: SupervisorConf | None = None,
+    path: str = "controller",
+) -> HybridPolicy:
     """The chain around ``supervisor``: with the actor and ES warm-started from its action where RL ever drives
     (``rl``), else ES alone from ``controller.init_key``; ``adjust`` (:func:`es_adjustments`) between the
     supervisor and ES; ``own``: the controller's own config at ``path`` (its ES cost key, ES changes and mix)."""
@@ -136,8 +165,9 @@ def _hybrid(supervisor: Supervisor, rl: bool, controller: ControllerConf, actor:
     return HybridPolicy(supervisor, es, actor if rl else None, adjust, own.mix if own else "switch")
 
 
-def own_es(controller: ControllerConf, own: SupervisorConf | None, path: str, init_key=None,
-           track_key=None) -> BoundedES:
+def own_es(
+    controller: ControllerConf, own: SupervisorConf | None, path: str, init_key=None, track_key=None
+) -> BoundedES:
     """:func:`make_es` with a controller's own ES changes and cost key (``own``, the config at ``path``; none for
     ``None``), a bad change named by its key (``<path>.es.k``)."""
     cost_key = None if own is None or own.cost_key is None else keys.from_dotted(own.cost_key)
@@ -150,12 +180,15 @@ def check_bankable(controller: ControllerConf) -> None:
     """Controllers can share one ES (:func:`make_controller_bank`) only in the feedback form at constant amplitude."""
     es_cfg = controller.es
     if es_cfg.form != "feedback" or es_cfg.amplitude != "constant":
-        raise ConfigError(f"controller.es.form={es_cfg.form!r} (amplitude {es_cfg.amplitude!r}) is invalid "
-                          "for controllers batched in one env; allowed: form=feedback with amplitude=constant")
+        raise ConfigError(
+            f"controller.es.form={es_cfg.form!r} (amplitude {es_cfg.amplitude!r}) is invalid "
+            "for controllers batched in one env; allowed: form=feedback with amplitude=constant"
+        )
 
 
-def make_controller_bank(names: Sequence[str], controller: ControllerConf, actor: TensorDictModuleBase | None,
-                         group: torch.Tensor) -> HybridPolicy:
+def make_controller_bank(
+    names: Sequence[str], controller: ControllerConf, actor: TensorDictModuleBase | None, group: torch.Tensor
+) -> HybridPolicy:
     """Controllers ``names`` in one hybrid chain: env i runs the supervisor of ``names[group[i]]``
     (:class:`~esdrl.control.SupervisorBank`), so they all step in one batched env.
 
@@ -163,8 +196,9 @@ def make_controller_bank(names: Sequence[str], controller: ControllerConf, actor
     with a constant amplitude (the 1-D plant's ES)."""
     check_bankable(controller)
     supervisors = [make_supervisor(controller.supervisors[name]) for name in names]
-    return _hybrid(SupervisorBank(supervisors, group), uses_rl(controller, names), controller, actor,
-                   f"controllers {list(names)}")
+    return _hybrid(
+        SupervisorBank(supervisors, group), uses_rl(controller, names), controller, actor, f"controllers {list(names)}"
+    )
 
 
 def check_controller(name: str, controller: ControllerConf, env: EnvBase) -> None:
@@ -189,14 +223,17 @@ def check_controller(name: str, controller: ControllerConf, env: EnvBase) -> Non
         dotted = key if isinstance(key, str) else ".".join(key)
         low, high = float(spec.space.low.min()), float(spec.space.high.max())
         if not low < supervisor.threshold < high:
-            raise ConfigError(f"controller.supervisors.{name}.threshold={supervisor.threshold!r} is invalid: "
-                              f"{dotted} lies in [{low:g}, {high:g}]; allowed: a threshold inside it")
+            raise ConfigError(
+                f"controller.supervisors.{name}.threshold={supervisor.threshold!r} is invalid: "
+                f"{dotted} lies in [{low:g}, {high:g}]; allowed: a threshold inside it"
+            )
         if not (back < high if below else back > low):
             raise ConfigError(
                 f"controller.supervisors.{name}.hysteresis={supervisor.hysteresis!r} is invalid: ES hands back to "
                 f"RL only once {dotted} {'>' if below else '<'} {back:g}, outside [{low:g}, {high:g}], so ES "
                 f"stays on for good; allowed: hysteresis < "
-                f"{(high - supervisor.threshold) if below else (supervisor.threshold - low):g}")
+                f"{(high - supervisor.threshold) if below else (supervisor.threshold - low):g}"
+            )
 
 
 def uses_rl(controller: ControllerConf, names: Sequence[str]) -> bool:
@@ -210,8 +247,12 @@ def hybrids(controller: ControllerConf, names: Sequence[str]) -> list[str]:
     return [n for n in names if controller.supervisors[n].uses_rl and controller.supervisors[n].kind != "always_rl"]
 
 
-def check_study(cfg: DictConfig, controller: ControllerConf, build_plant: Callable[[], EnvBase],
-                perturbation_overrides: Sequence[dict | None] = (None,)) -> None:
+def check_study(
+    cfg: DictConfig,
+    controller: ControllerConf,
+    build_plant: Callable[[], EnvBase],
+    perturbation_overrides: Sequence[dict | None] = (None,),
+) -> None:
     """A study's preflight: build its plant (``build_plant``, one env), its perturbations (once per entry of
     ``perturbation_overrides``), the controller's measurement (``controller``: ``Settings.controller``), and every
     controller of ``experiment.controllers`` on that env (:func:`check_controller`), so a bad value fails in
@@ -232,12 +273,15 @@ def require_files(key: str, value, paths: Sequence[Path], alternative: str) -> N
     the key, the first missing file and ``alternative``."""
     missing = [Path(p) for p in paths if not Path(p).exists()]
     if missing:
-        raise ConfigError(f"{key}={value!r} is invalid: {missing[0]} does not exist"
-                          f"{f' ({len(missing)} files missing)' if len(missing) > 1 else ''}; allowed: {alternative}")
+        raise ConfigError(
+            f"{key}={value!r} is invalid: {missing[0]} does not exist"
+            f"{f' ({len(missing)} files missing)' if len(missing) > 1 else ''}; allowed: {alternative}"
+        )
 
 
-def check_actor_files(key: str, value, paths: Sequence[Path], alternative: str, load: Callable,
-                      build_plant: Callable[[], EnvBase]) -> None:
+def check_actor_files(
+    key: str, value, paths: Sequence[Path], alternative: str, load: Callable, build_plant: Callable[[], EnvBase]
+) -> None:
     """What a study will load, loaded now: every actor file of ``paths`` (config ``key`` = ``value``) exists
     (:func:`require_files`), matches its manifest and loads (``load``), and acts on the plant's first observation
     (``build_plant``: one env) — a damaged, replaced or other plant's actor fails here, naming its file, not after

@@ -14,8 +14,8 @@ from torchrl.data import Bounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
-from esdrl.progress import trange
 from esdrl import keys
+from esdrl.progress import trange
 from esdrl.training.networks import FlatMLP
 
 
@@ -28,8 +28,14 @@ class GroupedActor(TensorDictModuleBase):
     own network's output — per step a few tensor ops, whatever K (K modules on K parts of the batch cost ~1 ms
     each in module and tensordict overhead)."""
 
-    def __init__(self, nets: Sequence[FlatMLP], action_spec: Bounded, group: torch.Tensor,
-                 obs_key: NestedKey = keys.OBSERVATION, out_key: NestedKey = keys.ACTION_RL):
+    def __init__(
+        self,
+        nets: Sequence[FlatMLP],
+        action_spec: Bounded,
+        group: torch.Tensor,
+        obs_key: NestedKey = keys.OBSERVATION,
+        out_key: NestedKey = keys.ACTION_RL,
+    ):
         super().__init__()
         self.kinds = []
         for i, (kind, weight, bias) in enumerate(stacked_layers(nets)):
@@ -68,11 +74,21 @@ def stacked_layers(nets: Sequence[FlatMLP]) -> list[tuple[str, torch.Tensor | No
     for modules in zip(*bodies):
         first = modules[0]
         if isinstance(first, torch.nn.Linear):
-            layers.append(("linear", torch.stack([m.weight.detach() for m in modules]),
-                           torch.stack([m.bias.detach() for m in modules])))
+            layers.append(
+                (
+                    "linear",
+                    torch.stack([m.weight.detach() for m in modules]),
+                    torch.stack([m.bias.detach() for m in modules]),
+                )
+            )
         elif isinstance(first, torch.nn.LayerNorm):
-            layers.append(("layer_norm", torch.stack([m.weight.detach() for m in modules]),
-                           torch.stack([m.bias.detach() for m in modules])))
+            layers.append(
+                (
+                    "layer_norm",
+                    torch.stack([m.weight.detach() for m in modules]),
+                    torch.stack([m.bias.detach() for m in modules]),
+                )
+            )
         elif isinstance(first, torch.nn.ReLU):
             layers.append(("relu", None, None))
         else:

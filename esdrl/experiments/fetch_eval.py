@@ -21,13 +21,20 @@ from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)
 
+
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     exp = settings.experiment
     path = shipped_path(exp.actor)
     actor = load_actor(path, out_key=keys.ACTION)
     metrics = evaluate_with_floor(cfg.plant, actor, exp, progress=cfg.progress)
-    result = {"experiment": "fetch_eval", "actor": str(path), "episodes": int(exp.episodes), "steps": int(exp.steps),
-              "seed": int(exp.seed), "metrics": metrics}
+    result = {
+        "experiment": "fetch_eval",
+        "actor": str(path),
+        "episodes": int(exp.episodes),
+        "steps": int(exp.steps),
+        "seed": int(exp.seed),
+        "metrics": metrics,
+    }
     write_metrics(run_dir / "metrics.json", result)
     log.info("fetch_eval: %s", metrics)
     return result

@@ -11,15 +11,22 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 
+from esdrl.experiments.figures import mean_ci_band, save  # noqa: E402
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, table_top_bounds  # noqa: E402
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE  # noqa: E402
-from esdrl.experiments.figures import mean_ci_band, save  # noqa: E402
 
-LABELS = {"rl": "RL (DDPG)", "es": "ES", "esdrl": "ES-DRL (contact switch)",
-          "esdrl_latch": "ES-DRL, latched at first contact", "esdrl_residual": "ES-DRL, residual",
-          "esdrl_residual_dither": "ES-DRL, residual, dither only", "esdrl_progress": "ES-DRL, progress supervisor",
-          "esdrl_fallback": "ES-DRL, fallback residual",
-          "zero_action": "zero action (floor)", "pusher": "hand-made pusher"}
+LABELS = {
+    "rl": "RL (DDPG)",
+    "es": "ES",
+    "esdrl": "ES-DRL (contact switch)",
+    "esdrl_latch": "ES-DRL, latched at first contact",
+    "esdrl_residual": "ES-DRL, residual",
+    "esdrl_residual_dither": "ES-DRL, residual, dither only",
+    "esdrl_progress": "ES-DRL, progress supervisor",
+    "esdrl_fallback": "ES-DRL, fallback residual",
+    "zero_action": "zero action (floor)",
+    "pusher": "hand-made pusher",
+}
 REFERENCE_STYLE = {"zero_action": dict(color="grey", lw=0.8), "pusher": dict(color="k", lw=0.8, ls=":")}
 CONTROLLER_COLORS = [f"tab:{c}" for c in ("blue", "orange", "green", "red", "purple", "brown", "pink", "olive", "cyan")]
 """One colour per controller of a map panel, none of them the references' grey or black."""
@@ -45,7 +52,7 @@ def plot_distance(traces: dict, path: Path, caption: str = "") -> Path:
             if ref in traces:
                 ax.plot(_steps(traces[ref]), traces[ref][D2_KEY][..., 0].double().mean(0), label=LABELS[ref], **style)
         mean, half = mean_ci_band(traces[name][D2_KEY][..., 0])
-        line, = ax.plot(_steps(traces[name]), mean, lw=1.3, label=f"{LABELS.get(name, name)} (mean)")
+        (line,) = ax.plot(_steps(traces[name]), mean, lw=1.3, label=f"{LABELS.get(name, name)} (mean)")
         ax.fill_between(_steps(traces[name]), mean - half, mean + half, color=line.get_color(), alpha=0.25, lw=0)
         ax.axhline(SUCCESS_DISTANCE, color="k", lw=0.6, ls="--")
         ax.set_title(LABELS.get(name, name), fontsize=10)
@@ -60,8 +67,9 @@ def _steps(trace: dict) -> torch.Tensor:
     return torch.arange(trace[D2_KEY].shape[1]) + 1
 
 
-def plot_representative(traces: dict, per_episode: dict, path: Path, caption: str = "",
-                        metric: str = "fraction_d2_below_last_half") -> Path:
+def plot_representative(
+    traces: dict, per_episode: dict, path: Path, caption: str = "", metric: str = "fraction_d2_below_last_half"
+) -> Path:
     """One table-plane (x-y) panel per controller: its median episode by ``metric`` — the block's path (start ○,
     end ●), the end effector's (faint, × where it touches the block) and the goal's circle drawn on top."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -78,8 +86,9 @@ def plot_representative(traces: dict, per_episode: dict, path: Path, caption: st
         ax.plot(block[0, 0], block[0, 1], "o", mfc="none", color="tab:orange")
         ax.plot(block[-1, 0], block[-1, 1], "o", color="tab:orange")
         ax.plot(goal[:, 0], goal[:, 1], "k--", lw=1.1, label="goal", zorder=5)
-        ax.set_title(f"{LABELS.get(name, name)}\nepisode {i}: {metric.replace('_', ' ')} {float(values[i]):.2f}",
-                     fontsize=9)
+        ax.set_title(
+            f"{LABELS.get(name, name)}\nepisode {i}: {metric.replace('_', ' ')} {float(values[i]):.2f}", fontsize=9
+        )
         ax.set_xlim(x_min, x_max)
         ax.set_ylim(y_min, y_max)
         ax.set_aspect("equal")
@@ -107,8 +116,18 @@ def plot_goal_map(result: dict, path: Path, caption: str = "") -> Path:
             mean = [s["mean"] for s in stats]
             err = [s["ci95"] or 0.0 for s in stats]
             style = REFERENCE_STYLE.get(name, {"color": CONTROLLER_COLORS[j % len(CONTROLLER_COLORS)]})
-            ax.errorbar(speed, mean, yerr=err, marker="o", ms=3, capsize=2, label=LABELS.get(name, name),
-                        color=style["color"], ls=style.get("ls", "-"), lw=style.get("lw", 1.2))
+            ax.errorbar(
+                speed,
+                mean,
+                yerr=err,
+                marker="o",
+                ms=3,
+                capsize=2,
+                label=LABELS.get(name, name),
+                color=style["color"],
+                ls=style.get("ls", "-"),
+                lw=style.get("lw", 1.2),
+            )
         ax.set_xscale("log")
         ax.set_title(f"goal circle r = {radius:g} m", fontsize=10)
         ax.set_xlabel("goal speed 2πR/T [mm/step]")

@@ -26,12 +26,16 @@ from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import Settings
 from esdrl.experiments import fetch_moving_goal
+from esdrl.experiments.build import hybrids, make_es, uses_rl
 from esdrl.experiments.fetch_figures import plot_goal_map
 from esdrl.experiments.fetch_moving_goal import (
-    NET_WINDOW, push_metrics, rl_actor, rollout_names, run_rollouts,
+    NET_WINDOW,
+    push_metrics,
+    rl_actor,
+    rollout_names,
+    run_rollouts,
 )
 from esdrl.experiments.metrics import write_metrics
-from esdrl.experiments.build import hybrids, make_es, uses_rl
 from esdrl.plants.fetch.scripted import STEP_M
 from esdrl.stats import ci_summary
 
@@ -51,6 +55,7 @@ def es_dither_bound_m(settings: Settings) -> float:
 def best_hybrid(versus: dict) -> str | None:
     """The hybrid whose paired margin over RL has the highest lower end (mean − 95 % half-width; ties: the higher
     mean): the one that is most surely not worse than RL, the question the map asks of a hybrid."""
+
     def lower_end(name):
         margin = versus[name].get("rl")
         if not margin or margin["mean"] is None:
@@ -72,7 +77,9 @@ def tracking(per: dict, goal_speed: float, dither_bound_m: float) -> dict:
     out = {"goal_net_speed_m_per_step": goal_speed, "es_dither_bound_m_per_step": dither_bound_m}
     for part in ("es", "rl"):
         if part in per:
-            out[f"{part}_block_net_speed_m_per_step"] = ci_summary(per[part][SPEED], "the run is shorter than the window")
+            out[f"{part}_block_net_speed_m_per_step"] = ci_summary(
+                per[part][SPEED], "the run is shorter than the window"
+            )
     es = out.get("es_block_net_speed_m_per_step")
     if es and es["mean"] is not None:
         out["es_keeps_up"] = bool(es["mean"] + (es["ci95"] or 0.0) >= goal_speed)
@@ -92,8 +99,10 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     if "goal_drift" not in cfg.perturbation.transforms:
         from esdrl.config import ConfigError
 
-        raise ConfigError("perturbation=none is invalid for experiment=fetch_goal_map; allowed: perturbation="
-                          "goal_drift (the map varies its radius and period)")
+        raise ConfigError(
+            "perturbation=none is invalid for experiment=fetch_goal_map; allowed: perturbation="
+            "goal_drift (the map varies its radius and period)"
+        )
     for radius in cfg.experiment.radii:
         for period in cfg.experiment.periods:
             fetch_moving_goal.preflight(setting_config(cfg, radius, period), settings)
@@ -112,22 +121,39 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     traces = run_rollouts(jobs, settings, actor, int(exp.workers), bool(cfg.progress))
     for radius, period in grid:
         per = {n: push_metrics(traces.pop((radius, period, n)), float(exp.moved_m)) for n in names}
-        versus = {h: {part: ci_summary(per[h][SCORE] - per[part][SCORE]) for part in ("rl", "es") if part in per}
-                  for h in mixed}
+        versus = {
+            h: {part: ci_summary(per[h][SCORE] - per[part][SCORE]) for part in ("rl", "es") if part in per}
+            for h in mixed
+        }
         best = best_hybrid(versus)
         speed = 2 * math.pi * radius / period
-        settings_out.append({
-            "radius_m": float(radius), "period_steps": float(period), "speed_m_per_step": speed,
-            "metrics": {n: {m: {**ci_summary(per[n][m]), "per_episode": per[n][m].tolist()} for m in METRICS}
-                        for n in names},
-            "paired_vs_parts": versus, "best_hybrid": best, "tracking": tracking(per, goal_net_speed(radius, period), bound),
-        })
-    result = {"experiment": "fetch_goal_map", "episodes": int(exp.episodes), "seed": int(exp.seed),
-              "steps": int(exp.steps), "score": SCORE, "settings": settings_out}
+        settings_out.append(
+            {
+                "radius_m": float(radius),
+                "period_steps": float(period),
+                "speed_m_per_step": speed,
+                "metrics": {
+                    n: {m: {**ci_summary(per[n][m]), "per_episode": per[n][m].tolist()} for m in METRICS} for n in names
+                },
+                "paired_vs_parts": versus,
+                "best_hybrid": best,
+                "tracking": tracking(per, goal_net_speed(radius, period), bound),
+            }
+        )
+    result = {
+        "experiment": "fetch_goal_map",
+        "episodes": int(exp.episodes),
+        "seed": int(exp.seed),
+        "steps": int(exp.steps),
+        "score": SCORE,
+        "settings": settings_out,
+    }
     result = write_metrics(run_dir / "metrics.json", result)
-    caption = (f"n = {exp.episodes} episodes (experiment.seed = {exp.seed}) per point, {exp.steps} steps; the share of "
-               "the last half of the steps with the block within 5 cm of the goal, mean ± 95 % t-interval over "
-               "episodes; speed = 2πR/T.")
+    caption = (
+        f"n = {exp.episodes} episodes (experiment.seed = {exp.seed}) per point, {exp.steps} steps; the share of "
+        "the last half of the steps with the block within 5 cm of the goal, mean ± 95 % t-interval over "
+        "episodes; speed = 2πR/T."
+    )
     figure = plot_goal_map(result, run_dir / "figures" / "fetch_goal_map.png", caption)
     (run_dir / "fetch_goal_map.md").write_text(table(result))
     log.info("wrote %s, %s and %s", run_dir / "metrics.json", run_dir / "fetch_goal_map.md", figure)
@@ -148,20 +174,39 @@ def table(result: dict) -> str:
     """The map as a markdown table: per setting RL, ES and the best hybrid (share of the last half within 5 cm), the
     best hybrid's paired margins over RL and ES, and ES's tracking numbers (the goal's net speed beside the block's
     under ES and RL, ES's dither bound)."""
-    rows = ["| goal (r, period) | goal speed 2πR/T (mm/step) | RL | ES | best hybrid | best − RL | best − ES | goal's "
-            f"net speed over {NET_WINDOW} steps | block's net speed, ES / RL (mm/step) | ES's dither bound (mm/step) "
-            "| ES keeps up |", "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---|"]
+    rows = [
+        "| goal (r, period) | goal speed 2πR/T (mm/step) | RL | ES | best hybrid | best − RL | best − ES | goal's "
+        f"net speed over {NET_WINDOW} steps | block's net speed, ES / RL (mm/step) | ES's dither bound (mm/step) "
+        "| ES keeps up |",
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---|",
+    ]
     for one in result["settings"]:
         metrics, best, track = one["metrics"], one["best_hybrid"], one["tracking"]
         margins = one["paired_vs_parts"].get(best, {}) if best else {}
-        rows.append(" | ".join([
-            f"| {one['radius_m']:g} m, {one['period_steps']:g}", f"{1e3 * one['speed_m_per_step']:.1f}",
-            *(_share(metrics[n][SCORE]) if n in metrics else "—" for n in ("rl", "es")),
-            f"{best}: {_share(metrics[best][SCORE])}" if best else "—",
-            *(f"{margins[p]['mean']:+.3f} ± {margins[p]['ci95'] or 0:.3f}" if p in margins else "—" for p in ("rl", "es")),
-            f"{1e3 * track['goal_net_speed_m_per_step']:.1f}",
-            f"{_speed_mm(track.get('es_block_net_speed_m_per_step'))} / {_speed_mm(track.get('rl_block_net_speed_m_per_step'))}",
-            f"{1e3 * track['es_dither_bound_m_per_step']:.1f}",
-            {True: "yes", False: "no"}.get(track.get("es_keeps_up"), "—") + " |"]))
-    return "\n".join([f"n = {result['episodes']} episodes (experiment.seed = {result['seed']}) per setting, "
-                      f"{result['steps']} steps; share: mean ± 95 % t-interval; margins paired by episode.", "", *rows, ""])
+        rows.append(
+            " | ".join(
+                [
+                    f"| {one['radius_m']:g} m, {one['period_steps']:g}",
+                    f"{1e3 * one['speed_m_per_step']:.1f}",
+                    *(_share(metrics[n][SCORE]) if n in metrics else "—" for n in ("rl", "es")),
+                    f"{best}: {_share(metrics[best][SCORE])}" if best else "—",
+                    *(
+                        f"{margins[p]['mean']:+.3f} ± {margins[p]['ci95'] or 0:.3f}" if p in margins else "—"
+                        for p in ("rl", "es")
+                    ),
+                    f"{1e3 * track['goal_net_speed_m_per_step']:.1f}",
+                    " / ".join(_speed_mm(track.get(f"{c}_block_net_speed_m_per_step")) for c in ("es", "rl")),
+                    f"{1e3 * track['es_dither_bound_m_per_step']:.1f}",
+                    {True: "yes", False: "no"}.get(track.get("es_keeps_up"), "—") + " |",
+                ]
+            )
+        )
+    return "\n".join(
+        [
+            f"n = {result['episodes']} episodes (experiment.seed = {result['seed']}) per setting, "
+            f"{result['steps']} steps; share: mean ± 95 % t-interval; margins paired by episode.",
+            "",
+            *rows,
+            "",
+        ]
+    )

@@ -41,26 +41,31 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from esdrl.progress import tqdm
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_actor_files, check_study, hybrids, make_controller, make_measurement, make_perturbations, uses_rl,
+    check_actor_files,
+    check_study,
+    hybrids,
+    make_controller,
+    make_measurement,
+    make_perturbations,
+    uses_rl,
     with_transforms,
 )
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.fetch_figures import plot_distance, plot_representative
+from esdrl.experiments.fetch_train import ZeroAction, deployed_policy, load_actor, make_fetch_plant, train
 from esdrl.experiments.figures import plot_es_share
-from esdrl.experiments.fetch_train import deployed_policy, load_actor, make_fetch_plant, train
-from esdrl.experiments.fetch_train import ZeroAction
 from esdrl.experiments.metrics import write_metrics
 from esdrl.parallel import run_side_by_side, worker_count
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D1_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, env_seeds
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
 from esdrl.plants.fetch.scripted import ScriptedPusher
+from esdrl.progress import tqdm
+from esdrl.rng import seed_everything
 from esdrl.stats import ci_summary
 from esdrl.training.policies import shipped_path
-from esdrl.rng import seed_everything
 
 log = logging.getLogger(__name__)
 
@@ -109,8 +114,9 @@ def push_metrics(trace: dict, moved_m: float = 0.02) -> dict[str, torch.Tensor]:
         "path_length_m": torch.linalg.vector_norm(grip.diff(dim=-2), dim=-1).sum(-1),
         "final_d2_m": d2[:, -1],
         "contact_fraction": trace[CONTACT_KEY][..., 0].double().mean(-1),
-        "block_net_speed_m_per_step": (torch.linalg.vector_norm(block[:, NET_WINDOW:] - block[:, :-NET_WINDOW], dim=-1)
-                                       / NET_WINDOW)[:, half:].mean(-1),
+        "block_net_speed_m_per_step": (
+            torch.linalg.vector_norm(block[:, NET_WINDOW:] - block[:, :-NET_WINDOW], dim=-1) / NET_WINDOW
+        )[:, half:].mean(-1),
     }
 
 
@@ -140,8 +146,15 @@ def rollout(cfg: DictConfig, settings: Settings, name: str, actor, progress: boo
     env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
     recorded = RECORD if name not in REFERENCES else tuple(k for k in RECORD if k != keys.BETA)
     progress = cfg.progress if progress is None else progress
-    trace = run_closed_loop(env, policy, int(exp.steps), recorded, progress=progress, desc=f"fetch_moving_goal {name}",
-                            from_reset=(GRIP_KEY, BLOCK_KEY))  # paths and start markers from the reset position
+    trace = run_closed_loop(
+        env,
+        policy,
+        int(exp.steps),
+        recorded,
+        progress=progress,
+        desc=f"fetch_moving_goal {name}",
+        from_reset=(GRIP_KEY, BLOCK_KEY),
+    )  # paths and start markers from the reset position
     env.close()
     return trace
 
@@ -155,8 +168,13 @@ def run_rollouts(jobs: dict, settings: Settings, actor, workers: int = 0, progre
     if count <= 1:
         return {key: rollout(cfg, settings, name, actor, progress) for key, (cfg, name) in jobs.items()}
     with tqdm(total=len(jobs), disable=not progress, desc=f"rollouts ({count} processes)") as bar:
-        return run_side_by_side(rollout, {key: (cfg, settings, name, actor, False) for key, (cfg, name) in jobs.items()},
-                                count, threads=1, on_done=lambda key: bar.update())
+        return run_side_by_side(
+            rollout,
+            {key: (cfg, settings, name, actor, False) for key, (cfg, name) in jobs.items()},
+            count,
+            threads=1,
+            on_done=lambda key: bar.update(),
+        )
 
 
 def rollout_names(exp: DictConfig) -> list[str]:
@@ -178,12 +196,18 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the plant (one sim), the goal drift, the push measurement and every controller, and find the shipped
     actor, before any work."""
     exp = cfg.experiment
-    check_study(cfg, settings.controller,
-                lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
+    check_study(
+        cfg, settings.controller, lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1)
+    )
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
-        check_actor_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
-                          "an actor saved by experiment=fetch_train, or experiment.retrain=true", load_actor,
-                          lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
+        check_actor_files(
+            "experiment.actor",
+            exp.actor,
+            [shipped_path(exp.actor)],
+            "an actor saved by experiment=fetch_train, or experiment.retrain=true",
+            load_actor,
+            lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1),
+        )
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
@@ -202,10 +226,19 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
             metrics[name][m]["episodes_reached"] = int(torch.isfinite(per_episode[name][m]).sum())
         log.info("fetch_moving_goal: %s done", name)
     mixed = hybrids(settings.controller, exp.controllers)
-    paired = {name: {m: ci_summary(per_episode[name][m] - per_episode[FLOOR][m]) for m in PAIRED}
-              for name in exp.controllers if exp.floor}
-    versus = {name: {part: {m: ci_summary(per_episode[name][m] - per_episode[part][m]) for m in PAIRED}
-                     for part in ("rl", "es") if part in per_episode} for name in mixed}
+    paired = {
+        name: {m: ci_summary(per_episode[name][m] - per_episode[FLOOR][m]) for m in PAIRED}
+        for name in exp.controllers
+        if exp.floor
+    }
+    versus = {
+        name: {
+            part: {m: ci_summary(per_episode[name][m] - per_episode[part][m]) for m in PAIRED}
+            for part in ("rl", "es")
+            if part in per_episode
+        }
+        for name in mixed
+    }
     result = {
         "experiment": "fetch_moving_goal",
         "episodes": int(exp.episodes),
@@ -223,16 +256,27 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         "per_episode": {name: {m: v.tolist() for m, v in pe.items()} for name, pe in per_episode.items()},
     }
     result = write_metrics(run_dir / "metrics.json", result)
-    caption = (f"n = {exp.episodes} episodes (experiment.seed = {exp.seed}), {exp.steps} steps; {goal_description(cfg)}. "
-               "Line: mean d2 over episodes; band: 95 % t-interval of the mean; dashed: 5 cm.")
-    figures = [plot_distance(traces, run_dir / "figures" / "fetch_moving_goal_d2.png", caption),
-               plot_representative(traces, per_episode, run_dir / "figures" / "fetch_moving_goal.png",
-                                   f"The median episode by the share of the last {exp.steps - exp.steps // 2} steps within "
-                                   f"5 cm, per controller (of n = {exp.episodes}); goal circle dashed, contact steps ×.")]
+    caption = (
+        f"n = {exp.episodes} episodes (experiment.seed = {exp.seed}), {exp.steps} steps; {goal_description(cfg)}. "
+        "Line: mean d2 over episodes; band: 95 % t-interval of the mean; dashed: 5 cm."
+    )
+    figures = [
+        plot_distance(traces, run_dir / "figures" / "fetch_moving_goal_d2.png", caption),
+        plot_representative(
+            traces,
+            per_episode,
+            run_dir / "figures" / "fetch_moving_goal.png",
+            f"The median episode by the share of the last {exp.steps - exp.steps // 2} steps within "
+            f"5 cm, per controller (of n = {exp.episodes}); goal circle dashed, contact steps ×.",
+        ),
+    ]
     if mixed:
-        figures.append(plot_es_share({n: traces[n][keys.BETA][..., 0] for n in mixed},
-                                     run_dir / "figures" / "fetch_moving_goal_beta.png",
-                                     f"β(t) of each hybrid: the share of the n = {exp.episodes} episodes in ES mode at each "
-                                     "step."))
+        figures.append(
+            plot_es_share(
+                {n: traces[n][keys.BETA][..., 0] for n in mixed},
+                run_dir / "figures" / "fetch_moving_goal_beta.png",
+                f"β(t) of each hybrid: the share of the n = {exp.episodes} episodes in ES mode at each step.",
+            )
+        )
     log.info("wrote %s and %s", run_dir / "metrics.json", figures)
     return result

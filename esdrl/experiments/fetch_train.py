@@ -42,13 +42,14 @@ from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE, TrainingRewardSpec
 from esdrl.plants.fetch.scripted import ScriptedPusher
 from esdrl.provenance import write_manifest
+from esdrl.rng import seed_everything
 from esdrl.training import checkpoint
 from esdrl.training.ddpg import DDPGAgent
 from esdrl.training.exploration import UniformActionMixing
 from esdrl.training.monitor import HeldOutEvaluation
 from esdrl.training.networks import actor_net
-from esdrl.training.policies import ObsNorm, load_actor as load_policy, policy_actor, save_actor
-from esdrl.rng import seed_everything
+from esdrl.training.policies import ObsNorm, policy_actor, save_actor
+from esdrl.training.policies import load_actor as load_policy
 from esdrl.training.run import agent_for, train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
 from esdrl.transforms.training_reward import TrainingReward
@@ -73,8 +74,9 @@ def action_spec() -> Bounded:
 def load_actor(path: str | Path, out_key=keys.ACTION_RL) -> TensorDictModuleBase:
     """A FetchPush actor saved by :func:`~esdrl.training.policies.save_actor` (files from before the action bounds
     were stored get FetchPush's [−1, 1]⁴)."""
-    return load_policy(path, out_key=out_key, default_action_spec=action_spec(),
-                       train_hint="train one with experiment=fetch_train")
+    return load_policy(
+        path, out_key=out_key, default_action_spec=action_spec(), train_hint="train one with experiment=fetch_train"
+    )
 
 
 def reward_spec(train_exp: DictConfig) -> TrainingRewardSpec:
@@ -150,8 +152,15 @@ class ZeroAction(TensorDictModuleBase):
 
 
 @torch.no_grad()
-def evaluate_stationary(plant_cfg: DictConfig, actor: TensorDictModuleBase, episodes: int, steps: int, seed: int,
-                        progress: bool = False, desc: str = "eval") -> dict[str, float]:
+def evaluate_stationary(
+    plant_cfg: DictConfig,
+    actor: TensorDictModuleBase,
+    episodes: int,
+    steps: int,
+    seed: int,
+    progress: bool = False,
+    desc: str = "eval",
+) -> dict[str, float]:
     """Reach and success rates of ``actor`` (writing ``"action"``) over ``episodes`` stationary-goal episodes.
 
     All episodes run at once in one batched env of ``episodes`` sims seeded with ``seed``; deterministic.
@@ -171,23 +180,29 @@ def evaluate_stationary(plant_cfg: DictConfig, actor: TensorDictModuleBase, epis
     }
 
 
-def evaluate_with_floor(plant_cfg: DictConfig, policy: TensorDictModuleBase, eval_cfg: DictConfig,
-                        progress: bool = False) -> dict:
+def evaluate_with_floor(
+    plant_cfg: DictConfig, policy: TensorDictModuleBase, eval_cfg: DictConfig, progress: bool = False
+) -> dict:
     """``policy``, the zero-action policy and the hand-made pusher (:class:`ScriptedPusher`) on the same
     ``eval_cfg`` episodes."""
     args = (eval_cfg.episodes, eval_cfg.steps, eval_cfg.seed)
-    return {"actor": evaluate_stationary(plant_cfg, policy, *args, progress=progress, desc="eval actor"),
-            "zero_action": evaluate_stationary(plant_cfg, ZeroAction(), *args, progress=progress, desc="eval zero"),
-            "scripted_pusher": evaluate_stationary(plant_cfg, ScriptedPusher(), *args, progress=progress,
-                                                   desc="eval scripted")}
+    return {
+        "actor": evaluate_stationary(plant_cfg, policy, *args, progress=progress, desc="eval actor"),
+        "zero_action": evaluate_stationary(plant_cfg, ZeroAction(), *args, progress=progress, desc="eval zero"),
+        "scripted_pusher": evaluate_stationary(
+            plant_cfg, ScriptedPusher(), *args, progress=progress, desc="eval scripted"
+        ),
+    }
 
 
 def check_collection(plant_cfg: DictConfig, collection: str) -> None:
     """Pipelined collection steps the sims in a worker process, which cannot start a ``ParallelEnv``'s own."""
     if collection == "pipelined" and int(plant_cfg.get("num_workers", 1)) > 1:
-        raise ConfigError(f"plant.num_workers={plant_cfg.num_workers} is invalid with "
-                          "experiment.train.collection=pipelined (its worker process cannot start a ParallelEnv's); "
-                          "allowed: plant.num_workers=1, or experiment.train.collection=sync")
+        raise ConfigError(
+            f"plant.num_workers={plant_cfg.num_workers} is invalid with "
+            "experiment.train.collection=pipelined (its worker process cannot start a ParallelEnv's); "
+            "allowed: plant.num_workers=1, or experiment.train.collection=sync"
+        )
 
 
 def preflight(cfg: DictConfig, settings: Settings) -> None:
@@ -215,7 +230,9 @@ def train(cfg: DictConfig, settings: Settings, train_exp: DictConfig, train_cfg:
     Returns the agent, the trainer's summary (plus ``selected``) and that fixed normalisation (``None`` if off).
     """
     check_collection(cfg.plant, train_cfg.collection)
-    fixed = observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
+    fixed = (
+        observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
+    )
     seed_everything(int(train_exp.seed))
     env_fn = functools.partial(training_env, cfg.plant, train_exp, fixed)
     logger = make_logger(settings.logging, run_dir, exp_name="fetch_train")
@@ -224,15 +241,25 @@ def train(cfg: DictConfig, settings: Settings, train_exp: DictConfig, train_cfg:
     select = train_exp.select
     hooks = ()
     if select.every:
+
         def score(agent):
-            return evaluate_stationary(cfg.plant, deployed_policy(agent, fixed), select.episodes, select.steps,
-                                       select.seed, desc="held-out")
+            return evaluate_stationary(
+                cfg.plant, deployed_policy(agent, fixed), select.episodes, select.steps, select.seed, desc="held-out"
+            )
+
         hooks = (HeldOutEvaluation(score, select.every, run_dir),)
     env = env_fn if train_cfg.collection == "pipelined" else env_fn()
     try:
         agent, summary = train_agent(
-            env, settings.agent, settings.buffer, train_cfg,
-            run_dir, logger=logger, resume=bool(cfg.resume), relabelling=relabelling, hooks=hooks,
+            env,
+            settings.agent,
+            settings.buffer,
+            train_cfg,
+            run_dir,
+            logger=logger,
+            resume=bool(cfg.resume),
+            relabelling=relabelling,
+            hooks=hooks,
             # a resume finds them in the checkpoint's buffer (resume=true needs a checkpoint): not generated again
             demonstrations=None if cfg.resume else demonstrations(cfg.plant, train_exp, fixed),
             run_config=cfg,
@@ -245,8 +272,12 @@ def train(cfg: DictConfig, settings: Settings, train_exp: DictConfig, train_cfg:
     if hooks and hooks[0].best_path.exists():
         best = checkpoint.load(hooks[0].best_path)
         agent.load_state_dict(best["agent"])
-        summary["selected"] = {"frames": int(best["frames"]), "by": f"held-out {hooks[0].score}",
-                               "score": float(best["score"]), "heldout": best["metrics"]}
+        summary["selected"] = {
+            "frames": int(best["frames"]),
+            "by": f"held-out {hooks[0].score}",
+            "score": float(best["score"]),
+            "heldout": best["metrics"],
+        }
     return agent, summary, fixed
 
 
@@ -281,13 +312,22 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     log.info("fetch_train: %s", result)
     if exp.ship_to:
         out = Path(exp.ship_to)
-        save_actor(actor_net(agent.actor), agent.config.network, action_spec(), deployed_norm(agent, fixed),
-                   out / ACTOR_FILE)
+        save_actor(
+            actor_net(agent.actor), agent.config.network, action_spec(), deployed_norm(agent, fixed), out / ACTOR_FILE
+        )
         wall = float(checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)["wall_time"])
-        write_manifest(out, {
-            "seed": int(exp.seed), "frames": int(summary["frames"]), "updates": int(summary["updates"]),
-            "wall_time_s": wall, "selected": summary["selected"], "metrics_stationary_goal": metrics,
-            "note": exp.get("ship_note"), "config": OmegaConf.to_container(cfg, resolve=True),
-        })
+        write_manifest(
+            out,
+            {
+                "seed": int(exp.seed),
+                "frames": int(summary["frames"]),
+                "updates": int(summary["updates"]),
+                "wall_time_s": wall,
+                "selected": summary["selected"],
+                "metrics_stationary_goal": metrics,
+                "note": exp.get("ship_note"),
+                "config": OmegaConf.to_container(cfg, resolve=True),
+            },
+        )
         log.info("shipped the actor to %s", out)
     return result

@@ -13,14 +13,20 @@ import torch  # noqa: E402
 from esdrl import keys  # noqa: E402
 from esdrl.plants.scalar import B_KEY  # noqa: E402
 
-LABELS = {"drl": "DRL", "es": "ES", "es_warm": "ES (warm-started)", "esdrl": "ES-DRL",
-          "esdrl_reward": "ES-DRL (predicted-reward option)", "esdrl_reactive": "ES-DRL (reactive option)",
-          "hold": "no control (Q(0) held)"}
+LABELS = {
+    "drl": "DRL",
+    "es": "ES",
+    "es_warm": "ES (warm-started)",
+    "esdrl": "ES-DRL",
+    "esdrl_reward": "ES-DRL (predicted-reward option)",
+    "esdrl_reactive": "ES-DRL (reactive option)",
+    "hold": "no control (Q(0) held)",
+}
 
 
 def mean_with_band(ax, t: torch.Tensor, values: torch.Tensor, label: str) -> None:
     """The mean over rows (seeds) of ``values`` (rows, T) as a line, min..max as a shaded band."""
-    line, = ax.plot(t, values.mean(0), label=label, lw=1.2)
+    (line,) = ax.plot(t, values.mean(0), label=label, lw=1.2)
     ax.fill_between(t, values.min(0).values, values.max(0).values, color=line.get_color(), alpha=0.15)
 
 
@@ -31,7 +37,7 @@ def mean_ci_band(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
     values = values.double()
     n, mean = values.shape[0], values.mean(0)
-    half = t_975(n - 1) * values.std(0) / n ** 0.5 if n > 1 else torch.zeros_like(mean)
+    half = t_975(n - 1) * values.std(0) / n**0.5 if n > 1 else torch.zeros_like(mean)
     return mean, half
 
 
@@ -64,8 +70,14 @@ def plot_es_share(beta: dict[str, torch.Tensor], path: Path, caption: str = "", 
 def plot_scalar_tv(traces: dict, dt: float, f_values: list[float], path: Path) -> Path:
     """Fig. 1: V(t) per controller (mean over seeds, band = min..max) above b(t), one column per f."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(2, len(f_values), figsize=(5.5 * len(f_values), 5), sharex=True,
-                             gridspec_kw={"height_ratios": [3, 1]}, squeeze=False)
+    fig, axes = plt.subplots(
+        2,
+        len(f_values),
+        figsize=(5.5 * len(f_values), 5),
+        sharex=True,
+        gridspec_kw={"height_ratios": [3, 1]},
+        squeeze=False,
+    )
     for j, f in enumerate(f_values):
         top, bottom = axes[0, j], axes[1, j]
         for name, trace in traces.items():
@@ -118,15 +130,24 @@ def plot_lebt_robustness(traces: dict, path: Path, caption: str = "", good: floa
         mean, half = mean_ci_band(r)
         if hold is not None:
             ax.plot(steps, hold[keys.OBJECTIVE][..., 0].double().mean(0), color="grey", lw=0.8, label="no control")
-        line, = ax.plot(steps, mean, lw=1.3, label=f"{LABELS.get(name, name)} (mean)")
+        (line,) = ax.plot(steps, mean, lw=1.3, label=f"{LABELS.get(name, name)} (mean)")
         ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.25, lw=0)
         ax.plot(steps, r.min(0).values, color=line.get_color(), lw=0.6, ls=":", label="worst beam")
         ax.axhline(good, color="k", lw=0.6, ls="--")
         es = traces[name][keys.BETA][..., 0] < 0.5
         share = es.double().mean(0)
         if bool(share.gt(0).any()) and not bool(share.eq(share[0]).all()):
-            ax.fill_between(steps, 0, share, step="mid", color="grey", alpha=0.25, lw=0,
-                            transform=ax.get_xaxis_transform(), label="ES mode (share of beams)")
+            ax.fill_between(
+                steps,
+                0,
+                share,
+                step="mid",
+                color="grey",
+                alpha=0.25,
+                lw=0,
+                transform=ax.get_xaxis_transform(),
+                label="ES mode (share of beams)",
+            )
         ax.set_title(LABELS.get(name, name), fontsize=10)
         ax.set_ylim(-1.05, 1.0)
         ax.set_ylabel("R = 1/(1+P)")

@@ -43,9 +43,18 @@ def policy_actor(net: FlatMLP, pre: ProfilePreprocess, action_range: float, out_
 
 def save_actor(net: FlatMLP, network: NetworkConfig, pre: ProfilePreprocess, action_range: float, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"network": dataclasses.asdict(network), "decimation": pre.k, "loc": pre.loc, "scale": pre.scale,
-                "action_range": float(action_range), "n_actions": int(net.body[-1].out_features),
-                "state_dict": net.state_dict()}, path)
+    torch.save(
+        {
+            "network": dataclasses.asdict(network),
+            "decimation": pre.k,
+            "loc": pre.loc,
+            "scale": pre.scale,
+            "action_range": float(action_range),
+            "n_actions": int(net.body[-1].out_features),
+            "state_dict": net.state_dict(),
+        },
+        path,
+    )
     return path
 
 

@@ -69,8 +69,16 @@ def beam_rewards(plant: LEBTEnv, settings: np.ndarray, beams: np.ndarray) -> np.
     return np.where(res.ok, p.reward, np.nan)
 
 
-def optimise_per_beam(plant: LEBTEnv, beams: np.ndarray, start: np.ndarray, low: np.ndarray, high: np.ndarray,
-                      generations: int, lam: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def optimise_per_beam(
+    plant: LEBTEnv,
+    beams: np.ndarray,
+    start: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    generations: int,
+    lam: int,
+    seed: int,
+) -> tuple[np.ndarray, np.ndarray]:
     """The calibration script's (1+λ) ES, one independent search per beam, all beams in one batched solve per
     generation; settings clipped to [low, high] per beam row. Returns the best settings and rewards."""
     rng = np.random.default_rng(seed)
@@ -106,13 +114,26 @@ def closed_loop(plant: LEBTEnv, actor: TensorDictModuleBase, first, steps: int) 
 
 
 def quantiles(x: np.ndarray) -> dict:
-    return {"median": float(np.median(x)), "p10": float(np.percentile(x, 10)), "mean": float(np.mean(x)),
-            "min": float(np.min(x)), "max": float(np.max(x))}
+    return {
+        "median": float(np.median(x)),
+        "p10": float(np.percentile(x, 10)),
+        "mean": float(np.mean(x)),
+        "min": float(np.min(x)),
+        "max": float(np.max(x)),
+    }
 
 
 @torch.no_grad()
-def evaluate_actor(plant_cfg: DictConfig, actor: TensorDictModuleBase, beams: int, seed: int, generations: int,
-                   lam: int, optimiser_seed: int, closed_loop_steps: int) -> dict:
+def evaluate_actor(
+    plant_cfg: DictConfig,
+    actor: TensorDictModuleBase,
+    beams: int,
+    seed: int,
+    generations: int,
+    lam: int,
+    optimiser_seed: int,
+    closed_loop_steps: int,
+) -> dict:
     """The per-beam comparison of the module docstring; ``actor`` writes ``action`` from the raw observation."""
     plant = make_plant(plant_cfg, batch_size=int(beams), seed=int(seed), initial_condition="random", max_steps=None)
     if plant.action_mode != "relative":
@@ -133,11 +154,15 @@ def evaluate_actor(plant_cfg: DictConfig, actor: TensorDictModuleBase, beams: in
     loop_r, loop_failed = closed_loop(plant, actor, out, closed_loop_steps)
     loop_ratio = np.where(loop_failed, 0.0, loop_r) / opt_r[:, None]
     return {
-        "beams": int(beams), "seed": int(seed), "optimiser": {"generations": int(generations), "lam": int(lam)},
+        "beams": int(beams),
+        "seed": int(seed),
+        "optimiser": {"generations": int(generations), "lam": int(lam)},
         "actor_failures": int(actor_failed.sum()),
         "ratio_actor_to_optimiser": quantiles(ratio),
         "ratio_nominal_to_optimiser": quantiles(nominal_r / opt_r),
-        "actor_reward": quantiles(actor_r), "optimiser_reward": quantiles(opt_r), "nominal_reward": quantiles(nominal_r),
+        "actor_reward": quantiles(actor_r),
+        "optimiser_reward": quantiles(opt_r),
+        "nominal_reward": quantiles(nominal_r),
         "closed_loop": {
             "steps": int(closed_loop_steps),
             "failures": int(loop_failed.sum()),
@@ -145,9 +170,15 @@ def evaluate_actor(plant_cfg: DictConfig, actor: TensorDictModuleBase, beams: in
             "ratio_median_per_step": np.median(loop_ratio, 0).tolist(),
             "ratio_p10_per_step": np.percentile(loop_ratio, 10, 0).tolist(),
         },
-        "per_beam": {"beam_init": init.tolist(), "actor_reward": actor_r.tolist(), "optimiser_reward": opt_r.tolist(),
-                     "nominal_reward": nominal_r.tolist(), "ratio_actor": ratio.tolist(),
-                     "ratio_nominal": (nominal_r / opt_r).tolist(), "actor_failed": actor_failed.tolist()},
+        "per_beam": {
+            "beam_init": init.tolist(),
+            "actor_reward": actor_r.tolist(),
+            "optimiser_reward": opt_r.tolist(),
+            "nominal_reward": nominal_r.tolist(),
+            "ratio_actor": ratio.tolist(),
+            "ratio_nominal": (nominal_r / opt_r).tolist(),
+            "actor_failed": actor_failed.tolist(),
+        },
     }
 
 
@@ -159,16 +190,20 @@ def meets_target(metrics: dict, median: float = 0.9, p10: float = 0.8) -> bool:
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
 
-    exp = OmegaConf.merge(OmegaConf.structured(LEBTEvalExperimentConf),
-                          OmegaConf.to_container(cfg.experiment, resolve=True))
+    exp = OmegaConf.merge(
+        OmegaConf.structured(LEBTEvalExperimentConf), OmegaConf.to_container(cfg.experiment, resolve=True)
+    )
     actor = load_actor(exp.actor, out_key=keys.ACTION)
-    metrics = evaluate_actor(cfg.plant, actor, exp.beams, exp.seed, exp.generations, exp.lam, exp.optimiser_seed,
-                             exp.closed_loop_steps)
+    metrics = evaluate_actor(
+        cfg.plant, actor, exp.beams, exp.seed, exp.generations, exp.lam, exp.optimiser_seed, exp.closed_loop_steps
+    )
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_eval", "actor": str(exp.actor), "metrics": metrics}
     (run_dir / "metrics.json").write_text(json.dumps(result, indent=2))
-    summary = {k: metrics[k] for k in ("ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures",
-                                       "meets_target")}
+    summary = {
+        k: metrics[k]
+        for k in ("ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures", "meets_target")
+    }
     summary["closed_loop"] = {k: metrics["closed_loop"][k] for k in ("steps", "failures", "ratio_last_step")}
     log.info("lebt_eval: %s", summary)
     return {"experiment": "lebt_eval", "metrics": summary}

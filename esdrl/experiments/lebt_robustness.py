@@ -41,19 +41,26 @@ from tensordict.nn import TensorDictModuleBase
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_actor_files, check_study, make_controller, make_measurement, make_perturbations, make_plant, plant_predictor,
-    uses_rl, with_transforms,
+    check_actor_files,
+    check_study,
+    make_controller,
+    make_measurement,
+    make_perturbations,
+    make_plant,
+    plant_predictor,
+    uses_rl,
+    with_transforms,
 )
 from esdrl.experiments.evaluation import run_closed_loop
 from esdrl.experiments.figures import plot_lebt_robustness
-from esdrl.experiments.metrics import failed, mean_std, write_metrics
-from esdrl.stats import ci_summary
 from esdrl.experiments.lebt_actor import load_actor, policy_actor
 from esdrl.experiments.lebt_train import train
+from esdrl.experiments.metrics import failed, mean_std, write_metrics
 from esdrl.plants.lebt.env import INITIAL_SETTING_KEY, SETTING_KEY, SHIFT_KEY
+from esdrl.rng import seed_everything
+from esdrl.stats import ci_summary
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import shipped_path
-from esdrl.rng import seed_everything
 
 log = logging.getLogger(__name__)
 
@@ -79,8 +86,9 @@ class HoldInitialSetting(TensorDictModuleBase):
         return tensordict
 
 
-def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float,
-                       windows: list[list[int]] = ()) -> dict[str, torch.Tensor]:
+def robustness_metrics(
+    trace: dict, plateau: tuple[int, int], good: float, windows: list[list[int]] = ()
+) -> dict[str, torch.Tensor]:
     """Per-env summary of one controller's run (rows = envs); step t of a window [a, b) is the reward after the
     (t+1)-th control step."""
     r = trace[keys.OBJECTIVE][..., 0].double()
@@ -115,8 +123,11 @@ def robustness_metrics(trace: dict, plateau: tuple[int, int], good: float,
 def summary(values: torch.Tensor) -> dict:
     """A metric over beams: mean ± std, the 95 % interval, the median, the minimum and the per-beam values."""
     finite = values[torch.isfinite(values)]
-    spread = {"median": float(finite.median()), "minimum": float(finite.min())} if finite.numel() else \
-        {"median": None, "minimum": None}
+    spread = (
+        {"median": float(finite.median()), "minimum": float(finite.min())}
+        if finite.numel()
+        else {"median": None, "minimum": None}
+    )
     return {**mean_std(values), **ci_summary(values), **spread, "per_seed": values.tolist()}
 
 
@@ -135,12 +146,20 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the plant (one env, the study's initial condition), the perturbations and every controller, and find
     the shipped actor, before any work."""
     exp = cfg.experiment
-    check_study(cfg, settings.controller,
-                lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition))
+    check_study(
+        cfg,
+        settings.controller,
+        lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition),
+    )
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
-        check_actor_files("experiment.actor", exp.actor, [shipped_path(exp.actor)],
-                          "an actor saved by experiment=lebt_train, or experiment.retrain=true", load_actor,
-                          lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition))
+        check_actor_files(
+            "experiment.actor",
+            exp.actor,
+            [shipped_path(exp.actor)],
+            "an actor saved by experiment=lebt_train, or experiment.retrain=true",
+            load_actor,
+            lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition),
+        )
 
 
 def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
@@ -148,15 +167,18 @@ def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dic
     ``experiment.seed``, over the whole schedule: its trace of :data:`RECORD`."""
     exp = cfg.experiment
     seed_everything(int(exp.seed))
-    plant = make_plant(cfg.plant, batch_size=int(exp.beams), seed=int(exp.seed), initial_condition=exp.initial_condition)
+    plant = make_plant(
+        cfg.plant, batch_size=int(exp.beams), seed=int(exp.seed), initial_condition=exp.initial_condition
+    )
     plant.max_steps = None  # one uninterrupted run of the whole schedule
     if name == HOLD:
         policy = HoldInitialSetting(relative=plant.action_mode == "relative")
         env = with_transforms(plant, *make_perturbations(cfg.perturbation))
     else:
         policy = make_controller(name, settings.controller, actor=actor, predictor=plant_predictor(plant))
-        env = with_transforms(plant, *make_perturbations(cfg.perturbation), *make_measurement(settings.controller),
-                              policy.make_primer())
+        env = with_transforms(
+            plant, *make_perturbations(cfg.perturbation), *make_measurement(settings.controller), policy.make_primer()
+        )
     return run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
 
 
@@ -175,13 +197,21 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward, windows)
         metrics[name] = {m: summary(v) for m, v in per_env.items()}
         metrics[name]["failed_fraction"] = float(failed(traces[name][keys.STATUS][..., 0]).double().mean())
-    result = {"experiment": "lebt_robustness", "seed": seed, "beams": beams, "tuning_seed": int(exp.tuning_seed),
-              "steps": int(exp.steps), "metrics": metrics,
-              "actor": None if actor is None else ("retrained" if exp.retrain else str(exp.actor))}
+    result = {
+        "experiment": "lebt_robustness",
+        "seed": seed,
+        "beams": beams,
+        "tuning_seed": int(exp.tuning_seed),
+        "steps": int(exp.steps),
+        "metrics": metrics,
+        "actor": None if actor is None else ("retrained" if exp.retrain else str(exp.actor)),
+    }
     result = write_metrics(run_dir / "metrics.json", result)
-    caption = (f"n = {beams} random beams (experiment.seed = {seed}), {int(exp.steps)} steps. Line: mean reward over "
-               "beams; band: 95 % t-interval of the mean; dotted: the worst beam at each step; grey line: no control; "
-               f"dashed: R = {exp.good_reward:g}; shaded: share of beams in ES mode (hybrids).")
+    caption = (
+        f"n = {beams} random beams (experiment.seed = {seed}), {int(exp.steps)} steps. Line: mean reward over "
+        "beams; band: 95 % t-interval of the mean; dotted: the worst beam at each step; grey line: no control; "
+        f"dashed: R = {exp.good_reward:g}; shaded: share of beams in ES mode (hybrids)."
+    )
     figure = plot_lebt_robustness(traces, run_dir / "figures" / "lebt_robustness.png", caption, float(exp.good_reward))
     torch.save({name: {str(k): v for k, v in t.items()} for name, t in traces.items()}, run_dir / "traces.pt")
     log.info("wrote %s, %s and traces.pt", run_dir / "metrics.json", figure)

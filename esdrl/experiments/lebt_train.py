@@ -24,7 +24,7 @@ import logging
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any
 
 import torch
 from omegaconf import DictConfig, OmegaConf
@@ -33,15 +33,15 @@ from torchrl.envs import Compose, ObservationNorm, TransformedEnv
 from esdrl import keys
 from esdrl.config import ConfigError, Settings, config_errors
 from esdrl.experiments.build import make_logger, make_plant
-from esdrl.experiments.metrics import write_metrics
-from esdrl.provenance import cpu_model, file_hashes, git_commit
 from esdrl.experiments.lebt_actor import ProfilePreprocess, policy_actor, save_actor
 from esdrl.experiments.lebt_eval import LEBTEvalConf, evaluate_actor, meets_target
+from esdrl.experiments.metrics import write_metrics
 from esdrl.hparams import TrainConfig
+from esdrl.provenance import cpu_model, file_hashes, git_commit
+from esdrl.rng import seed_everything
 from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
 from esdrl.training.networks import actor_net
-from esdrl.rng import seed_everything
 from esdrl.training.run import agent_for, train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
 from esdrl.transforms.action_groups import ActionGroupMask
@@ -55,10 +55,10 @@ MANIFEST_FILE = "manifest.json"
 
 @dataclass
 class CurriculumConf:
-    groups: List[List[int]] = field(default_factory=list)
-    budgets: Dict[str, Any] = field(default_factory=dict)  # {I|II|III: {min_episodes, max_episodes}}
-    saturation: Dict[str, float] = field(default_factory=lambda: {"window": 200, "epsilon": 0.002})
-    max_wall_s: Optional[float] = None
+    groups: list[list[int]] = field(default_factory=list)
+    budgets: dict[str, Any] = field(default_factory=dict)  # {I|II|III: {min_episodes, max_episodes}}
+    saturation: dict[str, float] = field(default_factory=lambda: {"window": 200, "epsilon": 0.002})
+    max_wall_s: float | None = None
 
 
 @dataclass
@@ -71,12 +71,12 @@ class LEBTTrainExperimentConf:
     episode_steps: int = 3
     decimation: int = 40
     stats_beams: int = 1024
-    failure_reward: Optional[float] = None  # the training env's penalty for a failed solve; None = the plant's
+    failure_reward: float | None = None  # the training env's penalty for a failed solve; None = the plant's
     curriculum: CurriculumConf = field(default_factory=CurriculumConf)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: LEBTEvalConf = field(default_factory=LEBTEvalConf)
-    ship_to: Optional[str] = None
-    ship_note: Optional[str] = None
+    ship_to: str | None = None
+    ship_note: str | None = None
 
 
 def experiment_conf(exp: DictConfig) -> DictConfig:
@@ -98,16 +98,25 @@ def observation_stats(plant_cfg: DictConfig, k: int, beams: int, seed: int, nois
     return obs.mean(0).float(), std.clamp_min(1e-2 * float(std.mean())).float()
 
 
-def make_training_env(cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor,
-                      envs: int | None = None):
+def make_training_env(
+    cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor, envs: int | None = None
+):
     """The batched plant (``experiment.train_envs`` envs, or ``envs``; a failed solve scores
     ``experiment.failure_reward`` if set) → action-group mask → decimation → standardisation; returns (env, mask)."""
     penalty = {} if exp.failure_reward is None else {"failure_reward": float(exp.failure_reward)}
-    plant = make_plant(cfg.plant, batch_size=int(envs or exp.train_envs), seed=int(exp.seed),
-                       initial_condition="fixed", max_steps=int(exp.episode_steps), **penalty)
+    plant = make_plant(
+        cfg.plant,
+        batch_size=int(envs or exp.train_envs),
+        seed=int(exp.seed),
+        initial_condition="fixed",
+        max_steps=int(exp.episode_steps),
+        **penalty,
+    )
     if plant.action_mode != "relative":
-        raise ConfigError(f"plant.action_mode={plant.action_mode!r} is invalid with experiment=lebt_train; allowed: "
-                          "'relative' (Phase I holds the other groups at Q(0) with a zero action)")
+        raise ConfigError(
+            f"plant.action_mode={plant.action_mode!r} is invalid with experiment=lebt_train; allowed: "
+            "'relative' (Phase I holds the other groups at Q(0) with a zero action)"
+        )
     mask = ActionGroupMask(plant.lattice.n_quads, exp.curriculum.groups)
     norm = ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True)
     return TransformedEnv(plant, Compose(mask, ObservationDecimation(int(exp.decimation)), norm)), mask
@@ -151,9 +160,19 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings):
     train_cfg: TrainConfig = OmegaConf.to_object(exp.train)
     logger = make_logger(cfg.logging, run_dir, "lebt_train")
     try:
-        agent, summary = train_agent(env, settings.agent, settings.buffer, train_cfg, run_dir, logger=logger,
-                                     resume=bool(cfg.resume), hooks=(curriculum,), run_config=cfg,
-                                     label="DDPG lebt_train", active_actions=mask.mask)
+        agent, summary = train_agent(
+            env,
+            settings.agent,
+            settings.buffer,
+            train_cfg,
+            run_dir,
+            logger=logger,
+            resume=bool(cfg.resume),
+            hooks=(curriculum,),
+            run_config=cfg,
+            label="DDPG lebt_train",
+            active_actions=mask.mask,
+        )
     finally:
         env.close()
     summary["curriculum"] = curriculum.summary()
@@ -169,8 +188,9 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     action_range = float(cfg.plant.relative_range)
     policy = policy_actor(actor_net(agent.actor), pre, action_range, out_key=keys.ACTION)
     ev = exp.eval
-    metrics = evaluate_actor(cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed,
-                             ev.closed_loop_steps)
+    metrics = evaluate_actor(
+        cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed, ev.closed_loop_steps
+    )
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
     write_metrics(run_dir / "metrics.json", result)
@@ -178,8 +198,13 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     if exp.ship_to:
         save_actor(actor_net(agent.actor), agent.config.network, pre, action_range, Path(exp.ship_to) / ACTOR_FILE)
         write_manifest(cfg, run_dir, summary, metrics, Path(exp.ship_to))
-    return {"experiment": "lebt_train", "metrics": {k: metrics[k] for k in (
-        "ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures", "meets_target")}}
+    return {
+        "experiment": "lebt_train",
+        "metrics": {
+            k: metrics[k]
+            for k in ("ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures", "meets_target")
+        },
+    }
 
 
 def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:

@@ -14,9 +14,9 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -40,7 +40,8 @@ ROOT_SWITCHES = ("threads", "progress", "resume")
 
 @contextmanager
 def hydra_context() -> Iterator[None]:
-    """Hydra's config search path: the running app's (``esdrl``), or the project's ``conf/`` when called as a library."""
+    """Hydra's config search path: the running app's (``esdrl``), or the project's ``conf/`` when called as a
+    library."""
     if GlobalHydra.instance().is_initialized():
         yield
         return
@@ -51,8 +52,11 @@ def hydra_context() -> Iterator[None]:
 def study_config(cfg: DictConfig, name: str) -> DictConfig:
     """Study ``name`` composed as ``esdrl experiment=<name>`` with ``experiment.overrides.<name>``, under this run's
     root switches and logging."""
-    overrides = [f"experiment={name}", *(f"{k}={str(cfg[k]).lower()}" for k in ROOT_SWITCHES),
-                 *cfg.experiment.overrides.get(name, [])]
+    overrides = [
+        f"experiment={name}",
+        *(f"{k}={str(cfg[k]).lower()}" for k in ROOT_SWITCHES),
+        *cfg.experiment.overrides.get(name, []),
+    ]
     with hydra_context():
         study = compose(config_name="config", overrides=overrides)
     study.logging = cfg.logging
@@ -76,8 +80,14 @@ def overrides_from_defaults(cfg: DictConfig) -> list[str]:
     came from the command line or from a caller's compose."""
     with hydra_context():
         default = compose(config_name="config")
-    mine, theirs = ({k: v for k, v in _leaves(OmegaConf.to_container(c, resolve=True)).items()
-                     if not any(k == n or k.startswith(n + ".") for n in NOT_SETTINGS)} for c in (cfg, default))
+    mine, theirs = (
+        {
+            k: v
+            for k, v in _leaves(OmegaConf.to_container(c, resolve=True)).items()
+            if not any(k == n or k.startswith(n + ".") for n in NOT_SETTINGS)
+        }
+        for c in (cfg, default)
+    )
     keys = sorted(set(mine) | set(theirs))
     return [f"{k}={mine.get(k, '<unset>')}" for k in keys if mine.get(k, "<unset>") != theirs.get(k, "<unset>")]
 
@@ -92,14 +102,17 @@ def refuse_root_study_overrides(overrides: list[str], studies: list[str]) -> Non
     line that says how to give it to a study (``experiment.overrides.<study>``). ``overrides``: the command line's
     (the CLI passes them: one equal to the main job's default reaches no study either), or, called as a library,
     the settings that differ from the defaults (:func:`overrides_from_defaults`)."""
+
     def group(override: str) -> str:
         return override.lstrip("+~").removeprefix("override ").split("=", 1)[0].split(".")[0].split("/")[0]
 
     routed = [o for o in overrides if group(o) in STUDY_GROUPS]
     if routed:
-        raise ConfigError(f"{routed[0]} is invalid for the main job: each study composes its own {group(routed[0])}; "
-                          f"allowed: experiment.overrides.<study>=['{routed[0]}'] for each study that should get it "
-                          f"({', '.join(studies)}), or esdrl experiment=<study> {routed[0]}")
+        raise ConfigError(
+            f"{routed[0]} is invalid for the main job: each study composes its own {group(routed[0])}; "
+            f"allowed: experiment.overrides.<study>=['{routed[0]}'] for each study that should get it "
+            f"({', '.join(studies)}), or esdrl experiment=<study> {routed[0]}"
+        )
 
 
 def run_study(name: str, study: DictConfig, run_dir: Path, typed: Settings) -> tuple[dict, float]:
@@ -130,8 +143,9 @@ def run_studies(studies: dict, typed: dict, run_dir: Path, workers: int = 0) -> 
             finished.append(name)
             log.info("paper: %s done (%d of %d)", name, len(finished), len(studies))
 
-        done = run_side_by_side(run_study, {n: (n, s, run_dir, typed[n]) for n, s in studies.items()}, count,
-                                on_done=report_done)
+        done = run_side_by_side(
+            run_study, {n: (n, s, run_dir, typed[n]) for n, s in studies.items()}, count, on_done=report_done
+        )
     return {n: r for n, (r, _) in done.items()}, {n: t for n, (_, t) in done.items()}
 
 
@@ -167,12 +181,19 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     for name, result in results.items():  # with logging=wandb: one run per study, grouped under this job
         log_study(studies[name], Path(run_dir) / name, name, result, group=f"paper/{Path(run_dir).name}")
     rows = judge_all(results)
-    header = {"commit": git_commit(), "dirty": git_dirty(), "cpu": cpu_model(), "threads": int(cfg.threads),
-              "overrides": changed}
+    header = {
+        "commit": git_commit(),
+        "dirty": git_dirty(),
+        "cpu": cpu_model(),
+        "threads": int(cfg.threads),
+        "overrides": changed,
+    }
     recipes = shipped_recipes(studies)
     report = write_report(run_dir, rows, results, header, recipes)
-    write_metrics(Path(run_dir) / "metrics.json",
-                  {"experiment": "paper", **header, "claims": rows, "studies": results, "shipped_recipes": recipes})
+    write_metrics(
+        Path(run_dir) / "metrics.json",
+        {"experiment": "paper", **header, "claims": rows, "studies": results, "shipped_recipes": recipes},
+    )
     (Path(run_dir) / "timings.json").write_text(json.dumps(timings, indent=2))
     for name, seconds in timings.items():
         print(f"esdrl: {name:<20s} {seconds:7.1f} s")

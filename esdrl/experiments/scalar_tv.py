@@ -5,7 +5,8 @@ is exactly what the time variation then breaks), one agent per seed: the shipped
 (``checkpoints/scalar/seed<n>.pt``, their recipe in its ``manifest.json``) by default, or trained now with
 ``experiment.retrain=true`` (``experiment.ship_to`` saves them and a manifest). The controllers — DRL, ES and, as an
 extra, ES-DRL with a threshold supervisor — then run at every f of ``experiment.f_values`` side by side in one
-batched env (envs = controllers × seeds × f; one supervisor per controller, one actor per seed). Writes ``metrics.json`` (per controller and f: mean V over the last half,
+batched env (envs = controllers × seeds × f; one supervisor per controller, one actor per seed). Writes
+``metrics.json`` (per controller and f: mean V over the last half,
 time to first V > 0.9, fraction of time with V > 0.9; mean ± std over seeds; the fraction of envs whose plant
 failed — diverged or a non-finite action) and ``figures/fig1_scalar_tv.png``.
 """
@@ -22,18 +23,26 @@ from torchrl.data import Bounded
 from esdrl import keys
 from esdrl.config import Settings
 from esdrl.experiments.build import (
-    check_actor_files, check_bankable, check_study, hybrids, make_controller_bank, make_logger, make_perturbations,
-    make_plant, uses_rl, with_transforms,
+    check_actor_files,
+    check_bankable,
+    check_study,
+    hybrids,
+    make_controller_bank,
+    make_logger,
+    make_perturbations,
+    make_plant,
+    uses_rl,
+    with_transforms,
 )
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 from esdrl.experiments.figures import plot_es_share, plot_scalar_tv
 from esdrl.experiments.metrics import failed, mean_std, tracking_metrics, write_metrics
 from esdrl.plants.scalar import B_KEY
 from esdrl.provenance import write_manifest
+from esdrl.rng import seed_everything
+from esdrl.stats import ci_summary
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import load_actor, load_parts, save_actor, shipped_path
-from esdrl.stats import ci_summary
-from esdrl.rng import seed_everything
 from esdrl.training.run import train_agent
 
 log = logging.getLogger(__name__)
@@ -85,10 +94,14 @@ def train_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[li
         if exp.ship_to:
             save_actor(actor_net(agent.actor), agent.config.network, spec, None, actor_file(exp.ship_to, seed))
     if exp.ship_to:
-        write_manifest(shipped_path(exp.ship_to), {
-            "seeds": [int(s) for s in exp.seeds], "train": summaries,
-            "config": OmegaConf.to_container(cfg, resolve=True),
-        })
+        write_manifest(
+            shipped_path(exp.ship_to),
+            {
+                "seeds": [int(s) for s in exp.seeds],
+                "train": summaries,
+                "config": OmegaConf.to_container(cfg, resolve=True),
+            },
+        )
         log.info("shipped %d actors to %s", len(nets), shipped_path(exp.ship_to))
     return nets, spec
 
@@ -119,7 +132,9 @@ def evaluate(cfg: DictConfig, settings: Settings, actors: tuple[list, Bounded] |
     traces, metrics = {}, {}
     why = {"time_to_v_above": f"no seed reached V > {exp.v_threshold:g} within horizon_s={exp.horizon_s:g}"}
     for c, name in enumerate(names):
-        traces[name] = {k: v[c * n:(c + 1) * n].reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()}
+        traces[name] = {
+            k: v[c * n : (c + 1) * n].reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()
+        }
         per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(n, steps), cfg.plant.dt, exp.v_threshold)
         env_failed = failed(traces[name][keys.STATUS].reshape(n, steps)).reshape(len(seeds), len(fs))
         metrics[name] = {
@@ -142,13 +157,22 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     each controller's supervisor and ES — on one env, and find the shipped actors, before any training."""
     exp = cfg.experiment
     fs = (exp.train_f, *exp.f_values)
-    check_study(cfg, settings.controller, lambda: make_plant(cfg.plant, batch_size=1, seed=0),
-                [{DRIFT: {"f": float(f)}} for f in fs])
+    check_study(
+        cfg,
+        settings.controller,
+        lambda: make_plant(cfg.plant, batch_size=1, seed=0),
+        [{DRIFT: {"f": float(f)}} for f in fs],
+    )
     check_bankable(settings.controller)
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
-        check_actor_files("experiment.actors", exp.actors, [actor_file(exp.actors, s) for s in exp.seeds],
-                          "a folder with seed<n>.pt for every seed of experiment.seeds, or experiment.retrain=true",
-                          load_actor, lambda: make_plant(cfg.plant, batch_size=1, seed=0))
+        check_actor_files(
+            "experiment.actors",
+            exp.actors,
+            [actor_file(exp.actors, s) for s in exp.seeds],
+            "a folder with seed<n>.pt for every seed of experiment.seeds, or experiment.retrain=true",
+            load_actor,
+            lambda: make_plant(cfg.plant, batch_size=1, seed=0),
+        )
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
@@ -166,13 +190,18 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         "metrics": metrics,
     }
     result = write_metrics(run_dir / "metrics.json", result)
-    figure = plot_scalar_tv(traces, cfg.plant.dt, list(cfg.experiment.f_values), run_dir / "figures" / "fig1_scalar_tv.png")
+    figure = plot_scalar_tv(
+        traces, cfg.plant.dt, list(cfg.experiment.f_values), run_dir / "figures" / "fig1_scalar_tv.png"
+    )
     mixed = hybrids(settings.controller, cfg.experiment.controllers)
     if mixed:
         fs = list(cfg.experiment.f_values)
         beta = {f"{n}, f = {f:g} Hz": traces[n][keys.BETA][:, j] for n in mixed for j, f in enumerate(fs)}
-        plot_es_share(beta, run_dir / "figures" / "fig1_beta.png",
-                      f"β(t) of each hybrid: the share of the {len(cfg.experiment.seeds)} seeds in ES mode at each step.",
-                      dt=float(cfg.plant.dt))
+        plot_es_share(
+            beta,
+            run_dir / "figures" / "fig1_beta.png",
+            f"β(t) of each hybrid: the share of the {len(cfg.experiment.seeds)} seeds in ES mode at each step.",
+            dt=float(cfg.plant.dt),
+        )
     log.info("wrote %s and %s", run_dir / "metrics.json", figure)
     return result

@@ -40,20 +40,33 @@ def log_study(cfg: DictConfig, run_dir: Path, name: str, result: dict, group: st
     try:
         import wandb
 
-        run = wandb.init(project=cfg.logging.project, name=name, group=group, dir=str(run_dir),
-                         mode=os.environ.get("WANDB_MODE", "offline"), config=OmegaConf.to_container(cfg, resolve=True),
-                         settings=wandb.Settings(silent=True), reinit="create_new")
+        run = wandb.init(
+            project=cfg.logging.project,
+            name=name,
+            group=group,
+            dir=str(run_dir),
+            mode=os.environ.get("WANDB_MODE", "offline"),
+            config=OmegaConf.to_container(cfg, resolve=True),
+            settings=wandb.Settings(silent=True),
+            reinit="create_new",
+        )
     except Exception as err:  # wandb missing or refusing to start: say so, keep the results
-        log.warning("logging=wandb: %s could not start a wandb run (%s: %s); its results are in %s", name,
-                    type(err).__name__, err, run_dir)
+        log.warning(
+            "logging=wandb: %s could not start a wandb run (%s: %s); its results are in %s",
+            name,
+            type(err).__name__,
+            err,
+            run_dir,
+        )
         return None
     try:
         run.summary.update(summary_numbers(result))
         images = {f"figures/{png.stem}": wandb.Image(str(png)) for png in sorted(Path(run_dir).glob("figures/*.png"))}
         claims = result.get("claims") if isinstance(result, dict) else None
         if claims:
-            images["claims"] = wandb.Table(columns=list(CLAIM_COLUMNS),
-                                           data=[[str(row.get(c, "")) for c in CLAIM_COLUMNS] for row in claims])
+            images["claims"] = wandb.Table(
+                columns=list(CLAIM_COLUMNS), data=[[str(row.get(c, "")) for c in CLAIM_COLUMNS] for row in claims]
+            )
         if images:
             run.log(images)
         return Path(run.dir).parent

@@ -84,8 +84,12 @@ class ScalarTVEnv(EnvBase):
         _require(x_max > max(abs(x0_low), abs(x0_high)), "x_max", "> |x0| bounds", x_max)
         _require(max_steps is None or max_steps >= 1, "max_steps", "an integer ≥ 1 or None", max_steps)
         _require(int(batch_size) >= 1, "batch_size", "an integer ≥ 1", batch_size)
-        _require(paired_starts is None or (int(paired_starts) >= 1 and int(batch_size) % int(paired_starts) == 0),
-                 "paired_starts", f"None or a divisor of batch_size={batch_size}", paired_starts)
+        _require(
+            paired_starts is None or (int(paired_starts) >= 1 and int(batch_size) % int(paired_starts) == 0),
+            "paired_starts",
+            f"None or a divisor of batch_size={batch_size}",
+            paired_starts,
+        )
         self.paired_starts = None if paired_starts is None else int(paired_starts)
         super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
         self.a, self.b0, self.dt = float(a), float(b0), float(dt)
@@ -127,7 +131,7 @@ class ScalarTVEnv(EnvBase):
     @staticmethod
     def objective(x: torch.Tensor) -> torch.Tensor:
         """V(x) = exp(−x²), the paper's objective for the 1-D system."""
-        return torch.exp(-x.double() ** 2).float()
+        return torch.exp(-(x.double() ** 2)).float()
 
     def _observe(self, x: torch.Tensor, step: torch.Tensor, status: torch.Tensor, b: torch.Tensor) -> TensorDict:
         x32 = x.float()
@@ -181,9 +185,7 @@ class ScalarTVEnv(EnvBase):
         out = self._observe(x_next, step, status, b)
         out.set(keys.OBJECTIVE, torch.where(nonfinite, 0.0, out.get(keys.OBJECTIVE)))
         out.set(keys.REWARD, out.get(keys.OBJECTIVE).clone())
-        truncated = (
-            step >= self.max_steps if self.max_steps is not None else torch.zeros_like(diverged)
-        )
+        truncated = step >= self.max_steps if self.max_steps is not None else torch.zeros_like(diverged)
         out.set("terminated", diverged.clone())
         out.set("truncated", truncated & ~diverged)
         out.set("done", diverged | truncated)

@@ -11,8 +11,9 @@ import errno
 import os
 import re
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO
 
 import numpy as np
 import torch
@@ -32,12 +33,24 @@ class CheckpointError(UserError, RuntimeError):
 
 SAFE_GLOBALS = (
     # the process's RNG states (numpy's is a uint32 array) and FetchPush's MuJoCo state (float64/int64/bool arrays)
-    np._core.multiarray._reconstruct, np.ndarray, np.dtype,
-    np.dtypes.BoolDType, np.dtypes.Int8DType, np.dtypes.Int16DType, np.dtypes.Int32DType, np.dtypes.Int64DType,
-    np.dtypes.UInt8DType, np.dtypes.UInt16DType, np.dtypes.UInt32DType, np.dtypes.UInt64DType,
-    np.dtypes.Float16DType, np.dtypes.Float32DType, np.dtypes.Float64DType,
+    np._core.multiarray._reconstruct,
+    np.ndarray,
+    np.dtype,
+    np.dtypes.BoolDType,
+    np.dtypes.Int8DType,
+    np.dtypes.Int16DType,
+    np.dtypes.Int32DType,
+    np.dtypes.Int64DType,
+    np.dtypes.UInt8DType,
+    np.dtypes.UInt16DType,
+    np.dtypes.UInt32DType,
+    np.dtypes.UInt64DType,
+    np.dtypes.Float16DType,
+    np.dtypes.Float32DType,
+    np.dtypes.Float64DType,
     # the collector's in-flight tensordict and the replay buffer's contents
-    TensorDict, _make_td,
+    TensorDict,
+    _make_td,
 )
 """Everything besides tensors and plain containers that the trainer's checkpoints hold: loading allows these and
 nothing else, so a tampered file cannot run code."""
@@ -65,7 +78,7 @@ def _write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) ->
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     for stale in path.parent.glob(f".{path.name}.*.tmp"):  # a write killed mid-way (kill -9 runs no finally);
-        stale.unlink(missing_ok=True)                      # one run per folder (esdrl.run_lock): none is live
+        stale.unlink(missing_ok=True)  # one run per folder (esdrl.run_lock): none is live
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:

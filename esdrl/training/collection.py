@@ -10,7 +10,8 @@ states differ, and a checkpoint resumes only under the mode that wrote it.
 
 from __future__ import annotations
 
-from typing import Callable, Iterator, Protocol
+from collections.abc import Callable, Iterator
+from typing import Protocol
 
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -48,11 +49,24 @@ class SyncCollector:
 
     mode = "sync"
 
-    def __init__(self, env: EnvBase, policy: TensorDictModuleBase, *, frames_per_batch: int, total_frames: int,
-                 init_random_frames: int = 0):
+    def __init__(
+        self,
+        env: EnvBase,
+        policy: TensorDictModuleBase,
+        *,
+        frames_per_batch: int,
+        total_frames: int,
+        init_random_frames: int = 0,
+    ):
         self.env = env
-        self.collector = Collector(env, policy, auto_register_policy_transforms=False, frames_per_batch=frames_per_batch,
-                                   total_frames=total_frames, init_random_frames=init_random_frames)
+        self.collector = Collector(
+            env,
+            policy,
+            auto_register_policy_transforms=False,
+            frames_per_batch=frames_per_batch,
+            total_frames=total_frames,
+            init_random_frames=init_random_frames,
+        )
 
     def __iter__(self) -> Iterator[TensorDictBase]:
         return iter(self.collector)

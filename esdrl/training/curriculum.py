@@ -47,12 +47,16 @@ class Stage:
         if self.phase not in PHASES:
             raise ValueError(f"Stage: phase={self.phase!r} is invalid; allowed: {PHASES}")
         if self.initial_condition not in INITIAL_CONDITIONS:
-            raise ValueError(f"Stage: initial_condition={self.initial_condition!r} is invalid; allowed: {INITIAL_CONDITIONS}")
+            raise ValueError(
+                f"Stage: initial_condition={self.initial_condition!r} is invalid; allowed: {INITIAL_CONDITIONS}"
+            )
         if int(self.min_episodes) < 0:
             raise ValueError(f"Stage: min_episodes={self.min_episodes!r} is invalid; allowed: an integer ≥ 0")
         if self.max_episodes is not None and int(self.max_episodes) < max(1, int(self.min_episodes)):
-            raise ValueError(f"Stage: max_episodes={self.max_episodes!r} is invalid; allowed: None or ≥ min_episodes "
-                             f"({self.min_episodes}) and ≥ 1")
+            raise ValueError(
+                f"Stage: max_episodes={self.max_episodes!r} is invalid; allowed: None or ≥ min_episodes "
+                f"({self.min_episodes}) and ≥ 1"
+            )
 
     @property
     def label(self) -> str:
@@ -77,7 +81,7 @@ class SaturationTest:
         w = int(self.window)
         if len(scores) < 2 * w:
             return None
-        recent, before = scores[-w:], scores[-2 * w:-w]
+        recent, before = scores[-w:], scores[-2 * w : -w]
         return sum(recent) / w - sum(before) / w
 
     def fired(self, scores: Sequence[float]) -> bool:
@@ -107,8 +111,13 @@ class Curriculum:
 
     name = "curriculum"
 
-    def __init__(self, stages: Sequence[Stage], saturation: SaturationTest, apply: Callable[[Stage], None],
-                 max_wall_s: float | None = None):
+    def __init__(
+        self,
+        stages: Sequence[Stage],
+        saturation: SaturationTest,
+        apply: Callable[[Stage], None],
+        max_wall_s: float | None = None,
+    ):
         if not stages:
             raise ValueError("Curriculum: stages=[] is invalid; allowed: one or more stages")
         self.stages, self.saturation, self.apply = list(stages), saturation, apply
@@ -146,7 +155,7 @@ class Curriculum:
             ended = done[:, t]
             if bool(ended.any()):
                 scores = (self.running_sum[ended] / self.running_len[ended]).tolist()
-                self.scores = (self.scores + scores)[-2 * int(self.saturation.window):]
+                self.scores = (self.scores + scores)[-2 * int(self.saturation.window) :]
                 self.episodes += len(scores)
                 self.per_phase[self.stage.phase]["episodes"] += len(scores)
                 self.running_sum[ended], self.running_len[ended] = 0.0, 0
@@ -173,9 +182,13 @@ class Curriculum:
         gain = self.saturation.improvement(self.scores)
         w = min(len(self.scores), int(self.saturation.window))
         record = {
-            "stage": self.stage.label, "reason": reason, "frames_total": int(trainer.frames),
-            "frames_in_stage": self.frames, "episodes_in_stage": self.episodes,
-            "moving_average": sum(self.scores[-w:]) / w if w else None, "improvement": gain,
+            "stage": self.stage.label,
+            "reason": reason,
+            "frames_total": int(trainer.frames),
+            "frames_in_stage": self.frames,
+            "episodes_in_stage": self.episodes,
+            "moving_average": sum(self.scores[-w:]) / w if w else None,
+            "improvement": gain,
             "failures_in_phase": self.per_phase[self.stage.phase]["failures"],
         }
         last = self.index == len(self.stages) - 1 or reason == "wall"
@@ -192,22 +205,33 @@ class Curriculum:
 
     def summary(self) -> dict:
         """Where the curriculum stands: stage, per-phase episodes/frames/failures, transitions."""
-        return {"stage": self.stage.label, "finished": self.finished, "per_phase": self.per_phase,
-                "transitions": self.transitions}
+        return {
+            "stage": self.stage.label,
+            "finished": self.finished,
+            "per_phase": self.per_phase,
+            "transitions": self.transitions,
+        }
 
     def state_dict(self) -> dict:
         return {
-            "index": self.index, "episodes": self.episodes, "frames": self.frames, "scores": list(self.scores),
-            "running_sum": self.running_sum, "running_len": self.running_len,
+            "index": self.index,
+            "episodes": self.episodes,
+            "frames": self.frames,
+            "scores": list(self.scores),
+            "running_sum": self.running_sum,
+            "running_len": self.running_len,
             "per_phase": {p: dict(v) for p, v in self.per_phase.items()},
-            "transitions": [dict(t) for t in self.transitions], "finished": self.finished,
+            "transitions": [dict(t) for t in self.transitions],
+            "finished": self.finished,
             "stages": [asdict(s) for s in self.stages],
         }
 
     def load_state_dict(self, state: dict) -> None:
         if state["stages"] != [asdict(s) for s in self.stages]:
-            raise ValueError(f"Curriculum: cannot resume: the checkpoint's stages {state['stages']} differ from this "
-                             f"run's; allowed: resume with the curriculum config that wrote it")
+            raise ValueError(
+                f"Curriculum: cannot resume: the checkpoint's stages {state['stages']} differ from this "
+                f"run's; allowed: resume with the curriculum config that wrote it"
+            )
         self.index, self.episodes, self.frames = int(state["index"]), int(state["episodes"]), int(state["frames"])
         self.scores = list(state["scores"])
         self.running_sum, self.running_len = state["running_sum"], state["running_len"]

@@ -64,10 +64,12 @@ class DDPGAgent:
         self.loss = DDPGLoss(self.actor, self.critic, delay_actor=True, delay_value=True, loss_function="l2")
         self.loss.make_value_estimator(gamma=config.gamma)
         self.target_updater = FusedSoftUpdate(self.loss, tau=config.tau)
-        self.actor_optim = torch.optim.Adam(self.loss.actor_network_params.flatten_keys().values(), lr=config.actor_lr,
-                                            fused=True)
-        self.critic_optim = torch.optim.Adam(self.loss.value_network_params.flatten_keys().values(), lr=config.critic_lr,
-                                             fused=True)
+        self.actor_optim = torch.optim.Adam(
+            self.loss.actor_network_params.flatten_keys().values(), lr=config.actor_lr, fused=True
+        )
+        self.critic_optim = torch.optim.Adam(
+            self.loss.value_network_params.flatten_keys().values(), lr=config.critic_lr, fused=True
+        )
         half_range = ((action_spec.space.high - action_spec.space.low) / 2).reshape(-1)
         self.noise = AdditiveGaussianModule(
             spec=action_spec.clone(),
@@ -79,8 +81,11 @@ class DDPGAgent:
             safe=False,
         )
         self.noise.std.mul_(config.noise_sigma)
-        prefix = [] if self.obs_norm is None else [
-            TensorDictModule(self.obs_norm, in_keys=[keys.OBSERVATION], out_keys=[NORMALISED_OBS])]
+        prefix = (
+            []
+            if self.obs_norm is None
+            else [TensorDictModule(self.obs_norm, in_keys=[keys.OBSERVATION], out_keys=[NORMALISED_OBS])]
+        )
         mixing = [UniformActionMixing(action_spec, config.random_eps)] if config.random_eps > 0 else []
         self.policy = TensorDictSequential(*prefix, self.actor) if prefix else self.actor
         """μ(s) on the raw observation (deterministic: evaluation, the hybrid chain)."""
@@ -94,7 +99,8 @@ class DDPGAgent:
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step (``DDPGLoss.loss_value``), then one actor step against the updated critic
-        (``DDPGLoss.loss_actor``, plus the optional action penalty), then one soft target update (``FusedSoftUpdate``)."""
+        (``DDPGLoss.loss_actor``, plus the optional action penalty), then one soft target update
+        (``FusedSoftUpdate``)."""
         if self.obs_norm is not None:
             for key in ((), ("next",)):
                 batch.set((*key, NORMALISED_OBS), self.obs_norm(batch.get((*key, keys.OBSERVATION))))
@@ -143,14 +149,16 @@ class DDPGAgent:
 
     def state_dict(self) -> dict:
         """A snapshot (deep copy: optimiser state tensors would otherwise be shared with a loader)."""
-        return copy.deepcopy({
-            "loss": self.loss.state_dict(),  # actor, critic and their targets
-            "actor_optim": self.actor_optim.state_dict(),
-            "critic_optim": self.critic_optim.state_dict(),
-            "noise": self.noise.state_dict(),
-            "updates": self.updates,
-            "obs_norm": None if self.obs_norm is None else self.obs_norm.state_dict(),
-        })
+        return copy.deepcopy(
+            {
+                "loss": self.loss.state_dict(),  # actor, critic and their targets
+                "actor_optim": self.actor_optim.state_dict(),
+                "critic_optim": self.critic_optim.state_dict(),
+                "noise": self.noise.state_dict(),
+                "updates": self.updates,
+                "obs_norm": None if self.obs_norm is None else self.obs_norm.state_dict(),
+            }
+        )
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])

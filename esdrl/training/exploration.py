@@ -29,6 +29,7 @@ class UniformActionMixing(TensorDictModuleBase):
         action = tensordict.get(keys.ACTION)
         batch = action.shape[:-1]
         pick = torch.rand(*batch, 1, device=action.device, generator=self.generator) < self.eps
-        uniform = self.low + (self.high - self.low) * torch.rand(action.shape, device=action.device,
-                                                                 generator=self.generator)
+        uniform = self.low + (self.high - self.low) * torch.rand(
+            action.shape, device=action.device, generator=self.generator
+        )
         return tensordict.set(keys.ACTION, torch.where(pick, uniform.to(action.dtype), action))

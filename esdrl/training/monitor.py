@@ -12,8 +12,8 @@ import csv
 import io
 import logging
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from esdrl.training import checkpoint
 
@@ -52,10 +52,22 @@ class HeldOutEvaluation:
         self.rows.append(row)
         if float(metrics[self.score]) > self.best:
             self.best = float(metrics[self.score])
-            checkpoint.save_atomic({"agent": trainer.agent.state_dict(), "frames": int(trainer.frames),
-                                    "score": self.best, "metrics": dict(metrics)}, self.best_path)
-        log.info("held-out evaluation at %d frames: %s = %.3f (best %.3f)", trainer.frames, self.score,
-                 float(metrics[self.score]), self.best)
+            checkpoint.save_atomic(
+                {
+                    "agent": trainer.agent.state_dict(),
+                    "frames": int(trainer.frames),
+                    "score": self.best,
+                    "metrics": dict(metrics),
+                },
+                self.best_path,
+            )
+        log.info(
+            "held-out evaluation at %d frames: %s = %.3f (best %.3f)",
+            trainer.frames,
+            self.score,
+            float(metrics[self.score]),
+            self.best,
+        )
         if trainer.logger is not None:
             for key, value in metrics.items():
                 trainer.logger.log_scalar(f"heldout_{key}", float(value), step=trainer.frames)

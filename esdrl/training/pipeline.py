@@ -1,7 +1,8 @@
 """Collection that overlaps learning: a worker process steps the env while the learner trains.
 
 The worker runs a :class:`~esdrl.training.collection.SyncCollector` (TorchRL's ``Collector``) over its own env
-(built by ``env_fn`` there) with its own copy of the exploration policy. The protocol is fixed, so the same seed gives the same numbers: when the learner takes
+(built by ``env_fn`` there) with its own copy of the exploration policy. The protocol is fixed, so the same seed gives
+the same numbers: when the learner takes
 batch k it sends the policy weights it holds at that moment and asks for batch k + 1, which the worker collects
 while the learner trains on batch k. Every batch after the first is therefore collected by the policy as it
 was one batch of updates earlier; off-policy DDPG does not mind that lag, and the second core is no longer idle
@@ -10,12 +11,11 @@ while the first does the updates.
 
 from __future__ import annotations
 
-import signal
-
 import copy
 import multiprocessing as mp
+import signal
 import traceback
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -83,8 +83,11 @@ class PipelinedCollector:
         self.policy = policy
         self.total_frames = int(total_frames)
         self._frames_per_batch = int(frames_per_batch)
-        self._kwargs = {"frames_per_batch": self._frames_per_batch, "total_frames": -1,
-                        "init_random_frames": int(init_random_frames)}
+        self._kwargs = {
+            "frames_per_batch": self._frames_per_batch,
+            "total_frames": -1,
+            "init_random_frames": int(init_random_frames),
+        }
         self._env_fn, self._seed = env_fn, int(seed)
         self._yielded = 0
         self._ahead: TensorDictBase | None = None  # received, not yet yielded

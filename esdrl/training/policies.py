@@ -46,8 +46,10 @@ def actor_file_errors(path: Path, what: str = "is not an actor this study can lo
     except ActorFileError:
         raise
     except Exception as err:  # torch's zip errors, missing keys, shape mismatches: say which file
-        raise ActorFileError(f"actor file {str(path)!r} {what} ({type(err).__name__}: {str(err).splitlines()[0]}); "
-                             "allowed: a file written by this project's training studies") from err
+        raise ActorFileError(
+            f"actor file {str(path)!r} {what} ({type(err).__name__}: {str(err).splitlines()[0]}); "
+            "allowed: a file written by this project's training studies"
+        ) from err
 
 
 def verify_manifest(path: Path) -> None:
@@ -58,9 +60,11 @@ def verify_manifest(path: Path) -> None:
     with actor_file_errors(manifest, "is not a readable manifest"):
         recorded = json.loads(manifest.read_text()).get("files", {}).get(path.name)
     if recorded is not None and file_sha256(path) != recorded:
-        raise ActorFileError(f"actor file {str(path)!r} does not match its manifest {str(manifest)!r} (SHA-256 "
-                             f"{file_sha256(path)[:12]}…, the manifest records {recorded[:12]}…): it was replaced or "
-                             "damaged; allowed: the file the manifest describes, or a retrained actor with its manifest")
+        raise ActorFileError(
+            f"actor file {str(path)!r} does not match its manifest {str(manifest)!r} (SHA-256 "
+            f"{file_sha256(path)[:12]}…, the manifest records {recorded[:12]}…): it was replaced or "
+            "damaged; allowed: the file the manifest describes, or a retrained actor with its manifest"
+        )
 
 
 def read_actor_file(path: str | Path, train_hint: str = "train one") -> dict:
@@ -74,8 +78,10 @@ def read_actor_file(path: str | Path, train_hint: str = "train one") -> dict:
     with actor_file_errors(path, "cannot be read"):
         state = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or "state_dict" not in state:
-        raise ActorFileError(f"actor file {str(path)!r} holds no actor (no state_dict); allowed: a file written by "
-                             "this project's training studies")
+        raise ActorFileError(
+            f"actor file {str(path)!r} holds no actor (no state_dict); allowed: a file written by "
+            "this project's training studies"
+        )
     return state
 
 
@@ -98,8 +104,9 @@ class ObsNorm(torch.nn.Module):
         return out if self.clip is None else out.clamp(-self.clip, self.clip)
 
 
-def policy_actor(net: torch.nn.Module, action_spec: Bounded, norm: ObsNorm | None,
-                 out_key=keys.ACTION_RL) -> TensorDictModuleBase:
+def policy_actor(
+    net: torch.nn.Module, action_spec: Bounded, norm: ObsNorm | None, out_key=keys.ACTION_RL
+) -> TensorDictModuleBase:
     """μ(s) on the raw observation: the trained MLP ``net`` behind the input normalisation it was trained with."""
     obs_shape = torch.Size([net.body[0].in_features])
     if norm is None:
@@ -125,8 +132,9 @@ def save_actor(net: FlatMLP, network: NetworkConfig, action_spec: Bounded, norm:
     return path
 
 
-def load_parts(path: str | Path, default_action_spec: Bounded | None = None,
-               train_hint: str = "train one") -> tuple[torch.nn.Module, Bounded]:
+def load_parts(
+    path: str | Path, default_action_spec: Bounded | None = None, train_hint: str = "train one"
+) -> tuple[torch.nn.Module, Bounded]:
     """The network saved by :func:`save_actor` — the MLP behind its input normalisation, on raw observations, before
     the tanh — and its action bounds. ``default_action_spec``: the bounds for a file written before they were
     stored in it. A relative ``path`` is found from the package's checkout (:func:`shipped_path`)."""
@@ -152,8 +160,9 @@ def _rebuild(state: dict, path: Path, default_action_spec: Bounded | None) -> tu
     return torch.nn.Sequential(norm, net).eval(), spec
 
 
-def load_actor(path: str | Path, out_key=keys.ACTION_RL, default_action_spec: Bounded | None = None,
-               train_hint: str = "train one") -> TensorDictModuleBase:
+def load_actor(
+    path: str | Path, out_key=keys.ACTION_RL, default_action_spec: Bounded | None = None, train_hint: str = "train one"
+) -> TensorDictModuleBase:
     """The deterministic actor μ(s) saved by :func:`save_actor` (:func:`load_parts` behind the tanh scaled to the
     action bounds), reading the raw observation, writing ``out_key``."""
     network, spec = load_parts(path, default_action_spec, train_hint)

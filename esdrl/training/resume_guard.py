@@ -7,8 +7,9 @@ new ones, and a changed network fails deep inside ``load_state_dict``.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -17,6 +18,7 @@ from esdrl.errors import UserError
 
 class ResumeRefused(UserError, ValueError):
     """``resume=true`` on a checkpoint written under other settings (or storing none): the message lists them."""
+
 
 RESUME_MAY_CHANGE = ("total_frames", "progress", "logging", "threads", "resume", "eval", "ship_to", "ship_note")
 """Config keys that may differ on resume: a key is exempt when any part of its dotted name is one of these
@@ -45,21 +47,26 @@ def changed_keys(stored: Mapping, current: Mapping, may_change: Iterable[str] = 
     exempt = set(may_change)
     old, new = _flatten(stored), _flatten(current)
     return sorted(
-        key for key in old.keys() | new.keys()
+        key
+        for key in old.keys() | new.keys()
         if old.get(key, "<absent>") != new.get(key, "<absent>") and not exempt & set(key.split("."))
     )
 
 
 def check_resume_config(
-    stored: Mapping | None, current: DictConfig | Mapping, path: str | Path,
+    stored: Mapping | None,
+    current: DictConfig | Mapping,
+    path: str | Path,
     may_change: Iterable[str] = RESUME_MAY_CHANGE,
 ) -> None:
     """Raise :class:`ResumeRefused` if the checkpoint at ``path`` was written under settings other than ``current``,
     listing each differing key with its stored and current value; ``stored`` ``None`` (a checkpoint written
     before configs were stored) is refused too."""
     if stored is None:
-        raise ResumeRefused(f"resume=true: checkpoint {path} stores no config, so its settings cannot be checked; "
-                         "allowed: resume a checkpoint that stores its config, or resume=false")
+        raise ResumeRefused(
+            f"resume=true: checkpoint {path} stores no config, so its settings cannot be checked; "
+            "allowed: resume a checkpoint that stores its config, or resume=false"
+        )
     old, new = _flatten(stored), _flatten(config_snapshot(current))
     diff = changed_keys(stored, config_snapshot(current), may_change)
     if diff:

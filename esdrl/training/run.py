@@ -4,8 +4,8 @@ collection mode needs — and :class:`~esdrl.training.trainer.DDPGTrainer` runs 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import torch
 from torchrl.envs import EnvBase
@@ -57,11 +57,23 @@ def train_agent(
         env = probe
     elif probe is not env:
         probe.close()
-    buffer = make_replay_buffer(buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay",
-                                relabelling=relabelling)
+    buffer = make_replay_buffer(
+        buffer_cfg, agent_cfg.batch_size, scratch_dir=Path(run_dir) / "replay", relabelling=relabelling
+    )
     her_keys = relabelling.reads if relabelling is not None and buffer_cfg.her_ratio > 0 else ()
     store_keys = (*agent.stored_keys, keys.SEGMENT_END, *her_keys)
-    trainer = DDPGTrainer(env, agent, buffer, train_cfg, run_dir, logger=logger, store_keys=store_keys, hooks=hooks,
-                          demonstrations=demonstrations, run_config=run_config, label=label)
+    trainer = DDPGTrainer(
+        env,
+        agent,
+        buffer,
+        train_cfg,
+        run_dir,
+        logger=logger,
+        store_keys=store_keys,
+        hooks=hooks,
+        demonstrations=demonstrations,
+        run_config=run_config,
+        label=label,
+    )
     summary = trainer.train(resume=resume)
     return agent, summary

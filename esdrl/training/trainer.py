@@ -20,9 +20,10 @@ import logging
 import signal
 import threading
 import time
+from collections.abc import Callable, Sequence
 from contextlib import contextmanager
-from typing import Callable, Protocol, Sequence
 from pathlib import Path
+from typing import Protocol
 
 import torch
 from tensordict import TensorDictBase
@@ -31,14 +32,14 @@ from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 from torchrl.record.loggers.csv import CSVExperiment
 
-from esdrl.progress import tqdm
 from esdrl import keys
 from esdrl.hparams import TrainConfig
+from esdrl.progress import tqdm
+from esdrl.rng import rng_state, set_rng_state
 from esdrl.training import buffer_state, checkpoint, resume_guard
 from esdrl.training.collection import Collection, SyncCollector, check_env, written_mode
 from esdrl.training.ddpg import DDPGAgent
 from esdrl.training.pipeline import PipelinedCollector
-from esdrl.rng import rng_state, set_rng_state
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +88,7 @@ class TrainerHook(Protocol):
 
     name: str
 
-    def on_batch(self, trainer: "DDPGTrainer", data: TensorDictBase) -> None: ...
+    def on_batch(self, trainer: DDPGTrainer, data: TensorDictBase) -> None: ...
 
     def state_dict(self) -> dict: ...
 
@@ -198,8 +199,10 @@ class DDPGTrainer:
         saved = state.get("hooks", {})
         missing = [hook.name for hook in self.hooks if hook.name not in saved]
         if missing:
-            raise ValueError(f"DDPGTrainer: cannot resume {self.checkpoint_path}: it holds no state for hooks "
-                             f"{missing}; allowed: resume with the hooks that wrote it ({sorted(saved)})")
+            raise ValueError(
+                f"DDPGTrainer: cannot resume {self.checkpoint_path}: it holds no state for hooks "
+                f"{missing}; allowed: resume with the hooks that wrote it ({sorted(saved)})"
+            )
         for hook in self.hooks:
             hook.load_state_dict(saved[hook.name])
 
@@ -263,9 +266,11 @@ class DDPGTrainer:
         cfg = self.config
         for data in collector:
             self._store(data)
-            losses = [self.agent.update(self.buffer.sample()) for _ in range(updates)] if (
-                self.frames + data.numel() > cfg.init_random_frames and len(self.buffer) > 0
-            ) else []
+            losses = (
+                [self.agent.update(self.buffer.sample()) for _ in range(updates)]
+                if (self.frames + data.numel() > cfg.init_random_frames and len(self.buffer) > 0)
+                else []
+            )
             self.frames += data.numel()
             now = time.perf_counter()
             self.wall_time, start = self.wall_time + now - start, now
@@ -285,12 +290,14 @@ class DDPGTrainer:
         return saved_at
 
     def _collector(self, frames: int, random_frames: int) -> Collection:
-        kwargs = {"frames_per_batch": self.config.frames_per_batch, "total_frames": frames,
-                  "init_random_frames": random_frames}
+        kwargs = {
+            "frames_per_batch": self.config.frames_per_batch,
+            "total_frames": frames,
+            "init_random_frames": random_frames,
+        }
         if self.config.collection == "pipelined":
             # the worker's generators descend from this run's seed; a resume restores them from the checkpoint
-            return PipelinedCollector(self.env, self.agent.exploration_policy, seed=torch.initial_seed() + 1,
-                                      **kwargs)
+            return PipelinedCollector(self.env, self.agent.exploration_policy, seed=torch.initial_seed() + 1, **kwargs)
         return SyncCollector(self.env, self.agent.exploration_policy, **kwargs)
 
     def _next_checkpoint(self) -> int | None:
@@ -339,5 +346,10 @@ class DDPGTrainer:
     def summary(self) -> dict:
         last = self.history[-10:]
         mean_reward = sum(r["reward"] for r in last) / max(len(last), 1)
-        return {"frames": self.frames, "updates": self.agent.updates, "recent_reward": mean_reward, "dropped": self.dropped,
-                "demo_frames": self.demo_frames}
+        return {
+            "frames": self.frames,
+            "updates": self.agent.updates,
+            "recent_reward": mean_reward,
+            "dropped": self.dropped,
+            "demo_frames": self.demo_frames,
+        }

@@ -10,6 +10,7 @@ observation, d2, success, reward, objective) already use the moved goal and need
 only where the state is scored, at the end of the step.) g_z is the plant's: the table-top height FetchPush gives
 its goals.
 """
+
 import math
 
 import torch
@@ -19,7 +20,6 @@ from torchrl.envs import Transform
 from esdrl import keys
 from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GOAL_SLICE, GRIP_KEY, SUCCESS_KEY, table_top_bounds
 from esdrl.plants.fetch.reward import push_terms
-
 
 CENTRE_KEY = ("plant", "goal_centre")
 """The circle's centre (x, y) of each env's episode, with ``centre="episode"``."""
@@ -31,7 +31,9 @@ def circle_goal_xy(step: torch.Tensor, centre, radius: float, period: float) -> 
     tensor (..., 2) per env); returns (..., 2) float64."""
     phase = 2 * math.pi * step.to(torch.float64) / period
     centre = torch.as_tensor(centre, dtype=torch.float64)
-    return torch.cat([centre[..., :1] + radius * torch.sin(phase), centre[..., 1:2] + radius * torch.cos(phase)], dim=-1)
+    return torch.cat(
+        [centre[..., :1] + radius * torch.sin(phase), centre[..., 1:2] + radius * torch.cos(phase)], dim=-1
+    )
 
 
 class GoalDrift(Transform):
@@ -57,8 +59,12 @@ class GoalDrift(Transform):
         self.radius, self.period = float(radius), float(period)
         self.per_episode = centre == "episode"
         if self.per_episode:
-            _require(2 * radius <= min(x_max - x_min, y_max - y_min), "radius",
-                     f"a circle that fits on the table top ({x_max - x_min:.3f} × {y_max - y_min:.3f} m)", radius)
+            _require(
+                2 * radius <= min(x_max - x_min, y_max - y_min),
+                "radius",
+                f"a circle that fits on the table top ({x_max - x_min:.3f} × {y_max - y_min:.3f} m)",
+                radius,
+            )
             self.centre = None
             return
         if centre is None or centre == "table":
@@ -67,8 +73,11 @@ class GoalDrift(Transform):
         cx, cy = (float(c) for c in centre)
         on_table = x_min <= cx - radius and cx + radius <= x_max and y_min <= cy - radius and cy + radius <= y_max
         _require(
-            on_table, "centre", f"a centre whose circle of radius={radius} stays on the table top "
-            f"x ∈ [{x_min:.3f}, {x_max:.3f}], y ∈ [{y_min:.3f}, {y_max:.3f}] m", (cx, cy),
+            on_table,
+            "centre",
+            f"a centre whose circle of radius={radius} stays on the table top "
+            f"x ∈ [{x_min:.3f}, {x_max:.3f}], y ∈ [{y_min:.3f}, {y_max:.3f}] m",
+            (cx, cy),
         )
         self.centre = (cx, cy)
 
@@ -103,8 +112,9 @@ class GoalDrift(Transform):
             from torchrl.data import Unbounded
 
             goal = observation_spec[GOAL_KEY]
-            observation_spec[CENTRE_KEY] = Unbounded(shape=(*goal.shape[:-1], 2), dtype=torch.float64,
-                                                     device=goal.device)
+            observation_spec[CENTRE_KEY] = Unbounded(
+                shape=(*goal.shape[:-1], 2), dtype=torch.float64, device=goal.device
+            )
         return observation_spec
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:

@@ -36,11 +36,17 @@ class MagnetPerturbation(ExogenousSchedule):
     ):
         magnets, setpoints = list(magnets), [float(s) for s in setpoints]
         if len(magnets) != len(setpoints) or not magnets:
-            raise ValueError(f"MagnetPerturbation: magnets={magnets} and setpoints={setpoints} must be non-empty and of equal length")
+            raise ValueError(
+                f"MagnetPerturbation: magnets={magnets} and setpoints={setpoints} must be non-empty and of equal length"
+            )
         if any(not 0 <= m < n_quads for m in magnets) or len(set(magnets)) != len(magnets):
-            raise ValueError(f"MagnetPerturbation: magnets={magnets} is invalid; allowed: distinct indices in [0, {n_quads})")
+            raise ValueError(
+                f"MagnetPerturbation: magnets={magnets} is invalid; allowed: distinct indices in [0, {n_quads})"
+            )
         if not math.isfinite(nu):
-            raise ValueError(f"MagnetPerturbation: nu={nu!r} is invalid; allowed: a finite angular frequency [rad/step]")
+            raise ValueError(
+                f"MagnetPerturbation: nu={nu!r} is invalid; allowed: a finite angular frequency [rad/step]"
+            )
         super().__init__(OVERRIDE_KEY, step_key, lead=1)
         self.n_quads, self.magnets, self.nu = int(n_quads), magnets, float(nu)
         self.setpoints = torch.tensor(setpoints, dtype=torch.float64)

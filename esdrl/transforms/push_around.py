@@ -3,7 +3,8 @@ the paper).
 
 The push-pose objective J = −(‖p − p*‖ + d2) (:mod:`esdrl.transforms.push_objective`) draws the gripper p
 straight at the pre-push pose p* = b − δ·ĝ behind the block b; from the goal's side that line runs through the
-block, and ES shoves it away from the goal (on the moving goal at α = 0.004, k = 100: off the table in 6 of 10 episodes). Lifting the pose
+block, and ES shoves it away from the goal (on the moving goal at α = 0.004, k = 100: off the table in 6 of 10
+episodes). Lifting the pose
 (``approach_height``) clears the block, but ES's dither then keeps the gripper a few centimetres above the block's
 centre, where it pushes on the top edge. This objective keeps the gripper at the block's height and adds a
 clearance term that is zero behind the block and grows in front of it:

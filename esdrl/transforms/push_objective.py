@@ -38,7 +38,11 @@ class PushPoseObjective(Transform):
                 raise ValueError(f"PushPoseObjective: {name}={value!r} is invalid; allowed: a distance in [0, 0.5) m")
         if not approach_radius > 0:
             raise ValueError(f"PushPoseObjective: approach_radius={approach_radius!r} is invalid; allowed: > 0 m")
-        self.offset, self.approach_height, self.approach_radius = float(offset), float(approach_height), float(approach_radius)
+        self.offset, self.approach_height, self.approach_radius = (
+            float(offset),
+            float(approach_height),
+            float(approach_radius),
+        )
 
     def objective(self, td: TensorDictBase) -> torch.Tensor:
         grip = td.get(GRIP_KEY)

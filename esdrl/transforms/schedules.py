@@ -16,10 +16,19 @@ class PiecewiseLinear:
     ``PiecewiseLinear([100, 200, 300, 400], [0, 0.15, 0.15, 0])``.
     """
 
-    def __init__(self, steps: Sequence[float], values: Sequence[float], before: float = 0.0, after: float = 0.0, name: str = "schedule"):
+    def __init__(
+        self,
+        steps: Sequence[float],
+        values: Sequence[float],
+        before: float = 0.0,
+        after: float = 0.0,
+        name: str = "schedule",
+    ):
         steps, values = [float(s) for s in steps], [float(v) for v in values]
         if len(steps) < 1 or len(steps) != len(values):
-            raise ValueError(f"{name}: steps and values must be non-empty and of equal length; got {len(steps)} and {len(values)}")
+            raise ValueError(
+                f"{name}: steps and values must be non-empty and of equal length; got {len(steps)} and {len(values)}"
+            )
         if any(b <= a for a, b in zip(steps, steps[1:])):
             raise ValueError(f"{name}: steps={steps} is invalid; allowed: strictly increasing")
         if not all(math.isfinite(x) for x in steps + values + [before, after]):

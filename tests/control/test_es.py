@@ -9,8 +9,7 @@ from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
 from esdrl import keys
-from esdrl.control.es import (ES_COST_OK, BoundedES, ESConfig, NonFiniteCostError, NonFiniteStateError,
-                              dither_ratios)
+from esdrl.control.es import ES_COST_OK, BoundedES, ESConfig, NonFiniteCostError, NonFiniteStateError, dither_ratios
 from esdrl.control.es_backend import TorchIO
 from esdrl.plants.scalar import ScalarTVEnv
 
@@ -153,8 +152,14 @@ def test_state_primed_on_reset_and_survives_partial_reset():
 
 @pytest.mark.parametrize(
     "kwargs, field",
-    [({"alpha": 0.0}, "alpha"), ({"omega": -1.0}, "omega"), ({"form": "both"}, "form"), ({"dt": math.nan}, "dt"),
-     ({"on_nonfinite": "ignore"}, "on_nonfinite"), ({"n_params": 0}, "n_params")],
+    [
+        ({"alpha": 0.0}, "alpha"),
+        ({"omega": -1.0}, "omega"),
+        ({"form": "both"}, "form"),
+        ({"dt": math.nan}, "dt"),
+        ({"on_nonfinite": "ignore"}, "on_nonfinite"),
+        ({"n_params": 0}, "n_params"),
+    ],
 )
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
@@ -221,8 +226,12 @@ def test_lean_single_env_path_equals_the_batched_path_bit_for_bit(options, form,
 def test_lean_path_equals_the_batched_path_through_engagements_warm_starts_and_held_costs(options):
     n = 5
     options = {**options, "alpha_scale": [1.0, 2.0, 0.5, 1.5, 3.0]} if "alpha_scale" in options else options
-    es = BoundedES(ESConfig(n_params=n, form="parameter", dt=0.1, omega=3.0, k=15.0, low=-2.0, high=2.0,
-                            on_nonfinite="hold", **options), init_key=keys.ACTION_RL)
+    es = BoundedES(
+        ESConfig(
+            n_params=n, form="parameter", dt=0.1, omega=3.0, k=15.0, low=-2.0, high=2.0, on_nonfinite="hold", **options
+        ),
+        init_key=keys.ACTION_RL,
+    )
     gen = torch.Generator().manual_seed(3)
     costs = torch.rand(60, 4, generator=gen)
     costs[7, 1] = costs[30, 2] = math.nan  # held: θ kept, the option state kept
@@ -257,12 +266,27 @@ def test_option_state_resumes_exactly(options):
 
 
 @settings(max_examples=30, deadline=None)
-@given(scale=st.floats(1e-6, 1e9), seed=st.integers(0, 2**31 - 1), mode=st.sampled_from(["adaptive", "decay"]),
-       gain=st.sampled_from([0.0, 0.5, 1.0]))
+@given(
+    scale=st.floats(1e-6, 1e9),
+    seed=st.integers(0, 2**31 - 1),
+    mode=st.sampled_from(["adaptive", "decay"]),
+    gain=st.sampled_from([0.0, 0.5, 1.0]),
+)
 def test_amplitude_schedules_keep_every_update_bounded(scale, seed, mode, gain):
     gen = torch.Generator().manual_seed(seed)
-    cfg = ESConfig(n_params=5, form="parameter", dt=0.5, alpha=0.3, omega=2.0, k=3.0, amplitude=mode, amp_max=2.5,
-                   cost_norm="running", alpha_scale=[1.0, 2.0, 3.0, 4.0, 5.0], amp_gain=gain)
+    cfg = ESConfig(
+        n_params=5,
+        form="parameter",
+        dt=0.5,
+        alpha=0.3,
+        omega=2.0,
+        k=3.0,
+        amplitude=mode,
+        amp_max=2.5,
+        cost_norm="running",
+        alpha_scale=[1.0, 2.0, 3.0, 4.0, 5.0],
+        amp_gain=gain,
+    )
     es = BoundedES(cfg)
     td = primed(es, 8, engaged=True)
     bound = es.max_step * (1 + 1e-5) + 1e-6
@@ -271,14 +295,27 @@ def test_amplitude_schedules_keep_every_update_bounded(scale, seed, mode, gain):
         td = run(es, td, [torch.randn(8, generator=gen, dtype=torch.float64) * scale])
         assert ((td[keys.ES_THETA] - before).abs() <= bound).all()
         assert ((td["es", "amplitude"] >= cfg.amp_min - 1e-6) & (td["es", "amplitude"] <= cfg.amp_max + 1e-6)).all()
-    assert torch.allclose(es.max_step, 0.5 * 2.5 * torch.sqrt(0.3 * torch.tensor([1.0, 2, 3, 4, 5]) * es.omegas).float())
+    assert torch.allclose(
+        es.max_step, 0.5 * 2.5 * torch.sqrt(0.3 * torch.tensor([1.0, 2, 3, 4, 5]) * es.omegas).float()
+    )
 
 
 def test_normalize_and_alpha_scale_set_per_parameter_steps():
-    cfg = ESConfig(n_params=2, form="parameter", dt=0.1, alpha=0.5, omega=2.0, low=[0.0, -10.0], high=[1.0, 10.0],
-                   normalize=True, alpha_scale=[1.0, 4.0])
+    cfg = ESConfig(
+        n_params=2,
+        form="parameter",
+        dt=0.1,
+        alpha=0.5,
+        omega=2.0,
+        low=[0.0, -10.0],
+        high=[1.0, 10.0],
+        normalize=True,
+        alpha_scale=[1.0, 4.0],
+    )
     es = BoundedES(cfg)
-    expected = 0.1 * torch.sqrt(0.5 * torch.tensor([1.0, 4.0], dtype=torch.float64) * es.omegas) * torch.tensor([0.5, 10.0])
+    expected = (
+        0.1 * torch.sqrt(0.5 * torch.tensor([1.0, 4.0], dtype=torch.float64) * es.omegas) * torch.tensor([0.5, 10.0])
+    )
     assert torch.allclose(es.max_step.double(), expected, rtol=1e-6)
     with pytest.raises(ValueError, match="normalize=True .* is invalid; allowed: finite low and high"):
         BoundedES(ESConfig(n_params=2, normalize=True, low=0.0))
@@ -290,13 +327,24 @@ def test_alpha_total_splits_the_dither_power_over_the_parameters(n):
     total = BoundedES(ESConfig(alpha=0.3 * n, alpha_total=True, **common))
     each = BoundedES(ESConfig(alpha=0.3, **common))
     assert torch.allclose(total.max_step, each.max_step, rtol=1e-6)
-    assert torch.allclose(total.max_step ** 2 / total.omegas.float() / 0.25, 0.3 * torch.tensor(common["alpha_scale"]),
-                          rtol=1e-5)  # α_i = α·alpha_scale[i]/n
+    assert torch.allclose(
+        total.max_step**2 / total.omegas.float() / 0.25, 0.3 * torch.tensor(common["alpha_scale"]), rtol=1e-5
+    )  # α_i = α·alpha_scale[i]/n
 
 
 def test_adaptive_amplitude_is_large_far_from_the_target_and_small_near_it():
-    es = BoundedES(ESConfig(n_params=2, form="parameter", amplitude="adaptive", amp_target=1.0, amp_min=0.1,
-                            amp_max=4.0, amp_midpoint=0.3, amp_sensitivity=7.0))
+    es = BoundedES(
+        ESConfig(
+            n_params=2,
+            form="parameter",
+            amplitude="adaptive",
+            amp_target=1.0,
+            amp_min=0.1,
+            amp_max=4.0,
+            amp_midpoint=0.3,
+            amp_sensitivity=7.0,
+        )
+    )
     far = es(primed(es, 1, cost=0.0, engaged=True))["es", "amplitude"].item()
     near = es(primed(es, 1, cost=1.0, engaged=True))["es", "amplitude"].item()
     sigmoid = lambda e: 0.1 + 3.9 / (1 + math.exp(-7.0 * (e - 0.3)))  # noqa: E731  (cernml's AdaptiveAmplitude)
@@ -320,8 +368,10 @@ def test_gain_schedule_multiplies_the_phase_gain_by_a_power_of_the_amplitude(gai
 
 
 def test_decay_restarts_from_amp_max_when_es_engages_again():
-    es = BoundedES(ESConfig(n_params=1, form="parameter", amplitude="decay", amp_decay=0.5, amp_min=0.2, amp_max=2.0),
-                   init_key=keys.ACTION_RL)
+    es = BoundedES(
+        ESConfig(n_params=1, form="parameter", amplitude="decay", amp_decay=0.5, amp_min=0.2, amp_max=2.0),
+        init_key=keys.ACTION_RL,
+    )
     td = primed(es, 1, engaged=False)
     td.set(keys.ACTION_RL, torch.zeros(1, 1))
     td.set(keys.BETA, torch.zeros(1, 1))
@@ -383,10 +433,17 @@ def test_adaptive_state_primed_and_reset_with_the_env():
 
 @pytest.mark.parametrize(
     "kwargs, field",
-    [({"amplitude": "sigmoid"}, "amplitude"), ({"cost_norm": "ema"}, "cost_norm"), ({"amp_decay": 1.5}, "amp_decay"),
-     ({"amp_min": 2.0, "amp_max": 1.0}, "amp_max"), ({"alpha_scale": [1.0]}, "alpha_scale"),
-     ({"cost_rate": 0.0}, "cost_rate"), ({"amp_target": math.nan}, "amp_target"),
-     ({"amplitude": "adaptive", "amp_gain": 0.7}, "amp_gain"), ({"amp_gain": 1.0}, "amp_gain")],
+    [
+        ({"amplitude": "sigmoid"}, "amplitude"),
+        ({"cost_norm": "ema"}, "cost_norm"),
+        ({"amp_decay": 1.5}, "amp_decay"),
+        ({"amp_min": 2.0, "amp_max": 1.0}, "amp_max"),
+        ({"alpha_scale": [1.0]}, "alpha_scale"),
+        ({"cost_rate": 0.0}, "cost_rate"),
+        ({"amp_target": math.nan}, "amp_target"),
+        ({"amplitude": "adaptive", "amp_gain": 0.7}, "amp_gain"),
+        ({"amp_gain": 1.0}, "amp_gain"),
+    ],
 )
 def test_bad_option_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=rf"{field}=.* is invalid; allowed"):
@@ -398,8 +455,9 @@ def general_path(es, td):
     return es._update(td, TorchIO, es._buffers)
 
 
-@pytest.mark.parametrize("options", OPTIONS + [{"amplitude": "adaptive", "amp_target": 0.5, "cost_norm": "running",
-                                                "normalize": True}])
+@pytest.mark.parametrize(
+    "options", OPTIONS + [{"amplitude": "adaptive", "amp_target": 0.5, "cost_norm": "running", "normalize": True}]
+)
 @pytest.mark.parametrize("form", ["parameter", "feedback"])
 def test_lean_path_equals_the_general_path_on_the_same_env_over_many_calls(options, form):
     # the same single-env tensordict through both updates, step by step: every output and every state leaf
@@ -407,8 +465,10 @@ def test_lean_path_equals_the_general_path_on_the_same_env_over_many_calls(optio
     # re-engagements and warm starts outside the bounds
     n = 22
     options = {**options, "alpha_scale": [1.0 + i / n for i in range(n)]} if "alpha_scale" in options else options
-    es = BoundedES(ESConfig(n_params=n, form=form, dt=0.1, omega=3.0, k=15.0, low=-0.5, high=0.5,
-                            on_nonfinite="hold", **options), init_key=keys.ACTION_RL)
+    es = BoundedES(
+        ESConfig(n_params=n, form=form, dt=0.1, omega=3.0, k=15.0, low=-0.5, high=0.5, on_nonfinite="hold", **options),
+        init_key=keys.ACTION_RL,
+    )
     gen = torch.Generator().manual_seed(5)
     lean, general = primed(es, 1), primed(es, 1)
     for t in range(400):
@@ -447,8 +507,11 @@ def test_lean_path_keeps_a_flag_leaf_that_keeps_its_value_and_replaces_one_that_
 def test_lean_and_general_paths_refuse_the_same_nonfinite_state(bad, source):
     n = 4
     track = ("plant", "applied") if source == "track" else None
-    es = BoundedES(ESConfig(n_params=n, form="parameter", amplitude="adaptive"), track_key=track,
-                   init_key=keys.ACTION_RL if source == "warm" else None)
+    es = BoundedES(
+        ESConfig(n_params=n, form="parameter", amplitude="adaptive"),
+        track_key=track,
+        init_key=keys.ACTION_RL if source == "warm" else None,
+    )
     messages = []
     for update in (es, lambda td: general_path(es, td)):
         td = primed(es, 1, engaged=source != "warm")
@@ -490,8 +553,19 @@ def test_lean_and_general_paths_refuse_a_cost_of_the_wrong_shape_alike():
 @pytest.mark.parametrize("steps", [[7, 7, 7, 7], [0, 5, 5, 123]])
 def test_batched_path_with_equal_or_different_clocks_equals_each_env_alone(steps):
     # equal clocks take one row of phases for the whole batch; different ones (after a partial reset) one each
-    es = BoundedES(ESConfig(n_params=6, form="parameter", dt=0.1, omega=3.0, k=15.0, amplitude="adaptive",
-                            amp_target=0.5, low=-1.0, high=1.0))
+    es = BoundedES(
+        ESConfig(
+            n_params=6,
+            form="parameter",
+            dt=0.1,
+            omega=3.0,
+            k=15.0,
+            amplitude="adaptive",
+            amp_target=0.5,
+            low=-1.0,
+            high=1.0,
+        )
+    )
     costs = torch.rand(30, 4, generator=torch.Generator().manual_seed(4))
     batched = primed(es, 4, engaged=True)
     batched.set(keys.ES_STEP, torch.tensor(steps).reshape(4, 1))
@@ -518,8 +592,12 @@ def test_lean_path_phases_for_clocks_out_of_order_equal_the_general_path(form):
 def test_lean_path_equals_the_general_path_for_an_unbatched_env_and_a_float64_theta(form, layout):
     # an env without a batch dimension (θ of shape (n,)) takes the lean path; a θ that is not the primer's float32
     # is handed to the general path, whose float64 add rounds its own way
-    es = BoundedES(ESConfig(n_params=6, form=form, omega=3.0, k=15.0, dt=0.1, low=-0.3, high=0.3,
-                            amplitude="adaptive", amp_target=1.0), init_key=keys.ACTION_RL)
+    es = BoundedES(
+        ESConfig(
+            n_params=6, form=form, omega=3.0, k=15.0, dt=0.1, low=-0.3, high=0.3, amplitude="adaptive", amp_target=1.0
+        ),
+        init_key=keys.ACTION_RL,
+    )
     gen = torch.Generator().manual_seed(6)
     tds = [primed(es, 1), primed(es, 1)]
     if layout == "unbatched":
@@ -529,8 +607,11 @@ def test_lean_path_equals_the_general_path_for_an_unbatched_env_and_a_float64_th
             td.set(keys.ES_THETA, td[keys.ES_THETA].double())
     lean, general = tds
     for t in range(50):
-        values = {keys.OBJECTIVE: torch.rand(1, generator=gen), keys.BETA: (torch.rand(1, generator=gen) < 0.2).float(),
-                  keys.ACTION_RL: torch.randn(6, generator=gen)}
+        values = {
+            keys.OBJECTIVE: torch.rand(1, generator=gen),
+            keys.BETA: (torch.rand(1, generator=gen) < 0.2).float(),
+            keys.ACTION_RL: torch.randn(6, generator=gen),
+        }
         for td in (lean, general):
             td.update({k: v.reshape(td.batch_size + v.shape) for k, v in values.items()})
         lean, general = es(lean), general_path(es, general)
@@ -538,11 +619,14 @@ def test_lean_path_equals_the_general_path_for_an_unbatched_env_and_a_float64_th
             assert torch.equal(lean[key], general[key]) and lean[key].dtype == general[key].dtype, (t, key)
 
 
-@pytest.mark.parametrize("change, warns", [
-    ({}, True),  # A follows the measured cost (amp_rate 1): the phase turns at cost 0.683 before the target 1
-    ({"amp_rate": 0.5}, False),  # a slower average: the quality benchmark's problem no longer stalls
-    ({"cost_offset": 1.0}, False),  # y measured from the target: no turning point
-])
+@pytest.mark.parametrize(
+    "change, warns",
+    [
+        ({}, True),  # A follows the measured cost (amp_rate 1): the phase turns at cost 0.683 before the target 1
+        ({"amp_rate": 0.5}, False),  # a slower average: the quality benchmark's problem no longer stalls
+        ({"cost_offset": 1.0}, False),  # y measured from the target: no turning point
+    ],
+)
 def test_a_gain_schedule_whose_phase_turns_before_the_target_warns(change, warns):
     cfg = ESConfig(n_params=3, amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0, amp_gain=0.5, **change)
     with warnings.catch_warnings(record=True) as caught:

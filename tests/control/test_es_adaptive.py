@@ -7,7 +7,13 @@ import pytest
 import torch
 
 from esdrl.control.es_adaptive import (
-    adaptive_one, amplitude, phase_turning_point, running_cost, running_step, running_step_one, stats_cap,
+    adaptive_one,
+    amplitude,
+    phase_turning_point,
+    running_cost,
+    running_step,
+    running_step_one,
+    stats_cap,
 )
 from esdrl.control.es_backend import NumpyOps, ScalarOps, TorchOps
 from esdrl.hparams import ESConfig
@@ -39,8 +45,16 @@ def test_running_cost_keeps_its_statistics_where_the_cost_is_not_finite(ops, arr
 
 @pytest.mark.parametrize("ops, array", BACKENDS)
 def test_adaptive_amplitude_is_cernmls_sigmoid_of_the_averaged_cost(ops, array):
-    cfg = ESConfig(n_params=1, amplitude="adaptive", amp_target=1.0, amp_min=0.2, amp_max=3.0, amp_midpoint=0.3,
-                   amp_sensitivity=7.0, amp_rate=0.5)
+    cfg = ESConfig(
+        n_params=1,
+        amplitude="adaptive",
+        amp_target=1.0,
+        amp_min=0.2,
+        amp_max=3.0,
+        amp_midpoint=0.3,
+        amp_sensitivity=7.0,
+        amp_rate=0.5,
+    )
     fresh = array([[1.0]]) > 0.5
     amp, avg = amplitude(ops, array([[0.4]]), array([[0.0]]), array([[0.0]]), fresh, cfg)
     expected = 0.2 + 2.8 / (1 + math.exp(-7.0 * (0.6 - 0.3)))
@@ -66,8 +80,17 @@ def test_decay_is_geometric_with_a_floor(ops, array):
 def test_the_single_env_formulas_give_the_bits_of_the_generic_ones(amp_min, amp_max, sensitivity):
     """``running_step_one`` and ``adaptive_one`` (the lean path's Python-float versions) against ``running_step``
     and ``amplitude`` with ``ScalarOps``, over costs that reach both ends of the amplitude range."""
-    cfg = ESConfig(n_params=1, cost_norm="running", cost_rate=0.05, amplitude="adaptive", amp_target=0.4,
-                   amp_min=amp_min, amp_max=amp_max, amp_sensitivity=sensitivity, amp_rate=0.3)
+    cfg = ESConfig(
+        n_params=1,
+        cost_norm="running",
+        cost_rate=0.05,
+        amplitude="adaptive",
+        amp_target=0.4,
+        amp_min=amp_min,
+        amp_max=amp_max,
+        amp_sensitivity=sensitivity,
+        amp_rate=0.3,
+    )
     rng = np.random.default_rng(0)
     hits = set()
     for _ in range(3000):
@@ -75,8 +98,9 @@ def test_the_single_env_formulas_give_the_bits_of_the_generic_ones(amp_min, amp_
         count, mean, dev = float(rng.integers(0, 25)), float(rng.standard_normal()), float(abs(rng.standard_normal()))
         dev = 0.0 if rng.random() < 0.1 else dev
         generic = running_step(ScalarOps, cost, count, mean, dev, cfg)
-        assert [np.float64(v).tobytes() for v in running_step_one(cost, count, mean, dev, cfg)] == \
-            [np.float64(v).tobytes() for v in generic]
+        assert [np.float64(v).tobytes() for v in running_step_one(cost, count, mean, dev, cfg)] == [
+            np.float64(v).tobytes() for v in generic
+        ]
         amp, avg = np.float32(rng.uniform(amp_min, amp_max)), float(rng.standard_normal())
         for fresh in (False, True):
             for ok in (True, False):
@@ -93,10 +117,13 @@ SCHEDULED = dict(n_params=3, amplitude="adaptive", amp_target=1.0, amp_min=0.25,
 
 def _phase_slope(cfg: ESConfig, cost: float, h: float = 1e-6) -> float:
     """d/dc of y·A(c)^p by central differences, A of the cost itself (c̄ = c, amp_rate 1)."""
+
     def phase(c):
         amp = cfg.amp_min + (cfg.amp_max - cfg.amp_min) / (
-            1 + math.exp(-cfg.amp_sensitivity * (abs(c - cfg.amp_target) - cfg.amp_midpoint)))
-        return (c - cfg.cost_offset) / cfg.cost_scale * amp ** cfg.amp_gain
+            1 + math.exp(-cfg.amp_sensitivity * (abs(c - cfg.amp_target) - cfg.amp_midpoint))
+        )
+        return (c - cfg.cost_offset) / cfg.cost_scale * amp**cfg.amp_gain
+
     return (phase(cost + h) - phase(cost - h)) / (2 * h)
 
 
@@ -113,11 +140,16 @@ def test_minimising_a_cost_below_its_offset_turns_on_the_other_side():
     assert phase_turning_point(cfg) == pytest.approx(-0.683, abs=1e-3)
 
 
-@pytest.mark.parametrize("change", [
-    {"cost_offset": 1.0},  # y measured from the target: the slope stays positive whatever the range
-    {"amp_min": 0.5, "amp_max": 2.0},  # a narrower range: A falls too gently to turn the phase
-    {"amp_gain": 0.0}, {"cost_norm": "running"}, {"amplitude": "decay"},  # no schedule driven by the cost
-])
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"cost_offset": 1.0},  # y measured from the target: the slope stays positive whatever the range
+        {"amp_min": 0.5, "amp_max": 2.0},  # a narrower range: A falls too gently to turn the phase
+        {"amp_gain": 0.0},
+        {"cost_norm": "running"},
+        {"amplitude": "decay"},  # no schedule driven by the cost
+    ],
+)
 def test_no_turning_point_where_the_phase_rises_to_the_target(change):
     cfg = ESConfig(**{**SCHEDULED, **change})
     assert phase_turning_point(cfg) is None

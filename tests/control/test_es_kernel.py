@@ -26,8 +26,22 @@ def torch_step(theta, phase, shift, amplitudes, scale, dt, low, high, clip_theta
 def call(theta, phases, row, shift, amplitudes, scale, low, high, clip_theta, feedback, engaged=True):
     """``es_step`` with Δt = 0.1: its output, its θ and whether it took θ as finite."""
     out, kept = np.full_like(theta, 7.0), np.full_like(theta, 7.0)
-    ok = es_step(theta, phases, row, shift, amplitudes, scale, float(np.float32(0.1)), low, high, clip_theta,
-                 feedback, engaged, kept, out)
+    ok = es_step(
+        theta,
+        phases,
+        row,
+        shift,
+        amplitudes,
+        scale,
+        float(np.float32(0.1)),
+        low,
+        high,
+        clip_theta,
+        feedback,
+        engaged,
+        kept,
+        out,
+    )
     return out, (kept if feedback and clip_theta else theta if feedback else out), ok
 
 
@@ -44,8 +58,9 @@ def test_step_equals_the_batched_torch_update_bit_for_bit(clip_theta, feedback):
         row, shift = int(rng.integers(64)), float(rng.normal() * 20)
         scale = np.float32(rng.uniform(0.1, 3.0)) if trial % 5 else np.float32(1.0)
         out, kept, ok = call(theta, phases, row, shift, amplitudes, scale, low, high, clip_theta, feedback)
-        expected = torch_step(theta, phases[row:row + 1], shift, amplitudes, scale, 0.1, low, high, clip_theta,
-                              feedback)
+        expected = torch_step(
+            theta, phases[row : row + 1], shift, amplitudes, scale, 0.1, low, high, clip_theta, feedback
+        )
         assert ok and np.array_equal(out, expected[0]) and np.array_equal(kept, expected[1]), trial
 
 
@@ -67,12 +82,15 @@ def test_scale_zero_gives_no_dither_and_a_disengaged_step_keeps_theta():
 
 
 @pytest.mark.parametrize("feedback", [False, True])
-@pytest.mark.parametrize("bad, clip_theta, refused", [(math.nan, False, True), (math.nan, True, True),
-                                                      (math.inf, False, True), (math.inf, True, False)])
+@pytest.mark.parametrize(
+    "bad, clip_theta, refused",
+    [(math.nan, False, True), (math.nan, True, True), (math.inf, False, True), (math.inf, True, False)],
+)
 def test_a_theta_that_is_not_finite_is_refused_unless_the_clip_makes_it_finite(bad, clip_theta, refused, feedback):
     # as the batched path: it checks θ after the warm start's clip, and torch.clamp(∞) is the bound
     theta = np.array([[0.0, bad, 0.0]], np.float32)
     bounds = np.full(3, -1.0, np.float32), np.full(3, 1.0, np.float32)
-    _, _, ok = call(theta, np.zeros((1, 3)), 0, 0.0, np.ones(3, np.float32), np.float32(1.0), *bounds, clip_theta,
-                    feedback)
+    _, _, ok = call(
+        theta, np.zeros((1, 3)), 0, 0.0, np.ones(3, np.float32), np.float32(1.0), *bounds, clip_theta, feedback
+    )
     assert ok is not refused

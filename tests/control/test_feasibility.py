@@ -12,8 +12,10 @@ SOURCE, OUT = ("plant", "applied_action"), ("hybrid", "es_track")
 
 
 def prediction(status, x):
-    return TensorDict({keys.STATUS: torch.tensor(status).reshape(-1, 1),
-                       X: torch.tensor(x, dtype=torch.float32).reshape(-1, 1)}, [len(status)])
+    return TensorDict(
+        {keys.STATUS: torch.tensor(status).reshape(-1, 1), X: torch.tensor(x, dtype=torch.float32).reshape(-1, 1)},
+        [len(status)],
+    )
 
 
 def test_safety_limit_needs_a_solve_and_every_value_below_the_threshold():
@@ -38,7 +40,9 @@ def norm_predictor(limit_norm):
 
 def chain_td(source, beta, status=None, engaged=None):
     n = len(source)
-    td = TensorDict({SOURCE: torch.tensor(source, dtype=torch.float32), keys.BETA: torch.tensor(beta).reshape(n, 1)}, [n])
+    td = TensorDict(
+        {SOURCE: torch.tensor(source, dtype=torch.float32), keys.BETA: torch.tensor(beta).reshape(n, 1)}, [n]
+    )
     td[keys.STATUS] = torch.tensor(status if status is not None else [0] * n).reshape(n, 1)
     td[keys.ES_ENGAGED] = torch.tensor(engaged if engaged is not None else [False] * n).reshape(n, 1)
     return td

@@ -16,8 +16,12 @@ class ConstantActor(TensorDictModule):
 
 def test_mixer_selects_by_beta():
     td = TensorDict(
-        {keys.BETA: torch.tensor([[1.0], [0.0]]), keys.ACTION_RL: torch.tensor([[1.0], [1.0]]),
-         keys.ACTION_ES: torch.tensor([[-2.0], [-2.0]])}, [2]
+        {
+            keys.BETA: torch.tensor([[1.0], [0.0]]),
+            keys.ACTION_RL: torch.tensor([[1.0], [1.0]]),
+            keys.ACTION_ES: torch.tensor([[-2.0], [-2.0]]),
+        },
+        [2],
     )
     assert Mixer()(td)[keys.ACTION].squeeze(-1).tolist() == [1.0, -2.0]
     with pytest.raises(ValueError, match="no RL actor"):
@@ -43,9 +47,15 @@ def test_rewarm_at_every_handoff():
     sup = Threshold([("diag", "x")], threshold=0.0, es_when="below")  # ES whenever x ≤ 0
     policy = HybridPolicy(sup, es, actor=ConstantActor(1.0))
     td = TensorDict(
-        {keys.OBSERVATION: torch.zeros(1, 1), ("diag", "x"): torch.tensor([[-1.0]]), keys.OBJECTIVE: torch.zeros(1, 1),
-         keys.ES_THETA: torch.full((1, 1), 50.0), keys.ES_STEP: torch.zeros(1, 1, dtype=torch.long),
-         keys.ES_ENGAGED: torch.zeros(1, 1, dtype=torch.bool)}, [1]
+        {
+            keys.OBSERVATION: torch.zeros(1, 1),
+            ("diag", "x"): torch.tensor([[-1.0]]),
+            keys.OBJECTIVE: torch.zeros(1, 1),
+            keys.ES_THETA: torch.full((1, 1), 50.0),
+            keys.ES_STEP: torch.zeros(1, 1, dtype=torch.long),
+            keys.ES_ENGAGED: torch.zeros(1, 1, dtype=torch.bool),
+        },
+        [1],
     )
     out = policy(td)
     assert abs(out[keys.ACTION].item() - 1.0) < 1.0  # warm-started at 1.0, not the stale θ = 50
@@ -67,9 +77,14 @@ def test_the_residual_mixer_adds_es_where_beta_is_zero_and_clips_to_the_bounds()
     from esdrl.control.hybrid import Mixer
 
     mixer = Mixer(mix="residual", low=torch.tensor([-1.0, -1.0]), high=torch.tensor([1.0, 1.0]))
-    td = TensorDict({keys.BETA: torch.tensor([[1.0], [0.0], [0.0]]),
-                     keys.ACTION_RL: torch.tensor([[0.5, 0.5], [0.5, -0.2], [0.9, -0.9]]),
-                     keys.ACTION_ES: torch.tensor([[0.3, 0.3], [0.3, 0.1], [0.3, -0.3]])}, [3])
+    td = TensorDict(
+        {
+            keys.BETA: torch.tensor([[1.0], [0.0], [0.0]]),
+            keys.ACTION_RL: torch.tensor([[0.5, 0.5], [0.5, -0.2], [0.9, -0.9]]),
+            keys.ACTION_ES: torch.tensor([[0.3, 0.3], [0.3, 0.1], [0.3, -0.3]]),
+        },
+        [3],
+    )
     assert mixer(td)[keys.ACTION].flatten().tolist() == pytest.approx([0.5, 0.5, 0.8, -0.1, 1.0, -1.0], abs=1e-6)
     with pytest.raises(ValueError, match="mix='blend' is invalid"):
         Mixer(mix="blend")

@@ -30,7 +30,9 @@ def test_handoff_once_hands_over_at_the_given_step_for_good():
 
 def test_threshold_any_key_above():
     sup = Threshold([("diag", "x"), ("diag", "y")], threshold=1.0)
-    td = TensorDict({("diag", "x"): torch.tensor([[0.5], [1.5], [0.2]]), ("diag", "y"): torch.tensor([[0.9], [0.1], [1.0]])}, [3])
+    td = TensorDict(
+        {("diag", "x"): torch.tensor([[0.5], [1.5], [0.2]]), ("diag", "y"): torch.tensor([[0.9], [0.1], [1.0]])}, [3]
+    )
     assert sup(td)[keys.BETA].squeeze(-1).tolist() == [1.0, 0.0, 0.0]  # either key at or over → ES
 
 
@@ -50,8 +52,12 @@ def test_contact_flag_switch_like_fetch():
 
 @pytest.mark.parametrize(
     "build, field",
-    [(lambda: HandoffOnce(-1), "handoff_step"), (lambda: Threshold([], 1.0), "keys"),
-     (lambda: Threshold([("a",)], 1.0, hysteresis=-1), "hysteresis"), (lambda: Threshold([("a",)], 1.0, es_when="x"), "es_when")],
+    [
+        (lambda: HandoffOnce(-1), "handoff_step"),
+        (lambda: Threshold([], 1.0), "keys"),
+        (lambda: Threshold([("a",)], 1.0, hysteresis=-1), "hysteresis"),
+        (lambda: Threshold([("a",)], 1.0, es_when="x"), "es_when"),
+    ],
 )
 def test_bad_arguments_name_the_field(build, field):
     with pytest.raises(ValueError, match=field):
@@ -62,8 +68,9 @@ def envelope_predictor(td, action):
     """A made-up plant: the predicted mean envelope is the action's first component; it fails above 3, and the
     predicted reward is 1 − that envelope / 4."""
     env = action[..., :1]
-    return TensorDict({keys.STATUS: (env > 3).long(), ("diag", "x_mean"): env, keys.OBJECTIVE: 1 - env / 4},
-                      action.shape[:-1])
+    return TensorDict(
+        {keys.STATUS: (env > 3).long(), ("diag", "x_mean"): env, keys.OBJECTIVE: 1 - env / 4}, action.shape[:-1]
+    )
 
 
 def predictive_td(actions, objective=None, es_mode=None):

@@ -19,8 +19,11 @@ def test_every_supervisor_kind_builds_the_class_its_row_names(kind):
 
 
 def test_supervisor_arguments_and_dotted_keys_reach_the_object():
-    threshold = make_supervisor(SupervisorConf(kind="threshold", keys=["diag.x_mean", "observation"], threshold=0.2,
-                                               hysteresis=0.1, es_when="below"))
+    threshold = make_supervisor(
+        SupervisorConf(
+            kind="threshold", keys=["diag.x_mean", "observation"], threshold=0.2, hysteresis=0.1, es_when="below"
+        )
+    )
     assert isinstance(threshold, Threshold)
     assert threshold.watch == [("diag", "x_mean"), "observation"]
     assert (threshold.threshold, threshold.hysteresis, threshold.sign) == (0.2, 0.1, -1.0)
@@ -47,10 +50,17 @@ def test_the_lebt_esdrl_chain_scales_its_warm_start_and_recovers_after_a_failed_
     warm, recovery = [m for m in policy.module if isinstance(m, FeasibleScaling)]
     assert (warm.rows, warm.out_key, warm.predictor) == ("handoff", keys.ES_START, None)  # a fixed blend of u_RL
     assert warm.scales.tolist() == [0.5]
-    assert (recovery.rows, recovery.out_key, recovery.source_key) == ("failed", keys.ES_TRACK, ("plant", "applied_action"))
+    assert (recovery.rows, recovery.out_key, recovery.source_key) == (
+        "failed",
+        keys.ES_TRACK,
+        ("plant", "applied_action"),
+    )
     assert recovery.predictor is not None and recovery.limit.threshold == pytest.approx(0.01778)
-    assert (policy.es.init_key, policy.es.track_key, policy.es.cost_key) == (keys.ES_START, keys.ES_TRACK,
-                                                                              ("diag", "graded_cost"))
+    assert (policy.es.init_key, policy.es.track_key, policy.es.cost_key) == (
+        keys.ES_START,
+        keys.ES_TRACK,
+        ("diag", "graded_cost"),
+    )
     es_alone = make_controller("es", settings.controller, actor=None)
     assert es_alone.es.cost_key == keys.OBJECTIVE  # ES alone climbs the paper's objective
 
@@ -85,5 +95,8 @@ def test_a_controllers_own_es_change_is_checked_before_any_work_naming_its_key()
 
     cfg = load(["experiment=fetch_moving_goal", "controller.supervisors.esdrl_residual.es.alpha=-1"])
     settings = validate(cfg)
-    with pytest.raises(ConfigError, match=r"^controller.supervisors.esdrl_residual.es.alpha=-1 is invalid; allowed: a finite number > 0"):
+    with pytest.raises(
+        ConfigError,
+        match=r"^controller.supervisors.esdrl_residual.es.alpha=-1 is invalid; allowed: a finite number > 0",
+    ):
         check_study(cfg, settings.controller, lambda: make_fetch_plant(cfg.plant, 1, 0, max_steps=10, num_workers=1))

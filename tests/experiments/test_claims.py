@@ -6,7 +6,16 @@ import pytest
 from scipy import stats
 
 from esdrl.experiments.claims import (
-    CLAIMS, FAILS, HOLDS, NOT_COMPARABLE, Claim, Finding, all_hold, bound_finding, judge_all, lebt_window,
+    CLAIMS,
+    FAILS,
+    HOLDS,
+    NOT_COMPARABLE,
+    Claim,
+    Finding,
+    all_hold,
+    bound_finding,
+    judge_all,
+    lebt_window,
     paired_finding,
 )
 
@@ -41,15 +50,21 @@ def test_a_compound_claim_needs_every_part():
 
 
 def test_lebt_windows_are_combined_by_length_and_must_tile_the_range():
-    result = {"metrics": {"drl": {
-        "mean_reward_steps_0_100": {"per_seed": [1.0, 0.0]},
-        "mean_reward_steps_100_160": {"per_seed": [0.0, 1.0]},
-        "min_reward_steps_0_100": {"per_seed": [0.5, 0.2]},
-        "min_reward_steps_100_160": {"per_seed": [0.1, 0.4]},
-    }}}
+    result = {
+        "metrics": {
+            "drl": {
+                "mean_reward_steps_0_100": {"per_seed": [1.0, 0.0]},
+                "mean_reward_steps_100_160": {"per_seed": [0.0, 1.0]},
+                "min_reward_steps_0_100": {"per_seed": [0.5, 0.2]},
+                "min_reward_steps_100_160": {"per_seed": [0.1, 0.4]},
+            }
+        }
+    }
     assert lebt_window(result, "drl", "mean", 0, 160) == pytest.approx([100 / 160, 60 / 160])
     assert lebt_window(result, "drl", "min", 0, 160) == [0.1, 0.2]
-    row = Claim("x", "lebt_robustness", "s", "q", "p", lambda r: Finding(str(lebt_window(r, "drl", "mean", 0, 200)), HOLDS, ""))
+    row = Claim(
+        "x", "lebt_robustness", "s", "q", "p", lambda r: Finding(str(lebt_window(r, "drl", "mean", 0, 200)), HOLDS, "")
+    )
     assert row.finding({"lebt_robustness": result})["verdict"] == NOT_COMPARABLE  # [160, 200) is missing
 
 
@@ -65,12 +80,20 @@ def test_the_fig1_claims_on_known_results():
     def per_seed(*values):
         return {"per_seed": list(values)}
 
-    result = {"f_values": [0.05, 5.0], "v_threshold": 0.9, "metrics": {
-        "es": {"f=0.05": {"mean_v_last_half": per_seed(0.99, 0.98, 0.99)},
-               "f=5": {"mean_v_last_half": per_seed(0.97, 0.96, 0.97)}},
-        "drl": {"f=0.05": {"mean_v_last_half": per_seed(0.2, 0.1, 0.3), "time_to_v_above": per_seed(0.1, None, 0.2)},
-                "f=5": {"mean_v_last_half": per_seed(0.5, 0.4, 0.6)}},
-    }}
+    result = {
+        "f_values": [0.05, 5.0],
+        "v_threshold": 0.9,
+        "metrics": {
+            "es": {
+                "f=0.05": {"mean_v_last_half": per_seed(0.99, 0.98, 0.99)},
+                "f=5": {"mean_v_last_half": per_seed(0.97, 0.96, 0.97)},
+            },
+            "drl": {
+                "f=0.05": {"mean_v_last_half": per_seed(0.2, 0.1, 0.3), "time_to_v_above": per_seed(0.1, None, 0.2)},
+                "f=5": {"mean_v_last_half": per_seed(0.5, 0.4, 0.6)},
+            },
+        },
+    }
     rows = {r["id"]: r for r in judge_all({"scalar_tv": result})}
     assert rows["fig1-es-low"]["verdict"] == HOLDS and rows["fig1-es-high"]["verdict"] == HOLDS
     assert rows["fig1-rl-high"]["verdict"] == HOLDS

@@ -4,13 +4,13 @@ import pytest
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
+from torchrl.data import Bounded
 
 from esdrl import keys
 from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 from esdrl.hparams import NetworkConfig
-from esdrl.training.networks import FlatMLP, make_actor
-from torchrl.data import Bounded
 from esdrl.plants.scalar import ScalarTVEnv
+from esdrl.training.networks import FlatMLP, make_actor
 
 X = ("plant", "step")
 
@@ -26,8 +26,9 @@ class ConstantAction(TensorDictModule):
 
 def test_traces_are_stacked_per_step_and_from_reset_starts_at_the_reset():
     env = ScalarTVEnv(batch_size=2, seed=0, max_steps=50)
-    trace = run_closed_loop(env, ConstantAction(0.1), 5, (X, keys.OBSERVATION, keys.ACTION), progress=False,
-                            from_reset=(X,))
+    trace = run_closed_loop(
+        env, ConstantAction(0.1), 5, (X, keys.OBSERVATION, keys.ACTION), progress=False, from_reset=(X,)
+    )
     assert trace[keys.OBSERVATION].shape == (2, 5, 1)
     assert trace[X][..., 0].tolist() == [[0, 1, 2, 3, 4, 5]] * 2  # the reset's step 0, then after each step
     assert torch.equal(trace[keys.ACTION], torch.full((2, 5, 1), 0.1))  # read from the input: not in "next"
@@ -44,7 +45,7 @@ def test_grouped_actor_gives_each_env_its_own_actors_action(layer_norm):
     out = GroupedActor(nets, spec, group)(TensorDict({keys.OBSERVATION: obs}, [5]))[keys.ACTION_RL]
     for env, k in enumerate(group.tolist()):
         alone = make_actor(torch.Size([3]), spec, config, out_key=keys.ACTION_RL, net=nets[k])
-        expected = alone(TensorDict({keys.OBSERVATION: obs[env:env + 1]}, [1]))[keys.ACTION_RL][0]
+        expected = alone(TensorDict({keys.OBSERVATION: obs[env : env + 1]}, [1]))[keys.ACTION_RL][0]
         torch.testing.assert_close(out[env], expected, rtol=1e-5, atol=1e-6)
 
 

@@ -10,8 +10,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_scores_the_shipped_actor_beside_the_zero_action_policy(tmp_path):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=fetch_eval", "progress=false",
-                                                       "experiment.episodes=3", "experiment.steps=8"])
+        cfg = compose(
+            config_name="config",
+            overrides=["experiment=fetch_eval", "progress=false", "experiment.episodes=3", "experiment.steps=8"],
+        )
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["metrics"] == result["metrics"]

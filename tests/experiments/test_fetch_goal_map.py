@@ -20,8 +20,15 @@ def compose_cfg(overrides):
 
 
 def test_a_tiny_map_writes_every_setting_and_the_figure(tmp_path):
-    cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=40", "experiment.periods=[200,50]",
-                       "experiment.radii=[0.1]", "experiment.controllers=[rl,es,esdrl_residual]"])
+    cfg = compose_cfg(
+        [
+            "experiment.episodes=2",
+            "experiment.steps=40",
+            "experiment.periods=[200,50]",
+            "experiment.radii=[0.1]",
+            "experiment.controllers=[rl,es,esdrl_residual]",
+        ]
+    )
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert [(s["radius_m"], s["period_steps"]) for s in saved["settings"]] == [(0.1, 200.0), (0.1, 50.0)]
@@ -57,8 +64,10 @@ def test_the_dither_bound_is_the_largest_xy_step_of_the_preset():
 def test_tracking_says_es_keeps_up_only_when_it_pushes_as_fast_as_the_goal_moves():
     import torch
 
-    slow = {"es": {"block_net_speed_m_per_step": torch.tensor([0.001, 0.002, 0.0015, 0.0012, math.nan])},
-            "rl": {"block_net_speed_m_per_step": torch.tensor([0.004, 0.005, 0.006])}}
+    slow = {
+        "es": {"block_net_speed_m_per_step": torch.tensor([0.001, 0.002, 0.0015, 0.0012, math.nan])},
+        "rl": {"block_net_speed_m_per_step": torch.tensor([0.004, 0.005, 0.006])},
+    }
     out = tracking(slow, goal_speed=0.006, dither_bound_m=0.02)
     assert out["es_block_net_speed_m_per_step"]["n"] == 4 and out["es_keeps_up"] is False
     assert out["rl_block_net_speed_m_per_step"]["mean"] == pytest.approx(0.005)
@@ -68,6 +77,9 @@ def test_tracking_says_es_keeps_up_only_when_it_pushes_as_fast_as_the_goal_moves
 def test_the_best_hybrid_is_the_one_most_surely_not_worse_than_rl():
     from esdrl.experiments.fetch_goal_map import best_hybrid
 
-    versus = {"wide": {"rl": {"mean": 0.02, "ci95": 0.07}}, "tight": {"rl": {"mean": 0.0, "ci95": 0.01}},
-              "worse": {"rl": {"mean": -0.05, "ci95": 0.01}}}
+    versus = {
+        "wide": {"rl": {"mean": 0.02, "ci95": 0.07}},
+        "tight": {"rl": {"mean": 0.0, "ci95": 0.01}},
+        "worse": {"rl": {"mean": -0.05, "ci95": 0.01}},
+    }
     assert best_hybrid(versus) == "tight" and best_hybrid({}) is None

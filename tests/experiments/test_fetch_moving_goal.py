@@ -50,8 +50,12 @@ def test_the_block_net_speed_averages_the_dither_out():
     block = torch.zeros(2, steps + 1, 3, dtype=torch.float64)
     block[0, :, 0] = 0.003 * t  # 3 mm per step, straight
     block[1, :, 0] = 0.01 * (t % 2)  # back and forth by 1 cm every step: a fast dither, no net motion
-    trace = {D2_KEY: torch.ones(2, steps, 1), GRIP_KEY: torch.zeros(2, steps + 1, 3),
-             CONTACT_KEY: torch.ones(2, steps, 1, dtype=torch.bool), BLOCK_KEY: block}
+    trace = {
+        D2_KEY: torch.ones(2, steps, 1),
+        GRIP_KEY: torch.zeros(2, steps + 1, 3),
+        CONTACT_KEY: torch.ones(2, steps, 1, dtype=torch.bool),
+        BLOCK_KEY: block,
+    }
     speed = push_metrics(trace)["block_net_speed_m_per_step"]
     assert speed[0].item() == pytest.approx(0.003) and speed[1].item() == pytest.approx(0.0)
 
@@ -83,9 +87,17 @@ def test_moving_goal_smoke_writes_metrics_and_figures(tmp_path):
     hybrids = {"esdrl", "esdrl_latch", "esdrl_residual", "esdrl_residual_dither", "esdrl_progress", "esdrl_fallback"}
     assert set(saved["metrics"]) == {"rl", "es", *hybrids, "zero_action", "pusher"}
     for name, stats in saved["metrics"].items():
-        assert set(stats) == {"fraction_d2_below", "fraction_d2_below_last_half", "mean_d2_last_half_m",
-                              "steps_to_d2_below", "steps_to_pushed_d2_below", "path_length_m", "final_d2_m",
-                              "contact_fraction", "block_net_speed_m_per_step"}
+        assert set(stats) == {
+            "fraction_d2_below",
+            "fraction_d2_below_last_half",
+            "mean_d2_last_half_m",
+            "steps_to_d2_below",
+            "steps_to_pushed_d2_below",
+            "path_length_m",
+            "final_d2_m",
+            "contact_fraction",
+            "block_net_speed_m_per_step",
+        }
         assert stats["final_d2_m"]["n"] == 2 and stats["final_d2_m"]["ci95"] is not None
         assert (stats["path_length_m"]["mean"] > 0.05) == (name != "zero_action")  # a = 0: the gripper holds
     assert set(saved["paired_vs_zero_action"]) == {"rl", "es", *hybrids}

@@ -28,13 +28,23 @@ def compose_cfg(overrides, experiment="fetch_train"):
 
 def test_tiny_her_training_selects_on_held_out_episodes_and_ships_a_loadable_actor(tmp_path):
     ship = tmp_path / "ship"
-    cfg = compose_cfg([
-        *TINY, *DEMOS, "experiment.train.total_frames=300", "experiment.train.frames_per_batch=50",
-        "experiment.train.init_random_frames=100", "experiment.train.updates_per_batch=10",
-        "experiment.train.checkpoint_every=100", "experiment.select.every=100", "experiment.select.episodes=2",
-        "experiment.select.steps=10", "experiment.eval.episodes=3", "experiment.eval.steps=10",
-        f"experiment.ship_to={ship}",
-    ])
+    cfg = compose_cfg(
+        [
+            *TINY,
+            *DEMOS,
+            "experiment.train.total_frames=300",
+            "experiment.train.frames_per_batch=50",
+            "experiment.train.init_random_frames=100",
+            "experiment.train.updates_per_batch=10",
+            "experiment.train.checkpoint_every=100",
+            "experiment.select.every=100",
+            "experiment.select.episodes=2",
+            "experiment.select.steps=10",
+            "experiment.eval.episodes=3",
+            "experiment.eval.steps=10",
+            f"experiment.ship_to={ship}",
+        ]
+    )
     result = run_experiment(cfg, tmp_path)
     assert result["train"]["frames"] == 300 and result["train"]["demo_frames"] == 2 * 50
     assert result["train"]["updates"] == 40  # 10 per batch after the first 100 (random) frames: batches 3-6
@@ -60,11 +70,19 @@ def test_tiny_her_training_selects_on_held_out_episodes_and_ships_a_loadable_act
 
 @pytest.mark.parametrize("collection", ["sync", "pipelined"])  # pipelined: the env factory travels to a worker
 def test_tiny_paper_recipe_training(tmp_path, collection):
-    cfg = compose_cfg([
-        *TINY, "experiment.train.total_frames=200", "experiment.train.frames_per_batch=50",
-        "experiment.train.init_random_frames=100", "experiment.eval.episodes=2", "experiment.eval.steps=5",
-        "experiment.obs_norm_frames=200", f"experiment.train.collection={collection}",
-    ], experiment="fetch_train_paper")
+    cfg = compose_cfg(
+        [
+            *TINY,
+            "experiment.train.total_frames=200",
+            "experiment.train.frames_per_batch=50",
+            "experiment.train.init_random_frames=100",
+            "experiment.eval.episodes=2",
+            "experiment.eval.steps=5",
+            "experiment.obs_norm_frames=200",
+            f"experiment.train.collection={collection}",
+        ],
+        experiment="fetch_train_paper",
+    )
     result = run_experiment(cfg, tmp_path)
     assert result["train"]["frames"] == 200 and result["train"]["updates"] == 100
     assert result["train"]["selected"] == {"frames": 200, "by": "last"}
@@ -74,14 +92,27 @@ def test_tiny_paper_recipe_training(tmp_path, collection):
 def test_a_resumed_run_matches_the_uninterrupted_one(tmp_path, collection):
     """The MuJoCo state, the sims' generators and goals, the running normaliser and the held-out curve travel in
     the checkpoint."""
+
     def run(folder, frames, resume=False):
-        cfg = compose_cfg([
-            *TINY, *DEMOS, f"experiment.train.total_frames={frames}", "experiment.train.frames_per_batch=40",
-            "experiment.train.init_random_frames=40", "experiment.train.checkpoint_every=80",
-            "experiment.train.updates_per_batch=8", "experiment.select.every=80", "experiment.select.episodes=2",
-            "experiment.select.steps=5", "experiment.eval.episodes=2", "experiment.eval.steps=5",
-            "experiment.episode_steps=30", f"experiment.train.collection={collection}", f"resume={resume}",
-        ])
+        cfg = compose_cfg(
+            [
+                *TINY,
+                *DEMOS,
+                f"experiment.train.total_frames={frames}",
+                "experiment.train.frames_per_batch=40",
+                "experiment.train.init_random_frames=40",
+                "experiment.train.checkpoint_every=80",
+                "experiment.train.updates_per_batch=8",
+                "experiment.select.every=80",
+                "experiment.select.episodes=2",
+                "experiment.select.steps=5",
+                "experiment.eval.episodes=2",
+                "experiment.eval.steps=5",
+                "experiment.episode_steps=30",
+                f"experiment.train.collection={collection}",
+                f"resume={resume}",
+            ]
+        )
         return run_experiment(cfg, tmp_path / folder)
 
     full = run("full", 160)
@@ -113,7 +144,9 @@ def test_zero_action_policy_leaves_the_block_where_it_spawned():
 
 def test_shipped_actor_evaluates_deterministically_and_reproduces_its_manifest():
     manifest = json.loads((SHIPPED / "manifest.json").read_text())
-    assert {"command", "git_commit", "seed", "frames", "wall_time_s", "metrics_stationary_goal", "config"} <= set(manifest)
+    assert {"command", "git_commit", "seed", "frames", "wall_time_s", "metrics_stationary_goal", "config"} <= set(
+        manifest
+    )
     actor = load_actor(SHIPPED / ACTOR_FILE, out_key=keys.ACTION)
     plant = compose_cfg([]).plant
     first = evaluate_stationary(plant, actor, 4, 25, seed=7)
@@ -143,8 +176,15 @@ def test_training_reward_transform_rewrites_the_reward():
     from esdrl.plants.fetch.reward import TrainingRewardSpec
     from esdrl.transforms.training_reward import TrainingReward
 
-    nxt = TensorDict({keys.REWARD: torch.tensor([[1.7], [-0.4]]), SUCCESS_KEY: torch.tensor([[True], [False]]),
-                      D1_KEY: torch.tensor([[0.1], [0.4]]), D2_KEY: torch.tensor([[0.02], [0.3]])}, [2])
+    nxt = TensorDict(
+        {
+            keys.REWARD: torch.tensor([[1.7], [-0.4]]),
+            SUCCESS_KEY: torch.tensor([[True], [False]]),
+            D1_KEY: torch.tensor([[0.1], [0.4]]),
+            D2_KEY: torch.tensor([[0.02], [0.3]]),
+        },
+        [2],
+    )
     out = TrainingReward(TrainingRewardSpec("sparse"))._step(TensorDict({}, [2]), nxt.clone())
     assert out[keys.REWARD].flatten().tolist() == [0.0, -1.0]
     out = TrainingReward(TrainingRewardSpec("dense", 3.0, True))._step(TensorDict({}, [2]), nxt.clone())

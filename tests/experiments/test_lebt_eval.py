@@ -28,6 +28,7 @@ class GoodOnceThenLost(TensorDictModuleBase):
 
 def _eval_cfg():
     from hydra import compose, initialize_config_dir
+
     from esdrl.cli import CONF_DIR
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
@@ -35,8 +36,16 @@ def _eval_cfg():
 
 
 def test_closed_loop_catches_an_actor_that_is_good_only_from_q0():
-    m = lebt_eval.evaluate_actor(_eval_cfg().plant, GoodOnceThenLost(), beams=3, seed=5, generations=2, lam=4,
-                                 optimiser_seed=0, closed_loop_steps=4)
+    m = lebt_eval.evaluate_actor(
+        _eval_cfg().plant,
+        GoodOnceThenLost(),
+        beams=3,
+        seed=5,
+        generations=2,
+        lam=4,
+        optimiser_seed=0,
+        closed_loop_steps=4,
+    )
     assert m["actor_failures"] == 0  # one step from Q(0) it is the nominal setting
     loop = m["closed_loop"]
     assert loop["steps"] == 4 and loop["failures"] == 3 * 3  # every later step loses the beam
@@ -59,12 +68,14 @@ def test_optimiser_improves_on_nominal_inside_its_box():
 
 def test_zero_action_actor_scores_the_nominal_setting(tmp_path):
     from hydra import compose, initialize_config_dir
+
     from esdrl.cli import CONF_DIR
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["experiment=lebt_eval"])
-    m = lebt_eval.evaluate_actor(cfg.plant, ZeroAction(), beams=3, seed=5, generations=5, lam=8, optimiser_seed=0,
-                                 closed_loop_steps=10)
+    m = lebt_eval.evaluate_actor(
+        cfg.plant, ZeroAction(), beams=3, seed=5, generations=5, lam=8, optimiser_seed=0, closed_loop_steps=10
+    )
     assert m["actor_failures"] == 0
     assert np.allclose(m["per_beam"]["ratio_actor"], m["per_beam"]["ratio_nominal"], rtol=1e-5)
     assert all(r <= 1.0 + 1e-9 for r in m["per_beam"]["ratio_nominal"])  # the search starts from nominal

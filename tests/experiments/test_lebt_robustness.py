@@ -18,9 +18,17 @@ def compose_cfg(overrides):
 
 
 def test_es_alone_under_schedules_writes_metrics_and_figure(tmp_path):
-    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.beams=2", "experiment.steps=130",
-                       "experiment.plateau=[100,130]", "experiment.windows=[[0,100]]", "experiment.controllers=[es]",
-                       "progress=false"])
+    cfg = compose_cfg(
+        [
+            "experiment=lebt_robustness",
+            "experiment.beams=2",
+            "experiment.steps=130",
+            "experiment.plateau=[100,130]",
+            "experiment.windows=[[0,100]]",
+            "experiment.controllers=[es]",
+            "progress=false",
+        ]
+    )
     result = run_experiment(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     es = saved["metrics"]["es"]
@@ -55,9 +63,17 @@ def tiny_actor(path):
 def test_every_controller_with_an_untrained_actor_writes_the_study_metrics(tmp_path):
     actor = tiny_actor(tmp_path / "actor.pt")
     steps = 40
-    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.beams=2", f"experiment.steps={steps}",
-                       "experiment.plateau=[10,20]", "experiment.windows=[[0,10],[10,40],[0,40]]",
-                       f"experiment.actor={actor}", "progress=false"])
+    cfg = compose_cfg(
+        [
+            "experiment=lebt_robustness",
+            "experiment.beams=2",
+            f"experiment.steps={steps}",
+            "experiment.plateau=[10,20]",
+            "experiment.windows=[[0,10],[10,40],[0,40]]",
+            f"experiment.actor={actor}",
+            "progress=false",
+        ]
+    )
     result = run_experiment(cfg, tmp_path / "run")
     m = result["metrics"]
     assert set(m) == {"hold", "drl", "es", "es_warm", "esdrl", "esdrl_reward", "esdrl_reactive"}
@@ -69,7 +85,10 @@ def test_every_controller_with_an_untrained_actor_writes_the_study_metrics(tmp_p
     # the untrained actor's actions are ±0.05 T/m around Q(0), predicted safe before the drift: RL mode throughout
     assert m["esdrl"]["steps_in_es_mode"]["mean"] == 0 and m["esdrl"]["first_es_step"]["mean"] is None
     for name, metrics in m.items():  # every failed step belongs to one mode
-        split = [a + b for a, b in zip(metrics["failed_steps_rl_mode"]["per_seed"], metrics["failed_steps_es_mode"]["per_seed"])]
+        split = [
+            a + b
+            for a, b in zip(metrics["failed_steps_rl_mode"]["per_seed"], metrics["failed_steps_es_mode"]["per_seed"])
+        ]
         assert split == metrics["solver_failures"]["per_seed"], name
     r = m["drl"]["mean_reward_steps_0_10"]
     assert r["n"] == 2 and r["ci95"] > 0 and 0 < r["mean"] <= 1 and r["minimum"] <= r["median"]
@@ -77,15 +96,26 @@ def test_every_controller_with_an_untrained_actor_writes_the_study_metrics(tmp_p
 
 
 def test_the_predictive_supervisor_hands_off_where_the_shipped_actor_degrades_and_beats_it(tmp_path):
-    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.beams=2", "experiment.controllers=[drl,esdrl]",
-                       "experiment.hold_baseline=false", "progress=false"])
+    cfg = compose_cfg(
+        [
+            "experiment=lebt_robustness",
+            "experiment.beams=2",
+            "experiment.controllers=[drl,esdrl]",
+            "experiment.hold_baseline=false",
+            "progress=false",
+        ]
+    )
     m = run_experiment(cfg, tmp_path)["metrics"]
     first = m["esdrl"]["first_es_step"]["per_seed"]
     assert all(120 <= f <= 200 for f in first)  # as the drift grows (the paper: ~step 160)
     assert max(m["esdrl"]["failed_steps_rl_mode"]["per_seed"]) <= 2  # the prediction keeps RL's failed steps out
     assert min(m["drl"]["failed_steps_rl_mode"]["per_seed"]) > 100  # which DRL alone takes on the plateau
-    gain = [e - d for e, d in zip(m["esdrl"]["mean_reward_steps_0_500"]["per_seed"],
-                                  m["drl"]["mean_reward_steps_0_500"]["per_seed"])]
+    gain = [
+        e - d
+        for e, d in zip(
+            m["esdrl"]["mean_reward_steps_0_500"]["per_seed"], m["drl"]["mean_reward_steps_0_500"]["per_seed"]
+        )
+    ]
     assert min(gain) > 0.3
     assert m["esdrl"]["es_share_steps_400_500"]["mean"] < 0.5  # back to RL as the drift goes
 
@@ -102,16 +132,24 @@ def test_the_tuning_beams_are_refused_unless_tuning(tmp_path):
 
 @pytest.mark.slow
 def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
-    from esdrl.experiments.lebt_eval import evaluate_actor
     from esdrl.experiments.lebt_actor import load_actor
+    from esdrl.experiments.lebt_eval import evaluate_actor
     from esdrl.training.policies import REPO_ROOT
 
     manifest = json.loads((REPO_ROOT / "checkpoints" / "lebt" / "manifest.json").read_text())
     cfg = compose_cfg(["experiment=lebt_eval"])
     ev = manifest["config"]["experiment"]["eval"]
     beams = 8
-    m = evaluate_actor(cfg.plant, load_actor("checkpoints/lebt/actor.pt", out_key="action"), beams, ev["seed"],
-                       generations=1, lam=2, optimiser_seed=0, closed_loop_steps=1)
+    m = evaluate_actor(
+        cfg.plant,
+        load_actor("checkpoints/lebt/actor.pt", out_key="action"),
+        beams,
+        ev["seed"],
+        generations=1,
+        lam=2,
+        optimiser_seed=0,
+        closed_loop_steps=1,
+    )
     # 1e-4: the float32 matrix products round differently with the thread count (1.2e-5 seen between a lone run and
     # the suite); a different actor or a different beam moves R by > 1e-2
     assert m["per_beam"]["actor_reward"] == pytest.approx(manifest["per_beam_actor_reward"][:beams], abs=1e-4)

@@ -8,15 +8,25 @@ from esdrl.config import validate
 from esdrl.experiments import lebt_train
 from esdrl.training.networks import actor_net
 
-TINY = ["experiment=lebt_train", "progress=false", "logging.backend=none", "agent.batch_size=4",
-        "agent.network.width=8", "experiment.train_envs=2", "experiment.episode_steps=2", "experiment.stats_beams=8",
-        "experiment.train.frames_per_batch=4", "experiment.train.updates_per_batch=1",
-        "experiment.train.init_random_frames=0", "buffer.size=200",
-        "experiment.curriculum.groups=[[0,1,2,3,4,5,6,7,8,9,10],[11,12,13,14,15,16,17,18,19,20,21]]",
-        "experiment.curriculum.budgets.I={min_episodes:2,max_episodes:4}",
-        "experiment.curriculum.budgets.II={min_episodes:2,max_episodes:4}",
-        "experiment.curriculum.budgets.III={min_episodes:100,max_episodes:null}",
-        "experiment.curriculum.saturation.window=1"]
+TINY = [
+    "experiment=lebt_train",
+    "progress=false",
+    "logging.backend=none",
+    "agent.batch_size=4",
+    "agent.network.width=8",
+    "experiment.train_envs=2",
+    "experiment.episode_steps=2",
+    "experiment.stats_beams=8",
+    "experiment.train.frames_per_batch=4",
+    "experiment.train.updates_per_batch=1",
+    "experiment.train.init_random_frames=0",
+    "buffer.size=200",
+    "experiment.curriculum.groups=[[0,1,2,3,4,5,6,7,8,9,10],[11,12,13,14,15,16,17,18,19,20,21]]",
+    "experiment.curriculum.budgets.I={min_episodes:2,max_episodes:4}",
+    "experiment.curriculum.budgets.II={min_episodes:2,max_episodes:4}",
+    "experiment.curriculum.budgets.III={min_episodes:100,max_episodes:null}",
+    "experiment.curriculum.saturation.window=1",
+]
 
 
 def compose_cfg(overrides):
@@ -30,8 +40,9 @@ def train(tmp_path, overrides, resume=False):
 
 
 def test_full_resolution_training_step_runs_on_cpu(tmp_path):
-    agent, summary, cur, pre = train(tmp_path, ["experiment.decimation=1", "experiment.train.total_frames=4",
-                                                "agent.batch_size=2"])
+    agent, summary, cur, pre = train(
+        tmp_path, ["experiment.decimation=1", "experiment.train.total_frames=4", "agent.batch_size=2"]
+    )
     assert actor_net(agent.actor).body[0].in_features == 4 * 4000  # the paper's 4 x 4000 profile
     assert agent.updates == 1 and summary["frames"] == 4
     assert pre.loc.shape == (4, 4000)
@@ -73,10 +84,13 @@ def test_unknown_experiment_key_is_named():
         lebt_train.experiment_conf(cfg.experiment)
 
 
-@pytest.mark.parametrize("override, message", [
-    ("experiment.curriculum.groups=[[0,1],[1,2]]", r"^experiment\."),
-    ("plant.action_mode=absolute", r"^plant\.action_mode='absolute' is invalid with experiment=lebt_train"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("experiment.curriculum.groups=[[0,1],[1,2]]", r"^experiment\."),
+        ("plant.action_mode=absolute", r"^plant\.action_mode='absolute' is invalid with experiment=lebt_train"),
+    ],
+)
 def test_bad_training_objects_fail_before_any_work(tmp_path, override, message):
     from esdrl.cli import run_experiment
     from esdrl.config import ConfigError
@@ -91,8 +105,9 @@ def test_training_env_scores_a_failed_solve_with_the_experiment_penalty(failure_
     from esdrl import keys
 
     cfg = compose_cfg(["experiment.decimation=400", f"experiment.failure_reward={failure_reward}"])
-    env, _ = lebt_train.make_training_env(cfg, lebt_train.experiment_conf(cfg.experiment), torch.zeros(()),
-                                          torch.ones(()), envs=2)
+    env, _ = lebt_train.make_training_env(
+        cfg, lebt_train.experiment_conf(cfg.experiment), torch.zeros(()), torch.ones(()), envs=2
+    )
     td = env.reset()
     td.set(keys.ACTION, torch.tensor([[0.0] * 22, [float("nan")] * 22]))  # env 1 fails (a non-finite action)
     nxt = env.step(td)["next"]

@@ -16,7 +16,11 @@ def strict_load(text):
 
 def test_mean_std_of_nothing_finite_is_null_with_the_reason():
     assert mean_std(torch.tensor([math.nan, math.nan]), "never above 2") == {
-        "mean": None, "std": None, "n": 0, "why": "never above 2"}
+        "mean": None,
+        "std": None,
+        "n": 0,
+        "why": "never above 2",
+    }
     one = mean_std(torch.tensor([math.nan, 0.5]))
     assert one["mean"] == 0.5 and one["std"] is None and one["n"] == 1 and "one finite value" in one["why"]
     two = mean_std(torch.tensor([1.0, 3.0]))

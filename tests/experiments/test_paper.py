@@ -13,8 +13,12 @@ from esdrl.experiments.claims import CLAIMS
 
 TINY = {
     "scalar_tv": ["experiment.seeds=[0,1]", "experiment.horizon_s=0.3"],
-    "lebt_robustness": ["experiment.beams=2", "experiment.steps=12", "experiment.plateau=[4,8]",
-                        "experiment.windows=[[0,4],[4,8],[8,12]]"],
+    "lebt_robustness": [
+        "experiment.beams=2",
+        "experiment.steps=12",
+        "experiment.plateau=[4,8]",
+        "experiment.windows=[[0,4],[4,8],[8,12]]",
+    ],
     "fetch_moving_goal": ["experiment.episodes=2", "experiment.steps=12"],
 }
 
@@ -37,7 +41,10 @@ def test_the_main_job_is_the_default_and_runs_every_study(tmp_path):
     assert "`experiment.overrides.scalar_tv=['experiment.seeds=[0,1]', 'experiment.horizon_s=0.3']`" in report
     assert "These are not the published settings" in report
     # the shipped actors' recipes beside the paper's DDPG table
-    assert "| hyperparameter | scalar_tv's shipped actor | paper (accelerator) | lebt_robustness's shipped actor |" in report
+    assert (
+        "| hyperparameter | scalar_tv's shipped actor | paper (accelerator) | lebt_robustness's shipped actor |"
+        in report
+    )
     figures = sorted(tmp_path.glob("*/figures/*.png"))
     assert {p.parts[-3] for p in figures} == {"scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal"}
     for png in figures:
@@ -65,8 +72,11 @@ def test_the_same_seeds_give_the_same_report_byte_for_byte(tmp_path):
 
 def test_a_bad_study_setting_fails_before_the_first_study_starts(tmp_path):
     tiny = {**TINY, "fetch_moving_goal": ["experiment.actor=checkpoints/fetch/none.pt"]}
-    with pytest.raises(ConfigError, match=r"experiment.actor='checkpoints/fetch/none.pt' is invalid: .*none.pt does "
-                                          r"not exist"):
+    with pytest.raises(
+        ConfigError,
+        match=r"experiment.actor='checkpoints/fetch/none.pt' is invalid: .*none.pt does "
+        r"not exist",
+    ):
         run_experiment(paper_cfg(tiny), tmp_path)
     assert not list(tmp_path.glob("*/metrics.json"))
 
@@ -74,8 +84,11 @@ def test_a_bad_study_setting_fails_before_the_first_study_starts(tmp_path):
 def test_unknown_studies_and_overrides_are_refused_by_name():
     with pytest.raises(ConfigError, match=r"experiment.studies=\['scalar_tv', 'fig9'\] is invalid"):
         run_experiment(paper_cfg({}, ["experiment.studies=[scalar_tv,fig9]"]), Path("/nonexistent"))
-    with pytest.raises(ConfigError, match=r"experiment.overrides=.* is invalid; allowed: override lists for studies "
-                                          r"of .* \(not for \['fetch_moving_goal', 'lebt_robustness'\]\)"):
+    with pytest.raises(
+        ConfigError,
+        match=r"experiment.overrides=.* is invalid; allowed: override lists for studies "
+        r"of .* \(not for \['fetch_moving_goal', 'lebt_robustness'\]\)",
+    ):
         run_experiment(paper_cfg(TINY, ["experiment.studies=[scalar_tv]"]), Path("/nonexistent"))
 
 
@@ -85,12 +98,15 @@ def test_the_default_main_job_prints_its_time_per_study_and_ends_with_the_report
     import sys
 
     script = Path(sys.executable).parent / "esdrl"
-    out = subprocess.run([str(script), "progress=false", f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
-                         timeout=1800)
+    out = subprocess.run(
+        [str(script), "progress=false", f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=1800
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     lines = out.stdout.strip().splitlines()
     assert lines[-1] == str(tmp_path / "report.md")
-    timed = {line.split()[1]: float(line.split()[2]) for line in lines if line.startswith("esdrl: ") and line.endswith(" s")}
+    timed = {
+        line.split()[1]: float(line.split()[2]) for line in lines if line.startswith("esdrl: ") and line.endswith(" s")
+    }
     assert set(timed) == {"scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal", "total"}
     assert timed["total"] <= 15 * 60
 
@@ -106,8 +122,9 @@ def test_studies_side_by_side_give_the_report_of_studies_in_turn_byte_for_byte(t
     assert timings["total"] < sum(timings[s] for s in ("lebt_kv", "lebt_robustness", "fetch_moving_goal")) + 1.0
 
 
-def test_the_main_job_with_wandb_writes_one_offline_run_per_study_and_one_with_the_claims(tmp_path, monkeypatch,
-                                                                                          written):
+def test_the_main_job_with_wandb_writes_one_offline_run_per_study_and_one_with_the_claims(
+    tmp_path, monkeypatch, written
+):
     pytest.importorskip("wandb")
     monkeypatch.delenv("WANDB_MODE", raising=False)
     tiny = {"lebt_kv": [], "fetch_moving_goal": TINY["fetch_moving_goal"]}

@@ -21,12 +21,18 @@ def compose_cfg(overrides):
         return compose(config_name="config", overrides=["experiment=scalar_tv", *overrides])
 
 
-@pytest.mark.parametrize("override, message", [
-    ("controller.supervisors.esdrl.hysteresis=0.5",
-     r"controller.supervisors.esdrl.hysteresis=0.5 is invalid: ES hands back to RL only once diag.objective > 1.49"),
-    ("controller.supervisors.esdrl.threshold=1.5", r"controller.supervisors.esdrl.threshold=1.5 is invalid"),
-    ("plant.x0_high=20", r"plant.x_max=10.0 is invalid"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            "controller.supervisors.esdrl.hysteresis=0.5",
+            r"controller.supervisors.esdrl.hysteresis=0.5 is invalid: "
+            r"ES hands back to RL only once diag.objective > 1.49",
+        ),
+        ("controller.supervisors.esdrl.threshold=1.5", r"controller.supervisors.esdrl.threshold=1.5 is invalid"),
+        ("plant.x0_high=20", r"plant.x_max=10.0 is invalid"),
+    ],
+)
 def test_every_object_is_checked_before_any_training(tmp_path, override, message):
     cfg = compose_cfg([override, "progress=false"])
     validate(cfg)  # the config alone is fine: the plant and the supervisor's range are what fail
@@ -70,8 +76,15 @@ def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
         assert (tmp_path / "train" / f"seed{seed}" / "checkpoints" / "last.pt").exists()
         assert list((tmp_path / "train" / f"seed{seed}").glob("*/scalars/train_*.csv"))
     # the shipped actors act exactly as the trained ones did: a run from them gives the same DRL numbers
-    again = compose_cfg(["experiment.seeds=[0,1]", "experiment.horizon_s=1.0", "experiment.controllers=[drl]",
-                         f"experiment.actors={tmp_path / 'shipped'}", "progress=false"])
+    again = compose_cfg(
+        [
+            "experiment.seeds=[0,1]",
+            "experiment.horizon_s=1.0",
+            "experiment.controllers=[drl]",
+            f"experiment.actors={tmp_path / 'shipped'}",
+            "progress=false",
+        ]
+    )
     from_shipped = run_experiment(again, tmp_path / "from_shipped")
     for f, stats in saved["metrics"]["drl"].items():  # equal up to the batch size's rounding in the matrix products
         again_f = from_shipped["metrics"]["drl"][f]
@@ -83,7 +96,10 @@ def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
 
 def test_missing_shipped_actors_fail_before_any_work(tmp_path):
     cfg = compose_cfg([f"experiment.actors={tmp_path / 'none'}", "experiment.seeds=[0,7]", "progress=false"])
-    with pytest.raises(ConfigError, match=r"experiment.actors=.* is invalid: .*seed0.pt does not exist \(2 files "
-                                          r"missing\); allowed: .*experiment.retrain=true"):
+    with pytest.raises(
+        ConfigError,
+        match=r"experiment.actors=.* is invalid: .*seed0.pt does not exist \(2 files "
+        r"missing\); allowed: .*experiment.retrain=true",
+    ):
         run_experiment(cfg, tmp_path / "run")
     assert not (tmp_path / "run" / "metrics.json").exists()

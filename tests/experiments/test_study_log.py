@@ -2,7 +2,6 @@
 folder, and no connection attempted beyond this machine."""
 
 import socket
-from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir

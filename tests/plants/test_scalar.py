@@ -22,7 +22,14 @@ def test_exact_zoh_matches_closed_form_and_rk4_converges():
     errors = []
     for substeps in (1, 2, 4):
         rk = ScalarTVEnv(a=a, dt=dt, method="rk4", substeps=substeps)
-        errors.append(abs(rk.propagate(x, torch.tensor([[b]], dtype=torch.float64), torch.tensor([[u]], dtype=torch.float64)).item() - closed))
+        errors.append(
+            abs(
+                rk.propagate(
+                    x, torch.tensor([[b]], dtype=torch.float64), torch.tensor([[u]], dtype=torch.float64)
+                ).item()
+                - closed
+            )
+        )
     assert errors[0] < 1e-7
     # fourth order: halving the step divides the error by ~16
     assert errors[0] / errors[1] == pytest.approx(16, rel=0.15)
@@ -36,7 +43,7 @@ def test_step_uses_exogenous_b_and_rewards_v():
     nxt = env.step(td)["next"]
     x = nxt.get(X_KEY)
     assert x[0] > x[1]  # the sign of b flips the effect of u
-    assert torch.allclose(nxt.get(keys.REWARD), torch.exp(-x.double() ** 2).float())
+    assert torch.allclose(nxt.get(keys.REWARD), torch.exp(-(x.double() ** 2)).float())
     assert torch.allclose(nxt.get(keys.OBJECTIVE), nxt.get(keys.REWARD))
 
 
@@ -89,8 +96,13 @@ def test_same_seed_same_initial_states():
 
 @pytest.mark.parametrize(
     "kwargs, field",
-    [({"method": "euler"}, "method"), ({"dt": 0.0}, "dt"), ({"action_bound": -1.0}, "action_bound"),
-     ({"x0_low": 1.0, "x0_high": 0.0}, "x0_low"), ({"x_max": 0.1}, "x_max")],
+    [
+        ({"method": "euler"}, "method"),
+        ({"dt": 0.0}, "dt"),
+        ({"action_bound": -1.0}, "action_bound"),
+        ({"x0_low": 1.0, "x0_high": 0.0}, "x0_low"),
+        ({"x_max": 0.1}, "x_max"),
+    ],
 )
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):

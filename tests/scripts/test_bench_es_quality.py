@@ -1,4 +1,5 @@
 """The ES quality benchmark's problem, metrics and method translations (scripts/bench_es_quality.py)."""
+
 import math
 import sys
 from dataclasses import replace
@@ -63,8 +64,12 @@ def test_bounded_es_climbs_where_holding_stays_at_the_start():
 
 
 def test_from_cernml_gives_cernml_mean_step_and_states_alpha_over_all_parameters():
-    cernml = dict(gain=8.0, osc=0.01, sampling=4,
-                  adaptive=dict(amplitude_min=0.25, amplitude_max=4.0, midpoint=0.3, sensitivity=7.0))
+    cernml = dict(
+        gain=8.0,
+        osc=0.01,
+        sampling=4,
+        adaptive=dict(amplitude_min=0.25, amplitude_max=4.0, midpoint=0.3, sensitivity=7.0),
+    )
     n = 22
     params = bench.from_cernml(cernml, n)
     omegas = params["omega"] * dither_ratios(n).numpy()
@@ -72,14 +77,14 @@ def test_from_cernml_gives_cernml_mean_step_and_states_alpha_over_all_parameters
     paper_step = np.sqrt(params["alpha"] / n * omegas)  # √(α_i ω_i), α_i = alpha_total / n
     assert paper_step.mean() == pytest.approx((omegas * cernml["osc"]).mean())  # cernml's ω_i Δt · size
     assert params["alpha_total"] and params["k"] == 8.0 and params["amp_max"] == 4.0
-    es = BoundedES(ESConfig(n_params=n, form="parameter", dt=1.0, maximize=True, normalize=True, low=-1.0,
-                            high=1.0, **params))
+    es = BoundedES(
+        ESConfig(n_params=n, form="parameter", dt=1.0, maximize=True, normalize=True, low=-1.0, high=1.0, **params)
+    )
     assert es.amplitudes.double().numpy() == pytest.approx(paper_step, rel=1e-6)  # half-range 1
 
 
 def test_per_parameter_and_pinned_keep_the_tuned_step_on_the_tuned_problem():
-    tuned = dict(PLAIN, alpha=2.2e-3, alpha_total=True, amplitude="adaptive", amp_target=1.0, amp_min=0.25,
-                 amp_max=4.0)
+    tuned = dict(PLAIN, alpha=2.2e-3, alpha_total=True, amplitude="adaptive", amp_target=1.0, amp_min=0.25, amp_max=4.0)
     each = bench.per_parameter(tuned, 22)
     assert each["alpha"] == pytest.approx(1e-4) and not each["alpha_total"]
     pinned = bench.pinned(tuned)
@@ -87,7 +92,8 @@ def test_per_parameter_and_pinned_keep_the_tuned_step_on_the_tuned_problem():
     cfg = dict(n_params=22, form="parameter", dt=1.0, normalize=True, low=-1.0, high=1.0)
     assert np.array_equal(BoundedES(ESConfig(**cfg, **tuned)).amplitudes, BoundedES(ESConfig(**cfg, **each)).amplitudes)
     assert BoundedES(ESConfig(**cfg, **pinned)).max_step.max() == pytest.approx(
-        BoundedES(ESConfig(**cfg, **tuned)).max_step.max())
+        BoundedES(ESConfig(**cfg, **tuned)).max_step.max()
+    )
 
 
 @pytest.mark.parametrize("method", ["es adaptive", "cernml adaptive"])

@@ -1,4 +1,5 @@
 """The gain schedule's stall on the ES quality benchmark's static problem (scripts/es_gain_schedule.py)."""
+
 import sys
 from pathlib import Path
 

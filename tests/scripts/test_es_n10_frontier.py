@@ -1,4 +1,5 @@
 """The adaptive ES's refinement neighbours at n = 22 and n = 10 (scripts/es_n10_frontier.py)."""
+
 import sys
 from pathlib import Path
 

@@ -17,8 +17,9 @@ def test_the_tuning_seed_is_never_the_judged_one(capsys):
 
 
 def test_a_smoke_run_on_the_tuning_episodes(tmp_path, capsys):
-    table = script.main(["--episodes", "2", "--steps", "20", "--only", "residual during contact",
-                         "--json", str(tmp_path / "t.json")])
+    table = script.main(
+        ["--episodes", "2", "--steps", "20", "--only", "residual during contact", "--json", str(tmp_path / "t.json")]
+    )
     assert capsys.readouterr().out.startswith("tuning episodes: seed 1, 2 episodes")
     assert set(table) == {"rl", "es", "zero_action", "residual during contact"}
     assert table["rl"]["minus_rl"] == "+0.000 ± 0.000"

@@ -17,8 +17,19 @@ def test_the_tuning_seed_is_never_the_judged_one(capsys):
 
 
 def test_a_smoke_run_on_the_tuning_beams_prints_every_baseline_and_the_candidate(tmp_path, capsys):
-    table = script.main(["--beams", "2", "--steps", "24", "--only", "paper (u_RL warm start)", "recovery",
-                         "--json", str(tmp_path / "t.json")])
+    table = script.main(
+        [
+            "--beams",
+            "2",
+            "--steps",
+            "24",
+            "--only",
+            "paper (u_RL warm start)",
+            "recovery",
+            "--json",
+            str(tmp_path / "t.json"),
+        ]
+    )
     out = capsys.readouterr().out
     assert out.startswith("tuning beams: seed 1, 2 beams")
     assert set(table) == {"es", "drl", "es_warm", "paper (u_RL warm start)", "recovery"}

@@ -10,8 +10,9 @@ def buffer(size=1000):
 
 
 def data(n, start=0):
-    return TensorDict({"a": torch.arange(start, start + n, dtype=torch.float32)[:, None],
-                       "next": {"b": torch.randn(n, 3)}}, [n])
+    return TensorDict(
+        {"a": torch.arange(start, start + n, dtype=torch.float32)[:, None], "next": {"b": torch.randn(n, 3)}}, [n]
+    )
 
 
 def test_compact_state_holds_only_the_written_rows_and_loads_to_the_same_buffer():

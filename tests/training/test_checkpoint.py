@@ -74,9 +74,14 @@ def test_what_a_checkpoint_holds_loads_with_weights_only(tmp_path):
     import numpy as np
     from tensordict import TensorDict
 
-    state = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state(),
-             "mujoco": {"qpos": np.arange(3.0), "flags": np.array([True]), "n": np.arange(2)},
-             "carrier": TensorDict({"a": torch.zeros(2, 1), ("n", "b"): torch.ones(2)}, [2]), "history": [{"r": 1.0}]}
+    state = {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": torch.get_rng_state(),
+        "mujoco": {"qpos": np.arange(3.0), "flags": np.array([True]), "n": np.arange(2)},
+        "carrier": TensorDict({"a": torch.zeros(2, 1), ("n", "b"): torch.ones(2)}, [2]),
+        "history": [{"r": 1.0}],
+    }
     path = checkpoint.save_atomic(state, tmp_path / "last.pt")
     back = checkpoint.load(path)
     assert back["python"] == state["python"] and np.array_equal(back["numpy"][1], state["numpy"][1])

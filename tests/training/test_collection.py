@@ -23,13 +23,13 @@ def batches(collector, n):
 
 
 def test_a_collector_loaded_with_the_state_yields_the_batches_the_first_would_have():
-    first = SyncCollector(ScalarTVEnv(batch_size=2, seed=0, max_steps=7), policy(), frames_per_batch=6,
-                          total_frames=-1)
+    first = SyncCollector(ScalarTVEnv(batch_size=2, seed=0, max_steps=7), policy(), frames_per_batch=6, total_frames=-1)
     batches(first, 2)
     state = first.state_dict()
     expected = batches(first, 2)
-    second = SyncCollector(ScalarTVEnv(batch_size=2, seed=99, max_steps=7), policy(), frames_per_batch=6,
-                           total_frames=-1)
+    second = SyncCollector(
+        ScalarTVEnv(batch_size=2, seed=99, max_steps=7), policy(), frames_per_batch=6, total_frames=-1
+    )
     second.load_state_dict(state)
     got = batches(second, 2)
     first.shutdown(), second.shutdown()
@@ -43,11 +43,14 @@ def test_checkpoints_name_their_mode_and_older_ones_are_told_by_their_layout():
     assert written_mode({"collector": {"ahead": None, "worker": {}}}) == "pipelined"
 
 
-@pytest.mark.parametrize("mode, env, message", [
-    ("sync", functools.partial(ScalarTVEnv, batch_size=1), "collection='sync' needs env to be an env"),
-    ("pipelined", ScalarTVEnv(batch_size=1), "collection='pipelined' needs env to be a picklable callable"),
-    ("async", ScalarTVEnv(batch_size=1), r"collection='async' is invalid; allowed: \('sync', 'pipelined'\)"),
-])
+@pytest.mark.parametrize(
+    "mode, env, message",
+    [
+        ("sync", functools.partial(ScalarTVEnv, batch_size=1), "collection='sync' needs env to be an env"),
+        ("pipelined", ScalarTVEnv(batch_size=1), "collection='pipelined' needs env to be a picklable callable"),
+        ("async", ScalarTVEnv(batch_size=1), r"collection='async' is invalid; allowed: \('sync', 'pipelined'\)"),
+    ],
+)
 def test_the_env_must_fit_the_mode(mode, env, message):
     with pytest.raises(ValueError, match=f"^here: {message}"):
         check_env(mode, env, "here")

@@ -5,8 +5,11 @@ from tensordict import TensorDict
 from esdrl import keys
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
 
-BUDGETS = {"I": {"min_episodes": 2, "max_episodes": 6}, "II": {"min_episodes": 2, "max_episodes": 6},
-           "III": {"min_episodes": 4, "max_episodes": None}}
+BUDGETS = {
+    "I": {"min_episodes": 2, "max_episodes": 6},
+    "II": {"min_episodes": 2, "max_episodes": 6},
+    "III": {"min_episodes": 4, "max_episodes": None},
+}
 
 
 class FakeTrainer:
@@ -20,8 +23,14 @@ def batch(reward, done, status=None, envs=2, t=3):
     done_t = torch.zeros(shape, dtype=torch.bool)
     done_t[:, done] = True
     status_t = torch.zeros(shape, dtype=torch.int64) if status is None else status
-    return TensorDict({("next", keys.REWARD): torch.as_tensor(reward, dtype=torch.float32).expand(shape).clone(),
-                       ("next", "done"): done_t, ("next", keys.STATUS): status_t}, batch_size=(envs, t))
+    return TensorDict(
+        {
+            ("next", keys.REWARD): torch.as_tensor(reward, dtype=torch.float32).expand(shape).clone(),
+            ("next", "done"): done_t,
+            ("next", keys.STATUS): status_t,
+        },
+        batch_size=(envs, t),
+    )
 
 
 def recorder():
@@ -97,4 +106,5 @@ def test_state_round_trip_reapplies_the_stage_and_refuses_other_stages():
     assert other.state_dict()["transitions"] == cur.state_dict()["transitions"]
     with pytest.raises(ValueError, match="stages"):
         Curriculum(paper_stages([[0]], BUDGETS), SaturationTest(1, 0.01), lambda s: None).load_state_dict(
-            cur.state_dict())
+            cur.state_dict()
+        )

@@ -103,8 +103,15 @@ def test_state_dict_round_trip():
     assert a == b
 
 
-@pytest.mark.parametrize("kwargs, field", [({"gamma": 1.0}, "gamma"), ({"tau": 0.0}, "tau"), ({"actor_lr": -1}, "actor_lr"),
-                                            ({"noise_sigma": -0.1}, "noise_sigma")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"gamma": 1.0}, "gamma"),
+        ({"tau": 0.0}, "tau"),
+        ({"actor_lr": -1}, "actor_lr"),
+        ({"noise_sigma": -0.1}, "noise_sigma"),
+    ],
+)
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         DDPGConfig(**kwargs)

@@ -1,4 +1,3 @@
-import torch
 from tensordict import TensorDict
 
 from esdrl.training import checkpoint

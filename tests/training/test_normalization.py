@@ -36,8 +36,9 @@ def test_state_dict_round_trip_gives_the_same_map():
     assert torch.equal(norm(x), other(x))
 
 
-@pytest.mark.parametrize("field,kwargs", [("dim", {"dim": 0}), ("clip", {"dim": 2, "clip": 0.0}),
-                                          ("eps", {"dim": 2, "eps": -1.0})])
+@pytest.mark.parametrize(
+    "field,kwargs", [("dim", {"dim": 0}), ("clip", {"dim": 2, "clip": 0.0}), ("eps", {"dim": 2, "eps": -1.0})]
+)
 def test_bad_arguments_name_the_field(field, kwargs):
     with pytest.raises(ValueError, match=f"{field}="):
         RunningObsNorm(**kwargs)

@@ -38,8 +38,9 @@ def test_each_batch_is_collected_by_the_weights_held_when_the_previous_one_was_t
 
 
 def test_random_frames_come_first():
-    collector = PipelinedCollector(ENV_FN, constant_policy(), frames_per_batch=10, total_frames=20,
-                                   init_random_frames=10, seed=0)
+    collector = PipelinedCollector(
+        ENV_FN, constant_policy(), frames_per_batch=10, total_frames=20, init_random_frames=10, seed=0
+    )
     try:
         first, second = list(collector)
     finally:
@@ -56,10 +57,13 @@ def dying_env():
     os._exit(3)
 
 
-@pytest.mark.parametrize("env_fn, reported", [
-    (broken_env, "no such plant"),  # an exception: re-raised with the worker's traceback
-    (dying_env, "worker died \\(exit code 3\\)"),  # gone without a word: its exit code
-])
+@pytest.mark.parametrize(
+    "env_fn, reported",
+    [
+        (broken_env, "no such plant"),  # an exception: re-raised with the worker's traceback
+        (dying_env, "worker died \\(exit code 3\\)"),  # gone without a word: its exit code
+    ],
+)
 def test_a_failing_worker_is_reported(env_fn, reported):
     collector = PipelinedCollector(env_fn, constant_policy(), frames_per_batch=10, total_frames=10)
     with pytest.raises(RuntimeError, match=reported):
@@ -84,8 +88,7 @@ def test_a_checkpoint_holds_the_batch_collected_ahead():
         resumed = PipelinedCollector(ENV_FN, constant_policy(), frames_per_batch=10, total_frames=20, seed=5)
         try:
             resumed.load_state_dict(state)
-            assert [d["observation"].sum().item() for d in resumed] == \
-                   [d["observation"].sum().item() for d in batches]
+            assert [d["observation"].sum().item() for d in resumed] == [d["observation"].sum().item() for d in batches]
         finally:
             resumed.shutdown()
     finally:

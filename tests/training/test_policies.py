@@ -5,8 +5,8 @@ from torchrl.data import Bounded
 
 from esdrl import keys
 from esdrl.hparams import NetworkConfig
-from esdrl.training.networks import FlatMLP
 from esdrl.provenance import write_manifest
+from esdrl.training.networks import FlatMLP
 from esdrl.training.policies import ActorFileError, ObsNorm, load_actor, policy_actor, save_actor
 
 SPEC = Bounded(torch.tensor([-2.0, 0.0]), torch.tensor([2.0, 1.0]), shape=(2,))
@@ -57,7 +57,9 @@ def test_an_actor_swapped_for_another_valid_one_is_refused_naming_the_file_and_m
     first, second = shipped_pair(tmp_path)
     load_actor(first)  # matches its manifest
     first.write_bytes(second.read_bytes())
-    with pytest.raises(ActorFileError, match=r"seed0.pt' does not match its manifest .*manifest.json.*replaced or damaged"):
+    with pytest.raises(
+        ActorFileError, match=r"seed0.pt' does not match its manifest .*manifest.json.*replaced or damaged"
+    ):
         load_actor(first)
 
 

@@ -12,15 +12,26 @@ def segments(lengths):
     seg_end = torch.zeros(n, 1, dtype=torch.bool)
     seg_end[torch.tensor(lengths).cumsum(0) - 1] = True
     idx = torch.arange(n, dtype=torch.float32)[:, None]
-    return TensorDict({
-        "idx": idx, "goal": torch.full((n, 1), -1.0),
-        "next": {"achieved": idx.clone(), "goal": torch.full((n, 1), -1.0), "reward": torch.zeros(n, 1),
-                 "done": torch.zeros(n, 1, dtype=torch.bool), "terminated": torch.zeros(n, 1, dtype=torch.bool),
-                 "segment_end": seg_end},
-    }, [n])
+    return TensorDict(
+        {
+            "idx": idx,
+            "goal": torch.full((n, 1), -1.0),
+            "next": {
+                "achieved": idx.clone(),
+                "goal": torch.full((n, 1), -1.0),
+                "reward": torch.zeros(n, 1),
+                "done": torch.zeros(n, 1, dtype=torch.bool),
+                "terminated": torch.zeros(n, 1, dtype=torch.bool),
+                "segment_end": seg_end,
+            },
+        },
+        [n],
+    )
 
 
-RELABEL_TO_GOAL = GoalRelabelling(goal_key="goal", achieved_goal_key=("next", "achieved"), relabel=lambda td: td["goal"])
+RELABEL_TO_GOAL = GoalRelabelling(
+    goal_key="goal", achieved_goal_key=("next", "achieved"), relabel=lambda td: td["goal"]
+)
 
 
 def test_plain_buffer_is_uniform_replay():
@@ -48,7 +59,9 @@ def test_her_without_a_relabelling_plant_is_refused():
         make_replay_buffer(ReplayConfig(her_ratio=0.8), batch_size=4)
 
 
-@pytest.mark.parametrize("field,value", [("size", 0), ("storage", "disk"), ("her_ratio", 1.5), ("her_strategy", "past")])
+@pytest.mark.parametrize(
+    "field,value", [("size", 0), ("storage", "disk"), ("her_ratio", 1.5), ("her_strategy", "past")]
+)
 def test_bad_replay_config_names_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         ReplayConfig(**{field: value})

@@ -31,7 +31,12 @@ def test_the_allow_list_may_change():
     current = composed("experiment.train.total_frames=9000", "progress=false", "logging=wandb", "threads=2")
     check_resume_config(stored, current, "last.pt")
     assert changed_keys(stored, config_snapshot(current), may_change=()) == [
-        "experiment.train.progress", "experiment.train.total_frames", "logging.backend", "progress", "threads"]
+        "experiment.train.progress",
+        "experiment.train.total_frames",
+        "logging.backend",
+        "progress",
+        "threads",
+    ]
 
 
 def test_an_added_or_removed_key_counts_and_a_checkpoint_without_config_is_refused():

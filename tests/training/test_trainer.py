@@ -6,10 +6,10 @@ from tensordict import TensorDict
 
 from esdrl import keys
 from esdrl.plants.scalar import ScalarTVEnv
+from esdrl.rng import seed_everything
 from esdrl.training.ddpg import DDPGAgent, DDPGConfig
 from esdrl.training.networks import NetworkConfig
 from esdrl.training.replay import ReplayConfig, make_replay_buffer
-from esdrl.rng import seed_everything
 from esdrl.training.run import train_agent
 from esdrl.training.trainer import DDPGTrainer, TrainConfig, valid_transitions
 
@@ -20,8 +20,14 @@ BUFFER = ReplayConfig(size=1000)
 def train(run_dir, total, resume=False, checkpoint_every=40, buffer=BUFFER, hooks=()):
     seed_everything(0)
     env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)  # episodes cross batch boundaries
-    cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=3,
-                      checkpoint_every=checkpoint_every, progress=False)
+    cfg = TrainConfig(
+        total_frames=total,
+        frames_per_batch=20,
+        init_random_frames=20,
+        updates_per_batch=3,
+        checkpoint_every=checkpoint_every,
+        progress=False,
+    )
     return train_agent(env, AGENT, buffer, cfg, run_dir, resume=resume, hooks=hooks)
 
 
@@ -59,6 +65,7 @@ def test_hook_can_stop_the_run_and_the_stop_is_checkpointed(tmp_path):
     _, summary = train(tmp_path, total=200, checkpoint_every=0, hooks=(CountingHook(stop_after=2),))
     assert summary["frames"] == 40
     from esdrl.training import checkpoint
+
     assert checkpoint.load(tmp_path / "checkpoints" / "last.pt")["frames"] == 40
 
 
@@ -92,11 +99,13 @@ def test_same_seed_same_numbers(tmp_path):
 
 def test_invalid_transitions_are_masked():
     td = TensorDict(
-        {"observation": torch.tensor([[0.0], [float("nan")], [1.0]]),
-         "next": {"observation": torch.tensor([[0.0], [0.0], [float("inf")]]), "reward": torch.zeros(3, 1)}}, [3]
+        {
+            "observation": torch.tensor([[0.0], [float("nan")], [1.0]]),
+            "next": {"observation": torch.tensor([[0.0], [0.0], [float("inf")]]), "reward": torch.zeros(3, 1)},
+        },
+        [3],
     )
     assert valid_transitions(td).tolist() == [True, False, False]
-
 
 
 def stored_after_one_batch(tmp_path, data, store_keys=None):
@@ -112,18 +121,31 @@ def stored_after_one_batch(tmp_path, data, store_keys=None):
 def test_stored_pieces_end_at_the_batch_end_and_at_episode_ends(tmp_path):
     done = torch.zeros(2, 5, 1, dtype=torch.bool)
     done[0, 1] = True  # env 0's episode ends at its second step
-    data = TensorDict({"observation": torch.zeros(2, 5, 1),
-                       "next": {"observation": torch.zeros(2, 5, 1), "reward": torch.zeros(2, 5, 1), "done": done}},
-                      [2, 5])
+    data = TensorDict(
+        {
+            "observation": torch.zeros(2, 5, 1),
+            "next": {"observation": torch.zeros(2, 5, 1), "reward": torch.zeros(2, 5, 1), "done": done},
+        },
+        [2, 5],
+    )
     stored = stored_after_one_batch(tmp_path, data)[keys.SEGMENT_END].reshape(-1).tolist()
     assert stored == [False, True, False, False, True] + [False] * 4 + [True]
 
 
 def test_buffer_keeps_only_the_keys_it_is_told(tmp_path):
-    data = TensorDict({"observation": torch.zeros(2, 3, 1), ("diag", "x"): torch.zeros(2, 3, 1),
-                       "next": {"observation": torch.zeros(2, 3, 1), "reward": torch.zeros(2, 3, 1),
-                                "done": torch.zeros(2, 3, 1, dtype=torch.bool), ("diag", "x"): torch.zeros(2, 3, 1)}},
-                      [2, 3])
+    data = TensorDict(
+        {
+            "observation": torch.zeros(2, 3, 1),
+            ("diag", "x"): torch.zeros(2, 3, 1),
+            "next": {
+                "observation": torch.zeros(2, 3, 1),
+                "reward": torch.zeros(2, 3, 1),
+                "done": torch.zeros(2, 3, 1, dtype=torch.bool),
+                ("diag", "x"): torch.zeros(2, 3, 1),
+            },
+        },
+        [2, 3],
+    )
     stored = stored_after_one_batch(tmp_path, data, lambda agent: (*agent.loss.in_keys, keys.SEGMENT_END))
     stored = set(stored.keys(True, True)) - {"index"}  # the buffer's own bookkeeping
     assert stored == {"observation", ("next", "observation"), ("next", "reward"), ("next", "done"), keys.SEGMENT_END}
@@ -132,8 +154,15 @@ def test_buffer_keeps_only_the_keys_it_is_told(tmp_path):
 def train_pipelined(run_dir, total, resume=False):
     seed_everything(0)
     env_fn = functools.partial(ScalarTVEnv, batch_size=2, seed=0, max_steps=15)
-    cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=30, updates_per_batch=3,
-                      checkpoint_every=40, progress=False, collection="pipelined")
+    cfg = TrainConfig(
+        total_frames=total,
+        frames_per_batch=20,
+        init_random_frames=30,
+        updates_per_batch=3,
+        checkpoint_every=40,
+        progress=False,
+        collection="pipelined",
+    )
     return train_agent(env_fn, AGENT, BUFFER, cfg, run_dir, resume=resume)
 
 
@@ -172,10 +201,18 @@ def test_resuming_under_the_other_collection_names_both(tmp_path, first, then):
     env_fn = functools.partial(ScalarTVEnv, batch_size=2, seed=0, max_steps=15)
 
     def run(collection, resume):
-        cfg = TrainConfig(total_frames=40 if not resume else 80, frames_per_batch=20, init_random_frames=20,
-                          updates_per_batch=1, checkpoint_every=0, progress=False, collection=collection)
-        return train_agent(env_fn if collection == "pipelined" else env_fn(), AGENT, BUFFER, cfg, tmp_path,
-                           resume=resume)
+        cfg = TrainConfig(
+            total_frames=40 if not resume else 80,
+            frames_per_batch=20,
+            init_random_frames=20,
+            updates_per_batch=1,
+            checkpoint_every=0,
+            progress=False,
+            collection=collection,
+        )
+        return train_agent(
+            env_fn if collection == "pipelined" else env_fn(), AGENT, BUFFER, cfg, tmp_path, resume=resume
+        )
 
     run(first, resume=False)
     with pytest.raises(ValueError, match=f"collection='{then}'.*written with collection='{first}'"):
@@ -196,11 +233,18 @@ def test_a_resumed_run_drops_the_curve_rows_logged_after_the_checkpoint(tmp_path
 
     def run(total, resume):
         seed_everything(0)
-        cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=1,
-                          checkpoint_every=0, progress=False)
+        cfg = TrainConfig(
+            total_frames=total,
+            frames_per_batch=20,
+            init_random_frames=20,
+            updates_per_batch=1,
+            checkpoint_every=0,
+            progress=False,
+        )
         logger = CSVLogger(exp_name="curves", log_dir=str(tmp_path))
-        train_agent(ScalarTVEnv(batch_size=2, seed=0, max_steps=15), AGENT, BUFFER, cfg, tmp_path, logger=logger,
-                    resume=resume)
+        train_agent(
+            ScalarTVEnv(batch_size=2, seed=0, max_steps=15), AGENT, BUFFER, cfg, tmp_path, logger=logger, resume=resume
+        )
 
     run(40, resume=False)
     curve = tmp_path / "curves" / "scalars" / "train_reward.csv"
@@ -223,8 +267,14 @@ def test_resume_under_other_settings_is_refused_naming_the_keys(tmp_path):
 
     def run(total, lr, resume):
         env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)
-        cfg = TrainConfig(total_frames=total, frames_per_batch=20, init_random_frames=20, updates_per_batch=1,
-                          checkpoint_every=20, progress=False)
+        cfg = TrainConfig(
+            total_frames=total,
+            frames_per_batch=20,
+            init_random_frames=20,
+            updates_per_batch=1,
+            checkpoint_every=20,
+            progress=False,
+        )
         config = {"agent": {"actor_lr": lr}, "experiment": {"train": {"total_frames": total}}}
         return train_agent(env, AGENT, BUFFER, cfg, tmp_path, resume=resume, run_config=config)
 
@@ -239,13 +289,20 @@ def test_every_checkpoint_write_is_logged_with_the_run_label(tmp_path, caplog):
 
     seed_everything(0)
     env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)
-    cfg = TrainConfig(total_frames=40, frames_per_batch=20, init_random_frames=20, updates_per_batch=1,
-                      checkpoint_every=20, progress=False)
+    cfg = TrainConfig(
+        total_frames=40,
+        frames_per_batch=20,
+        init_random_frames=20,
+        updates_per_batch=1,
+        checkpoint_every=20,
+        progress=False,
+    )
     with caplog.at_level(logging.INFO, logger="esdrl.training.trainer"):
         train_agent(env, AGENT, BUFFER, cfg, tmp_path, label="DDPG seed 7")
     lines = [r.getMessage() for r in caplog.records if "checkpoint at" in r.getMessage()]
-    assert lines == [f"DDPG seed 7: checkpoint at {n} frames written to {tmp_path / 'checkpoints' / 'last.pt'}"
-                     for n in (20, 40)]
+    assert lines == [
+        f"DDPG seed 7: checkpoint at {n} frames written to {tmp_path / 'checkpoints' / 'last.pt'}" for n in (20, 40)
+    ]
 
 
 class CtrlC:
@@ -278,9 +335,12 @@ def test_ctrl_c_checkpoints_the_batch_it_lands_in_and_the_resumed_run_is_exact(t
     with pytest.raises(TrainingInterrupted) as err:
         train(tmp_path / "cut", total=100, checkpoint_every=1000, hooks=[CtrlC(at=2)])
     assert err.value.frames == 40 and err.value.checkpoint_path.exists()  # no scheduled checkpoint before 1000
-    resumed, resumed_summary = train(tmp_path / "cut", total=100, resume=True, checkpoint_every=1000,
-                                     hooks=[CtrlC(at=99)])
+    resumed, resumed_summary = train(
+        tmp_path / "cut", total=100, resume=True, checkpoint_every=1000, hooks=[CtrlC(at=99)]
+    )
     assert resumed_summary == full_summary and resumed.updates == full.updates
     x = torch.linspace(-1, 1, 7)[:, None]
-    assert torch.equal(full.actor(TensorDict({"observation": x}, [7]))["action"],
-                       resumed.actor(TensorDict({"observation": x}, [7]))["action"])
+    assert torch.equal(
+        full.actor(TensorDict({"observation": x}, [7]))["action"],
+        resumed.actor(TensorDict({"observation": x}, [7]))["action"],
+    )

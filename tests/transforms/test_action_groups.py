@@ -2,9 +2,9 @@ import pytest
 import torch
 
 from esdrl import keys
+from esdrl.experiments.build import with_transforms
 from esdrl.plants.lebt.env import APPLIED_ACTION_KEY, LEBTEnv
 from esdrl.transforms.action_groups import ActionGroupMask
-from esdrl.experiments.build import with_transforms
 
 GROUPS = [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11], [12, 13, 14], [15, 16, 17], [18, 19, 20, 21]]
 
@@ -40,12 +40,15 @@ def test_rollout_stores_masked_actions_and_none_unmasks():
     assert torch.allclose(roll[keys.ACTION], torch.full((3, 2, 22), -0.02))
 
 
-@pytest.mark.parametrize("groups, match", [
-    ([], "one or more"),
-    ([[0, 1], [1, 2]], "disjoint"),
-    ([[0, 2]], "contiguous"),
-    ([[21, 22]], r"\[0, 22\)"),
-])
+@pytest.mark.parametrize(
+    "groups, match",
+    [
+        ([], "one or more"),
+        ([[0, 1], [1, 2]], "disjoint"),
+        ([[0, 2]], "contiguous"),
+        ([[21, 22]], r"\[0, 22\)"),
+    ],
+)
 def test_bad_groups_are_named(groups, match):
     with pytest.raises(ValueError, match=match):
         ActionGroupMask(22, groups)

@@ -26,7 +26,9 @@ def test_b_follows_cosine_at_interval_midpoints_per_env_f():
 def test_drift_changes_the_trajectory():
     dt = 0.01
     base = ScalarTVEnv(dt=dt, seed=0, x0_low=0.3, x0_high=0.3, max_steps=None)
-    drifted = TransformedEnv(ScalarTVEnv(dt=dt, seed=0, x0_low=0.3, x0_high=0.3, max_steps=None), ControlDirectionDrift(1.0, 10.0, dt))
+    drifted = TransformedEnv(
+        ScalarTVEnv(dt=dt, seed=0, x0_low=0.3, x0_high=0.3, max_steps=None), ControlDirectionDrift(1.0, 10.0, dt)
+    )
 
     def policy(td):
         return td.set(keys.ACTION, torch.ones(1, 1))
@@ -34,7 +36,9 @@ def test_drift_changes_the_trajectory():
     a = base.rollout(30, policy)["next", keys.OBSERVATION]
     b = drifted.rollout(30, policy)["next", keys.OBSERVATION]
     assert not torch.allclose(a, b)
-    assert drifted.rollout(2, policy)["next", B_KEY][0, 0].item() == pytest.approx(math.cos(2 * math.pi * 10 * 0.005), rel=1e-5)
+    assert drifted.rollout(2, policy)["next", B_KEY][0, 0].item() == pytest.approx(
+        math.cos(2 * math.pi * 10 * 0.005), rel=1e-5
+    )
 
 
 @pytest.mark.parametrize("kwargs, field", [({"f": -1.0, "dt": 0.1}, "f"), ({"f": 1.0, "dt": 0.0}, "dt")])

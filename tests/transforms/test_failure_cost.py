@@ -10,9 +10,14 @@ from esdrl.transforms.failure_cost import FAIL_Z_KEY, GRADED_COST_KEY, GradedFai
 
 def cost_of(status, fail_z, objective):
     n = len(status)
-    td = TensorDict({keys.STATUS: torch.tensor(status).reshape(n, 1),
-                     FAIL_Z_KEY: torch.tensor(fail_z, dtype=torch.float32).reshape(n, 1),
-                     keys.OBJECTIVE: torch.tensor(objective, dtype=torch.float32).reshape(n, 1)}, [n])
+    td = TensorDict(
+        {
+            keys.STATUS: torch.tensor(status).reshape(n, 1),
+            FAIL_Z_KEY: torch.tensor(fail_z, dtype=torch.float32).reshape(n, 1),
+            keys.OBJECTIVE: torch.tensor(objective, dtype=torch.float32).reshape(n, 1),
+        },
+        [n],
+    )
     return GradedFailureCost(z_max=10.0)._reset(None, td)[GRADED_COST_KEY][:, 0]
 
 

@@ -1,4 +1,5 @@
 """GoalDrift: g_x = g_x0 + R sin(2πt/T), g_y = g_y0 + R cos(2πt/T); observation, reward and success follow it."""
+
 import math
 
 import numpy as np

@@ -9,7 +9,9 @@ from esdrl.transforms.magnet import OVERRIDE_KEY, MagnetPerturbation
 
 
 def written(transform, steps):
-    td = TensorDict({keys.PLANT_STEP: torch.tensor(steps).reshape(-1, 1), OVERRIDE_KEY: torch.zeros(len(steps), 22)}, [len(steps)])
+    td = TensorDict(
+        {keys.PLANT_STEP: torch.tensor(steps).reshape(-1, 1), OVERRIDE_KEY: torch.zeros(len(steps), 22)}, [len(steps)]
+    )
     return transform._inv_call(td)[OVERRIDE_KEY]
 
 
@@ -35,9 +37,14 @@ def test_reset_writes_the_initial_setting():
     assert out[:, 0].tolist() == pytest.approx([1.21, 1.21]) and out[:, 9].tolist() == pytest.approx([3.5, 3.5])
 
 
-@pytest.mark.parametrize("kwargs, field", [({"magnets": [0, 22], "setpoints": [1, 2]}, "magnets"),
-                                           ({"magnets": [0], "setpoints": [1, 2]}, "setpoints"),
-                                           ({"amplitude_steps": [500, 100]}, "amplitude")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"magnets": [0, 22], "setpoints": [1, 2]}, "magnets"),
+        ({"magnets": [0], "setpoints": [1, 2]}, "setpoints"),
+        ({"amplitude_steps": [500, 100]}, "amplitude"),
+    ],
+)
 def test_bad_config_raises(kwargs, field):
     with pytest.raises(ValueError, match=field):
         MagnetPerturbation(**kwargs)

@@ -7,16 +7,24 @@ from esdrl.transforms.push_objective import PUSH_OBJECTIVE_KEY, PushPoseObjectiv
 
 
 def test_objective_is_zero_at_the_pre_push_pose_with_the_block_on_the_goal():
-    td = TensorDict({BLOCK_KEY: torch.tensor([[1.0, 1.0, 0.42], [1.0, 1.0, 0.42]]),
-                     GOAL_KEY: torch.tensor([[1.1, 1.0, 0.42], [1.1, 1.0, 0.42]]),
-                     GRIP_KEY: torch.tensor([[0.96, 1.0, 0.42], [0.96, 1.0, 0.52]]),
-                     D2_KEY: torch.tensor([[0.0], [0.1]])}, [2])
+    td = TensorDict(
+        {
+            BLOCK_KEY: torch.tensor([[1.0, 1.0, 0.42], [1.0, 1.0, 0.42]]),
+            GOAL_KEY: torch.tensor([[1.1, 1.0, 0.42], [1.1, 1.0, 0.42]]),
+            GRIP_KEY: torch.tensor([[0.96, 1.0, 0.42], [0.96, 1.0, 0.52]]),
+            D2_KEY: torch.tensor([[0.0], [0.1]]),
+        },
+        [2],
+    )
     assert PushPoseObjective(0.04).objective(td).flatten().tolist() == pytest.approx([0.0, -0.2])
 
 
 def test_approach_height_raises_the_pose_while_far_in_the_plane():
-    base = {BLOCK_KEY: torch.tensor([[1.0, 1.0, 0.42]]), GOAL_KEY: torch.tensor([[1.1, 1.0, 0.42]]),
-            D2_KEY: torch.tensor([[0.0]])}
+    base = {
+        BLOCK_KEY: torch.tensor([[1.0, 1.0, 0.42]]),
+        GOAL_KEY: torch.tensor([[1.1, 1.0, 0.42]]),
+        D2_KEY: torch.tensor([[0.0]]),
+    }
     objective = PushPoseObjective(0.04, approach_height=0.05, approach_radius=0.05)
     far = TensorDict({**base, GRIP_KEY: torch.tensor([[0.76, 1.0, 0.47]])}, [1])  # 0.2 m behind, 5 cm up
     assert objective.objective(far).item() == pytest.approx(-0.2)

@@ -10,6 +10,7 @@ substep. The states it produces are bit-identical to ``env.step`` (tests/plants/
 "Contact" is MuJoCo's own: a pair in ``data.contact`` (the robot geoms carry a 1 mm margin, inside which MuJoCo
 already generates the contact constraint).
 """
+
 import mujoco
 import numpy as np
 

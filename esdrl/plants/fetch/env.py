@@ -20,6 +20,7 @@ Keys (batch ``[N]``; scalars have shape (N, 1)):
 Seeding: ``set_seed(s)`` gives sim i the generator ``np.random.default_rng(env_seeds(s, N)[i])``, the one
 ``gym_env.reset(seed=env_seeds(s, N)[i])`` would give it.
 """
+
 import functools
 from contextlib import contextmanager
 from enum import IntEnum
@@ -37,8 +38,8 @@ from torchrl.envs import EnvBase, ParallelEnv
 
 from esdrl import keys
 from esdrl.plants.batching import done_specs, reset_mask
-from esdrl.plants.fetch.joint_obs import JointAddressUtils
 from esdrl.plants.fetch.contact import BlockContact, step_detecting_contact
+from esdrl.plants.fetch.joint_obs import JointAddressUtils
 from esdrl.plants.fetch.reward import PushTerms, push_terms
 
 gym.register_envs(gymnasium_robotics)
@@ -272,8 +273,10 @@ class FetchPushEnv(EnvBase):
     def load_plant_state(self, state: dict) -> None:
         """Inverse of :meth:`plant_state` (same number of sims)."""
         if len(state["physics"]) != len(self.sims):
-            raise ValueError(f"FetchPushEnv.load_plant_state: the state holds {len(state['physics'])} sims; "
-                             f"this env has num_envs={len(self.sims)}")
+            raise ValueError(
+                f"FetchPushEnv.load_plant_state: the state holds {len(state['physics'])} sims; "
+                f"this env has num_envs={len(self.sims)}"
+            )
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         for sim, physics, generator, goal in zip(self.sims, state["physics"], state["np_random"], state["goal"]):
             mujoco.mj_setState(sim.model, sim.data, physics, spec)

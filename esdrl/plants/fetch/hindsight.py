@@ -12,9 +12,9 @@ import torch
 from tensordict import TensorDictBase
 
 from esdrl import keys
+from esdrl.plants.contract import GoalRelabelling
 from esdrl.plants.fetch.env import BLOCK_KEY, GOAL_KEY, GOAL_SLICE, GRIP_KEY
 from esdrl.plants.fetch.reward import TrainingRewardSpec, push_terms
-from esdrl.plants.contract import GoalRelabelling
 
 
 def fetch_goal_relabelling(

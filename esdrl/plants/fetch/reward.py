@@ -6,6 +6,7 @@
 0.05 m is FetchPush's own success threshold (``distance_threshold``), so ``success`` here is gym's ``is_success``.
 One pure function, shared by the plant and by any transform that moves the goal ``g``.
 """
+
 from dataclasses import dataclass
 from typing import NamedTuple
 

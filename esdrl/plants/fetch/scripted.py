@@ -8,7 +8,8 @@ block along the block → goal line ĝ = (g − b)_xy/‖(g − b)_xy‖:
    :mod:`esdrl.transforms.push_objective` also aims at), above the block (z = b_z + h) so as not to knock it, and
    while the gripper is low near the block rise first;
 2. descend at q to the block's height;
-3. push: aim beyond the block along ĝ (by d2, at most 5 cm) while the gripper stays behind the block (along ĝ) and in line with
+3. push: aim beyond the block along ĝ (by d2, at most 5 cm) while the gripper stays behind the block (along ĝ) and in
+line with
    it (within ``lateral`` of the line), and stop once d2 is below ``settle``.
 
 The action is the displacement command a = clip(gain·(target − p)/0.05 m, −1, 1), at most ``push_speed`` while
@@ -41,8 +42,16 @@ def pre_push_pose(block: torch.Tensor, goal: torch.Tensor, offset: float) -> tor
 class ScriptedPusher(TensorDictModuleBase):
     """The three-phase pusher of the module docstring, batched; writes ``out_key``."""
 
-    def __init__(self, out_key=keys.ACTION, offset: float = 0.06, hover: float = 0.05, lateral: float = 0.02,
-                 settle: float = 0.02, gain: float = 1.0, push_speed: float = 0.4):
+    def __init__(
+        self,
+        out_key=keys.ACTION,
+        offset: float = 0.06,
+        hover: float = 0.05,
+        lateral: float = 0.02,
+        settle: float = 0.02,
+        gain: float = 1.0,
+        push_speed: float = 0.4,
+    ):
         super().__init__()
         self.in_keys, self.out_keys = [GRIP_KEY, BLOCK_KEY, GOAL_KEY], [out_key]
         self.offset, self.hover, self.lateral, self.settle, self.gain = offset, hover, lateral, settle, gain

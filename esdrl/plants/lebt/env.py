@@ -18,7 +18,8 @@ written by transforms: ``("plant", "quad_override")`` (NaN = not overridden; the
 Actions outside the action spec are clipped to it and counted per env in ``("diag", "action_clipped")``; a
 non-finite action (NaN/±inf in any quad) fails its env (status ``NONFINITE_ACTION``), whatever the other envs do.
 
-A failed solve (beam lost, under-resolved waist, numerical failure, non-finite action) never passes garbage on: the step gets the
+A failed solve (beam lost, under-resolved waist, numerical failure, non-finite action) never passes garbage on: the
+step gets the
 ``failure_reward`` penalty, terminates, keeps the last feasible setting in force and observes it (re-solved
 under the current exogenous inputs); the next episode of that env starts with the last feasible setting in force
 instead of the nominal one (paper: "reset to the last feasible setting"), if it solves for the episode's beam. The
@@ -93,7 +94,9 @@ class LEBTEnv(EnvBase):
         if action_mode not in ACTION_MODES:
             raise ValueError(f"LEBTEnv: action_mode={action_mode!r} is invalid; allowed: {ACTION_MODES}")
         if initial_condition not in INITIAL_CONDITIONS:
-            raise ValueError(f"LEBTEnv: initial_condition={initial_condition!r} is invalid; allowed: {INITIAL_CONDITIONS}")
+            raise ValueError(
+                f"LEBTEnv: initial_condition={initial_condition!r} is invalid; allowed: {INITIAL_CONDITIONS}"
+            )
         if not relative_range > 0:
             raise ValueError(f"LEBTEnv: relative_range={relative_range!r} is invalid; allowed: > 0 [T/m]")
         if not np.isfinite(failure_reward):
@@ -106,15 +109,20 @@ class LEBTEnv(EnvBase):
         self.lattice = lattice if isinstance(lattice, Lattice) else load_lattice(lattice)
         self.action_mode, self.relative_range = action_mode, float(relative_range)
         self.initial_condition = initial_condition
-        self.weights = weights if isinstance(weights, RewardWeights) else RewardWeights(
-            **{name: value for name, value in (weights or {}).items() if value is not None})  # None: the default
+        self.weights = (
+            weights
+            if isinstance(weights, RewardWeights)
+            else RewardWeights(**{name: value for name, value in (weights or {}).items() if value is not None})
+        )  # None: the default
         self.failure_reward, self.max_steps = float(failure_reward), max_steps
         self.waist_resolution = float(waist_resolution)
         self.rng = torch.Generator(device=device)
         # per env, the latest setting whose solve succeeded and whether the last step failed: kept by the plant, not
         # read from the tensordict, because TorchRL's collectors reset a done env with only its "_reset" flag
         n, nq = int(batch_size), self.lattice.n_quads
-        self.last_feasible = torch.from_numpy(np.array(self.lattice.quad_nominal, dtype=np.float32)).expand(n, nq).clone()
+        self.last_feasible = (
+            torch.from_numpy(np.array(self.lattice.quad_nominal, dtype=np.float32)).expand(n, nq).clone()
+        )
         self.failed = torch.zeros(n, 1, dtype=torch.bool)
         self._make_specs()
         if seed is not None:
@@ -216,9 +224,11 @@ class LEBTEnv(EnvBase):
         """
         lead, nq = action.shape[:-1], self.lattice.n_quads
         if tensordict.batch_dims != 1 or tuple(action.shape[-2:]) != (tensordict.batch_size[0], nq):
-            raise ValueError(f"LEBTEnv.predict: action of shape {tuple(action.shape)} for a tensordict of batch "
-                             f"{tuple(tensordict.batch_size)} is invalid; allowed: (..., envs, {nq}) (any leading "
-                             "candidate rows, then the tensordict's envs)")
+            raise ValueError(
+                f"LEBTEnv.predict: action of shape {tuple(action.shape)} for a tensordict of batch "
+                f"{tuple(tensordict.batch_size)} is invalid; allowed: (..., envs, {nq}) (any leading "
+                "candidate rows, then the tensordict's envs)"
+            )
         expand = lambda key, width: tensordict.get(key).expand(*lead[:-1], -1, width).reshape(-1, width)  # noqa: E731
         safe, finite, _ = self._checked_action(action.reshape(-1, nq))
         setting = self.setting_from_action(safe, expand(INITIAL_SETTING_KEY, nq), expand(OVERRIDE_KEY, nq))

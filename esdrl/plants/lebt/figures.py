@@ -1,4 +1,5 @@
 """Figure like the paper's "Solutions of the KV equations": envelopes X(z), Y(z) above the signed G(z) profile."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,8 +11,9 @@ from esdrl.plants.lebt.kernel import KVStatus, solve_kv
 from esdrl.plants.lebt.lattice import Lattice, gradient_profile, quad_focusing
 
 
-def plot_kv_solution(lattice: Lattice, gradients, init, path, quad_shift=None, *,
-                     aperture_lines: bool = True, mirror_y: bool = True) -> Path:
+def plot_kv_solution(
+    lattice: Lattice, gradients, init, path, quad_shift=None, *, aperture_lines: bool = True, mirror_y: bool = True
+) -> Path:
     """Solve one setting (eq. kvx, kvy) and save a PNG: X and Y in mm on top (Y drawn as -Y below the axis when
     ``mirror_y``; +-r_max and +-0.7 r_max lines when ``aperture_lines``), G(z) in T/m (eq. G-map) beneath, shared
     z axis. ``init`` None means the nominal initial condition. A failed solve is drawn up to its failure point and

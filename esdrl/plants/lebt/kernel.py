@@ -35,6 +35,7 @@ envelope error grows as ~c^-4 (scripts/kv_accuracy.py: ~1e-4 at c = 4, ~2e-5 at 
 below c ~ 1). The default c = 6 puts the thresholds at X = 0.42 mm, Y = 0.46 mm on the LEBT grid (RK4 at this step
 is under-resolved below X ~ 0.45 mm and unstable below ~0.15 mm); they scale as sqrt(h). c = 0 disables the check.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -86,7 +87,7 @@ class KVResult:
     fail_z: np.ndarray
 
     @classmethod
-    def empty(cls, batch: int, n_points: int, store: bool = True) -> "KVResult":
+    def empty(cls, batch: int, n_points: int, store: bool = True) -> KVResult:
         """Uninitialised buffers, reusable as ``out`` for repeated solves of the same shape and ``store``."""
         traj = np.empty((batch, 4, n_points), dtype=np.float32) if store else None
         x_mean, y_mean, xp2_mean, yp2_mean, fail_z = np.empty((5, batch))
@@ -102,9 +103,17 @@ class KVResult:
 _F32 = ir.FloatType()
 _I64 = ir.IntType(64)
 # the three shuffle stages of an 8 x 8 float transpose: interleave 32-bit, then 64-bit pairs, then 128-bit halves
-_SHUFFLES = tuple(ir.Constant(ir.VectorType(ir.IntType(32), 8), m) for m in (
-    [0, 8, 1, 9, 4, 12, 5, 13], [2, 10, 3, 11, 6, 14, 7, 15], [0, 1, 8, 9, 4, 5, 12, 13],
-    [2, 3, 10, 11, 6, 7, 14, 15], [0, 1, 2, 3, 8, 9, 10, 11], [4, 5, 6, 7, 12, 13, 14, 15]))
+_SHUFFLES = tuple(
+    ir.Constant(ir.VectorType(ir.IntType(32), 8), m)
+    for m in (
+        [0, 8, 1, 9, 4, 12, 5, 13],
+        [2, 10, 3, 11, 6, 14, 7, 15],
+        [0, 1, 8, 9, 4, 5, 12, 13],
+        [2, 3, 10, 11, 6, 7, 14, 15],
+        [0, 1, 2, 3, 8, 9, 10, 11],
+        [4, 5, 6, 7, 12, 13, 14, 15],
+    )
+)
 _CONCAT = ir.Constant(ir.VectorType(ir.IntType(32), 16), list(range(16)))
 
 
@@ -134,9 +143,12 @@ def _transpose_codegen(n_t, nontemporal):
                 a += [builder.shuffle_vector(r[k], r[k + 1], lo32), builder.shuffle_vector(r[k], r[k + 1], hi32)]
             b = []
             for i in (0, 4):
-                b += [builder.shuffle_vector(a[i], a[i + 2], lo64), builder.shuffle_vector(a[i], a[i + 2], hi64),
-                      builder.shuffle_vector(a[i + 1], a[i + 3], lo64),
-                      builder.shuffle_vector(a[i + 1], a[i + 3], hi64)]
+                b += [
+                    builder.shuffle_vector(a[i], a[i + 2], lo64),
+                    builder.shuffle_vector(a[i], a[i + 2], hi64),
+                    builder.shuffle_vector(a[i + 1], a[i + 3], lo64),
+                    builder.shuffle_vector(a[i + 1], a[i + 3], hi64),
+                ]
             cols.append([builder.shuffle_vector(b[k % 4], b[k % 4 + 4], lo128 if k < 4 else hi128) for k in range(8)])
         nt = builder.module.add_metadata([ir.Constant(ir.IntType(32), 1)]) if nontemporal else None
         for k in range(8):
@@ -170,9 +182,11 @@ def _stream16(typingctx, src, s_off, s_stride, dst, d_offs, d_add):
 @intrinsic
 def _store_fence(typingctx):
     """x86 ``sfence``: the streaming stores issued so far become visible before any later store."""
+
     def codegen(context, builder, signature, args):
-        sfence = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []),
-                                                "llvm.x86.sse.sfence")
+        sfence = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), []), "llvm.x86.sse.sfence"
+        )
         builder.call(sfence, [])
         return context.get_dummy_value()
 
@@ -198,8 +212,12 @@ def _rk4(x, y, p, q, kx, ky, ex2, ey2, k, h):
     x4, y4, p4, q4 = x + h * p3, y + h * q3, p + h * a3, q + h * b3
     a4, b4 = _accel(x4, y4, kx, ky, ex2, ey2, k)
     s = h * (1.0 / 6.0)
-    return (x + s * (p + 2.0 * (p2 + p3) + p4), y + s * (q + 2.0 * (q2 + q3) + q4),
-            p + s * (a1 + 2.0 * (a2 + a3) + a4), q + s * (b1 + 2.0 * (b2 + b3) + b4))
+    return (
+        x + s * (p + 2.0 * (p2 + p3) + p4),
+        y + s * (q + 2.0 * (q2 + q3) + q4),
+        p + s * (a1 + 2.0 * (a2 + a3) + a4),
+        q + s * (b1 + 2.0 * (b2 + b3) + b4),
+    )
 
 
 @nb.njit(**_JIT)
@@ -305,8 +323,29 @@ def _flush(traj, buf, env, n_live, p0, cnt, phase, d_offs):
 
 
 @nb.njit(**_JIT)
-def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_max, thr_x, thr_y,
-                 store, traj, sums, exit_, status, fail_z):
+def _solve_range(
+    b0,
+    b1,
+    z,
+    h,
+    q_start,
+    q_end,
+    kx_q,
+    ky_q,
+    ex2,
+    ey2,
+    k,
+    init,
+    r_max,
+    thr_x,
+    thr_y,
+    store,
+    traj,
+    sums,
+    exit_,
+    status,
+    fail_z,
+):
     """Integrate envs b0..b1-1. ``sums`` (B, 4) receives the grid means of X, Y, X'^2, Y'^2 (NaN if failed).
 
     Live envs occupy slots 0..n-1 of the chunk's state arrays; a failed env is swapped out with the last slot, so
@@ -424,8 +463,9 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
             SP[j] += p * p
             SQ[j] += q * q
             # the negation of _failure(...) != 0 (thr >= 0, so x > thr_x implies x > 0; NaN fails every test)
-            n_bad += not ((x > thr_x) & (y > thr_y) & (x <= r_max) & (y <= r_max) & (np.abs(p) < np.inf)
-                          & (np.abs(q) < np.inf))
+            n_bad += not (
+                (x > thr_x) & (y > thr_y) & (x <= r_max) & (y <= r_max) & (np.abs(p) < np.inf) & (np.abs(q) < np.inf)
+            )
         for m in range(n_ev):
             j = ev[m]
             H[j] = h
@@ -462,7 +502,7 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
             if store:
                 if buffered:
                     _store_fence()
-                traj[b, :, s + 1:] = np.nan
+                traj[b, :, s + 1 :] = np.nan
             last = n_live - 1
             env[j], ptr[j], nxt[j] = env[last], ptr[last], nxt[last]
             X[j], Y[j], P[j], Q[j], KX[j], KY[j] = X[last], Y[last], P[last], Q[last], KX[last], KY[last]
@@ -484,8 +524,28 @@ def _solve_range(b0, b1, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_
 
 
 @nb.njit(**_JIT)
-def _solve_one(b, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_max, thr_x, thr_y,
-               store, traj, sums, exit_, status, fail_z):
+def _solve_one(
+    b,
+    z,
+    h,
+    q_start,
+    q_end,
+    kx_q,
+    ky_q,
+    ex2,
+    ey2,
+    k,
+    init,
+    r_max,
+    thr_x,
+    thr_y,
+    store,
+    traj,
+    sums,
+    exit_,
+    status,
+    fail_z,
+):
     """Integrate env b alone: ``_solve_range`` for one env (the same arithmetic, so the same bits) without the
     chunk machinery, the state in registers; for small batches, where nothing vectorises across envs."""
     n_pts = z.size
@@ -540,33 +600,99 @@ def _solve_one(b, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_max, th
             status[b] = code
             fail_z[b] = zb
             if store:
-                traj[b, :, s + 1:] = np.nan
+                traj[b, :, s + 1 :] = np.nan
             return
     sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3] = sx / n_pts, sy / n_pts, sp / n_pts, sq / n_pts
     exit_[b, 0], exit_[b, 1], exit_[b, 2], exit_[b, 3] = x, y, p, q
 
 
 @nb.njit(parallel=True, **_JIT)
-def _solve_chunks(n_chunks, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2, k, init, r_max, thr_x, thr_y,
-                  store, traj, sums, exit_, status, fail_z):
+def _solve_chunks(
+    n_chunks,
+    z,
+    h,
+    q_start,
+    q_end,
+    kx_q,
+    ky_q,
+    ex2,
+    ey2,
+    k,
+    init,
+    r_max,
+    thr_x,
+    thr_y,
+    store,
+    traj,
+    sums,
+    exit_,
+    status,
+    fail_z,
+):
     """``_solve_range`` over ``n_chunks`` equal chunks of the batch, in parallel (numba threads)."""
     n_env = init.shape[0]
     for c in nb.prange(n_chunks):
-        _solve_range(c * n_env // n_chunks, (c + 1) * n_env // n_chunks, z, h, q_start, q_end, kx_q, ky_q, ex2, ey2,
-                     k, init, r_max, thr_x, thr_y, store, traj, sums, exit_, status, fail_z)
+        _solve_range(
+            c * n_env // n_chunks,
+            (c + 1) * n_env // n_chunks,
+            z,
+            h,
+            q_start,
+            q_end,
+            kx_q,
+            ky_q,
+            ex2,
+            ey2,
+            k,
+            init,
+            r_max,
+            thr_x,
+            thr_y,
+            store,
+            traj,
+            sums,
+            exit_,
+            status,
+            fail_z,
+        )
 
 
 # ------------------------------------------------------------------------------------------------------ Python API
 def _check_out(out: KVResult, batch: int, n_points: int, store: bool) -> None:
-    traj_ok = (out.traj is not None and out.traj.shape == (batch, 4, n_points) and out.traj.dtype == np.float32
-               and out.traj.flags.c_contiguous) if store else out.traj is None
+    traj_ok = (
+        (
+            out.traj is not None
+            and out.traj.shape == (batch, 4, n_points)
+            and out.traj.dtype == np.float32
+            and out.traj.flags.c_contiguous
+        )
+        if store
+        else out.traj is None
+    )
     if not traj_ok or out.status.shape != (batch,) or out.exit.shape != (batch, 4):
-        raise ValueError(f"out: buffers must match batch {batch}, {n_points} points and store={store}; "
-                         "make them with KVResult.empty(batch, n_points, store)")
+        raise ValueError(
+            f"out: buffers must match batch {batch}, {n_points} points and store={store}; "
+            "make them with KVResult.empty(batch, n_points, store)"
+        )
 
 
-def integrate_envelopes(z, q_start, q_end, kx, ky, eps_x, eps_y, K, init, r_max, *,
-                        waist_resolution=DEFAULT_WAIST_RESOLUTION, out=None, store=True, parallel=None) -> KVResult:
+def integrate_envelopes(
+    z,
+    q_start,
+    q_end,
+    kx,
+    ky,
+    eps_x,
+    eps_y,
+    K,
+    init,
+    r_max,
+    *,
+    waist_resolution=DEFAULT_WAIST_RESOLUTION,
+    out=None,
+    store=True,
+    parallel=None,
+) -> KVResult:
     """Solve eq. kvx, kvy for B envs on the grid ``z`` (N,) with fixed-step RK4, edges handled exactly.
 
     Element ``i`` of env ``b`` covers ``[q_start[b, i], q_end[b, i])`` and adds ``kx[b, i]``, ``ky[b, i]`` to the
@@ -599,8 +725,24 @@ def integrate_envelopes(z, q_start, q_end, kx, ky, eps_x, eps_y, K, init, r_max,
     n_chunks = max(1, -(-batch // CHUNK))
     parallel = n_chunks > 1 if parallel is None else parallel
     thr_x, thr_y = (np.sqrt(waist_resolution * eps * h) for eps in (eps_x, eps_y))
-    args = (z, h, *arrays, float(eps_x) ** 2, float(eps_y) ** 2, float(K), init, float(r_max), thr_x, thr_y, store,
-            traj, sums, out.exit, out.status, out.fail_z)
+    args = (
+        z,
+        h,
+        *arrays,
+        float(eps_x) ** 2,
+        float(eps_y) ** 2,
+        float(K),
+        init,
+        float(r_max),
+        thr_x,
+        thr_y,
+        store,
+        traj,
+        sums,
+        out.exit,
+        out.status,
+        out.fail_z,
+    )
     if batch == 1 and not parallel:
         _solve_one(0, *args)
     elif parallel:
@@ -612,9 +754,17 @@ def integrate_envelopes(z, q_start, q_end, kx, ky, eps_x, eps_y, K, init, r_max,
     return out
 
 
-def solve_kv(lattice: Lattice, gradients, init=None, quad_shift=None, *, out: KVResult | None = None,
-             store: bool = True, waist_resolution: float = DEFAULT_WAIST_RESOLUTION,
-             parallel: bool | None = None) -> KVResult:
+def solve_kv(
+    lattice: Lattice,
+    gradients,
+    init=None,
+    quad_shift=None,
+    *,
+    out: KVResult | None = None,
+    store: bool = True,
+    waist_resolution: float = DEFAULT_WAIST_RESOLUTION,
+    parallel: bool | None = None,
+) -> KVResult:
     """Solve the LEBT KV equations (eq. kvx, kvy with the G-map) for B settings.
 
     ``gradients`` (B, 22) or (22,): quad gradient magnitudes in T/m (polarity from the lattice's sigma).
@@ -630,6 +780,19 @@ def solve_kv(lattice: Lattice, gradients, init=None, quad_shift=None, *, out: KV
         init = np.broadcast_to(init, (batch, init.shape[0]))
     if init.shape != (batch, 4):
         raise ValueError(f"init: must have shape ({batch}, 4) or (4,) [X, Y, X', Y'], got {init.shape}")
-    return integrate_envelopes(lattice.z, q_start, q_end, kx, ky, lattice.eps_x, lattice.eps_y, lattice.K, init,
-                               lattice.r_max, waist_resolution=waist_resolution, out=out, store=store,
-                               parallel=parallel)
+    return integrate_envelopes(
+        lattice.z,
+        q_start,
+        q_end,
+        kx,
+        ky,
+        lattice.eps_x,
+        lattice.eps_y,
+        lattice.K,
+        init,
+        lattice.r_max,
+        waist_resolution=waist_resolution,
+        out=out,
+        store=store,
+        parallel=parallel,
+    )

@@ -6,6 +6,7 @@ gradient profile sampled on a z grid for figures (``gradient_profile``).
 
 Units are SI throughout: metres, radians, T/m, T m.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from esdrl.errors import UserError
 
 class LatticeError(UserError, ValueError):
     """A lattice file or value that cannot describe a beamline: the message names the field."""
+
 
 DEFAULT_LATTICE_PATH = Path(__file__).resolve().parents[3] / "conf/lebt/lattice.yaml"
 
@@ -131,13 +133,16 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 
 def _parse_initial_condition(ic: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    nominal, low, high = (_vector4(_field(ic, k, "initial_condition"), f"initial_condition.{k}")
-                          for k in ("nominal", "low", "high"))
+    nominal, low, high = (
+        _vector4(_field(ic, k, "initial_condition"), f"initial_condition.{k}") for k in ("nominal", "low", "high")
+    )
     if low[0] <= 0.0 or low[1] <= 0.0:
         raise LatticeError(f"initial_condition.low: X and Y must be > 0, got {low.tolist()}")
     if np.any(low > nominal) or np.any(nominal > high):
-        raise LatticeError("initial_condition: must satisfy low <= nominal <= high element-wise, got "
-                         f"low={low.tolist()}, nominal={nominal.tolist()}, high={high.tolist()}")
+        raise LatticeError(
+            "initial_condition: must satisfy low <= nominal <= high element-wise, got "
+            f"low={low.tolist()}, nominal={nominal.tolist()}, high={high.tolist()}"
+        )
     return nominal, low, high
 
 
@@ -162,14 +167,22 @@ def _parse_quads(rows: Any, z_max: float, limits: tuple[float, float]) -> dict[s
             raise LatticeError(f"quads[{i}] ({name}).sigma: must be +1 or -1, got {sg!r}")
         g = float(g)
         if not (limits[0] <= g <= limits[1]):
-            raise LatticeError(f"quads[{i}] ({name}).nominal: must lie in gradient_limits_T_per_m "
-                             f"{list(limits)}, got {row[4]!r}")
+            raise LatticeError(
+                f"quads[{i}] ({name}).nominal: must lie in gradient_limits_T_per_m {list(limits)}, got {row[4]!r}"
+            )
         if names and s < start[-1] + length[-1]:
-            raise LatticeError(f"quads[{i}] ({name}): starts at {s} m, before the previous quad {names[-1]} ends at "
-                             f"{start[-1] + length[-1]} m; quads must be listed in order and must not overlap")
+            raise LatticeError(
+                f"quads[{i}] ({name}): starts at {s} m, before the previous quad {names[-1]} ends at "
+                f"{start[-1] + length[-1]} m; quads must be listed in order and must not overlap"
+            )
         names.append(name), start.append(s), length.append(ell), sigma.append(float(sg)), nominal.append(g)
-    return dict(quad_names=tuple(names), quad_start=_readonly(np.array(start)), quad_length=_readonly(np.array(length)),
-                quad_sigma=_readonly(np.array(sigma)), quad_nominal=_readonly(np.array(nominal)))
+    return dict(
+        quad_names=tuple(names),
+        quad_start=_readonly(np.array(start)),
+        quad_length=_readonly(np.array(length)),
+        quad_sigma=_readonly(np.array(sigma)),
+        quad_nominal=_readonly(np.array(nominal)),
+    )
 
 
 def lattice_from_dict(cfg: dict[str, Any]) -> Lattice:
@@ -180,11 +193,18 @@ def lattice_from_dict(cfg: dict[str, Any]) -> Lattice:
     n_points = _field(grid, "n_points", "grid")
     if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 2:
         raise LatticeError(f"grid.n_points: must be an integer >= 2, got {n_points!r}")
-    brho, K = beam_constants(str(_field(beam, "species", "beam")), _field(beam, "kinetic_energy_MeV", "beam"),
-                             _field(beam, "current_A", "beam"))
+    brho, K = beam_constants(
+        str(_field(beam, "species", "beam")),
+        _field(beam, "kinetic_energy_MeV", "beam"),
+        _field(beam, "current_A", "beam"),
+    )
     limits = _field(cfg, "gradient_limits_T_per_m", "lattice")
-    if (not isinstance(limits, (list, tuple)) or len(limits) != 2 or not all(np.isfinite(limits))
-            or not 0.0 <= limits[0] < limits[1]):
+    if (
+        not isinstance(limits, (list, tuple))
+        or len(limits) != 2
+        or not all(np.isfinite(limits))
+        or not 0.0 <= limits[0] < limits[1]
+    ):
         raise LatticeError(f"gradient_limits_T_per_m: must be [low, high] with 0 <= low < high, got {limits!r}")
     limits = (float(limits[0]), float(limits[1]))
     nominal, low, high = _parse_initial_condition(_field(cfg, "initial_condition", "lattice"))
@@ -195,7 +215,9 @@ def lattice_from_dict(cfg: dict[str, Any]) -> Lattice:
         eps_y=_positive(_field(beam, "emittance_y_m_rad", "beam"), "beam.emittance_y_m_rad"),
         z=_readonly(np.linspace(0.0, z_max, n_points)),
         r_max=_positive(_field(cfg, "aperture_r_max_m", "lattice"), "aperture_r_max_m"),
-        init_nominal=_readonly(nominal), init_low=_readonly(low), init_high=_readonly(high),
+        init_nominal=_readonly(nominal),
+        init_low=_readonly(low),
+        init_high=_readonly(high),
         gradient_limits=limits,
         **_parse_quads(_field(cfg, "quads", "lattice"), z_max, limits),
     )
@@ -231,14 +253,18 @@ def _check_shifted(lattice: Lattice, q_start: np.ndarray, q_end: np.ndarray) -> 
     overlap = q_start[:, 1:] < q_end[:, :-1]
     if off.any():
         env, i = map(int, np.argwhere(off)[0])
-        raise LatticeError(f"quad_shift: env {env} moves {lattice.quad_names[i]} to [{q_start[env, i]:.4f}, "
-                         f"{q_end[env, i]:.4f}] m; allowed: shifts that keep every quad inside [0, {lattice.z_max}] m")
+        raise LatticeError(
+            f"quad_shift: env {env} moves {lattice.quad_names[i]} to [{q_start[env, i]:.4f}, "
+            f"{q_end[env, i]:.4f}] m; allowed: shifts that keep every quad inside [0, {lattice.z_max}] m"
+        )
     if overlap.any():
         env, i = map(int, np.argwhere(overlap)[0])
         a, b = lattice.quad_names[i], lattice.quad_names[i + 1]
-        raise LatticeError(f"quad_shift: env {env} makes {a} [{q_start[env, i]:.4f}, {q_end[env, i]:.4f}] m and {b} "
-                         f"[{q_start[env, i + 1]:.4f}, {q_end[env, i + 1]:.4f}] m overlap; allowed: shifts that "
-                         "keep the quads in order and apart")
+        raise LatticeError(
+            f"quad_shift: env {env} makes {a} [{q_start[env, i]:.4f}, {q_end[env, i]:.4f}] m and {b} "
+            f"[{q_start[env, i + 1]:.4f}, {q_end[env, i + 1]:.4f}] m overlap; allowed: shifts that "
+            "keep the quads in order and apart"
+        )
 
 
 def quad_focusing(lattice: Lattice, gradients: Any, quad_shift: Any = None) -> tuple[np.ndarray, ...]:
@@ -251,8 +277,11 @@ def quad_focusing(lattice: Lattice, gradients: Any, quad_shift: Any = None) -> t
     """
     u = _per_env(gradients, lattice.n_quads, "gradients")
     b = u.shape[0]
-    shift = (np.zeros((b, lattice.n_quads)) if quad_shift is None
-             else _per_env(quad_shift, lattice.n_quads, "quad_shift", batch=b))
+    shift = (
+        np.zeros((b, lattice.n_quads))
+        if quad_shift is None
+        else _per_env(quad_shift, lattice.n_quads, "quad_shift", batch=b)
+    )
     q_start = lattice.quad_start[None, :] + shift
     q_end = q_start + lattice.quad_length[None, :]
     if quad_shift is not None:

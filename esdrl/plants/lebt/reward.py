@@ -9,6 +9,7 @@
 Inputs are the per-env diagnostics the kernel computes in its pass (``KVResult``); an env that failed has NaN
 diagnostics and gets R = NaN here: what a failure costs (the paper's "large penalty") is the env layer's decision.
 """
+
 from __future__ import annotations
 
 import math
@@ -72,8 +73,9 @@ class Penalty:
         return 1.0 / (1.0 + self.total)
 
 
-def penalty(x_mean, y_mean, xp2_mean, yp2_mean, exit, r_max: float,
-            weights: RewardWeights = RewardWeights()) -> Penalty:
+def penalty(
+    x_mean, y_mean, xp2_mean, yp2_mean, exit, r_max: float, weights: RewardWeights = RewardWeights()
+) -> Penalty:
     """Penalty terms from the diagnostics: grid means of X, Y, X'^2, Y'^2 (B,) and ``exit`` (B, 4) =
     (X, Y, X', Y') at z_max, all in m / rad (numpy arrays, or anything ``np.asarray`` takes)."""
     exit = np.asarray(exit, dtype=np.float64)
@@ -81,7 +83,7 @@ def penalty(x_mean, y_mean, xp2_mean, yp2_mean, exit, r_max: float,
         raise ValueError(f"exit: last axis must be (X, Y, X', Y') at z_max, got shape {exit.shape}")
     x, y, xp, yp = exit[..., 0], exit[..., 1], exit[..., 2], exit[..., 3]
     r_band = 0.5 * r_max
-    r_tt2 = 0.5 * r_max ** 2
+    r_tt2 = 0.5 * r_max**2
     w = weights
     return Penalty(
         env=w.w_e * (np.maximum(np.asarray(x_mean) - r_band, 0.0) + np.maximum(np.asarray(y_mean) - r_band, 0.0)),
@@ -102,5 +104,4 @@ def trajectory_diagnostics(traj) -> tuple[np.ndarray, ...]:
 
 def reward(result: KVResult, r_max: float, weights: RewardWeights = RewardWeights()) -> np.ndarray:
     """R = 1/(1+P) per env (B,) from a ``KVResult``; NaN for envs whose solve failed."""
-    return penalty(result.x_mean, result.y_mean, result.xp2_mean, result.yp2_mean, result.exit, r_max,
-                   weights).reward
+    return penalty(result.x_mean, result.y_mean, result.xp2_mean, result.yp2_mean, result.exit, r_max, weights).reward

@@ -1,4 +1,5 @@
 """Contact flag c_t on a scripted push: False far away, True while pushing, and seen at substeps an end check misses."""
+
 import mujoco
 import pytest
 import torch
@@ -28,8 +29,12 @@ def scripted_push(env: FetchPushEnv) -> tuple[list[dict], float]:
         return torch.stack([p[0], p[1], block[2] + 0.1])
 
     grip0 = td["diag", "grip_pos"][0].clone()
-    plan = [(above(grip0), 1.0, 10, "lift"), (above(behind), 1.0, 15, "over"), (behind, 0.5, 15, "down"),
-            (block + 0.12 * push_dir, 0.3, 20, "push")]
+    plan = [
+        (above(grip0), 1.0, 10, "lift"),
+        (above(behind), 1.0, 15, "over"),
+        (behind, 0.5, 15, "down"),
+        (block + 0.12 * push_dir, 0.3, 20, "push"),
+    ]
     records = []
     for target, speed, steps, phase in plan:
         for _ in range(steps):
@@ -38,12 +43,14 @@ def scripted_push(env: FetchPushEnv) -> tuple[list[dict], float]:
             td["action"] = action
             td = env.step(td)
             nxt = td["next"]
-            records.append({
-                "phase": phase,
-                "substep": nxt["diag", "contact"].item(),
-                "end": end_check(env.sims[0].data),  # what a check only after the step would see
-                "d1": nxt["diag", "d1"].item(),
-            })
+            records.append(
+                {
+                    "phase": phase,
+                    "substep": nxt["diag", "contact"].item(),
+                    "end": end_check(env.sims[0].data),  # what a check only after the step would see
+                    "d1": nxt["diag", "d1"].item(),
+                }
+            )
             td = step_mdp(td)
     return records, (td["diag", "block_pos"][0] - block).abs().max().item()
 
@@ -78,8 +85,10 @@ def test_contact_while_pressed_against_the_block(push):
 def test_substep_detection_catches_what_an_end_check_misses(records):
     substep = sum(r["substep"] for r in records)
     end = sum(r["end"] for r in records)
-    print(f"\nscripted push (seed {SEED}, {len(records)} steps): contact at any substep in {substep} steps, "
-          f"at step end in {end}")
+    print(
+        f"\nscripted push (seed {SEED}, {len(records)} steps): contact at any substep in {substep} steps, "
+        f"at step end in {end}"
+    )
     assert all(r["substep"] for r in records if r["end"]), "the substep flag must include the end-of-step state"
     assert substep > end
 

@@ -1,11 +1,20 @@
 """FetchPushEnv: specs, keys, seeding, truncation, partial reset, goal input, faithfulness to gym's own step."""
+
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs, step_mdp
 
-from esdrl.plants.fetch.env import CONTACT_KEY, GOAL_SLICE, GYM_ID, FetchPushEnv, env_seeds, make_fetch_env, table_top_bounds
+from esdrl.plants.fetch.env import (
+    CONTACT_KEY,
+    GOAL_SLICE,
+    GYM_ID,
+    FetchPushEnv,
+    env_seeds,
+    make_fetch_env,
+    table_top_bounds,
+)
 
 N = 3
 
@@ -217,7 +226,7 @@ def test_plant_state_of_another_size_is_rejected():
 def test_a_nonfinite_action_holds_the_sim_and_fails_the_env_with_the_worst_reward(bad):
     """MuJoCo would reset the sim on a NaN (the gripper jumps) and np.clip makes inf a valid action."""
     from esdrl import keys
-    from esdrl.plants.fetch.env import FAILURE_REWARD, FetchStatus, GRIP_KEY, SUCCESS_KEY
+    from esdrl.plants.fetch.env import FAILURE_REWARD, GRIP_KEY, SUCCESS_KEY, FetchStatus
 
     env = FetchPushEnv(num_envs=2, seed=0)
     td = env.reset()

@@ -1,4 +1,5 @@
 """HER relabelling for FetchPush: the goal slots of both observations and the paper's reward follow the new goal."""
+
 import pytest
 import torch
 
@@ -37,7 +38,7 @@ def test_new_goal_enters_both_observations_normalised_and_the_reward(transitions
         assert torch.allclose(reward, -(d1_weight * d1 + 0.03) + bonus, atol=1e-6)
     for key in (keys.OBSERVATION, ("next", keys.OBSERVATION)):
         assert torch.allclose(data[key][:, GOAL_SLICE], (goal - loc[GOAL_SLICE]) / scale[GOAL_SLICE])
-        assert torch.equal(data[key][:, :GOAL_SLICE.start], transitions[key][:, :GOAL_SLICE.start])
+        assert torch.equal(data[key][:, : GOAL_SLICE.start], transitions[key][:, : GOAL_SLICE.start])
 
 
 @pytest.mark.parametrize("offset,expected", [(0.03, 0.0), (0.049, 0.0), (0.051, -1.0), (0.2, -1.0)])

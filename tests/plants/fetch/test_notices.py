@@ -7,8 +7,9 @@ from esdrl.plants.fetch.notices import drop_adroit_notice
 
 
 def test_importing_the_plant_prints_no_adroit_notice():
-    done = subprocess.run([sys.executable, "-c", "import esdrl.plants.fetch.env"], capture_output=True, text=True,
-                          check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", "import esdrl.plants.fetch.env"], capture_output=True, text=True, check=True
+    )
     assert "AdroitHand" not in done.stderr
 
 

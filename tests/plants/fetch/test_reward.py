@@ -1,4 +1,5 @@
 """Dense push reward r_t = −(d1 + d2) + 2·1[d2 < 0.05] against hand-computed numbers."""
+
 import pytest
 import torch
 

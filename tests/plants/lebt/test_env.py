@@ -7,7 +7,16 @@ from torchrl.envs.utils import check_env_specs
 from esdrl import keys
 from esdrl.control.supervisors import Threshold
 from esdrl.plants.lebt.env import (
-    APPLIED_ACTION_KEY, INIT_KEY, INITIAL_SETTING_KEY, LAST_FEASIBLE_KEY, OVERRIDE_KEY, SETTING_KEY, SHIFT_KEY, X_MEAN_KEY, Y_MEAN_KEY, LEBTEnv,
+    APPLIED_ACTION_KEY,
+    INIT_KEY,
+    INITIAL_SETTING_KEY,
+    LAST_FEASIBLE_KEY,
+    OVERRIDE_KEY,
+    SETTING_KEY,
+    SHIFT_KEY,
+    X_MEAN_KEY,
+    Y_MEAN_KEY,
+    LEBTEnv,
 )
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
 from esdrl.plants.lebt.reward import RewardWeights, penalty
@@ -38,10 +47,12 @@ def test_reward_matches_hand_computation(env):
     traj = result.traj[0].astype(np.float64)
     x, y, xp, yp = traj
     w = RewardWeights()
-    r_band, r_tt2 = lat.r_max / 2, lat.r_max ** 2 / 2
+    r_band, r_tt2 = lat.r_max / 2, lat.r_max**2 / 2
     p_env = w.w_e * (max(x.mean() - r_band, 0) + max(y.mean() - r_band, 0))
-    p_smooth = w.w_s * ((xp ** 2).mean() + (yp ** 2).mean())
-    p_term = w.w_r * abs(x[-1] - y[-1]) + w.w_w * (abs(xp[-1]) + abs(yp[-1])) + w.w_t * abs(x[-1] ** 2 + y[-1] ** 2 - r_tt2)
+    p_smooth = w.w_s * ((xp**2).mean() + (yp**2).mean())
+    p_term = (
+        w.w_r * abs(x[-1] - y[-1]) + w.w_w * (abs(xp[-1]) + abs(yp[-1])) + w.w_t * abs(x[-1] ** 2 + y[-1] ** 2 - r_tt2)
+    )
     hand = 1 / (1 + p_env + p_smooth + p_term)
     assert td[keys.OBJECTIVE][0].item() == pytest.approx(hand, rel=1e-4)
     out = env.step(zero_action(td))["next"]  # relative action 0 keeps Q(0): the same reward
@@ -158,8 +169,18 @@ def test_perturbation_overrides_q1_q10_and_drift_moves_q10():
     assert out[SHIFT_KEY][0, 9].item() == pytest.approx(0.15 * 25 / 100, abs=1e-6)
     expected = solve_kv(env.base_env.lattice, setting.double().numpy(), quad_shift=out[SHIFT_KEY].double().numpy())
     assert out[keys.REWARD].item() == pytest.approx(
-        float(penalty(expected.x_mean, expected.y_mean, expected.xp2_mean, expected.yp2_mean, expected.exit,
-                      env.base_env.lattice.r_max).reward[0]), rel=1e-5)
+        float(
+            penalty(
+                expected.x_mean,
+                expected.y_mean,
+                expected.xp2_mean,
+                expected.yp2_mean,
+                expected.exit,
+                env.base_env.lattice.r_max,
+            ).reward[0]
+        ),
+        rel=1e-5,
+    )
 
 
 def test_supervisor_watches_either_mean_envelope(env):
@@ -176,8 +197,15 @@ def test_decimated_observation():
     assert env.reset()[keys.OBSERVATION].shape == (2, 4, 400)
 
 
-@pytest.mark.parametrize("kwargs, field", [({"action_mode": "delta"}, "action_mode"), ({"initial_condition": "x"}, "initial_condition"),
-                                           ({"relative_range": 0}, "relative_range"), ({"weights": {"w_e": -1}}, "w_e")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"action_mode": "delta"}, "action_mode"),
+        ({"initial_condition": "x"}, "initial_condition"),
+        ({"relative_range": 0}, "relative_range"),
+        ({"weights": {"w_e": -1}}, "w_e"),
+    ],
+)
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         LEBTEnv(**kwargs)
@@ -195,8 +223,11 @@ def test_a_nonfinite_action_fails_only_its_env_with_the_failure_reward(bad):
     td.set(keys.ACTION, action)
     out = env.step(td)["next"]
     assert out[keys.STATUS][:, 0].tolist() == [KVStatus.OK, KVStatus.NONFINITE_ACTION, KVStatus.OK]
-    assert out[keys.REWARD][1, 0] == -7.0 and out[keys.REWARD][0, 0] > 0 and out["terminated"][:, 0].tolist() == [
-        False, True, False]
+    assert (
+        out[keys.REWARD][1, 0] == -7.0
+        and out[keys.REWARD][0, 0] > 0
+        and out["terminated"][:, 0].tolist() == [False, True, False]
+    )
     assert torch.equal(out[SETTING_KEY][1], td[SETTING_KEY][1])  # the setting in force is kept
     assert out["diag", "action_clipped"][:, 0].tolist() == [0, 0, 2]
     nominal = torch.tensor(env.lattice.quad_nominal, dtype=torch.float32)

@@ -1,4 +1,5 @@
 """The "Solutions of the KV equations" figure."""
+
 import numpy as np
 from matplotlib.image import imread
 
@@ -10,8 +11,11 @@ def test_writes_a_png_for_nominal_shifted_and_failed_settings(tmp_path):
     lat = load_lattice()
     shift = np.zeros(22)
     shift[lat.quad_index("Q10")] = 0.15
-    for name, g, s in (("nominal", lat.quad_nominal, None), ("shifted", lat.quad_nominal, shift),
-                       ("lost", np.zeros(22), None)):
+    for name, g, s in (
+        ("nominal", lat.quad_nominal, None),
+        ("shifted", lat.quad_nominal, shift),
+        ("lost", np.zeros(22), None),
+    ):
         path = plot_kv_solution(lat, g, None, tmp_path / "sub" / f"{name}.png", quad_shift=s)
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         img = imread(path)

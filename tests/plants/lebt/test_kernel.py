@@ -1,4 +1,5 @@
 """The RK4 KV kernel (eq. kvx, kvy): analytic solutions, the converged reference, failure statuses, batching."""
+
 import numpy as np
 import pytest
 from scipy.stats import spearmanr
@@ -26,7 +27,7 @@ def drift(lat, init, *, K=0.0, r_max=None, **kw):
 
 def drift_envelope(z, x0, xp0, eps):
     """Exact envelope of a drift with emittance only: X^2 = X0^2 + 2 X0 X0' z + (X0'^2 + eps^2/X0^2) z^2."""
-    return np.sqrt(x0 ** 2 + 2 * x0 * xp0 * z + (xp0 ** 2 + eps ** 2 / x0 ** 2) * z ** 2)
+    return np.sqrt(x0**2 + 2 * x0 * xp0 * z + (xp0**2 + eps**2 / x0**2) * z**2)
 
 
 # ------------------------------------------------------------------------------------------------- analytic checks
@@ -55,7 +56,7 @@ def test_round_beam_stays_round_with_space_charge(lat):
 def test_matched_radius_of_constant_focusing_is_an_equilibrium(lat):
     kappa, K = 5.0, 3e-5
     # kappa X = eps^2 / X^3 + K / (2 X)  <=>  kappa X^4 - (K/2) X^2 - eps^2 = 0
-    x_m = np.sqrt((K / 2 + np.sqrt(K ** 2 / 4 + 4 * kappa * EPS ** 2)) / (2 * kappa))
+    x_m = np.sqrt((K / 2 + np.sqrt(K**2 / 4 + 4 * kappa * EPS**2)) / (2 * kappa))
     element = np.array([[-1.0]]), np.array([[lat.z_max + 1.0]]), np.array([[kappa]]), np.array([[kappa]])
     res = integrate_envelopes(lat.z, *element, EPS, EPS, K, np.array([[x_m, x_m, 0.0, 0.0]]), lat.r_max)
     assert res.ok[0] and 2.4e-3 < x_m < 2.6e-3
@@ -149,14 +150,17 @@ def test_strong_defocusing_loses_the_beam_quickly(lat):
     assert res.status[0] == KVStatus.BEAM_LOST and 0.5 < res.fail_z[0] < 1.0
 
 
-@pytest.mark.parametrize("init, status", [
-    ([np.nan, 3e-3, 0.0, 0.0], KVStatus.NUMERICAL),
-    ([3e-3, 3e-3, np.inf, 0.0], KVStatus.NUMERICAL),
-    ([0.0, 3e-3, 0.0, 0.0], KVStatus.NUMERICAL),
-    ([-1e-3, 30e-3, 0.0, 0.0], KVStatus.NUMERICAL),  # precedence over BEAM_LOST
-    ([0.1e-3, 30e-3, 0.0, 0.0], KVStatus.UNDER_RESOLVED),  # precedence over BEAM_LOST
-    ([3e-3, 30e-3, 0.0, 0.0], KVStatus.BEAM_LOST),
-])
+@pytest.mark.parametrize(
+    "init, status",
+    [
+        ([np.nan, 3e-3, 0.0, 0.0], KVStatus.NUMERICAL),
+        ([3e-3, 3e-3, np.inf, 0.0], KVStatus.NUMERICAL),
+        ([0.0, 3e-3, 0.0, 0.0], KVStatus.NUMERICAL),
+        ([-1e-3, 30e-3, 0.0, 0.0], KVStatus.NUMERICAL),  # precedence over BEAM_LOST
+        ([0.1e-3, 30e-3, 0.0, 0.0], KVStatus.UNDER_RESOLVED),  # precedence over BEAM_LOST
+        ([3e-3, 30e-3, 0.0, 0.0], KVStatus.BEAM_LOST),
+    ],
+)
 def test_invalid_initial_conditions_fail_at_the_entrance(lat, init, status):
     res = solve_kv(lat, lat.quad_nominal, init)
     assert res.status[0] == status and res.fail_z[0] == 0.0
@@ -209,8 +213,9 @@ def test_per_env_quad_shift_moves_only_that_quad(lat):
 def test_diagnostics_match_the_trajectory_and_store_false(lat):
     g = lat.quad_nominal * np.array([[1.0], [1.05], [0.95]])
     res = solve_kv(lat, g)
-    for mine, from_traj in zip((res.x_mean, res.y_mean, res.xp2_mean, res.yp2_mean, res.exit),
-                               trajectory_diagnostics(res.traj)):
+    for mine, from_traj in zip(
+        (res.x_mean, res.y_mean, res.xp2_mean, res.yp2_mean, res.exit), trajectory_diagnostics(res.traj)
+    ):
         np.testing.assert_allclose(mine, from_traj, rtol=F32)
     out = KVResult.empty(3, lat.n_points, store=False)
     fast = solve_kv(lat, g, out=out, store=False)

@@ -1,12 +1,18 @@
 """Lattice loading, validation and the G-map (eq. G-map)."""
+
 import copy
 
 import numpy as np
 import pytest
 import yaml
 
-from esdrl.plants.lebt.lattice import (DEFAULT_LATTICE_PATH, gradient_profile, lattice_from_dict, load_lattice,
-                                       quad_focusing)
+from esdrl.plants.lebt.lattice import (
+    DEFAULT_LATTICE_PATH,
+    gradient_profile,
+    lattice_from_dict,
+    load_lattice,
+    quad_focusing,
+)
 
 
 @pytest.fixture(scope="module")
@@ -58,26 +64,35 @@ def _broken(cfg, edit):
     return c
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda c: c["quads"][9].__setitem__(1, 4.20), r"quads\[9\] \(Q10\).*must not overlap"),
-    (lambda c: c["grid"].__setitem__("n_points", 1), r"grid.n_points: must be an integer >= 2"),
-    (lambda c: c["grid"].__setitem__("n_points", 10.5), r"grid.n_points"),
-    (lambda c: c["quads"][3].__setitem__(3, 2), r"quads\[3\] \(Q4\).sigma: must be \+1 or -1"),
-    (lambda c: c["quads"][0].__setitem__(2, 0.0), r"quads\[0\] \(Q1\).length: must be a finite number > 0"),
-    (lambda c: c["quads"][21].__setitem__(2, 1.0), r"quads\[21\] \(Q22\).*beyond grid.z_max_m"),
-    (lambda c: c["quads"][1].__setitem__(0, "Q1"), r"quads\[1\].name: duplicate name 'Q1'"),
-    (lambda c: c["quads"][2].__setitem__(4, 7.0), r"quads\[2\] \(Q3\).nominal: must lie in gradient_limits"),
-    (lambda c: c["quads"].__setitem__(4, [1, 2, 3]), r"quads\[4\]: must be \[name, start_m"),
-    (lambda c: c["beam"].pop("kinetic_energy_MeV"), r"beam.kinetic_energy_MeV: missing"),
-    (lambda c: c["beam"].__setitem__("kinetic_energy_MeV", float("nan")), r"beam.kinetic_energy_MeV: must be a finite"),
-    (lambda c: c["beam"].__setitem__("species", "He++"), r"beam.species: 'He\+\+' is not known; allowed: \['H\+'\]"),
-    (lambda c: c["beam"].__setitem__("emittance_x_m_rad", -1e-5), r"beam.emittance_x_m_rad: must be a finite"),
-    (lambda c: c["beam"].__setitem__("current_A", float("nan")), r"beam.current_A: must be finite"),
-    (lambda c: c.__setitem__("aperture_r_max_m", 0.0), r"aperture_r_max_m: must be a finite number > 0"),
-    (lambda c: c["initial_condition"].__setitem__("low", [5e-3, 1.5e-3, -1e-2, -1e-2]), r"low <= nominal <= high"),
-    (lambda c: c["initial_condition"].__setitem__("high", [1, 2, 3]), r"initial_condition.high: must be 4"),
-    (lambda c: c.__setitem__("gradient_limits_T_per_m", [6.0, 0.0]), r"gradient_limits_T_per_m"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda c: c["quads"][9].__setitem__(1, 4.20), r"quads\[9\] \(Q10\).*must not overlap"),
+        (lambda c: c["grid"].__setitem__("n_points", 1), r"grid.n_points: must be an integer >= 2"),
+        (lambda c: c["grid"].__setitem__("n_points", 10.5), r"grid.n_points"),
+        (lambda c: c["quads"][3].__setitem__(3, 2), r"quads\[3\] \(Q4\).sigma: must be \+1 or -1"),
+        (lambda c: c["quads"][0].__setitem__(2, 0.0), r"quads\[0\] \(Q1\).length: must be a finite number > 0"),
+        (lambda c: c["quads"][21].__setitem__(2, 1.0), r"quads\[21\] \(Q22\).*beyond grid.z_max_m"),
+        (lambda c: c["quads"][1].__setitem__(0, "Q1"), r"quads\[1\].name: duplicate name 'Q1'"),
+        (lambda c: c["quads"][2].__setitem__(4, 7.0), r"quads\[2\] \(Q3\).nominal: must lie in gradient_limits"),
+        (lambda c: c["quads"].__setitem__(4, [1, 2, 3]), r"quads\[4\]: must be \[name, start_m"),
+        (lambda c: c["beam"].pop("kinetic_energy_MeV"), r"beam.kinetic_energy_MeV: missing"),
+        (
+            lambda c: c["beam"].__setitem__("kinetic_energy_MeV", float("nan")),
+            r"beam.kinetic_energy_MeV: must be a finite",
+        ),
+        (
+            lambda c: c["beam"].__setitem__("species", "He++"),
+            r"beam.species: 'He\+\+' is not known; allowed: \['H\+'\]",
+        ),
+        (lambda c: c["beam"].__setitem__("emittance_x_m_rad", -1e-5), r"beam.emittance_x_m_rad: must be a finite"),
+        (lambda c: c["beam"].__setitem__("current_A", float("nan")), r"beam.current_A: must be finite"),
+        (lambda c: c.__setitem__("aperture_r_max_m", 0.0), r"aperture_r_max_m: must be a finite number > 0"),
+        (lambda c: c["initial_condition"].__setitem__("low", [5e-3, 1.5e-3, -1e-2, -1e-2]), r"low <= nominal <= high"),
+        (lambda c: c["initial_condition"].__setitem__("high", [1, 2, 3]), r"initial_condition.high: must be 4"),
+        (lambda c: c.__setitem__("gradient_limits_T_per_m", [6.0, 0.0]), r"gradient_limits_T_per_m"),
+    ],
+)
 def test_validation_names_the_field(cfg, edit, message):
     with pytest.raises(ValueError, match=message):
         lattice_from_dict(_broken(cfg, edit))
@@ -111,8 +126,9 @@ def test_quad_focusing_signs_and_shift(lat):
 def test_gradient_profile_is_the_g_map(lat):
     q10 = lat.quad_index("Q10")
     mid = lat.quad_start + 0.5 * lat.quad_length
-    np.testing.assert_allclose(gradient_profile(lat, lat.quad_nominal, mid), lat.quad_sigma * lat.quad_nominal,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        gradient_profile(lat, lat.quad_nominal, mid), lat.quad_sigma * lat.quad_nominal, rtol=1e-12
+    )
     drift = lat.quad_start[q10] - 0.05
     assert gradient_profile(lat, lat.quad_nominal, [drift])[0] == 0.0
     shift = np.zeros(22)
@@ -139,11 +155,14 @@ def test_beam_constants_are_checked_on_any_lattice(lat, field, value):
         dataclasses.replace(lat, **{field: value})
 
 
-@pytest.mark.parametrize("quad, shift, message", [
-    (9, 0.85, r"env 1 makes Q10 \[5.2950, 5.3750\] m and Q11 \[5.3380, 5.4180\] m overlap"),
-    (0, -0.20, r"env 1 moves Q1 to \[-0.0470, 0.0530\] m; allowed: shifts that keep every quad inside"),
-    (21, 0.40, r"env 1 moves Q22 to"),
-])
+@pytest.mark.parametrize(
+    "quad, shift, message",
+    [
+        (9, 0.85, r"env 1 makes Q10 \[5.2950, 5.3750\] m and Q11 \[5.3380, 5.4180\] m overlap"),
+        (0, -0.20, r"env 1 moves Q1 to \[-0.0470, 0.0530\] m; allowed: shifts that keep every quad inside"),
+        (21, 0.40, r"env 1 moves Q22 to"),
+    ],
+)
 def test_a_shift_that_overlaps_quads_or_leaves_the_grid_is_rejected(lat, quad, shift, message):
     shifts = np.zeros((2, 22))
     shifts[1, quad] = shift

@@ -1,4 +1,5 @@
 """The paper's reward (Reward Structure): hand computation, the hinge, weights, failures."""
+
 import numpy as np
 import pytest
 import torch
@@ -8,12 +9,16 @@ from esdrl.plants.lebt import RewardWeights, load_lattice, penalty, reward, solv
 R_MAX = 0.0254  # r_band = 12.7 mm, r_tt^2 = 3.2258e-4 m^2
 
 # three grid points; X-bar = 14 mm (1.3 mm above the band), Y-bar = 12 mm (inside it)
-TRAJ = np.array([[
-    [0.010, 0.016, 0.016],  # X
-    [0.012, 0.012, 0.012],  # Y
-    [0.001, -0.002, 0.003],  # X': mean X'^2 = 14e-6 / 3
-    [0.000, 0.003, -0.003],  # Y': mean Y'^2 = 6e-6
-]])
+TRAJ = np.array(
+    [
+        [
+            [0.010, 0.016, 0.016],  # X
+            [0.012, 0.012, 0.012],  # Y
+            [0.001, -0.002, 0.003],  # X': mean X'^2 = 14e-6 / 3
+            [0.000, 0.003, -0.003],  # Y': mean Y'^2 = 6e-6
+        ]
+    ]
+)
 # by hand, per unit weight: <Xbar - r_band>_+ + <Ybar - r_band>_+ = 0.0013; mean X'^2 + mean Y'^2 = 32e-6 / 3;
 # |X - Y| = 0.004; |X'| + |Y'| = 0.006; |X^2 + Y^2 - r_tt^2| = |2.56e-4 + 1.44e-4 - 3.2258e-4| = 7.742e-5
 UNIT = dict(w_e=0.0013, w_s=32e-6 / 3, w_r=0.004, w_w=0.006, w_t=7.742e-5)
