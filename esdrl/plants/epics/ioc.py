@@ -1,0 +1,313 @@
+"""``esdrl-ioc``: a soft IOC (caproto, EPICS Channel Access) that behaves like the LEBT.
+
+It serves the PV map of its config file (``conf/ioc/lebt.yaml``: 22 quadrupole setpoints and readbacks, the beam
+diagnostics X, Y, X', Y' as waveforms at the plant's observation resolution, the reward, a beam-loss status, a
+measurement counter, and for the simulation a trigger, a reset and a seed) in front of a
+:class:`~esdrl.plants.epics.machine.SimulatedMachine`: the in-process LEBT with its own time variation (the
+magnet perturbation and the drift schedules) running inside, invisible to the client.
+
+A measurement happens on each write to the trigger PV (the write completes once every diagnostic is updated) or,
+with ``machine.period`` > 0, on the IOC's own clock. Every setpoint write the IOC receives is recorded
+(``SoftIOC.writes``, and with ``--write-log`` one line per write in a file), so tests can check what a client ever
+sent. ``--prefix`` renames every PV so several IOCs run side by side.
+
+    esdrl-ioc --config conf/ioc/lebt.yaml --prefix LEBT2: --port 5096
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import socket
+import sys
+import threading
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from caproto import ChannelDouble, ChannelFloat, ChannelInteger, ChannelType
+
+from esdrl.errors import UserError
+from esdrl.plants.epics.conf import HOSTILE, IOCConf
+from esdrl.plants.epics.machine import Reading, SimulatedMachine
+from esdrl.plants.epics.pvmap import load_pv_map
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[3] / "conf" / "ioc" / "lebt.yaml"
+
+
+class _Setpoint(ChannelDouble):
+    def __init__(self, ioc: SoftIOC, name: str, **kwargs):
+        super().__init__(**kwargs)
+        self._ioc, self._name = ioc, name
+
+    async def verify_value(self, data):
+        self._ioc.record_write(self._name, data)
+        return data
+
+
+class _Command(ChannelInteger):
+    """An integer PV whose client write runs ``action(value)`` before the write completes."""
+
+    def __init__(self, action, **kwargs):
+        super().__init__(**kwargs)
+        self._action = action
+
+    async def verify_value(self, data):
+        await self._action(data)
+        return data
+
+
+class SoftIOC:
+    """The PV database of ``conf.pvs`` (under ``prefix``) in front of the simulated machine of ``conf.machine``."""
+
+    def __init__(self, conf: IOCConf, prefix: str | None = None, write_log: str | Path | None = None):
+        self.conf = conf
+        self.pv_map = load_pv_map(conf.pvs, prefix)
+        self.machine = SimulatedMachine(conf.machine, self.pv_map)
+        first = self.machine.reset()
+        self.machine.seed(conf.machine.seed)  # the client's first reset draws the seed's first episode
+        self.writes: list[tuple[str, float]] = []
+        self.write_log = None if write_log is None else open(write_log, "a", buffering=1)  # noqa: SIM115
+        self.steps = 0
+        self.pvdb = self._database(first)
+
+    # --- the database ---------------------------------------------------------------------------------------
+    def _database(self, first: Reading) -> dict:
+        m = self.pv_map
+        db: dict = {}
+        low, high = m.limits.low, m.limits.high
+        for i, name in enumerate(m.setpoints):
+            db[name] = _Setpoint(
+                self,
+                name,
+                value=float(first.readback[i]),
+                precision=5,
+                units="T/m",
+                upper_disp_limit=high[i],
+                lower_disp_limit=low[i],
+            )
+        for i, name in enumerate(m.readbacks or ()):
+            db[name] = ChannelDouble(value=float(first.readback[i]), precision=5, units="T/m")
+        for row, name in enumerate(m.observation):
+            db[name] = ChannelFloat(value=first.observation[row].copy(), max_length=first.observation.shape[-1])
+        db[m.objective] = ChannelDouble(value=first.objective, precision=6)
+        if m.status:
+            db[m.status] = ChannelInteger(value=first.status)
+        if m.counter:
+            db[m.counter] = ChannelInteger(value=first.counter)
+        for key, name in m.diagnostics.items():
+            value = first.diagnostics[key]
+            db[name] = ChannelDouble(value=float(value[0]) if value.size == 1 else value.copy(), max_length=value.size)
+        if m.trigger:
+            db[m.trigger] = _Command(self._on_trigger, value=0)
+        if m.reset:
+            db[m.reset] = _Command(self._on_reset, value=0)
+        if m.seed:
+            db[m.seed] = _Command(self._on_seed, value=int(self.conf.machine.seed))
+        return db
+
+    def record_write(self, name: str, value) -> None:
+        value = float(np.asarray(value).reshape(-1)[0])
+        self.writes.append((name, value))
+        if self.write_log is not None:
+            self.write_log.write(f"{name} {value!r}\n")
+
+    def setpoints(self) -> np.ndarray:
+        return np.array([float(np.asarray(self.pvdb[n].value).reshape(-1)[0]) for n in self.pv_map.setpoints])
+
+    async def publish(self, reading: Reading, setpoints: np.ndarray | None = None) -> None:
+        """Write one measurement into the database (the counter last: a client that sees it change sees the rest)."""
+        m, db = self.pv_map, self.pvdb
+        if setpoints is not None:
+            for name, value in zip(m.setpoints, setpoints):
+                await db[name].write(float(value), verify_value=False)
+        for name, value in zip(m.readbacks or (), reading.readback):
+            await db[name].write(float(value))
+        for row, name in enumerate(m.observation):
+            await db[name].write(reading.observation[row])
+        await db[m.objective].write(reading.objective)
+        if m.status:
+            await db[m.status].write(reading.status)
+        for key, name in m.diagnostics.items():
+            value = reading.diagnostics[key]
+            await db[name].write(float(value[0]) if value.size == 1 else value)
+        if m.counter:
+            await db[m.counter].write(reading.counter)
+
+    async def measure(self) -> None:
+        """One machine step under the setpoints now in the database."""
+        self.steps += 1
+        await self.publish(self.machine.step(self.setpoints()))
+
+    async def _on_trigger(self, value) -> None:
+        if self.conf.machine.period == 0:
+            await self.measure()
+
+    async def _on_reset(self, value) -> None:
+        reading = self.machine.reset()
+        await self.publish(reading, setpoints=self.machine.setpoint)
+
+    async def _on_seed(self, value) -> None:
+        self.machine.seed(int(np.asarray(value).reshape(-1)[0]))
+
+    async def clock(self, async_lib) -> None:
+        """The free-running machine: one measurement every ``machine.period`` s (startup hook)."""
+        period = self.conf.machine.period
+        while period > 0:
+            await asyncio.sleep(period)
+            await self.measure()
+
+    def close(self) -> None:
+        if self.write_log is not None:
+            self.write_log.close()
+            self.write_log = None
+
+
+def server_context(pvdb: dict, interfaces):
+    """caproto's asyncio server context for ``pvdb``, with ``TCP_NODELAY`` on every client connection: several
+    answers to one batch of requests then leave at once, instead of each waiting for the client's delayed
+    acknowledgement of the one before (Nagle's algorithm), as the EPICS C servers do."""
+    from caproto.asyncio.server import Context
+
+    class NoDelayContext(Context):
+        async def tcp_handler(self, client, addr):
+            sock = client.writer.get_extra_info("socket")
+            if sock is not None:
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            return await super().tcp_handler(client, addr)
+
+    return NoDelayContext(pvdb, list(interfaces))
+
+
+class ThreadedIOC:
+    """Serves a :class:`SoftIOC` from a thread of this process (tests, benchmarks): UDP search port ``port`` on
+    ``interfaces``. ``EPICS_CA_SERVER_PORT`` is set to ``port`` in this process (caproto reads it)."""
+
+    def __init__(self, ioc: SoftIOC, port: int, interfaces=("127.0.0.1",)):
+        self.ioc, self.port, self.interfaces = ioc, int(port), list(interfaces)
+        self._ready = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._task = None
+        self.error: BaseException | None = None
+
+    def start(self, timeout: float = 10.0) -> ThreadedIOC:
+        os.environ["EPICS_CA_SERVER_PORT"] = str(self.port)
+
+        async def ready(async_lib):
+            self._ready.set()
+            await self.ioc.clock(async_lib)
+
+        def serve():
+            self._loop = asyncio.new_event_loop()
+            asyncio.set_event_loop(self._loop)
+
+            async def run():
+                await server_context(self.ioc.pvdb, self.interfaces).run(startup_hook=ready)
+
+            try:
+                self._task = self._loop.create_task(run())
+                self._loop.run_until_complete(self._task)
+            except asyncio.CancelledError:
+                pass
+            except BaseException as err:  # reported by start()
+                self.error = err
+                self._ready.set()
+            finally:
+                self._loop.close()
+
+        self._thread = threading.Thread(target=serve, daemon=True, name="esdrl-ioc")
+        self._thread.start()
+        if not self._ready.wait(timeout) or self.error is not None:
+            raise RuntimeError(f"the soft IOC did not start on port {self.port}: {self.error!r}")
+        return self
+
+    def call(self, coroutine, timeout: float = 10.0):
+        """Run ``coroutine`` on the IOC's loop (a test changing the machine while it serves)."""
+        return asyncio.run_coroutine_threadsafe(coroutine, self._loop).result(timeout)
+
+    def stop(self) -> None:
+        if self._loop is not None and self._task is not None and not self._loop.is_closed():
+            self._loop.call_soon_threadsafe(self._task.cancel)
+        if self._thread is not None:
+            self._thread.join(10)
+        self.ioc.close()
+
+    def __enter__(self) -> ThreadedIOC:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="esdrl-ioc", description="A soft IOC (EPICS Channel Access) serving the LEBT.")
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="IOC config file (pvs + machine)")
+    p.add_argument("--prefix", default=None, help="replaces the PV map's prefix")
+    p.add_argument("--port", type=int, default=None, help="UDP search port (EPICS_CA_SERVER_PORT)")
+    p.add_argument("--interfaces", nargs="+", default=["127.0.0.1"], help="interfaces to serve on")
+    p.add_argument("--seed", type=int, default=None, help="the machine's seed (its beams)")
+    p.add_argument("--lag", type=float, default=None, help="first-order lag of the field behind the setpoint")
+    p.add_argument("--noise", type=float, default=None, help="readback noise, standard deviation [T/m]")
+    p.add_argument("--period", type=float, default=None, help="free-running measurement period [s] (0: triggered)")
+    p.add_argument("--hostile", choices=HOSTILE, default=None, help="misbehave on purpose (client tests)")
+    p.add_argument("--hostile-after", type=int, default=None, help="misbehave after this many measurements")
+    p.add_argument("--write-log", default=None, help="append every setpoint write received to this file")
+    p.add_argument("--list-pvs", action="store_true", help="print the PV names and exit")
+    return p.parse_args(argv)
+
+
+def build(args: argparse.Namespace) -> SoftIOC:
+    conf = IOCConf.load(args.config)
+    changes = {
+        name: getattr(args, arg)
+        for name, arg in (
+            ("seed", "seed"),
+            ("lag", "lag"),
+            ("noise", "noise"),
+            ("period", "period"),
+            ("hostile", "hostile"),
+            ("hostile_after", "hostile_after"),
+        )
+        if getattr(args, arg) is not None
+    }
+    conf = replace(conf, machine=replace(conf.machine, **changes).validate())
+    return SoftIOC(conf, prefix=args.prefix, write_log=args.write_log)
+
+
+def main(argv=None) -> int:
+    """The ``esdrl-ioc`` console script."""
+    args = parse_args(argv)
+    try:
+        if args.port is not None:
+            os.environ["EPICS_CA_SERVER_PORT"] = str(args.port)
+        ioc = build(args)
+    except (UserError, ValueError) as err:
+        print(f"esdrl-ioc: {err}", file=sys.stderr)
+        return 2
+    if args.list_pvs:
+        for name, channel in ioc.pvdb.items():
+            kind = ChannelType(channel.data_type).name
+            print(f"{name} {kind}[{channel.max_length}]")
+        return 0
+    port = os.environ.get("EPICS_CA_SERVER_PORT", "5064")
+
+    async def ready(async_lib):
+        print(f"esdrl-ioc: serving {len(ioc.pvdb)} PVs (prefix {ioc.pv_map.prefix!r}) on port {port}", flush=True)
+        await ioc.clock(async_lib)
+
+    async def serve():
+        await server_context(ioc.pvdb, args.interfaces).run(startup_hook=ready)
+
+    try:
+        asyncio.run(serve())
+    except KeyboardInterrupt:
+        pass
+    finally:
+        ioc.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
