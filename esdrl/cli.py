@@ -34,11 +34,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import CONF_DIR, register_configs, validate
 from esdrl.errors import UserError
-from esdrl.experiments import runner
-from esdrl.experiments.study_log import log_study
+from esdrl.harness.study_log import log_study
 from esdrl.job import prepare_process
 from esdrl.progress import bars_and_logs
 from esdrl.run_lock import run_folder_lock
+from esdrl.studies import study
 
 log = logging.getLogger("esdrl")
 
@@ -67,7 +67,7 @@ def run_experiment(cfg: DictConfig, run_dir: Path) -> dict:
             cfg.experiment.name,
         )
     prepare_process(cfg.threads)
-    run = runner(cfg.experiment.name)
+    run = study(cfg.experiment.name).run
     with run_folder_lock(run_dir), bars_and_logs():
         result = run(cfg, run_dir, settings)
         log_study(cfg, run_dir, str(cfg.experiment.name), result, group=f"{cfg.experiment.name}/{run_dir.name}")
@@ -235,7 +235,7 @@ def check_composes(args: list[str]) -> None:
         print(f"esdrl: error: {composition_message(err, overrides)}", file=sys.stderr)
         sys.exit(2)
     if cfg.experiment.name == "paper":  # the main job: a root override of a study's own group would be dropped
-        from esdrl.experiments.paper import refuse_root_study_overrides
+        from esdrl.harness.composition import refuse_root_study_overrides
 
         try:
             refuse_root_study_overrides(overrides, list(cfg.experiment.studies))

@@ -529,7 +529,7 @@ def reported(table: dict) -> dict:
 def plot(table: dict, problem: Problem, path: Path) -> None:
     """Noise-free J against evaluations per method, one panel per scenario (mean over seeds, band min..max), the
     drift's window shaded and the jump marked."""
-    from esdrl.experiments.figures import mean_with_band, plt, save
+    from esdrl.harness.figures import mean_with_band, plt, save
 
     scenarios = list(dict.fromkeys(s for s, _ in table))
     fig, axes = plt.subplots(1, len(scenarios), figsize=(5 * len(scenarios), 4), sharey=True, squeeze=False)

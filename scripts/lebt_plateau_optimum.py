@@ -26,9 +26,9 @@ import esdrl.cli  # noqa: F401  (registers the config schemas)
 from esdrl import keys
 from esdrl.config import CONF_DIR, validate
 from esdrl.control.feasibility import SafetyLimit
-from esdrl.experiments.build import make_perturbations, make_plant, with_transforms
-from esdrl.experiments.lebt_actor import load_actor
 from esdrl.experiments.lebt_robustness import run_controller
+from esdrl.harness.build import make_perturbations, make_plant, with_transforms
+from esdrl.harness.lebt_actor import load_actor
 from esdrl.plants.lebt.env import OVERRIDE_KEY, SHIFT_KEY, X_MEAN_KEY, Y_MEAN_KEY
 
 torch.set_num_threads(1)

@@ -25,8 +25,8 @@ from tuning_table import rank, save
 
 import esdrl.cli  # noqa: F401  (registers the config schemas)
 from esdrl.config import CONF_DIR, SupervisorConf, validate
-from esdrl.experiments.fetch_moving_goal import FLOOR, push_metrics, rollout
-from esdrl.experiments.fetch_train import load_actor
+from esdrl.harness.fetch_actor import load_actor
+from esdrl.harness.fetch_rollouts import FLOOR, push_metrics, rollout
 from esdrl.stats import mean_ci, paired_mean_ci
 
 torch.set_num_threads(1)

@@ -25,8 +25,8 @@ from tuning_table import rank, save
 import esdrl.cli  # noqa: F401  (registers the config schemas)
 from esdrl import keys
 from esdrl.config import CONF_DIR, validate
-from esdrl.experiments.lebt_actor import load_actor
 from esdrl.experiments.lebt_robustness import robustness_metrics, run_controller
+from esdrl.harness.lebt_actor import load_actor
 from esdrl.stats import paired_mean_ci
 
 torch.set_num_threads(1)

@@ -14,7 +14,7 @@ import json
 import shutil
 from pathlib import Path
 
-from esdrl.experiments.report import README_BEGIN, README_END, readme_block
+from esdrl.harness.report import README_BEGIN, README_END, readme_block
 
 ROOT = Path(__file__).resolve().parents[1]
 PUBLISHED = ROOT / "docs" / "report"

@@ -83,17 +83,6 @@ def test_help_and_cfg_job_do_not_import_torch_or_a_study():
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
-def test_an_unknown_experiment_name_is_refused_before_its_import():
-    from esdrl.experiments import EXPERIMENTS, runner
-
-    with pytest.raises(
-        ValueError,
-        match=r"experiment.name='nope' is invalid; allowed: \['fetch_eval', 'fetch_goal_map', 'fetch_moving_goal'",
-    ):
-        runner("nope")
-    assert set(EXPERIMENTS) >= {"scalar_tv", "lebt_robustness", "lebt_kv", "fetch_train", "fetch_moving_goal"}
-
-
 @pytest.mark.skipif(not SCRIPT.exists(), reason="the esdrl console script is not installed beside this Python")
 @pytest.mark.parametrize("debug", [False, True])
 def test_a_config_error_is_one_line_naming_the_key_and_a_debug_flag_shows_the_traceback(tmp_path, debug):

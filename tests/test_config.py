@@ -165,14 +165,6 @@ def test_a_fetch_training_check_names_the_nested_key():
         validate(load(["experiment=fetch_moving_goal", "experiment.training.eval.episodes=0"]))
 
 
-def test_every_experiment_names_its_plant():
-    from esdrl.config import EXPERIMENT_PLANT, PLANTS
-    from esdrl.experiments import EXPERIMENTS
-
-    assert set(EXPERIMENT_PLANT) == set(EXPERIMENTS) - {"paper"}  # the main job runs the others
-    assert set(EXPERIMENT_PLANT.values()) <= set(PLANTS.values())
-
-
 def _defaults(fn):
     import inspect
 
@@ -317,7 +309,7 @@ def test_a_good_reward_the_lebt_cannot_reach_is_refused():
 
 
 def test_one_lebt_reward_weight_is_set_from_the_command_line_and_the_others_keep_their_defaults():
-    from esdrl.experiments.build import make_plant
+    from esdrl.harness.build import make_plant
     from esdrl.plants.lebt.reward import RewardWeights
 
     cfg = load(["experiment=lebt_kv", "plant.weights.w_e=500"])

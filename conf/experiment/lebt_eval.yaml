@@ -1,6 +1,7 @@
 # The quality of an LEBT actor against a direct optimiser, beam by beam (esdrl.experiments.lebt_eval):
 #   esdrl experiment=lebt_eval [experiment.actor=PATH] [experiment.beams=100] [experiment.seed=2024]
 defaults:
+  - lebt_eval_schema
   - override /plant@_global_.plant: lebt
   - override /perturbation@_global_.perturbation: none
   - override /controller@_global_.controller: lebt

@@ -2,6 +2,7 @@
 #   esdrl experiment=lebt_train hydra.run.dir=outputs/lebt_train/shipped experiment.ship_to=checkpoints/lebt
 # resumable: the same command with resume=true.
 defaults:
+  - lebt_train_schema
   - override /plant@_global_.plant: lebt
   - override /perturbation@_global_.perturbation: none
   - override /agent@_global_.agent: ddpg_accelerator_cpu

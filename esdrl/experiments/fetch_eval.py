@@ -15,8 +15,8 @@ from omegaconf import DictConfig
 
 from esdrl import keys
 from esdrl.config import Settings
-from esdrl.experiments.fetch_train import evaluate_with_floor, load_actor
-from esdrl.experiments.metrics import write_metrics
+from esdrl.harness.fetch_actor import evaluate_with_floor, load_actor
+from esdrl.harness.metrics import write_metrics
 from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)

@@ -4,7 +4,7 @@ The paper's point is the distribution shift: the actor was trained on a stationa
 moves, the further out of distribution it is. For every radius of ``experiment.radii`` and period of
 ``experiment.periods`` (the goal moves 2πR/T metres per step), every controller of ``experiment.controllers`` and
 the references (the zero-action floor, the hand-made pusher) run the moving-goal study's episodes
-(:func:`esdrl.experiments.fetch_moving_goal.rollout`, the same ``experiment.episodes`` of ``experiment.seed`` at
+(:func:`esdrl.harness.fetch_rollouts.rollout`, the same ``experiment.episodes`` of ``experiment.seed`` at
 every setting). Writes ``metrics.json`` — per setting and controller the share of the last half of the steps with
 the block within 5 cm of the goal and the mean d2 there (mean ± 95 % t-interval over episodes, the per-episode
 values), and per setting each hybrid's paired margin over RL and over ES, the best hybrid (:func:`best_hybrid`),
@@ -25,17 +25,10 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import Settings
-from esdrl.experiments import fetch_moving_goal
-from esdrl.experiments.build import hybrids, make_es, uses_rl
-from esdrl.experiments.fetch_figures import plot_goal_map
-from esdrl.experiments.fetch_moving_goal import (
-    NET_WINDOW,
-    push_metrics,
-    rl_actor,
-    rollout_names,
-    run_rollouts,
-)
-from esdrl.experiments.metrics import write_metrics
+from esdrl.harness.build import hybrids, make_es, uses_rl
+from esdrl.harness.fetch_figures import plot_goal_map
+from esdrl.harness.fetch_rollouts import NET_WINDOW, check_rollouts, push_metrics, rl_actor, rollout_names, run_rollouts
+from esdrl.harness.metrics import write_metrics
 from esdrl.plants.fetch.scripted import STEP_M
 from esdrl.stats import ci_summary
 
@@ -105,7 +98,7 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
         )
     for radius in cfg.experiment.radii:
         for period in cfg.experiment.periods:
-            fetch_moving_goal.preflight(setting_config(cfg, radius, period), settings)
+            check_rollouts(setting_config(cfg, radius, period), settings)
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:

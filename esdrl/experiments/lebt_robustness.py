@@ -40,7 +40,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from esdrl import keys
 from esdrl.config import Settings
-from esdrl.experiments.build import (
+from esdrl.harness.build import (
     check_actor_files,
     check_study,
     make_controller,
@@ -51,11 +51,11 @@ from esdrl.experiments.build import (
     uses_rl,
     with_transforms,
 )
-from esdrl.experiments.evaluation import run_closed_loop
-from esdrl.experiments.figures import plot_lebt_robustness
-from esdrl.experiments.lebt_actor import load_actor, policy_actor
-from esdrl.experiments.lebt_train import train
-from esdrl.experiments.metrics import failed, mean_std, write_metrics
+from esdrl.harness.evaluation import run_closed_loop
+from esdrl.harness.figures import plot_lebt_robustness
+from esdrl.harness.lebt_actor import load_actor, policy_actor
+from esdrl.harness.lebt_training import train
+from esdrl.harness.metrics import failed, mean_std, write_metrics
 from esdrl.plants.lebt.env import INITIAL_SETTING_KEY, SETTING_KEY, SHIFT_KEY
 from esdrl.rng import seed_everything
 from esdrl.stats import ci_summary

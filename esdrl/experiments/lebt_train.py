@@ -13,126 +13,36 @@ points; 1 = the paper's 4×4000) and standardised per element by fixed statistic
 as a constant. The shipped actor carries both (``load_actor`` takes the full-resolution observation).
 
 ``run`` trains (or resumes with ``resume=true`` in a fixed ``hydra.run.dir``), measures the actor with
-:func:`esdrl.experiments.lebt_eval.evaluate_actor` on ``experiment.eval`` beams, writes ``metrics.json`` and, with
+:func:`esdrl.harness.lebt_actor_eval.evaluate_actor` on ``experiment.eval`` beams, writes ``metrics.json`` and, with
 ``experiment.ship_to``, ``actor.pt`` and ``manifest.json`` there (``checkpoints/lebt``).
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import sys
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import torch
-from omegaconf import DictConfig, OmegaConf
-from torchrl.envs import Compose, ObservationNorm, TransformedEnv
+from omegaconf import DictConfig
 
 from esdrl import keys
-from esdrl.config import ConfigError, Settings, config_errors
-from esdrl.experiments.build import make_logger, make_plant
-from esdrl.experiments.lebt_actor import ProfilePreprocess, policy_actor, save_actor
-from esdrl.experiments.lebt_eval import LEBTEvalConf, evaluate_actor, meets_target
-from esdrl.experiments.metrics import write_metrics
-from esdrl.hparams import TrainConfig
-from esdrl.provenance import cpu_model, file_hashes, git_commit
-from esdrl.rng import seed_everything
-from esdrl.training import checkpoint
-from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
+from esdrl.config import Settings, config_errors
+from esdrl.harness.build import make_plant
+from esdrl.harness.lebt_actor import policy_actor, save_actor
+from esdrl.harness.lebt_actor_eval import evaluate_actor, meets_target
+from esdrl.harness.lebt_training import (
+    ACTOR_FILE,
+    experiment_conf,
+    make_curriculum,
+    make_training_env,
+    train,
+    write_manifest,
+)
+from esdrl.harness.metrics import write_metrics
 from esdrl.training.networks import actor_net
-from esdrl.training.run import agent_for, train_agent
-from esdrl.training.trainer import CHECKPOINT_NAME
-from esdrl.transforms.action_groups import ActionGroupMask
-from esdrl.transforms.decimation import ObservationDecimation
+from esdrl.training.run import agent_for
 
 log = logging.getLogger(__name__)
-
-ACTOR_FILE = "actor.pt"
-MANIFEST_FILE = "manifest.json"
-
-
-@dataclass
-class CurriculumConf:
-    groups: list[list[int]] = field(default_factory=list)
-    budgets: dict[str, Any] = field(default_factory=dict)  # {I|II|III: {min_episodes, max_episodes}}
-    saturation: dict[str, float] = field(default_factory=lambda: {"window": 200, "epsilon": 0.002})
-    max_wall_s: float | None = None
-
-
-@dataclass
-class LEBTTrainExperimentConf:
-    """``esdrl experiment=lebt_train`` (conf/experiment/lebt_train.yaml states each value and why)."""
-
-    name: str = "lebt_train"
-    seed: int = 0
-    train_envs: int = 16
-    episode_steps: int = 3
-    decimation: int = 40
-    stats_beams: int = 1024
-    failure_reward: float | None = None  # the training env's penalty for a failed solve; None = the plant's
-    curriculum: CurriculumConf = field(default_factory=CurriculumConf)
-    train: TrainConfig = field(default_factory=TrainConfig)
-    eval: LEBTEvalConf = field(default_factory=LEBTEvalConf)
-    ship_to: str | None = None
-    ship_note: str | None = None
-
-
-def experiment_conf(exp: DictConfig) -> DictConfig:
-    """``exp`` checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type fails, named)."""
-    return OmegaConf.merge(OmegaConf.structured(LEBTTrainExperimentConf), OmegaConf.to_container(exp, resolve=True))
-
-
-@torch.no_grad()
-def observation_stats(plant_cfg: DictConfig, k: int, beams: int, seed: int, noise: float = 0.1):
-    """Per-element mean and std (floored at 1 % of the mean |std|) of the profile decimated by ``k`` over
-    ``beams`` Phase III beams, at Q(0) and at Q(0) + N(0, ``noise`` T/m); deterministic given ``seed``."""
-    plant = make_plant(plant_cfg, batch_size=int(beams), seed=int(seed), initial_condition="random", max_steps=None)
-    td = plant.reset()
-    gen = torch.Generator().manual_seed(int(seed))
-    td.set(keys.ACTION, noise * torch.randn((int(beams), plant.lattice.n_quads), generator=gen))
-    nxt = plant.step(td)["next"]
-    obs = torch.cat([td.get(keys.OBSERVATION), nxt.get(keys.OBSERVATION)])[..., :: int(k)].double()
-    std = obs.std(0)
-    return obs.mean(0).float(), std.clamp_min(1e-2 * float(std.mean())).float()
-
-
-def make_training_env(
-    cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor, envs: int | None = None
-):
-    """The batched plant (``experiment.train_envs`` envs, or ``envs``; a failed solve scores
-    ``experiment.failure_reward`` if set) → action-group mask → decimation → standardisation; returns (env, mask)."""
-    penalty = {} if exp.failure_reward is None else {"failure_reward": float(exp.failure_reward)}
-    plant = make_plant(
-        cfg.plant,
-        batch_size=int(envs or exp.train_envs),
-        seed=int(exp.seed),
-        initial_condition="fixed",
-        max_steps=int(exp.episode_steps),
-        **penalty,
-    )
-    if plant.action_mode != "relative":
-        raise ConfigError(
-            f"plant.action_mode={plant.action_mode!r} is invalid with experiment=lebt_train; allowed: "
-            "'relative' (Phase I holds the other groups at Q(0) with a zero action)"
-        )
-    mask = ActionGroupMask(plant.lattice.n_quads, exp.curriculum.groups)
-    norm = ObservationNorm(loc=loc, scale=scale, in_keys=[keys.OBSERVATION], standard_normal=True)
-    return TransformedEnv(plant, Compose(mask, ObservationDecimation(int(exp.decimation)), norm)), mask
-
-
-def make_curriculum(exp: DictConfig, env: TransformedEnv, mask: ActionGroupMask) -> Curriculum:
-    cur = exp.curriculum
-    budgets = OmegaConf.to_container(cur.budgets, resolve=True)
-    stages = paper_stages(cur.groups, budgets)
-    sat = SaturationTest(int(cur.saturation["window"]), float(cur.saturation["epsilon"]))
-
-    def apply(stage: Stage) -> None:
-        mask.set_active(stage.group)
-        env.base_env.initial_condition = stage.initial_condition
-
-    return Curriculum(stages, sat, apply, max_wall_s=cur.max_wall_s)
 
 
 def preflight(cfg: DictConfig, settings: Settings) -> None:
@@ -147,36 +57,6 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
     with config_errors(cfg.agent, "agent"):
         agent_for(env, settings.agent)
     env.close()
-
-
-def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings):
-    """Train as the lebt_train config ``exp`` says (checked by :func:`experiment_conf`) into ``run_dir``, with the
-    agent and buffer of ``settings``, the run's typed configs; returns (agent, summary, curriculum, preprocess)."""
-    exp = experiment_conf(exp)
-    seed_everything(int(exp.seed))
-    loc, scale = observation_stats(cfg.plant, int(exp.decimation), int(exp.stats_beams), int(exp.seed) + 7)
-    env, mask = make_training_env(cfg, exp, loc, scale)
-    curriculum = make_curriculum(exp, env, mask)
-    train_cfg: TrainConfig = OmegaConf.to_object(exp.train)
-    logger = make_logger(cfg.logging, run_dir, "lebt_train")
-    try:
-        agent, summary = train_agent(
-            env,
-            settings.agent,
-            settings.buffer,
-            train_cfg,
-            run_dir,
-            logger=logger,
-            resume=bool(cfg.resume),
-            hooks=(curriculum,),
-            run_config=cfg,
-            label="DDPG lebt_train",
-            active_actions=mask.mask,
-        )
-    finally:
-        env.close()
-    summary["curriculum"] = curriculum.summary()
-    return agent, summary, curriculum, ProfilePreprocess(int(exp.decimation), loc, scale)
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
@@ -205,29 +85,3 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
             for k in ("ratio_actor_to_optimiser", "ratio_nominal_to_optimiser", "actor_failures", "meets_target")
         },
     }
-
-
-def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:
-    """``manifest.json`` beside the shipped actor: command, config, commit, CPU, seed, frames, wall time, the
-    curriculum's log, the quality metrics and the actor's per-beam rewards (metrics.json of the run has the rest)."""
-    state = checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)
-    manifest = {
-        "command": " ".join(["esdrl", *sys.argv[1:]]),
-        "git_commit": git_commit(),
-        "cpu": cpu_model(),
-        "threads": int(cfg.threads),
-        "seed": int(cfg.experiment.seed),
-        "frames": int(summary["frames"]),
-        "updates": int(summary["updates"]),
-        "wall_time_s": float(state["wall_time"]),
-        "curriculum": summary["curriculum"],
-        "metrics": {k: v for k, v in metrics.items() if k != "per_beam"},
-        "per_beam_actor_reward": metrics["per_beam"]["actor_reward"],  # on eval.beams beams from eval.seed, in order
-        "note": cfg.experiment.get("ship_note"),
-        "config": OmegaConf.to_container(cfg, resolve=True),
-        "files": file_hashes(out_dir),
-    }
-    path = out_dir / MANIFEST_FILE
-    path.write_text(json.dumps(manifest, indent=2, allow_nan=False))
-    log.info("shipped the actor to %s", out_dir)
-    return path

@@ -4,7 +4,7 @@ report — each claim of the paper with its measured value (mean ± 95 % CI) and
 Each study is composed exactly as ``esdrl experiment=<study>`` would compose it (plus the root switches of this run
 and ``experiment.overrides.<study>``), all of them are validated and checked (:func:`esdrl.experiments.preflight`)
 before the first one starts, and each runs into ``<run dir>/<study>``. Writes ``report.md``
-(:mod:`esdrl.experiments.report`), ``metrics.json`` (every study's results and the claims) and ``timings.json``
+(:mod:`esdrl.harness.report`), ``metrics.json`` (every study's results and the claims) and ``timings.json``
 (wall time per study and of the whole job, also printed at the end, with the report's path as the last line).
 The studies run side by side in ``experiment.workers`` processes (default: one per usable CPU).
 """
@@ -14,105 +14,26 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from esdrl.config import CONF_DIR, ConfigError, Settings, validate
-from esdrl.experiments import preflight, runner
-from esdrl.experiments.claims import judge_all
-from esdrl.experiments.metrics import write_metrics
-from esdrl.experiments.report import write_report
-from esdrl.experiments.study_log import log_study
+from esdrl.config import Settings, validate
+from esdrl.harness.claims import judge_all
+from esdrl.harness.composition import (
+    overrides_from_defaults,
+    refuse_root_study_overrides,
+    study_config,
+)
+from esdrl.harness.metrics import write_metrics
+from esdrl.harness.report import write_report
+from esdrl.harness.study_log import log_study
 from esdrl.parallel import run_side_by_side, worker_count
 from esdrl.provenance import MANIFEST, cpu_model, git_commit, git_dirty
+from esdrl.studies import STUDIES
 from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)
-
-ROOT_SWITCHES = ("threads", "progress", "resume")
-"""Root keys of the main job handed to every study (and the ``logging`` group)."""
-
-
-@contextmanager
-def hydra_context() -> Iterator[None]:
-    """Hydra's config search path: the running app's (``esdrl``), or the project's ``conf/`` when called as a
-    library."""
-    if GlobalHydra.instance().is_initialized():
-        yield
-        return
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        yield
-
-
-def study_config(cfg: DictConfig, name: str) -> DictConfig:
-    """Study ``name`` composed as ``esdrl experiment=<name>`` with ``experiment.overrides.<name>``, under this run's
-    root switches and logging."""
-    overrides = [
-        f"experiment={name}",
-        *(f"{k}={str(cfg[k]).lower()}" for k in ROOT_SWITCHES),
-        *cfg.experiment.overrides.get(name, []),
-    ]
-    with hydra_context():
-        study = compose(config_name="config", overrides=overrides)
-    study.logging = cfg.logging
-    return study
-
-
-NOT_SETTINGS = ("hydra", "progress", "resume", "logging", "experiment.workers")
-"""Keys (and the keys under them) that change how a run shows, logs or spreads itself, not its numbers: left out
-of the report's overrides."""
-
-
-def _leaves(node, prefix: str = "") -> dict:
-    if isinstance(node, dict):
-        return {k: v for key, value in node.items() for k, v in _leaves(value, f"{prefix}{key}.").items()}
-    return {prefix[:-1]: node}
-
-
-def overrides_from_defaults(cfg: DictConfig) -> list[str]:
-    """Every setting of ``cfg`` that differs from the main job's defaults, as ``key=value`` (sorted; lists compared
-    whole), leaving out :data:`NOT_SETTINGS`: what the report must say about how it was run, whether the overrides
-    came from the command line or from a caller's compose."""
-    with hydra_context():
-        default = compose(config_name="config")
-    mine, theirs = (
-        {
-            k: v
-            for k, v in _leaves(OmegaConf.to_container(c, resolve=True)).items()
-            if not any(k == n or k.startswith(n + ".") for n in NOT_SETTINGS)
-        }
-        for c in (cfg, default)
-    )
-    keys = sorted(set(mine) | set(theirs))
-    return [f"{k}={mine.get(k, '<unset>')}" for k in keys if mine.get(k, "<unset>") != theirs.get(k, "<unset>")]
-
-
-STUDY_GROUPS = ("plant", "perturbation", "controller", "agent", "buffer")
-"""Groups each study composes for itself: a root override of one would reach no study, so it is refused."""
-
-
-def refuse_root_study_overrides(overrides: list[str], studies: list[str]) -> None:
-    """The main job hands its studies only :data:`ROOT_SWITCHES` and ``logging``; a root override of a group a study
-    composes itself (``controller.es.k=5``, ``agent=...``) would be accepted and dropped, so it is refused in one
-    line that says how to give it to a study (``experiment.overrides.<study>``). ``overrides``: the command line's
-    (the CLI passes them: one equal to the main job's default reaches no study either), or, called as a library,
-    the settings that differ from the defaults (:func:`overrides_from_defaults`)."""
-
-    def group(override: str) -> str:
-        return override.lstrip("+~").removeprefix("override ").split("=", 1)[0].split(".")[0].split("/")[0]
-
-    routed = [o for o in overrides if group(o) in STUDY_GROUPS]
-    if routed:
-        raise ConfigError(
-            f"{routed[0]} is invalid for the main job: each study composes its own {group(routed[0])}; "
-            f"allowed: experiment.overrides.<study>=['{routed[0]}'] for each study that should get it "
-            f"({', '.join(studies)}), or esdrl experiment=<study> {routed[0]}"
-        )
 
 
 def run_study(name: str, study: DictConfig, run_dir: Path, typed: Settings) -> tuple[dict, float]:
@@ -120,7 +41,7 @@ def run_study(name: str, study: DictConfig, run_dir: Path, typed: Settings) -> t
     start = time.perf_counter()
     out = run_dir / name
     out.mkdir(parents=True, exist_ok=True)
-    return runner(name)(study, out, typed), time.perf_counter() - start
+    return STUDIES[name].run(study, out, typed), time.perf_counter() - start
 
 
 def run_studies(studies: dict, typed: dict, run_dir: Path, workers: int = 0) -> tuple[dict, dict]:
@@ -174,7 +95,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     typed = {}
     for name, study in studies.items():  # every study's config and objects, before any of them starts
         typed[name] = validate(study)
-        preflight(name)(study, typed[name])
+        STUDIES[name].preflight(study, typed[name])
     start = time.perf_counter()
     results, timings = run_studies(studies, typed, Path(run_dir), int(settings.experiment.workers))
     timings["total"] = time.perf_counter() - start

@@ -22,7 +22,7 @@ from torchrl.data import Bounded
 
 from esdrl import keys
 from esdrl.config import Settings
-from esdrl.experiments.build import (
+from esdrl.harness.build import (
     check_actor_files,
     check_bankable,
     check_study,
@@ -34,9 +34,9 @@ from esdrl.experiments.build import (
     uses_rl,
     with_transforms,
 )
-from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
-from esdrl.experiments.figures import plot_es_share, plot_scalar_tv
-from esdrl.experiments.metrics import failed, mean_std, tracking_metrics, write_metrics
+from esdrl.harness.evaluation import GroupedActor, run_closed_loop
+from esdrl.harness.figures import plot_es_share, plot_scalar_tv
+from esdrl.harness.metrics import failed, mean_std, tracking_metrics, write_metrics
 from esdrl.plants.scalar import B_KEY
 from esdrl.provenance import write_manifest
 from esdrl.rng import seed_everything
@@ -113,7 +113,7 @@ def rl_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[list,
 
 def evaluate(cfg: DictConfig, settings: Settings, actors: tuple[list, Bounded] | None) -> tuple[dict, dict]:
     """Run every controller in one batched env — envs = controllers × seeds × f, one supervisor per controller
-    (:func:`~esdrl.experiments.build.make_controller_bank`), one actor per seed, each controller's envs starting
+    (:func:`~esdrl.harness.build.make_controller_bank`), one actor per seed, each controller's envs starting
     from the same x(0) per (seed, f) — and return traces and metrics per controller."""
     exp = cfg.experiment
     seeds, fs, names = list(exp.seeds), list(exp.f_values), list(exp.controllers)

@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 from esdrl import keys
 from esdrl.cli import run_experiment
 from esdrl.config import validate
-from esdrl.experiments.fetch_moving_goal import push_metrics, rl_actor, rollout, run_rollouts
+from esdrl.harness.fetch_rollouts import push_metrics, rl_actor, rollout, run_rollouts
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,7 +12,7 @@ from tensordict import TensorDict
 from esdrl import keys
 from esdrl.cli import run_experiment
 from esdrl.config import ConfigError
-from esdrl.experiments.fetch_train import ACTOR_FILE, ZeroAction, evaluate_stationary, load_actor
+from esdrl.harness.fetch_actor import ACTOR_FILE, ZeroAction, evaluate_stationary, load_actor
 from esdrl.provenance import cpu_model
 
 ROOT = Path(__file__).resolve().parents[2]

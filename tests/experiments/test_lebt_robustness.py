@@ -50,7 +50,7 @@ def test_kv_figure_of_the_nominal_setting(tmp_path):
 
 def tiny_actor(path):
     """An untrained 1 x 8 actor on a 4 x 10 profile, saved as lebt_train ships one."""
-    from esdrl.experiments.lebt_actor import ProfilePreprocess, save_actor
+    from esdrl.harness.lebt_actor import ProfilePreprocess, save_actor
     from esdrl.hparams import NetworkConfig
     from esdrl.training.networks import FlatMLP
 
@@ -132,8 +132,8 @@ def test_the_tuning_beams_are_refused_unless_tuning(tmp_path):
 
 @pytest.mark.slow
 def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
-    from esdrl.experiments.lebt_actor import load_actor
-    from esdrl.experiments.lebt_eval import evaluate_actor
+    from esdrl.harness.lebt_actor import load_actor
+    from esdrl.harness.lebt_actor_eval import evaluate_actor
     from esdrl.training.policies import REPO_ROOT
 
     manifest = json.loads((REPO_ROOT / "checkpoints" / "lebt" / "manifest.json").read_text())

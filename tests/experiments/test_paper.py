@@ -9,7 +9,7 @@ from hydra import compose, initialize_config_dir
 
 from esdrl.cli import run_experiment
 from esdrl.config import CONF_DIR, ConfigError
-from esdrl.experiments.claims import CLAIMS
+from esdrl.harness.claims import CLAIMS
 
 TINY = {
     "scalar_tv": ["experiment.seeds=[0,1]", "experiment.horizon_s=0.3"],

@@ -2,7 +2,7 @@ import pytest
 import torch
 
 from esdrl import keys
-from esdrl.experiments.build import with_transforms
+from esdrl.harness.build import with_transforms
 from esdrl.plants.lebt.env import APPLIED_ACTION_KEY, LEBTEnv
 from esdrl.transforms.action_groups import ActionGroupMask
 

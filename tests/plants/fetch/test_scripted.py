@@ -2,7 +2,7 @@ import torch
 from tensordict import TensorDict
 
 from esdrl import keys
-from esdrl.experiments.evaluation import run_closed_loop
+from esdrl.harness.evaluation import run_closed_loop
 from esdrl.plants.fetch.env import BLOCK_KEY, GOAL_KEY, GRIP_KEY, SUCCESS_KEY, FetchPushEnv
 from esdrl.plants.fetch.scripted import ScriptedPusher, pre_push_pose
 

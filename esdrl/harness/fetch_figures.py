@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 
-from esdrl.experiments.figures import mean_ci_band, save  # noqa: E402
+from esdrl.harness.figures import mean_ci_band, save
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY, table_top_bounds  # noqa: E402
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE  # noqa: E402
 

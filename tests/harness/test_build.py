@@ -7,7 +7,7 @@ from hydra import compose, initialize_config_dir
 import esdrl.cli  # noqa: F401  (registers schemas and resolvers)
 from esdrl.config import CONF_DIR, SUPERVISORS, SupervisorConf, validate
 from esdrl.control import AlwaysES, HandoffOnce, Threshold
-from esdrl.experiments.build import make_controller, make_logger, make_supervisor, uses_rl
+from esdrl.harness.build import make_controller, make_logger, make_supervisor, uses_rl
 
 
 @pytest.mark.parametrize("kind", sorted(SUPERVISORS))
@@ -41,7 +41,7 @@ def test_a_predictive_kind_needs_a_plant_that_predicts():
 def test_the_lebt_esdrl_chain_scales_its_warm_start_and_recovers_after_a_failed_step():
     from esdrl import keys
     from esdrl.control.feasibility import FeasibleScaling
-    from esdrl.experiments.build import plant_predictor
+    from esdrl.harness.build import plant_predictor
     from esdrl.plants.lebt.env import LEBTEnv
 
     settings = validate(load(["experiment=lebt_robustness"]))
@@ -90,8 +90,8 @@ def test_loggers_come_from_the_backend_table(tmp_path):
 
 def test_a_controllers_own_es_change_is_checked_before_any_work_naming_its_key():
     from esdrl.config import ConfigError
-    from esdrl.experiments.build import check_study
-    from esdrl.experiments.fetch_train import make_fetch_plant
+    from esdrl.harness.build import check_study
+    from esdrl.harness.fetch_actor import make_fetch_plant
 
     cfg = load(["experiment=fetch_moving_goal", "controller.supervisors.esdrl_residual.es.alpha=-1"])
     settings = validate(cfg)

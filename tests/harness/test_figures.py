@@ -2,7 +2,7 @@
 
 import torch
 
-from esdrl.experiments import figures
+from esdrl.harness import figures
 
 
 def test_the_es_share_panel_counts_runs_with_beta_zero(tmp_path, monkeypatch):

@@ -8,7 +8,7 @@ from hydra import compose, initialize_config_dir
 
 from esdrl.cli import run_experiment
 from esdrl.config import CONF_DIR
-from esdrl.experiments.study_log import summary_numbers
+from esdrl.harness.study_log import summary_numbers
 
 pytest.importorskip("wandb")
 

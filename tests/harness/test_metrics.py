@@ -4,7 +4,7 @@ import math
 import pytest
 import torch
 
-from esdrl.experiments.metrics import failed, mean_std, strict_json, tracking_metrics, write_metrics
+from esdrl.harness.metrics import failed, mean_std, strict_json, tracking_metrics, write_metrics
 
 
 def strict_load(text):

@@ -7,7 +7,7 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded
 
 from esdrl import keys
-from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
+from esdrl.harness.evaluation import GroupedActor, run_closed_loop
 from esdrl.hparams import NetworkConfig
 from esdrl.plants.scalar import ScalarTVEnv
 from esdrl.training.networks import FlatMLP, make_actor
@@ -54,6 +54,6 @@ def test_a_finished_rollout_is_logged_with_its_label(caplog):
 
     env = ScalarTVEnv(batch_size=3, seed=0)
     policy = lambda td: td.set("action", torch.zeros(3, 1))
-    with caplog.at_level(logging.INFO, logger="esdrl.experiments.evaluation"):
+    with caplog.at_level(logging.INFO, logger="esdrl.harness.evaluation"):
         run_closed_loop(env, policy, 5, ("observation",), progress=False, desc="study es seed 0")
     assert any(r.getMessage().startswith("study es seed 0: 5 steps of 3 envs done in") for r in caplog.records)

@@ -5,7 +5,7 @@ from omegaconf import OmegaConf
 
 from esdrl.cli import CONF_DIR
 from esdrl.config import validate
-from esdrl.experiments import lebt_train
+from esdrl.harness import lebt_training
 from esdrl.training.networks import actor_net
 
 TINY = [
@@ -36,7 +36,7 @@ def compose_cfg(overrides):
 
 def train(tmp_path, overrides, resume=False):
     cfg = compose_cfg(overrides + [f"resume={str(resume).lower()}"])
-    return lebt_train.train(cfg, lebt_train.experiment_conf(cfg.experiment), tmp_path, validate(cfg))
+    return lebt_training.train(cfg, lebt_training.experiment_conf(cfg.experiment), tmp_path, validate(cfg))
 
 
 def test_full_resolution_training_step_runs_on_cpu(tmp_path):
@@ -54,7 +54,7 @@ def test_an_unchecked_sub_config_trains_the_same_actor(tmp_path):
     typed, _, _, _ = train(tmp_path / "typed", common)
     cfg = compose_cfg(common + ["resume=false"])
     plain = OmegaConf.create(OmegaConf.to_container(cfg.experiment, resolve=True))
-    untyped, _, _, _ = lebt_train.train(cfg, plain, tmp_path / "plain", validate(cfg))
+    untyped, _, _, _ = lebt_training.train(cfg, plain, tmp_path / "plain", validate(cfg))
     for a, b in zip(actor_net(typed.actor).parameters(), actor_net(untyped.actor).parameters(), strict=True):
         assert torch.equal(a, b)
 
@@ -74,14 +74,14 @@ def test_killed_run_resumes_exactly_where_the_curriculum_was(tmp_path):
 
 def test_observation_statistics_are_per_decimated_point_and_positive():
     cfg = compose_cfg(["experiment.decimation=400"])
-    loc, scale = lebt_train.observation_stats(cfg.plant, 400, 8, seed=1)
+    loc, scale = lebt_training.observation_stats(cfg.plant, 400, 8, seed=1)
     assert loc.shape == (4, 10) and bool((scale > 0).all())
 
 
 def test_unknown_experiment_key_is_named():
     cfg = compose_cfg(["+experiment.decimations=3"])
     with pytest.raises(Exception, match="decimations"):
-        lebt_train.experiment_conf(cfg.experiment)
+        lebt_training.experiment_conf(cfg.experiment)
 
 
 @pytest.mark.parametrize(
@@ -105,8 +105,8 @@ def test_training_env_scores_a_failed_solve_with_the_experiment_penalty(failure_
     from esdrl import keys
 
     cfg = compose_cfg(["experiment.decimation=400", f"experiment.failure_reward={failure_reward}"])
-    env, _ = lebt_train.make_training_env(
-        cfg, lebt_train.experiment_conf(cfg.experiment), torch.zeros(()), torch.ones(()), envs=2
+    env, _ = lebt_training.make_training_env(
+        cfg, lebt_training.experiment_conf(cfg.experiment), torch.zeros(()), torch.ones(()), envs=2
     )
     td = env.reset()
     td.set(keys.ACTION, torch.tensor([[0.0] * 22, [float("nan")] * 22]))  # env 1 fails (a non-finite action)

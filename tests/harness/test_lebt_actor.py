@@ -3,7 +3,7 @@
 import torch
 
 from esdrl import keys
-from esdrl.experiments.lebt_actor import ProfilePreprocess, load_actor, policy_actor, save_actor
+from esdrl.harness.lebt_actor import ProfilePreprocess, load_actor, policy_actor, save_actor
 from esdrl.hparams import NetworkConfig
 from esdrl.plants.lebt.env import LEBTEnv
 from esdrl.training.networks import FlatMLP

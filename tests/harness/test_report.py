@@ -3,8 +3,8 @@
 import json
 from pathlib import Path
 
-from esdrl.experiments.claims import judge_all
-from esdrl.experiments.report import README_BEGIN, README_END, claims_table, readme_block, render
+from esdrl.harness.claims import judge_all
+from esdrl.harness.report import README_BEGIN, README_END, claims_table, readme_block, render
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "docs" / "report"
@@ -87,7 +87,7 @@ def test_the_header_lists_the_overrides_and_says_a_run_with_them_is_not_the_publ
 
 
 def test_the_hyperparameter_table_sets_each_shipped_recipe_beside_the_papers_column():
-    from esdrl.experiments.report import hyperparameter_table
+    from esdrl.harness.report import hyperparameter_table
 
     recipe = {
         "agent": {

@@ -5,7 +5,7 @@ import math
 import pytest
 from scipy import stats
 
-from esdrl.experiments.claims import (
+from esdrl.harness.claims import (
     CLAIMS,
     FAILS,
     HOLDS,

@@ -1,0 +1,59 @@
+"""The table of studies: every study is a row, composes to its schema, validates and preflights from its defaults;
+an unknown name is refused before any study module is imported; the plants named are plant options."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+import esdrl.cli  # noqa: F401  (registers the schemas with Hydra)
+from esdrl.config import CONF_DIR, PLANTS, ConfigError, validate
+from esdrl.studies import EXPERIMENT_PLANT, STUDIES, study
+
+
+def compose_study(name: str):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=[f"experiment={name}", "progress=false"])
+
+
+def test_every_experiment_file_is_a_row_and_every_row_a_module():
+    files = {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")} - {"fetch_train_paper"}  # a second recipe
+    assert set(STUDIES) == files
+    for name, row in STUDIES.items():
+        assert Path(row.load().__file__).stem == name
+        assert callable(row.run)
+
+
+@pytest.mark.parametrize("name", sorted(STUDIES))
+def test_every_study_composes_to_its_schema_validates_and_preflights(name):
+    cfg = compose_study(name)
+    assert OmegaConf.get_type(cfg.experiment) is STUDIES[name].schema
+    settings = validate(cfg)
+    assert isinstance(settings.experiment, STUDIES[name].schema)
+    if name != "paper":  # the main job's preflight is every study's (tests/experiments/test_paper.py)
+        STUDIES[name].preflight(cfg, settings)
+
+
+def test_every_study_names_a_plant_option():
+    assert set(EXPERIMENT_PLANT) == set(STUDIES) - {"paper"}  # the main job runs the others
+    assert set(EXPERIMENT_PLANT.values()) <= set(PLANTS.values())
+
+
+def test_an_unknown_study_is_refused_before_any_study_module_is_imported():
+    code = (
+        "import sys\n"
+        "from esdrl.studies import study\n"
+        "try:\n    study('nope')\nexcept Exception as err:\n    print(type(err).__name__, err)\n"
+        "print(sorted(m for m in sys.modules if m.startswith('esdrl.experiments.')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    lines = out.stdout.strip().splitlines()
+    assert lines[0].startswith("ConfigError experiment.name='nope' is invalid; allowed: fetch_eval, fetch_goal_map")
+    assert lines[-1] == "[]"
+    with pytest.raises(ConfigError):
+        study("nope")
