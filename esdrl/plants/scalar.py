@@ -35,6 +35,9 @@ class ScalarStatus(IntEnum):
     NONFINITE = 2  # a NaN/inf action, control direction b or state: terminates, x held at +x_max (worst V)
 
 
+_OK, _DIVERGED, _NONFINITE = (int(s) for s in ScalarStatus)
+
+
 def _require(condition: bool, field: str, allowed: str, value) -> None:
     if not condition:
         raise ValueError(f"ScalarTVEnv: {field}={value!r} is invalid; allowed: {allowed}")
@@ -162,37 +165,75 @@ class ScalarTVEnv(EnvBase):
         return keep_unreset(fresh, tensordict, reset_mask(tensordict, self.batch_size))
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """One control interval. A non-finite action, ``b`` or state never becomes a good objective: the env gets
-        status NONFINITE, terminates and is held at x = +x_max (V ≈ 0, the worst); ±inf actions are not
-        saturated into valid ones."""
-        x = tensordict.get(X_KEY).double()
-        step = tensordict.get(keys.PLANT_STEP)
-        b = tensordict.get(B_KEY)
-        action = tensordict.get(keys.ACTION)
-        u = action.clamp(-self.action_bound, self.action_bound)
-        x_next = self.propagate(x, b, u)
-        nonfinite = ~(torch.isfinite(action) & torch.isfinite(b) & torch.isfinite(x) & torch.isfinite(x_next))
-        diverged = nonfinite | (x_next.abs() > self.x_max)
-        held = torch.where(nonfinite, torch.ones_like(x_next), torch.sign(x_next)) * self.x_max
-        x_next = torch.where(diverged, held, x_next)
-        before = tensordict.get(keys.STATUS)
+        """One control interval (:meth:`advance` on the tensordict's leaves)."""
+        out = self.advance(
+            tensordict.get(X_KEY),
+            tensordict.get(keys.PLANT_STEP),
+            tensordict.get(keys.STATUS),
+            tensordict.get(B_KEY),
+            tensordict.get(keys.ACTION),
+        )
+        return TensorDict(_nested(out), batch_size=self.batch_size, device=self.device)
+
+    def advance(
+        self, x: torch.Tensor, step: torch.Tensor, status: torch.Tensor, b: torch.Tensor, action: torch.Tensor
+    ) -> dict:
+        """One control interval on plain tensors: ẋ = a·x + b·u over ``dt`` with b and the saturated u held
+        (zero-order hold), then V = exp(−x²) of the new state. Takes the current x (float32, as the plant stores
+        it), step counter, status, control direction and action, each of shape ``(*batch, 1)``; returns the
+        step's output keys (observation, objective, status, step, x, b, reward and the done flags) as a dict.
+
+        A non-finite action, ``b`` or state never becomes a good objective: the env gets status NONFINITE,
+        terminates and is held at x = +x_max (V ≈ 0, the worst); ±inf actions are not saturated into valid ones.
+        A non-finite b or x always gives a non-finite new state (the forcing b·u, and the state, enter it
+        linearly), so the new state and the action are the two values checked (|v| < ∞: false for ±inf and
+        NaN)."""
+        x_max = self.x_max
+        x_next = self.propagate(x.double(), b, action.clamp(-self.action_bound, self.action_bound))
+        size = x_next.abs()
+        nonfinite = ~((action.abs() < math.inf) & (size < math.inf))
+        diverged = nonfinite | (size > x_max)
+        x_next = torch.where(nonfinite, x_max, x_next.clamp(-x_max, x_max))  # diverged: held at the bound it left
         status = torch.where(
-            nonfinite | (before == ScalarStatus.NONFINITE),
-            int(ScalarStatus.NONFINITE),
-            torch.where(diverged | (before == ScalarStatus.DIVERGED), int(ScalarStatus.DIVERGED), int(ScalarStatus.OK)),
+            nonfinite | (status == _NONFINITE),
+            _NONFINITE,
+            torch.where(diverged | (status == _DIVERGED), _DIVERGED, _OK),
         )
         step = step + 1
-        out = self._observe(x_next, step, status, b)
-        out.set(keys.OBJECTIVE, torch.where(nonfinite, 0.0, out.get(keys.OBJECTIVE)))
-        out.set(keys.REWARD, out.get(keys.OBJECTIVE).clone())
-        truncated = step >= self.max_steps if self.max_steps is not None else torch.zeros_like(diverged)
-        out.set("terminated", diverged.clone())
-        out.set("truncated", truncated & ~diverged)
-        out.set("done", diverged | truncated)
-        return out
+        x32 = x_next.float()
+        objective = torch.where(nonfinite, 0.0, self.objective(x_next))
+        if self.max_steps is None:
+            truncated, done = torch.zeros_like(diverged), diverged.clone()
+        else:
+            truncated = step >= self.max_steps
+            truncated, done = truncated & ~diverged, diverged | truncated
+        return {
+            keys.OBSERVATION: x32,
+            keys.OBJECTIVE: objective,
+            keys.STATUS: status,
+            keys.PLANT_STEP: step,
+            X_KEY: x32,
+            B_KEY: b.float(),
+            keys.REWARD: objective.clone(),
+            "terminated": diverged.clone(),
+            "truncated": truncated,
+            "done": done,
+        }
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng.manual_seed(int(seed) if seed is not None else torch.seed())
+
+
+def _nested(flat: dict) -> dict:
+    """``{("diag", "x"): v, ...}`` as ``{"diag": {"x": v}, ...}`` (keys of depth ≤ 2), in the order of first
+    appearance: the tensordict's key order."""
+    tree: dict = {}
+    for key, value in flat.items():
+        if isinstance(key, tuple):
+            tree.setdefault(key[0], {})[key[1]] = value
+        else:
+            tree[key] = value
+    return tree
 
 
 def _zoh_exact(x: torch.Tensor, a: float, forcing: torch.Tensor, dt: float) -> torch.Tensor:
