@@ -40,14 +40,10 @@ from esdrl import keys
 from esdrl.control import BoundedES, HybridPolicy, SupervisorBank
 from esdrl.control.hybrid import Mixer
 from esdrl.control.supervisors import AlwaysES, AlwaysRL, HandoffOnce, Progress, Threshold
+from esdrl.harness.evaluation import GroupedActor, run_closed_loop
 from esdrl.plants.scalar import B_KEY, X_KEY, ScalarTVEnv
 from esdrl.progress import tqdm
 from esdrl.transforms.control_direction import ControlDirectionDrift
-
-try:  # the harness package (formerly esdrl.experiments) holds the grouped actor and the tensordict rollout
-    from esdrl.harness.evaluation import GroupedActor
-except ImportError:  # pragma: no cover
-    from esdrl.experiments.evaluation import GroupedActor
 
 log = logging.getLogger(__name__)
 
@@ -233,9 +229,5 @@ def closed_loop(
         fusable(env, policy)
     except NotFusable as why:
         log.info("%s: the tensordict rollout (%s)", desc, why)
-        try:
-            from esdrl.harness.evaluation import run_closed_loop
-        except ImportError:  # pragma: no cover
-            from esdrl.experiments.evaluation import run_closed_loop
         return run_closed_loop(env, policy, steps, record, progress=progress, desc=desc, from_reset=from_reset)
     return fused_closed_loop(env, policy, steps, record, progress=progress, desc=desc, from_reset=from_reset)

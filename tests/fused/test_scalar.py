@@ -19,17 +19,12 @@ from esdrl.control.feasibility import FeasibleScaling
 from esdrl.control.supervisors import AlwaysES, AlwaysRL, HandoffOnce, Predictive, Threshold
 from esdrl.experiments import scalar_tv
 from esdrl.fused import NotFusable, closed_loop, fusable, fused_closed_loop
+from esdrl.harness.build import with_transforms
+from esdrl.harness.evaluation import GroupedActor, run_closed_loop
 from esdrl.hparams import ESConfig, NetworkConfig
 from esdrl.plants.scalar import B_KEY, X_KEY, ScalarStatus, ScalarTVEnv
 from esdrl.training.networks import FlatMLP
 from esdrl.transforms.control_direction import ControlDirectionDrift
-
-try:
-    from esdrl.harness.build import with_transforms
-    from esdrl.harness.evaluation import GroupedActor, run_closed_loop
-except ImportError:  # pragma: no cover
-    from esdrl.experiments.build import with_transforms
-    from esdrl.experiments.evaluation import GroupedActor, run_closed_loop
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 EVERY_KEY = (
