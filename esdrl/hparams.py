@@ -13,6 +13,8 @@ from typing import Any
 
 from omegaconf import MISSING
 
+from esdrl.errors import ConfigError
+
 FORMS = ("feedback", "parameter")
 NONFINITE_POLICIES = ("raise", "hold")
 COST_NORMS = ("fixed", "running")
@@ -93,7 +95,7 @@ class ESConfig:
     def __post_init__(self):
         def need(ok: bool, field: str, allowed: str):
             if not ok:
-                raise ValueError(f"BoundedES: {field}={getattr(self, field)!r} is invalid; allowed: {allowed}")
+                raise ConfigError(owner="BoundedES", field=field, value=getattr(self, field), allowed=f"{allowed}")
 
         need(int(self.n_params) >= 1, "n_params", "an integer ≥ 1")
         for name in ("alpha", "omega", "k", "dt", "cost_scale"):
@@ -156,9 +158,13 @@ class NetworkConfig:
     def __post_init__(self):
         for name in ("width", "depth"):
             if int(getattr(self, name)) < 1:
-                raise ValueError(f"NetworkConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ 1")
+                raise ConfigError(
+                    owner="NetworkConfig", field=name, value=getattr(self, name), allowed="an integer ≥ 1"
+                )
         if self.hidden_dtype not in HIDDEN_DTYPES:
-            raise ValueError(f"NetworkConfig: hidden_dtype={self.hidden_dtype!r} is invalid; allowed: {HIDDEN_DTYPES}")
+            raise ConfigError(
+                owner="NetworkConfig", field="hidden_dtype", value=self.hidden_dtype, allowed=f"{HIDDEN_DTYPES}"
+            )
 
 
 @dataclass
@@ -218,8 +224,8 @@ class DDPGConfig:
         }
         for name, ok in checks.items():
             if not ok:
-                raise ValueError(
-                    f"DDPGConfig: {name}={getattr(self, name)!r} is invalid; allowed: {allowed.get(name, '> 0')}"
+                raise ConfigError(
+                    owner="DDPGConfig", field=name, value=getattr(self, name), allowed=f"{allowed.get(name, '> 0')}"
                 )
 
 
@@ -242,14 +248,16 @@ class ReplayConfig:
 
     def __post_init__(self):
         if int(self.size) < 1:
-            raise ValueError(f"ReplayConfig: size={self.size!r} is invalid; allowed: an integer ≥ 1")
+            raise ConfigError(owner="ReplayConfig", field="size", value=self.size, allowed="an integer ≥ 1")
         if self.storage not in STORAGES:
-            raise ValueError(f"ReplayConfig: storage={self.storage!r} is invalid; allowed: one of {STORAGES}")
+            raise ConfigError(owner="ReplayConfig", field="storage", value=self.storage, allowed=f"one of {STORAGES}")
         if not 0.0 <= self.her_ratio <= 1.0:
-            raise ValueError(f"ReplayConfig: her_ratio={self.her_ratio!r} is invalid; allowed: a number in [0, 1]")
+            raise ConfigError(
+                owner="ReplayConfig", field="her_ratio", value=self.her_ratio, allowed="a number in [0, 1]"
+            )
         if self.her_strategy not in HER_STRATEGIES:
-            raise ValueError(
-                f"ReplayConfig: her_strategy={self.her_strategy!r} is invalid; allowed: one of {HER_STRATEGIES}"
+            raise ConfigError(
+                owner="ReplayConfig", field="her_strategy", value=self.her_strategy, allowed=f"one of {HER_STRATEGIES}"
             )
 
 
@@ -291,16 +299,20 @@ class TrainConfig:
             ("checkpoint_every", 0),
         ):
             if int(getattr(self, name)) < low:
-                raise ValueError(f"TrainConfig: {name}={getattr(self, name)!r} is invalid; allowed: an integer ≥ {low}")
+                raise ConfigError(
+                    owner="TrainConfig", field=name, value=getattr(self, name), allowed=f"an integer ≥ {low}"
+                )
         if int(self.init_random_frames) >= int(self.total_frames):
-            raise ValueError(
-                f"TrainConfig: init_random_frames={self.init_random_frames!r} is invalid; allowed: fewer "
-                f"than total_frames = {self.total_frames} (the random warm-up would take the whole budget, "
-                "no gradient update would run and an untrained actor would be reported)"
+            raise ConfigError(
+                owner="TrainConfig",
+                field="init_random_frames",
+                value=self.init_random_frames,
+                allowed=f"fewer than total_frames = {self.total_frames} (the random warm-up would take the whole "
+                "budget, no gradient update would run and an untrained actor would be reported)",
             )
         if self.collection not in COLLECTIONS:
-            raise ValueError(f"TrainConfig: collection={self.collection!r} is invalid; allowed: {COLLECTIONS}")
+            raise ConfigError(owner="TrainConfig", field="collection", value=self.collection, allowed=f"{COLLECTIONS}")
         if self.updates_per_batch is not None and int(self.updates_per_batch) < 0:
-            raise ValueError(
-                f"TrainConfig: updates_per_batch={self.updates_per_batch!r} is invalid; allowed: ≥ 0 or null"
+            raise ConfigError(
+                owner="TrainConfig", field="updates_per_batch", value=self.updates_per_batch, allowed="≥ 0 or null"
             )

@@ -6,19 +6,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from esdrl.errors import UserError
-
-
-class ConfigError(UserError, ValueError):
-    """A config value (or key) that no run could honour, named by its dotted config key: the CLI prints it as one
-    line, without a traceback (``HYDRA_FULL_ERROR=1`` shows it)."""
-
-
-def _require(ok: bool, where: str, name: str, value: Any, allowed: str) -> None:
-    """Raise ``"<where>: <name>=<value> is invalid; allowed: <allowed>"`` unless ``ok``; :func:`validate`
-    renames ``<where>: <name>`` to the config key."""
-    if not ok:
-        raise ValueError(f"{where}: {name}={value!r} is invalid; allowed: {allowed}")
+from esdrl.errors import ConfigError
+from esdrl.errors import require as _require
 
 
 def _require_writable_folder(key: str, value: str) -> None:
@@ -60,5 +49,6 @@ def _require_fresh(conf, where: str, what: str, script: str) -> None:
 
 
 def _require_root(ok: bool, key: str, value: Any, allowed: str) -> None:
+    """Raise :class:`ConfigError` for the config key ``key`` unless ``ok`` (a check across keys of the root)."""
     if not ok:
-        raise ConfigError(f"{key}={value!r} is invalid; allowed: {allowed}")
+        raise ConfigError(key=key, value=value, allowed=allowed)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -30,13 +29,10 @@ CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 would otherwise make Hydra look for a Python package ``conf``."""
 
 
-_CHECK_MESSAGE = re.compile(r"^(\w+): (\w+)=(.*)$", re.S)
-
-
-def _key_of_field(node: DictConfig, schema: str, name: str, value: str, path: str) -> str:
-    """The dotted key under ``node`` of the field ``name`` that a ``schema`` check rejected with ``value``: of the
-    nodes holding such a field (breadth first), the first whose schema is named ``schema`` and whose value
-    matches, else the first whose value matches, else the first; ``path.name`` if none holds it."""
+def _key_of_field(node: DictConfig, owner: str | None, name: str, value: Any, path: str) -> str:
+    """The dotted key under ``node`` of the field ``name`` whose ``value`` the check of ``owner`` rejected: of the
+    nodes holding such a field (breadth first), the first whose schema is named ``owner`` and whose value is
+    ``value``, else the first whose value is ``value``, else the first; ``path.name`` if none holds it."""
     found, level = [], [(path, node)]
     while level:
         found += [(f"{where}.{name}", sub) for where, sub in level if name in sub]
@@ -46,11 +42,12 @@ def _key_of_field(node: DictConfig, schema: str, name: str, value: str, path: st
             for k in sub
             if isinstance(sub._get_node(k), DictConfig) and not sub._get_node(k)._is_none()
         ]
+    rejected = repr(value)
 
-    def matches(sub: DictConfig) -> bool:
-        return value.startswith(repr(sub._get_node(name)._value()))
+    def holds(sub: DictConfig) -> bool:  # the object may have converted it (a list to a tuple, a float to a tensor)
+        return rejected.startswith(repr(sub._get_node(name)._value()))
 
-    for wanted in (lambda sub: getattr(OmegaConf.get_type(sub), "__name__", "") == schema and matches(sub), matches):
+    for wanted in (lambda sub: getattr(OmegaConf.get_type(sub), "__name__", "") == owner and holds(sub), holds):
         for key, sub in found:
             if wanted(sub):
                 return key
@@ -58,26 +55,28 @@ def _key_of_field(node: DictConfig, schema: str, name: str, value: str, path: st
 
 
 def _named(err: ValueError, node: DictConfig, path: str) -> ConfigError:
-    """``err`` ("<Class>: field=value is invalid; ...") restated with the config key of ``field`` under ``path``."""
-    found = _CHECK_MESSAGE.match(str(err))
-    if not found:
-        return ConfigError(f"{path}: {err}")
-    schema, name, rest = found.groups()
-    return ConfigError(f"{_key_of_field(node, schema, name, rest, path)}={rest}")
+    """``err`` named by its config key under ``path``: a structured :class:`ConfigError` of an object built from
+    ``node`` gets the key of its field; any other error is stated as raised under ``path``."""
+    if isinstance(err, ConfigError):
+        if err.structured and err.key is None:
+            return err.at(_key_of_field(node, err.owner, err.field, err.value, path))
+        return err
+    return ConfigError(f"{path}: {err}")
 
 
 @contextmanager
 def config_errors(node: DictConfig, path: str) -> Iterator[None]:
-    """Inside, a ``ValueError`` raised by an object built from ``node`` (``"ScalarTVEnv: x_max=..."``) becomes a
+    """Inside, a ``ValueError`` raised by an object built from ``node`` (``ScalarTVEnv``'s ``x_max``) becomes a
     :class:`ConfigError` naming the config key under ``path`` (``plant.x_max``)."""
     try:
         yield
-    except ConfigError:
-        raise
     except ValueError as err:
-        raise _named(err, node, path) from err
+        named = _named(err, node, path)
+        if named is err:
+            raise
+        raise named from err
     except InstantiationException as err:  # hydra.utils.instantiate wraps the object's own error
-        if isinstance(err.__cause__, ValueError) and not isinstance(err.__cause__, ConfigError):
+        if isinstance(err.__cause__, ValueError):
             raise _named(err.__cause__, node, path) from err
         raise
 

@@ -43,6 +43,7 @@ from esdrl.control.es_adaptive import (
     running_step_one,
 )
 from esdrl.control.es_backend import NumpyIO, ScalarOps, TorchIO
+from esdrl.errors import ConfigError
 from esdrl.hparams import ESConfig
 
 ES_STATE = keys.ES_THETA[:-1]  # the sub-tensordict that holds the ES state (every ES_* key)
@@ -71,7 +72,7 @@ def dither_ratios(n: int, spread: str = "linear", r_min: float = 1.0, r_max: flo
     irrational (the end ones are r_min and r_max themselves, so r_n / r_1 = r_max / r_min).
     """
     if n < 1:
-        raise ValueError(f"dither_ratios: n={n!r} is invalid; allowed: ≥ 1")
+        raise ConfigError(owner="dither_ratios", field="n", value=n, allowed="≥ 1")
     if not (0 < r_min <= r_max):
         raise ValueError(f"dither_ratios: r_min={r_min!r}, r_max={r_max!r}; allowed: 0 < r_min ≤ r_max")
     if n == 1:
@@ -84,7 +85,7 @@ def dither_ratios(n: int, spread: str = "linear", r_min: float = 1.0, r_max: flo
         roots = torch.tensor(_primes(n), dtype=torch.float64).sqrt()
         unit = (roots - roots[0]) / (roots[-1] - roots[0])
         return r_min + (r_max - r_min) * unit
-    raise ValueError(f"dither_ratios: spread={spread!r} is invalid; allowed: 'linear', 'sqrt'")
+    raise ConfigError(owner="dither_ratios", field="spread", value=spread, allowed="'linear', 'sqrt'")
 
 
 def _primes(n: int) -> list[int]:

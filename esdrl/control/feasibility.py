@@ -19,6 +19,7 @@ from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 
 Predictor = Callable[[TensorDictBase, torch.Tensor], TensorDictBase]
 SCALING_ROWS = ("handoff", "failed")
@@ -73,9 +74,11 @@ class FeasibleScaling(TensorDictModuleBase):
         super().__init__()
         scales = [float(s) for s in scales]
         if not scales or any(not 0.0 <= s <= 1.0 for s in scales):
-            raise ValueError(f"FeasibleScaling: scales={scales!r} is invalid; allowed: one or more values in [0, 1]")
+            raise ConfigError(
+                owner="FeasibleScaling", field="scales", value=scales, allowed="one or more values in [0, 1]"
+            )
         if rows not in SCALING_ROWS:
-            raise ValueError(f"FeasibleScaling: rows={rows!r} is invalid; allowed: one of {SCALING_ROWS}")
+            raise ConfigError(owner="FeasibleScaling", field="rows", value=rows, allowed=f"one of {SCALING_ROWS}")
         if (predictor is None) != (limit is None):
             raise ValueError("FeasibleScaling: predictor and limit go together; allowed: both or neither")
         self.source_key, self.out_key, self.rows = source_key, out_key, rows

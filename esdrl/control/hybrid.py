@@ -21,6 +21,7 @@ from torchrl.envs import TensorDictPrimer
 from esdrl import keys
 from esdrl.control.es import BoundedES
 from esdrl.control.supervisors import Supervisor
+from esdrl.errors import ConfigError
 from esdrl.hparams import MIXES
 
 
@@ -33,7 +34,7 @@ class Mixer(TensorDictModuleBase):
     def __init__(self, with_rl: bool = True, mix: str = "switch", low=None, high=None):
         super().__init__()
         if mix not in MIXES:
-            raise ValueError(f"Mixer: mix={mix!r} is invalid; allowed: one of {MIXES}")
+            raise ConfigError(owner="Mixer", field="mix", value=mix, allowed=f"one of {MIXES}")
         if mix == "residual" and (low is None or high is None or not with_rl):
             raise ValueError("Mixer: mix='residual' needs an actor and the action bounds low and high")
         self.with_rl, self.mix = with_rl, mix

@@ -30,6 +30,7 @@ from torchrl.data import Binary, Unbounded
 
 from esdrl import keys
 from esdrl.control.feasibility import Predictor, SafetyLimit
+from esdrl.errors import ConfigError
 from esdrl.hparams import ES_WHEN, HANDBACKS
 
 _STEP_SPEC = {keys.SUPERVISOR_STEP: Unbounded(shape=(1,), dtype=torch.int64)}
@@ -85,7 +86,7 @@ class HandoffOnce(Supervisor):
 
     def __init__(self, handoff_step: int = 1):
         if int(handoff_step) < 0:
-            raise ValueError(f"HandoffOnce: handoff_step={handoff_step!r} is invalid; allowed: an integer ≥ 0")
+            raise ConfigError(owner="HandoffOnce", field="handoff_step", value=handoff_step, allowed="an integer ≥ 0")
         super().__init__(state_keys=[keys.SUPERVISOR_STEP])
         self.handoff_step = int(handoff_step)
 
@@ -123,9 +124,9 @@ class Threshold(Supervisor):
         if not keys_:
             raise ValueError("Threshold: keys=[] is invalid; allowed: one or more diagnostic keys")
         if es_when not in ES_WHEN:
-            raise ValueError(f"Threshold: es_when={es_when!r} is invalid; allowed: one of {ES_WHEN}")
+            raise ConfigError(owner="Threshold", field="es_when", value=es_when, allowed=f"one of {ES_WHEN}")
         if hysteresis < 0:
-            raise ValueError(f"Threshold: hysteresis={hysteresis!r} is invalid; allowed: ≥ 0")
+            raise ConfigError(owner="Threshold", field="hysteresis", value=hysteresis, allowed="≥ 0")
         stateful = hysteresis > 0 or latch
         super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_ES_MODE] if stateful else [])
         self.watch, self.threshold, self.hysteresis, self.latch = (
@@ -187,7 +188,7 @@ class Predictive(Supervisor):
         action_key: NestedKey = keys.ACTION_RL,
     ):
         if handback not in HANDBACKS:
-            raise ValueError(f"Predictive: handback={handback!r} is invalid; allowed: one of {HANDBACKS}")
+            raise ConfigError(owner="Predictive", field="handback", value=handback, allowed=f"one of {HANDBACKS}")
         if predictor is None:
             raise ValueError(
                 "Predictive: predictor=None is invalid; allowed: a callable (tensordict, action) -> "
@@ -238,11 +239,11 @@ class Progress(Supervisor):
     def __init__(self, keys_: Sequence[NestedKey], window: int = 40, min_drop: float = 0.0, satisfied: float = 0.0):
         keys_ = [tuple(k) if isinstance(k, (list, tuple)) else k for k in keys_]
         if len(keys_) != 1:
-            raise ValueError(f"Progress: keys={keys_!r} is invalid; allowed: one key (the distance it watches)")
+            raise ConfigError(owner="Progress", field="keys", value=keys_, allowed="one key (the distance it watches)")
         if int(window) < 1:
-            raise ValueError(f"Progress: window={window!r} is invalid; allowed: an integer ≥ 1 [steps]")
+            raise ConfigError(owner="Progress", field="window", value=window, allowed="an integer ≥ 1 [steps]")
         if not min_drop >= 0:
-            raise ValueError(f"Progress: min_drop={min_drop!r} is invalid; allowed: ≥ 0")
+            raise ConfigError(owner="Progress", field="min_drop", value=min_drop, allowed="≥ 0")
         super().__init__(in_keys=keys_, state_keys=[keys.SUPERVISOR_HISTORY, keys.SUPERVISOR_STEP])
         self.watch, self.window, self.min_drop, self.satisfied = (
             keys_[0],

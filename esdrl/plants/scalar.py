@@ -19,6 +19,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.plants.batching import done_specs, keep_unreset, reset_mask
 
 B_KEY = ("plant", "b")
@@ -40,7 +41,7 @@ _OK, _DIVERGED, _NONFINITE = (int(s) for s in ScalarStatus)
 
 def _require(condition: bool, field: str, allowed: str, value) -> None:
     if not condition:
-        raise ValueError(f"ScalarTVEnv: {field}={value!r} is invalid; allowed: {allowed}")
+        raise ConfigError(owner="ScalarTVEnv", field=field, value=value, allowed=allowed)
 
 
 class ScalarTVEnv(EnvBase):

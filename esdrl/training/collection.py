@@ -18,6 +18,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
+from esdrl.errors import ConfigError
 from esdrl.hparams import COLLECTIONS
 
 
@@ -97,7 +98,7 @@ def check_env(mode: str, env: EnvBase | Callable[[], EnvBase], where: str) -> No
     """``mode="sync"`` collects from an env; ``"pipelined"`` needs a picklable callable that builds it (in the worker
     process). Raises ``ValueError`` (prefixed by ``where``) naming the mode otherwise."""
     if mode not in COLLECTIONS:
-        raise ValueError(f"{where}: collection={mode!r} is invalid; allowed: {COLLECTIONS}")
+        raise ConfigError(owner=where, field="collection", value=mode, allowed=f"{COLLECTIONS}")
     pipelined = mode == "pipelined"
     if pipelined == isinstance(env, EnvBase):
         wanted = "a picklable callable that builds the env (in the worker process)" if pipelined else "an env"

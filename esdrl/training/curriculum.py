@@ -25,6 +25,7 @@ import torch
 from tensordict import TensorDictBase
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -45,17 +46,19 @@ class Stage:
 
     def __post_init__(self):
         if self.phase not in PHASES:
-            raise ValueError(f"Stage: phase={self.phase!r} is invalid; allowed: {PHASES}")
+            raise ConfigError(owner="Stage", field="phase", value=self.phase, allowed=f"{PHASES}")
         if self.initial_condition not in INITIAL_CONDITIONS:
-            raise ValueError(
-                f"Stage: initial_condition={self.initial_condition!r} is invalid; allowed: {INITIAL_CONDITIONS}"
+            raise ConfigError(
+                owner="Stage", field="initial_condition", value=self.initial_condition, allowed=f"{INITIAL_CONDITIONS}"
             )
         if int(self.min_episodes) < 0:
-            raise ValueError(f"Stage: min_episodes={self.min_episodes!r} is invalid; allowed: an integer ≥ 0")
+            raise ConfigError(owner="Stage", field="min_episodes", value=self.min_episodes, allowed="an integer ≥ 0")
         if self.max_episodes is not None and int(self.max_episodes) < max(1, int(self.min_episodes)):
-            raise ValueError(
-                f"Stage: max_episodes={self.max_episodes!r} is invalid; allowed: None or ≥ min_episodes "
-                f"({self.min_episodes}) and ≥ 1"
+            raise ConfigError(
+                owner="Stage",
+                field="max_episodes",
+                value=self.max_episodes,
+                allowed=f"None or ≥ min_episodes ({self.min_episodes}) and ≥ 1",
             )
 
     @property
@@ -72,9 +75,9 @@ class SaturationTest:
 
     def __post_init__(self):
         if int(self.window) < 1:
-            raise ValueError(f"SaturationTest: window={self.window!r} is invalid; allowed: an integer ≥ 1")
+            raise ConfigError(owner="SaturationTest", field="window", value=self.window, allowed="an integer ≥ 1")
         if not self.epsilon == self.epsilon:
-            raise ValueError(f"SaturationTest: epsilon={self.epsilon!r} is invalid; allowed: a number")
+            raise ConfigError(owner="SaturationTest", field="epsilon", value=self.epsilon, allowed="a number")
 
     def improvement(self, scores: Sequence[float]) -> float | None:
         """The moving-average improvement, or None while fewer than 2·window scores exist."""
@@ -96,7 +99,9 @@ def paper_stages(groups: Sequence[Sequence[int]], budgets: dict) -> list[Stage]:
     (all, random beam). ``budgets[phase]`` = ``{"min_episodes": ..., "max_episodes": ...}`` for "I", "II", "III"."""
     missing = [p for p in PHASES if p not in budgets]
     if missing:
-        raise ValueError(f"curriculum budgets={sorted(budgets)} is invalid; allowed: budgets for every phase {PHASES}")
+        raise ConfigError(
+            owner="Curriculum", field="budgets", value=sorted(budgets), allowed=f"budgets for every phase {PHASES}"
+        )
     stages = [Stage("I", g, "fixed", **budgets["I"]) for g in range(len(groups))]
     return stages + [Stage("II", None, "fixed", **budgets["II"]), Stage("III", None, "random", **budgets["III"])]
 

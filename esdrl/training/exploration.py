@@ -10,6 +10,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Bounded
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 
 
 class UniformActionMixing(TensorDictModuleBase):
@@ -19,7 +20,7 @@ class UniformActionMixing(TensorDictModuleBase):
     def __init__(self, spec: Bounded, eps: float, generator: torch.Generator | None = None):
         super().__init__()
         if not 0.0 <= eps <= 1.0:
-            raise ValueError(f"UniformActionMixing: eps={eps!r} is invalid; allowed: a number in [0, 1]")
+            raise ConfigError(owner="UniformActionMixing", field="eps", value=eps, allowed="a number in [0, 1]")
         self.in_keys, self.out_keys = [keys.ACTION], [keys.ACTION]
         self.eps, self.generator = float(eps), generator
         self.register_buffer("low", spec.space.low.reshape(-1).clone())

@@ -15,6 +15,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from esdrl.errors import ConfigError
 from esdrl.training import checkpoint
 
 log = logging.getLogger(__name__)
@@ -33,7 +34,7 @@ class HeldOutEvaluation:
 
     def __init__(self, evaluate: Callable, every: int, out_dir: str | Path, score: str = "success_rate"):
         if int(every) < 1:
-            raise ValueError(f"HeldOutEvaluation: every={every!r} is invalid; allowed: an integer ≥ 1 (frames)")
+            raise ConfigError(owner="HeldOutEvaluation", field="every", value=every, allowed="an integer ≥ 1 (frames)")
         self.evaluate, self.every, self.score = evaluate, int(every), score
         self.out_dir = Path(out_dir)
         self.rows: list[dict] = []

@@ -14,6 +14,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from esdrl.errors import ConfigError
+
 
 class RunningObsNorm(nn.Module):
     """ŝ = clip((s − μ)/max(σ, ε), ±clip) over the last dim of ``s``; :meth:`update` folds raw observations in.
@@ -26,11 +28,11 @@ class RunningObsNorm(nn.Module):
     def __init__(self, dim: int, clip: float = 5.0, eps: float = 1e-2):
         super().__init__()
         if int(dim) < 1:
-            raise ValueError(f"RunningObsNorm: dim={dim!r} is invalid; allowed: an integer ≥ 1")
+            raise ConfigError(owner="RunningObsNorm", field="dim", value=dim, allowed="an integer ≥ 1")
         if not clip > 0:
-            raise ValueError(f"RunningObsNorm: clip={clip!r} is invalid; allowed: a number > 0")
+            raise ConfigError(owner="RunningObsNorm", field="clip", value=clip, allowed="a number > 0")
         if not eps > 0:
-            raise ValueError(f"RunningObsNorm: eps={eps!r} is invalid; allowed: a number > 0")
+            raise ConfigError(owner="RunningObsNorm", field="eps", value=eps, allowed="a number > 0")
         self.clip, self.eps = float(clip), float(eps)
         self.register_buffer("count", torch.zeros((), dtype=torch.float64))
         self.register_buffer("mean", torch.zeros(int(dim), dtype=torch.float64))

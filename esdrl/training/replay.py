@@ -9,6 +9,7 @@ from torchrl.data import HERReplayBuffer, LazyMemmapStorage, LazyTensorStorage, 
 from torchrl.data.replay_buffers.samplers import RandomSampler
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.hparams import ReplayConfig
 from esdrl.plants.contract import GoalRelabelling  # re-exported: the trainer and HER take it from here
 
@@ -31,9 +32,10 @@ def make_replay_buffer(
     if config.her_ratio == 0:
         return TensorDictReplayBuffer(storage=storage, sampler=RandomSampler(), batch_size=batch_size)
     if relabelling is None:
-        raise ValueError(
-            f"buffer.her_ratio={config.her_ratio!r} needs a goal-conditioned plant that says how to relabel goals; "
-            "allowed for this plant: 0"
+        raise ConfigError(
+            key="buffer.her_ratio",
+            value=config.her_ratio,
+            allowed="0 for this plant (hindsight relabelling needs a goal-conditioned plant that says how)",
         )
     return HERReplayBuffer(
         relabelling.relabel,

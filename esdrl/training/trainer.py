@@ -33,6 +33,7 @@ from torchrl.envs import EnvBase
 from torchrl.record.loggers.csv import CSVExperiment
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.hparams import TrainConfig
 from esdrl.progress import tqdm
 from esdrl.rng import rng_state, set_rng_state
@@ -154,7 +155,7 @@ class DDPGTrainer:
         self.hooks = tuple(hooks)
         names = [hook.name for hook in self.hooks]
         if len(set(names)) != len(names):
-            raise ValueError(f"DDPGTrainer: hooks={names} is invalid; allowed: hooks with distinct names")
+            raise ConfigError(owner="DDPGTrainer", field="hooks", value=names, allowed="hooks with distinct names")
         self.stop_requested = False
         self.demonstrations = demonstrations
         self.label = label

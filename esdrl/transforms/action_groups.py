@@ -17,6 +17,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 
 
 def check_groups(groups: Sequence[Sequence[int]], n_actions: int) -> list[list[int]]:
@@ -24,11 +25,15 @@ def check_groups(groups: Sequence[Sequence[int]], n_actions: int) -> list[list[i
     out = [[int(i) for i in g] for g in groups]
     flat = [i for g in out for i in g]
     if not out or any(not g for g in out):
-        raise ValueError(f"ActionGroupMask: groups={out} is invalid; allowed: one or more non-empty groups")
+        raise ConfigError(owner="ActionGroupMask", field="groups", value=out, allowed="one or more non-empty groups")
     if any(not 0 <= i < n_actions for i in flat) or len(set(flat)) != len(flat):
-        raise ValueError(f"ActionGroupMask: groups={out} is invalid; allowed: disjoint indices in [0, {n_actions})")
+        raise ConfigError(
+            owner="ActionGroupMask", field="groups", value=out, allowed=f"disjoint indices in [0, {n_actions})"
+        )
     if any(g != list(range(g[0], g[0] + len(g))) for g in out):
-        raise ValueError(f"ActionGroupMask: groups={out} is invalid; allowed: contiguous ascending index ranges")
+        raise ConfigError(
+            owner="ActionGroupMask", field="groups", value=out, allowed="contiguous ascending index ranges"
+        )
     return out
 
 
@@ -45,7 +50,9 @@ class ActionGroupMask(Transform):
     def set_active(self, group: int | None) -> None:
         """Train only group ``group`` (an index into ``groups``), or all actuators for ``None``."""
         if group is not None and not 0 <= int(group) < len(self.groups):
-            raise ValueError(f"ActionGroupMask: group={group!r} is invalid; allowed: None or 0..{len(self.groups) - 1}")
+            raise ConfigError(
+                owner="ActionGroupMask", field="group", value=group, allowed=f"None or 0..{len(self.groups) - 1}"
+            )
         self.active = None if group is None else int(group)
         self.mask.fill_(group is None)
         if group is not None:

@@ -7,6 +7,7 @@ import math
 import torch
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.transforms.exogenous import ExogenousSchedule
 
 B_KEY = ("plant", "b")
@@ -23,9 +24,9 @@ class ControlDirectionDrift(ExogenousSchedule):
     def __init__(self, b0: float, f: float | torch.Tensor, dt: float, step_key=keys.PLANT_STEP):
         f_tensor = torch.as_tensor(f, dtype=torch.float64)
         if not torch.isfinite(f_tensor).all() or (f_tensor < 0).any():
-            raise ValueError(f"ControlDirectionDrift: f={f!r} is invalid; allowed: finite frequencies ≥ 0 [Hz]")
+            raise ConfigError(owner="ControlDirectionDrift", field="f", value=f, allowed="finite frequencies ≥ 0 [Hz]")
         if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"ControlDirectionDrift: dt={dt!r} is invalid; allowed: a positive finite number")
+            raise ConfigError(owner="ControlDirectionDrift", field="dt", value=dt, allowed="a positive finite number")
         super().__init__(B_KEY, step_key)
         self.b0, self.dt = float(b0), float(dt)
         self.register_buffer("f", f_tensor.reshape(-1, 1) if f_tensor.ndim else f_tensor)

@@ -12,6 +12,7 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import Transform
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 
 
 class ObservationDecimation(Transform):
@@ -19,7 +20,7 @@ class ObservationDecimation(Transform):
 
     def __init__(self, k: int, key=keys.OBSERVATION):
         if int(k) < 1:
-            raise ValueError(f"ObservationDecimation: k={k!r} is invalid; allowed: an integer ≥ 1")
+            raise ConfigError(owner="ObservationDecimation", field="k", value=k, allowed="an integer ≥ 1")
         super().__init__(in_keys=[key], out_keys=[key])
         self.k = int(k)
 

@@ -19,6 +19,7 @@ from torchrl.data import Unbounded
 from torchrl.envs import Transform
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 
 FAIL_Z_KEY = ("diag", "fail_z")
 GRADED_COST_KEY = ("diag", "graded_cost")
@@ -31,7 +32,7 @@ class GradedFailureCost(Transform):
     def __init__(self, z_max: float = 11.70):
         super().__init__(in_keys=[], out_keys=[])
         if not z_max > 0:
-            raise ValueError(f"GradedFailureCost: z_max={z_max!r} is invalid; allowed: the line's length > 0 m")
+            raise ConfigError(owner="GradedFailureCost", field="z_max", value=z_max, allowed="the line's length > 0 m")
         self.z_max = float(z_max)
 
     def cost(self, td: TensorDictBase) -> torch.Tensor:

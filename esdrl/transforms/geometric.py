@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import torch
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.transforms.exogenous import ExogenousSchedule
 from esdrl.transforms.schedules import PiecewiseLinear
 
@@ -31,7 +32,9 @@ class GeometricDrift(ExogenousSchedule):
         step_key=keys.PLANT_STEP,
     ):
         if not 0 <= int(magnet) < n_quads:
-            raise ValueError(f"GeometricDrift: magnet={magnet!r} is invalid; allowed: an index in [0, {n_quads})")
+            raise ConfigError(
+                owner="GeometricDrift", field="magnet", value=magnet, allowed=f"an index in [0, {n_quads})"
+            )
         super().__init__(SHIFT_KEY, step_key, lead=1)
         self.n_quads, self.magnet = int(n_quads), int(magnet)
         self.delta = PiecewiseLinear(steps, shifts_m, name="GeometricDrift")

@@ -18,6 +18,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GOAL_SLICE, GRIP_KEY, SUCCESS_KEY, table_top_bounds
 from esdrl.plants.fetch.reward import push_terms
 
@@ -143,4 +144,4 @@ class GoalDrift(Transform):
 
 def _require(condition: bool, field: str, allowed: str, value) -> None:
     if not condition:
-        raise ValueError(f"GoalDrift: {field}={value!r} is invalid; allowed: {allowed}")
+        raise ConfigError(owner="GoalDrift", field=field, value=value, allowed=f"{allowed}")

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import torch
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.transforms.exogenous import ExogenousSchedule
 from esdrl.transforms.schedules import PiecewiseLinear
 
@@ -40,12 +41,15 @@ class MagnetPerturbation(ExogenousSchedule):
                 f"MagnetPerturbation: magnets={magnets} and setpoints={setpoints} must be non-empty and of equal length"
             )
         if any(not 0 <= m < n_quads for m in magnets) or len(set(magnets)) != len(magnets):
-            raise ValueError(
-                f"MagnetPerturbation: magnets={magnets} is invalid; allowed: distinct indices in [0, {n_quads})"
+            raise ConfigError(
+                owner="MagnetPerturbation",
+                field="magnets",
+                value=magnets,
+                allowed=f"distinct indices in [0, {n_quads})",
             )
         if not math.isfinite(nu):
-            raise ValueError(
-                f"MagnetPerturbation: nu={nu!r} is invalid; allowed: a finite angular frequency [rad/step]"
+            raise ConfigError(
+                owner="MagnetPerturbation", field="nu", value=nu, allowed="a finite angular frequency [rad/step]"
             )
         super().__init__(OVERRIDE_KEY, step_key, lead=1)
         self.n_quads, self.magnets, self.nu = int(n_quads), magnets, float(nu)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
+from esdrl.errors import ConfigError
 from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
 from esdrl.plants.fetch.scripted import pre_push_pose
 from esdrl.transforms.push_objective import PushPoseObjective
@@ -33,11 +34,15 @@ class PushAroundObjective(PushPoseObjective):
     def __init__(self, offset: float = 0.04, radius: float = 0.07, weight: float = 2.0):
         super().__init__(offset)
         if not offset > 0.0:
-            raise ValueError(f"PushAroundObjective: offset={offset!r} is invalid; allowed: > 0 m (ĝ needs p* ≠ b)")
+            raise ConfigError(
+                owner="PushAroundObjective", field="offset", value=offset, allowed="> 0 m (ĝ needs p* ≠ b)"
+            )
         if not 0.0 < radius < 0.5:
-            raise ValueError(f"PushAroundObjective: radius={radius!r} is invalid; allowed: a distance in (0, 0.5) m")
+            raise ConfigError(
+                owner="PushAroundObjective", field="radius", value=radius, allowed="a distance in (0, 0.5) m"
+            )
         if not weight >= 0.0:
-            raise ValueError(f"PushAroundObjective: weight={weight!r} is invalid; allowed: ≥ 0")
+            raise ConfigError(owner="PushAroundObjective", field="weight", value=weight, allowed="≥ 0")
         self.radius, self.weight = float(radius), float(weight)
 
     def clearance(self, grip: torch.Tensor, block: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

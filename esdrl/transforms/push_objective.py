@@ -22,6 +22,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
+from esdrl.errors import ConfigError
 from esdrl.plants.fetch.env import BLOCK_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
 from esdrl.plants.fetch.scripted import pre_push_pose
 
@@ -35,9 +36,13 @@ class PushPoseObjective(Transform):
         super().__init__(in_keys=[], out_keys=[])
         for name, value in (("offset", offset), ("approach_height", approach_height)):
             if not 0.0 <= value < 0.5:
-                raise ValueError(f"PushPoseObjective: {name}={value!r} is invalid; allowed: a distance in [0, 0.5) m")
+                raise ConfigError(
+                    owner="PushPoseObjective", field=name, value=value, allowed="a distance in [0, 0.5) m"
+                )
         if not approach_radius > 0:
-            raise ValueError(f"PushPoseObjective: approach_radius={approach_radius!r} is invalid; allowed: > 0 m")
+            raise ConfigError(
+                owner="PushPoseObjective", field="approach_radius", value=approach_radius, allowed="> 0 m"
+            )
         self.offset, self.approach_height, self.approach_radius = (
             float(offset),
             float(approach_height),

@@ -7,6 +7,8 @@ from collections.abc import Sequence
 
 import torch
 
+from esdrl.errors import ConfigError
+
 
 class PiecewiseLinear:
     """Linear interpolation through ``(steps[i], values[i])``; ``before`` / ``after`` outside the knots.
@@ -30,7 +32,7 @@ class PiecewiseLinear:
                 f"{name}: steps and values must be non-empty and of equal length; got {len(steps)} and {len(values)}"
             )
         if any(b <= a for a, b in zip(steps, steps[1:])):
-            raise ValueError(f"{name}: steps={steps} is invalid; allowed: strictly increasing")
+            raise ConfigError(owner=name, field="steps", value=steps, allowed="strictly increasing steps")
         if not all(math.isfinite(x) for x in steps + values + [before, after]):
             raise ValueError(f"{name}: steps, values, before and after must be finite")
         self.steps = torch.tensor(steps, dtype=torch.float64)

@@ -37,6 +37,7 @@ from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase, ParallelEnv
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.plants.batching import done_specs, reset_mask
 from esdrl.plants.fetch.contact import BlockContact, step_detecting_contact
 from esdrl.plants.fetch.joint_obs import JointAddressUtils
@@ -78,7 +79,7 @@ class FetchStatus(IntEnum):
 
 def _require(condition: bool, field: str, allowed: str, value) -> None:
     if not condition:
-        raise ValueError(f"FetchPushEnv: {field}={value!r} is invalid; allowed: {allowed}")
+        raise ConfigError(owner="FetchPushEnv", field=field, value=value, allowed=f"{allowed}")
 
 
 def env_seeds(seed: int, num_envs: int) -> list[int]:
@@ -299,12 +300,15 @@ def make_fetch_env(
     ``ParallelEnv`` of ``num_workers`` processes each holding ``num_envs // num_workers`` sims (batch
     ``[num_workers, num_envs // num_workers]``; ``set_seed`` on it seeds worker w with TorchRL's chained seed)."""
     if int(num_workers) < 1:
-        raise ValueError(f"make_fetch_env: num_workers={num_workers!r} is invalid; allowed: an integer ≥ 1")
+        raise ConfigError(owner="make_fetch_env", field="num_workers", value=num_workers, allowed="an integer ≥ 1")
     if num_workers == 1:
         return FetchPushEnv(num_envs, max_steps=max_steps, seed=seed, device=device)
     if num_envs % num_workers:
-        raise ValueError(
-            f"make_fetch_env: num_envs={num_envs!r} is invalid; allowed: a multiple of num_workers ({num_workers})"
+        raise ConfigError(
+            owner="make_fetch_env",
+            field="num_envs",
+            value=num_envs,
+            allowed=f"a multiple of num_workers ({num_workers})",
         )
     factory = functools.partial(FetchPushEnv, num_envs // num_workers, max_steps=max_steps, device=device)
     env = ParallelEnv(num_workers, factory, device=device)

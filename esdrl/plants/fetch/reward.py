@@ -12,6 +12,8 @@ from typing import NamedTuple
 
 import torch
 
+from esdrl.errors import ConfigError
+
 SUCCESS_DISTANCE = 0.05
 """Block-to-goal distance (m) under which the push counts as a success (FetchPush ``distance_threshold``)."""
 
@@ -64,7 +66,9 @@ class TrainingRewardSpec:
 
     def __post_init__(self):
         if self.kind not in REWARD_KINDS:
-            raise ValueError(f"TrainingRewardSpec: kind={self.kind!r} is invalid; allowed: one of {REWARD_KINDS}")
+            raise ConfigError(
+                owner="TrainingRewardSpec", field="kind", value=self.kind, allowed=f"one of {REWARD_KINDS}"
+            )
 
     @property
     def is_paper(self) -> bool:

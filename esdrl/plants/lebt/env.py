@@ -39,6 +39,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from esdrl import keys
+from esdrl.errors import ConfigError
 from esdrl.plants.batching import done_specs, keep_unreset, reset_mask
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
 from esdrl.plants.lebt.lattice import Lattice, load_lattice
@@ -92,19 +93,19 @@ class LEBTEnv(EnvBase):
         device: str = "cpu",
     ):
         if action_mode not in ACTION_MODES:
-            raise ValueError(f"LEBTEnv: action_mode={action_mode!r} is invalid; allowed: {ACTION_MODES}")
+            raise ConfigError(owner="LEBTEnv", field="action_mode", value=action_mode, allowed=f"{ACTION_MODES}")
         if initial_condition not in INITIAL_CONDITIONS:
-            raise ValueError(
-                f"LEBTEnv: initial_condition={initial_condition!r} is invalid; allowed: {INITIAL_CONDITIONS}"
+            raise ConfigError(
+                owner="LEBTEnv", field="initial_condition", value=initial_condition, allowed=f"{INITIAL_CONDITIONS}"
             )
         if not relative_range > 0:
-            raise ValueError(f"LEBTEnv: relative_range={relative_range!r} is invalid; allowed: > 0 [T/m]")
+            raise ConfigError(owner="LEBTEnv", field="relative_range", value=relative_range, allowed="> 0 [T/m]")
         if not np.isfinite(failure_reward):
-            raise ValueError(f"LEBTEnv: failure_reward={failure_reward!r} is invalid; allowed: a finite number")
+            raise ConfigError(owner="LEBTEnv", field="failure_reward", value=failure_reward, allowed="a finite number")
         if max_steps is not None and int(max_steps) < 1:
-            raise ValueError(f"LEBTEnv: max_steps={max_steps!r} is invalid; allowed: an integer ≥ 1 or None")
+            raise ConfigError(owner="LEBTEnv", field="max_steps", value=max_steps, allowed="an integer ≥ 1 or None")
         if int(batch_size) < 1:
-            raise ValueError(f"LEBTEnv: batch_size={batch_size!r} is invalid; allowed: an integer ≥ 1")
+            raise ConfigError(owner="LEBTEnv", field="batch_size", value=batch_size, allowed="an integer ≥ 1")
         super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
         self.lattice = lattice if isinstance(lattice, Lattice) else load_lattice(lattice)
         self.action_mode, self.relative_range = action_mode, float(relative_range)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from esdrl.errors import ConfigError
 from esdrl.plants.lebt.kernel import KVResult
 
 
@@ -53,7 +54,7 @@ class RewardWeights:
         for f in fields(self):
             v = getattr(self, f.name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"RewardWeights.{f.name}: must be a finite number >= 0, got {v!r}")
+                raise ConfigError(owner="RewardWeights", field=f.name, value=v, allowed="a finite number ≥ 0")
 
 
 @dataclass(frozen=True)

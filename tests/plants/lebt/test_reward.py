@@ -68,5 +68,5 @@ def test_accepts_torch_and_batches():
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), True, "1"])
 def test_weights_are_validated_by_name(bad):
-    with pytest.raises(ValueError, match="RewardWeights.w_t: must be a finite number >= 0"):
+    with pytest.raises(ValueError, match="RewardWeights: w_t=.* is invalid; allowed: a finite number ≥ 0"):
         RewardWeights(w_t=bad)
