@@ -43,6 +43,9 @@ class Supervisor(TensorDictModuleBase):
     :meth:`primer_specs` for any state they keep in the tensordict.
     """
 
+    constant: bool | None = None
+    """The decision of a supervisor that never reads the tensordict (True = RL), else ``None``."""
+
     def __init__(self, in_keys: Sequence[NestedKey] = (), state_keys: Sequence[NestedKey] = ()):
         super().__init__()
         self.in_keys = list(in_keys) + list(state_keys)
@@ -67,12 +70,16 @@ def _batch_flag(tensordict: TensorDictBase, value: bool) -> torch.Tensor:
 class AlwaysRL(Supervisor):
     """β ≡ 1: the DRL controller (i)."""
 
+    constant = True
+
     def decide(self, tensordict):
         return _batch_flag(tensordict, True)
 
 
 class AlwaysES(Supervisor):
     """β ≡ 0: the bounded-ES controller (ii)."""
+
+    constant = False
 
     def decide(self, tensordict):
         return _batch_flag(tensordict, False)
@@ -144,6 +151,8 @@ class Threshold(Supervisor):
 
     def _worst(self, tensordict: TensorDictBase) -> torch.Tensor:
         values = [tensordict.get(k).to(torch.float32).reshape(*tensordict.batch_size, -1) for k in self.watch]
+        if len(values) == 1 and values[0].shape[-1] == 1:  # one value per env: the largest is that value
+            return self.sign * values[0]
         return (self.sign * torch.cat(values, dim=-1)).amax(dim=-1, keepdim=True)
 
     def decide(self, tensordict):
@@ -269,9 +278,10 @@ class SupervisorBank(Supervisor):
     """Supervisor k decides β for the envs whose group index is k: several controllers of the hybrid chain, which
     differ only in their supervisor, in one batched env (one env step for all of them).
 
-    Each supervisor decides on the whole batch (they are cheap) and each env keeps its own supervisor's decision.
-    Their state keys must differ (two supervisors writing one key would mix their state), and so the bank holds at
-    most one supervisor of each stateful kind."""
+    Each supervisor that reads the tensordict decides on the whole batch (they are cheap) and each env keeps its own
+    supervisor's decision; the decisions of the constant ones (:attr:`Supervisor.constant`: always RL, always ES)
+    are laid out once. Their state keys must differ (two supervisors writing one key would mix their state), and so
+    the bank holds at most one supervisor of each stateful kind."""
 
     def __init__(self, supervisors: Sequence[Supervisor], group: torch.Tensor):
         state = [k for s in supervisors for k in s.primer_specs()]
@@ -281,14 +291,31 @@ class SupervisorBank(Supervisor):
                 f"SupervisorBank: supervisors share the state keys {shared}; allowed: supervisors "
                 "whose state keys differ (run the others in their own env)"
             )
+        group = group.long().reshape(-1, 1)
+        if group.numel() and not (0 <= int(group.min()) and int(group.max()) < len(supervisors)):
+            raise ValueError(
+                f"SupervisorBank: group indices {sorted(set(group.reshape(-1).tolist()))} are invalid; allowed: "
+                f"0 … {len(supervisors) - 1} (one per supervisor)"
+            )
         inputs = [k for s in supervisors for k in s.in_keys if k not in state]
         super().__init__(in_keys=list(dict.fromkeys(inputs)), state_keys=state)
         self.supervisors = torch.nn.ModuleList(supervisors)
-        self.register_buffer("group", group.long().reshape(-1, 1))
+        self.register_buffer("group", group)
+        self.varying = [k for k, s in enumerate(supervisors) if s.constant is None]
+        fixed = [bool(supervisors[k].constant) for k in group.reshape(-1).tolist()]
+        self.register_buffer("fixed", torch.tensor(fixed, dtype=torch.bool).reshape(group.shape))
+        self.register_buffer("members", torch.stack([group == k for k in self.varying]) if self.varying else None)
 
     def primer_specs(self) -> dict:
         return {k: v for s in self.supervisors for k, v in s.primer_specs().items()}
 
     def decide(self, tensordict):
-        decisions = torch.stack([s.decide(tensordict) for s in self.supervisors])  # (k, *batch, 1)
-        return decisions.gather(0, self.group.expand_as(decisions[:1]))[0]
+        rl, members = self.fixed, self.members
+        if tuple(tensordict.batch_size) != tuple(rl.shape[:-1]):
+            raise ValueError(
+                f"SupervisorBank: batch {tuple(tensordict.batch_size)} is invalid; allowed: {tuple(rl.shape[:-1])} "
+                "(one group index per env)"
+            )
+        for i, k in enumerate(self.varying):
+            rl = torch.where(members[i], self.supervisors[k].decide(tensordict), rl)
+        return rl.clone() if rl is self.fixed else rl

@@ -180,7 +180,9 @@ def fused_closed_loop(
         state = Leaves(td)
         columns = [(key, traces[key]) for key in record]
         start = time.perf_counter()
-        with tqdm(total=steps, disable=not progress, desc=desc) as bar:
+        # inference mode: no version counters on the step's tensors; they stay inside the loop (the stacked traces
+        # below, made outside it, are ordinary tensors)
+        with tqdm(total=steps, disable=not progress, desc=desc) as bar, torch.inference_mode():
             for block in range(0, steps, BLOCK):
                 n = min(BLOCK, steps - block)
                 inputs = [_schedule(s, state, n) for s in loop.schedules]  # b(t) of the block's steps

@@ -135,3 +135,29 @@ def test_progress_does_not_act_on_a_distance_already_at_its_target():
     sup = Progress([("diag", "d2")], window=2, satisfied=0.05)
     d2 = [0.04, 0.04, 0.04, 0.04, 0.08, 0.08, 0.08]  # at the goal (no stall to act on), then lost 8 cm away
     assert run_sequence(sup, d2, key=("diag", "d2")) == [[1.0]] * 4 + [[0.0]] * 3
+
+
+def test_a_bank_gives_each_env_its_own_supervisors_decision_and_state():
+    from esdrl.control.supervisors import SupervisorBank
+
+    members = [
+        AlwaysRL(),
+        AlwaysES(),
+        HandoffOnce(2),
+        Threshold([("diag", "v")], 0.9, es_when="below", hysteresis=0.05),
+    ]
+    group = torch.tensor([3, 0, 2, 1, 3])
+    bank = SupervisorBank(members, group)
+    seq = [[0.99] * 5, [0.85] * 5, [0.92] * 5, [0.96] * 5]
+    alone = [run_sequence(m, [[v[0]] * 5 for v in seq], n_env=5) for m in members]
+    assert run_sequence(bank, seq, n_env=5) == [
+        [alone[k][t][i] for i, k in enumerate(group.tolist())] for t in range(4)
+    ]
+    assert SupervisorBank([AlwaysRL(), AlwaysES()], torch.tensor([1, 0]))(TensorDict({}, [2]))[keys.BETA].tolist() == [
+        [0.0],
+        [1.0],
+    ]
+    with pytest.raises(ValueError, match=r"group indices \[0, 2\] are invalid; allowed: 0 … 1"):
+        SupervisorBank([AlwaysRL(), AlwaysES()], torch.tensor([0, 2]))
+    with pytest.raises(ValueError, match=r"batch \(3,\) is invalid; allowed: \(5,\)"):
+        bank(TensorDict({("diag", "v"): torch.zeros(3, 1)}, [3]))
