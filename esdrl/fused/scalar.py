@@ -51,6 +51,9 @@ SUPERVISORS = (AlwaysRL, AlwaysES, HandoffOnce, Threshold, Progress)
 """The supervisors the fused loop runs (alone or in a :class:`~esdrl.control.SupervisorBank`): those that decide
 from the tensordict alone. A predictive supervisor asks the plant for a prediction, which the 1-D plant has not."""
 
+FLAGS = (keys.REWARD, "done", "terminated", "truncated")
+"""The plant's outputs that only a recording reads."""
+
 BLOCK = 1024
 """Steps whose exogenous inputs are computed at once."""
 
@@ -75,8 +78,8 @@ class Leaves(dict):
         try:
             return self[key]
         except KeyError:
-            if type(key) is tuple and len(key) == 1 and key[0] in self:
-                return self[key[0]]
+            if _plain(key) in self:
+                return self[_plain(key)]
             if default is _MISSING:
                 raise KeyError(
                     f"key {key!r} not found in the fused loop's state; it has {sorted(map(str, self))}"
@@ -84,9 +87,7 @@ class Leaves(dict):
             return default
 
     def set(self, key: NestedKey, value: torch.Tensor) -> Leaves:
-        if type(key) is tuple and len(key) == 1:
-            key = key[0]
-        self[key] = value
+        self[_plain(key)] = value
         return self
 
 
@@ -179,6 +180,7 @@ def fused_closed_loop(
             traces[key].append(td.get(key).clone())
         state = Leaves(td)
         columns = [(key, traces[key]) for key in record]
+        flags = any(_plain(key) in FLAGS for key in record)  # the chain reads neither the reward nor the done flags
         start = time.perf_counter()
         # inference mode: no version counters on the step's tensors; they stay inside the loop (the stacked traces
         # below, made outside it, are ordinary tensors)
@@ -193,7 +195,12 @@ def fused_closed_loop(
                         state[key] = values[t]
                     state.update(
                         plant.advance(
-                            state[X_KEY], state[keys.PLANT_STEP], state[keys.STATUS], state[B_KEY], state[keys.ACTION]
+                            state[X_KEY],
+                            state[keys.PLANT_STEP],
+                            state[keys.STATUS],
+                            state[B_KEY],
+                            state[keys.ACTION],
+                            flags,
                         )
                     )
                     for key, trace in columns:
@@ -201,6 +208,11 @@ def fused_closed_loop(
                 bar.update(n)
         log.info("%s: %d steps of %d envs done in %.1f s (fused)", desc, steps, td.numel(), time.perf_counter() - start)
     return {key: torch.stack(trace, dim=len(env.batch_size)) for key, trace in traces.items()}
+
+
+def _plain(key: NestedKey) -> NestedKey:
+    """A key as the state holds it: a 1-tuple as its name."""
+    return key[0] if type(key) is tuple and len(key) == 1 else key
 
 
 def _schedule(schedule: ControlDirectionDrift, state: Leaves, n: int) -> tuple[NestedKey, torch.Tensor]:

@@ -177,12 +177,19 @@ class ScalarTVEnv(EnvBase):
         return TensorDict(_nested(out), batch_size=self.batch_size, device=self.device)
 
     def advance(
-        self, x: torch.Tensor, step: torch.Tensor, status: torch.Tensor, b: torch.Tensor, action: torch.Tensor
+        self,
+        x: torch.Tensor,
+        step: torch.Tensor,
+        status: torch.Tensor,
+        b: torch.Tensor,
+        action: torch.Tensor,
+        flags: bool = True,
     ) -> dict:
         """One control interval on plain tensors: ẋ = a·x + b·u over ``dt`` with b and the saturated u held
         (zero-order hold), then V = exp(−x²) of the new state. Takes the current x (float32, as the plant stores
         it), step counter, status, control direction and action, each of shape ``(*batch, 1)``; returns the
-        step's output keys (observation, objective, status, step, x, b, reward and the done flags) as a dict.
+        step's output keys (observation, objective, status, step, x, b, reward and the done flags) as a dict; with
+        ``flags=False`` without the reward and the done flags (a caller that reads neither).
 
         A non-finite action, ``b`` or state never becomes a good objective: the env gets status NONFINITE,
         terminates and is held at x = +x_max (V ≈ 0, the worst); ±inf actions are not saturated into valid ones.
@@ -203,23 +210,25 @@ class ScalarTVEnv(EnvBase):
         step = step + 1
         x32 = x_next.float()
         objective = torch.where(nonfinite, 0.0, self.objective(x_next))
-        if self.max_steps is None:
-            truncated, done = torch.zeros_like(diverged), diverged.clone()
-        else:
-            truncated = step >= self.max_steps
-            truncated, done = truncated & ~diverged, diverged | truncated
-        return {
+        out = {
             keys.OBSERVATION: x32,
             keys.OBJECTIVE: objective,
             keys.STATUS: status,
             keys.PLANT_STEP: step,
             X_KEY: x32,
             B_KEY: b.float(),
-            keys.REWARD: objective.clone(),
-            "terminated": diverged.clone(),
-            "truncated": truncated,
-            "done": done,
         }
+        if not flags:
+            return out
+        if self.max_steps is None:
+            truncated, done = torch.zeros_like(diverged), diverged.clone()
+        else:
+            truncated = step >= self.max_steps
+            truncated, done = truncated & ~diverged, diverged | truncated
+        out.update(
+            {keys.REWARD: objective.clone(), "terminated": diverged.clone(), "truncated": truncated, "done": done}
+        )
+        return out
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng.manual_seed(int(seed) if seed is not None else torch.seed())

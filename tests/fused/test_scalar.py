@@ -110,6 +110,8 @@ def test_every_key_of_the_chain_and_the_plant_is_the_same(monkeypatch):
     assert_same(got["from_reset"], want["from_reset"])
     assert got["from_reset"][keys.PLANT_STEP][0, :, 0].tolist() == [0, 1, 2, 3]
     assert got[keys.PLANT_STEP].shape == (40, 1500, 1)
+    assert not any(got[k].is_inference() for k in EVERY_KEY)  # ordinary tensors, whatever the loop ran under
+    got[X_KEY].add_(1.0)
 
 
 def small_loop(seed=0, max_steps=None, x0=(-0.5, 0.5), nan_bias=False):
@@ -154,6 +156,13 @@ def test_failures_truncation_and_the_generator_are_the_same(max_steps, nan_bias)
     failed = ScalarStatus.NONFINITE if nan_bias else ScalarStatus.DIVERGED
     assert (status == failed).any() and (status == ScalarStatus.OK).any()
     assert got["truncated"].any() == (max_steps is not None)
+
+
+def test_a_key_written_as_a_one_tuple_is_that_key():
+    record = (("truncated",), (keys.OBSERVATION,), X_KEY)
+    want = run_closed_loop(*small_loop(max_steps=7), 10, record, progress=False)
+    assert_same(fused_closed_loop(*small_loop(max_steps=7), 10, record, progress=False), want)
+    assert want[("truncated",)][:, 6:].all()
 
 
 def test_the_same_seed_gives_the_same_numbers_and_another_seed_others():
