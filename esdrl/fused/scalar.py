@@ -14,9 +14,13 @@ tensordict), and each step calls, on the whole batch at once:
   for a block of steps at once (it depends on the step counter only);
 * the plant's interval, :meth:`~esdrl.plants.scalar.ScalarTVEnv.advance` (what ``ScalarTVEnv._step`` runs).
 
-So there is one copy of the math, and the recorded numbers are the tensordict path's bit for bit (tested). The
-reset is the env's own ``reset()`` (the plant's generator draws x(0) as there, the primer creates the controller
-state); the loop, like ``run_closed_loop``, never resets again.
+So there is one copy of the math, and the recorded numbers are the tensordict path's bit for bit (tested). Two
+things that equality rests on: torch's elementwise ``cos`` gives an element the same value wherever it sits in a
+tensor (b(t) is computed for a block of steps, not per step; the tests compare the bits); and on a batch of one the
+tensordict path's ES takes its lean single-env update, which equals the batched one that runs here except, rarely,
+in the last bit (:mod:`esdrl.control.es_backend`). The reset is the env's own ``reset()`` (the plant's generator
+draws x(0) as there, the primer creates the controller state); the loop, like ``run_closed_loop``, never resets
+again.
 
 :func:`fused_closed_loop` refuses, with :class:`NotFusable` (a ``NotImplementedError``), any env or policy it does
 not recognise; :func:`closed_loop` falls back to ``run_closed_loop`` there.
