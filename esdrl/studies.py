@@ -1,7 +1,7 @@
 """The one table of studies. Each row names a study's typed settings (the schema of its ``conf/experiment/`` file),
-the plant option it runs on and the module whose ``run(cfg, run_dir, settings)`` runs it (and whose
-``preflight(cfg, settings)``, where it has one, builds and checks every object the study will use, in seconds,
-before any work). Hydra's registration (:func:`esdrl.config.register_configs`), the config checks
+the plant options it runs on (the first its default) and the module whose ``run(cfg, run_dir, settings)`` runs it
+(and whose ``preflight(cfg, settings)``, where it has one, builds and checks every object the study will use, in
+seconds, before any work). Hydra's registration (:func:`esdrl.config.register_configs`), the config checks
 (:func:`esdrl.config.validate`), the CLI and the main job all read it: adding a study is one row here plus its own
 module, config file and test (ARCHITECTURE.md, "Adding a study").
 
@@ -22,11 +22,12 @@ from esdrl.config import experiment as schemas
 @dataclass(frozen=True)
 class Study:
     """One row: ``name`` (``experiment=<name>``), ``schema`` (its experiment group's dataclass), ``plant`` (the
-    ``conf/plant/`` option it runs on; ``None`` for the main job, whose studies choose theirs) and ``module``."""
+    ``conf/plant/`` options it runs on, the first the one its config file composes; empty for the main job, whose
+    studies choose theirs) and ``module``."""
 
     name: str
     schema: type
-    plant: str | None
+    plant: tuple[str, ...]
     module: str
 
     def load(self) -> ModuleType:
@@ -44,8 +45,8 @@ class Study:
         return getattr(self.load(), "preflight", lambda cfg, settings: None)
 
 
-def _row(name: str, schema: type, plant: str | None) -> Study:
-    return Study(name, schema, plant, f"esdrl.experiments.{name}")
+def _row(name: str, schema: type, *plant: str) -> Study:
+    return Study(name, schema, tuple(plant), f"esdrl.experiments.{name}")
 
 
 STUDIES: dict[str, Study] = {
@@ -55,18 +56,21 @@ STUDIES: dict[str, Study] = {
         _row("lebt_kv", schemas.LEBTKVExperimentConf, "lebt"),
         _row("lebt_train", schemas.LEBTTrainExperimentConf, "lebt"),
         _row("lebt_eval", schemas.LEBTEvalExperimentConf, "lebt"),
-        _row("lebt_robustness", schemas.LEBTRobustnessExperimentConf, "lebt"),
+        _row("lebt_robustness", schemas.LEBTRobustnessExperimentConf, "lebt", "epics"),
         _row("fetch_train", schemas.FetchTrainExperimentConf, "fetch"),
         _row("fetch_eval", schemas.FetchEvalExperimentConf, "fetch"),
         _row("fetch_moving_goal", schemas.FetchMovingGoalExperimentConf, "fetch"),
         _row("fetch_goal_map", schemas.FetchGoalMapExperimentConf, "fetch"),
-        _row("paper", schemas.PaperExperimentConf, None),
+        _row("paper", schemas.PaperExperimentConf),
     )
 }
 """Every study, by ``experiment.name``."""
 
-EXPERIMENT_PLANT = {name: row.plant for name, row in STUDIES.items() if row.plant is not None}
-"""The plant option each study runs on (every study but the main job)."""
+EXPERIMENT_PLANTS = {name: row.plant for name, row in STUDIES.items() if row.plant}
+"""The plant options each study runs on, its default first (every study but the main job)."""
+
+EXPERIMENT_PLANT = {name: plants[0] for name, plants in EXPERIMENT_PLANTS.items()}
+"""The plant option each study's config file composes (every study but the main job)."""
 
 
 def study(name: str) -> Study:

@@ -1,5 +1,8 @@
 # A machine over EPICS Channel Access (esdrl.plants.epics.env.EPICSEnv): one machine, the PVs of a PV map
 # (conf/ioc/lebt.yaml: the soft IOC esdrl-ioc serves the same names). docs/driving_a_machine.md.
+defaults:
+  - epics_schema
+  - _self_
 _target_: esdrl.plants.epics.env.EPICSEnv
 pv_map: conf/ioc/lebt.yaml   # a PV-map file (an IOC config's pvs section) or an inline mapping
 prefix: null                 # replaces the map's prefix (several IOCs side by side)

@@ -1,5 +1,8 @@
 # Any registered Gymnasium env through TorchRL's GymEnv (esdrl.plants.gym_plant.GymPlant); its drift is a
 # perturbation transform (esdrl.transforms.attribute_drift.AttributeDrift, e.g. Pendulum-v1's gravity g).
+defaults:
+  - gym_schema
+  - _self_
 _target_: esdrl.plants.gym_plant.GymPlant
 env_name: Pendulum-v1
 objective_key: null        # null: ES climbs the reward; a name: that entry of the env's info dict

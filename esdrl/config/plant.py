@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from esdrl.config.checks import _require
+from esdrl.plants.epics.conf import EPICSPlantConf  # the machine plant's schema lives beside it (no torch there)
 
 
 @dataclass
@@ -76,7 +77,41 @@ class LEBTPlantConf:
     waist_resolution: float = 6.0
 
 
-PLANT_SCHEMAS = {"scalar": ScalarPlantConf, "lebt": LEBTPlantConf, "fetch": FetchPlantConf}
+@dataclass
+class GymPlantConf:
+    """Any registered Gymnasium env (``esdrl.plants.gym_plant.GymPlant`` arguments; ``batch_size`` and ``seed``
+    come from the experiment). Whether ``env_name`` is registered is checked when the plant is built (that needs
+    gymnasium)."""
+
+    _target_: str = "esdrl.plants.gym_plant.GymPlant"
+    env_name: str = "Pendulum-v1"
+    objective_key: str | None = None
+    max_episode_steps: int | None = None
+    reset_objective: float = 0.0
+    failure_objective: float = -1e3
+    make_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        where = "GymPlantConf"
+        _require(bool(self.env_name), where, "env_name", self.env_name, "a registered Gymnasium id (Pendulum-v1)")
+        _require(
+            self.objective_key is None or bool(self.objective_key),
+            where,
+            "objective_key",
+            self.objective_key,
+            "null (the reward) or the name of an info entry",
+        )
+        steps = self.max_episode_steps
+        _require(steps is None or steps == -1 or steps >= 1, where, "max_episode_steps", steps, "null, -1 or ≥ 1")
+
+
+PLANT_SCHEMAS = {
+    "scalar": ScalarPlantConf,
+    "lebt": LEBTPlantConf,
+    "fetch": FetchPlantConf,
+    "epics": EPICSPlantConf,
+    "gym": GymPlantConf,
+}
 """Every plant option (``conf/plant/<name>.yaml`` extends ``<name>_schema``): the one table of plants."""
 
 PLANTS = {schema._target_: name for name, schema in PLANT_SCHEMAS.items()}

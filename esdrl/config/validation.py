@@ -117,19 +117,26 @@ def _nonfinite(value: Any, path: str) -> list[tuple[str, float]]:
 
 
 def check_plant_fits(cfg: DictConfig) -> None:
-    """The experiment runs on the plant it was written for (its controller and perturbation read that plant's
-    keys): ``plant=lebt`` with ``experiment=scalar_tv`` is refused by name, not by a missing interpolation."""
-    from esdrl.studies import EXPERIMENT_PLANT  # the registry imports the schemas this package defines
+    """The experiment runs on a plant it was written for (its controller and perturbation read that plant's
+    keys): ``plant=lebt`` with ``experiment=scalar_tv`` is refused by name, not by a missing interpolation; the
+    message names the plants the experiment accepts and the experiments for the plant asked for."""
+    from esdrl.studies import EXPERIMENT_PLANTS  # the registry imports the schemas this package defines
 
     name = cfg.experiment.get("name")
     plant = PLANTS.get(cfg.plant.get("_target_"))
-    wanted = EXPERIMENT_PLANT.get(name)
-    if wanted is None or plant is None or plant == wanted:
+    wanted = EXPERIMENT_PLANTS.get(name)
+    if wanted is None or plant is None or plant in wanted:
         return
-    others = sorted(e for e, p in EXPERIMENT_PLANT.items() if p == plant)
+    others = sorted(e for e, p in EXPERIMENT_PLANTS.items() if plant in p)
+    runs_on = " or ".join(f"plant={p}" for p in wanted)
     raise ConfigError(
-        f"plant={plant} is invalid with experiment={name}, which runs on plant={wanted}; allowed: plant={wanted}, "
-        f"or an experiment for plant={plant}: {', '.join(others)}"
+        f"plant={plant} is invalid with experiment={name}, which runs on {runs_on}; allowed: "
+        f"{', '.join(f'plant={p}' for p in wanted)}, "
+        + (
+            f"or an experiment for plant={plant}: {', '.join(others)}"
+            if others
+            else f"(no study runs on plant={plant})"
+        )
     )
 
 

@@ -20,6 +20,17 @@ The beams are ``experiment.beams`` draws from ``experiment.seed``. Every option 
 (conf/controller/lebt.yaml) was chosen on the beams of ``experiment.tuning_seed``, which the study refuses to
 report (scripts/tune_lebt_hybrid.py runs there).
 
+Over the wire (``plant=epics``, a machine or the soft IOC ``esdrl-ioc``, which the user starts): one machine, so
+the beams run one after another, each a control run of its own at batch 1. Beam i seeds the machine with
+``experiment.seed + i`` (the soft IOC then draws the beam ``LEBTEnv(batch_size=1, seed=seed + i)`` draws), and
+the time variation runs in the machine, not in the client (``cfg.perturbation`` is not applied). Only
+controllers that need no prediction of the plant run there (a predictive supervisor, a checked warm start or a
+recovery are refused at preflight). A lost machine (:class:`~esdrl.plants.epics.env.MachineLost`) stops the study
+after it has written ``metrics.json`` (under ``stopped``: the PV, the controller and the beams finished) and the
+traces of the beams finished; the per-step I/O latency is logged and written under ``wire_latency_ms``.
+:func:`run_controller_per_beam` runs the same per-beam protocol in process (``plant=lebt``), the reference the
+wire's numbers are compared with.
+
 Writes ``metrics.json`` (per controller and metric: mean ± std, the 95 % confidence half-width over beams, the
 median, the minimum and the per-beam values, under ``per_seed``: mean reward, mean reward on the drift plateau,
 mean and minimum reward and the share of steps in ES mode on ``experiment.windows``, minimum and final reward,
@@ -39,9 +50,11 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from esdrl import keys
-from esdrl.config import Settings
+from esdrl.config import SUPERVISORS, ConfigError, Settings, config_errors
+from esdrl.config.plant import PLANTS
 from esdrl.harness.build import (
     check_actor_files,
+    check_controller,
     check_study,
     make_controller,
     make_measurement,
@@ -56,6 +69,7 @@ from esdrl.harness.figures import plot_lebt_robustness
 from esdrl.harness.lebt_actor import load_actor, policy_actor
 from esdrl.harness.lebt_training import train
 from esdrl.harness.metrics import failed, mean_std, write_metrics
+from esdrl.plants.epics.env import MachineLost
 from esdrl.plants.lebt.env import INITIAL_SETTING_KEY, SETTING_KEY, SHIFT_KEY
 from esdrl.rng import seed_everything
 from esdrl.stats import ci_summary
@@ -142,15 +156,58 @@ def rl_actor(cfg: DictConfig, run_dir: Path, settings: Settings):
     return policy_actor(actor_net(agent.actor), pre, float(cfg.plant.relative_range)).eval()
 
 
+def on_machine(cfg: DictConfig) -> bool:
+    """Whether the study drives a machine over the wire (``plant=epics``)."""
+    return PLANTS.get(cfg.plant.get("_target_")) == "epics"
+
+
+def needs_prediction(conf) -> str | None:
+    """Why the supervisor config ``conf`` needs the plant's predictor (a predictive kind, a checked warm start, a
+    recovery), or ``None``."""
+    if SUPERVISORS[conf.kind].predictive:
+        return f"kind={conf.kind} predicts the solve of u_RL"
+    if conf.warm_start_checked:
+        return "warm_start_checked predicts the warm start's solve"
+    if conf.recovery_scales:
+        return "recovery_scales predicts the recovery's solve"
+    return None
+
+
+def _refuse_predictive(cfg: DictConfig, settings: Settings) -> None:
+    for name in cfg.experiment.controllers:
+        why = needs_prediction(settings.controller.supervisors[name])
+        if why:
+            raise ConfigError(
+                f"experiment.controllers names {name!r}, which cannot run on plant=epics: {why} (a machine has no "
+                "model to predict with); allowed there: controllers without prediction (drl, es, es_warm, "
+                "esdrl_reactive)"
+            )
+
+
+def _machine_plant(cfg: DictConfig, seed: int | None):
+    with config_errors(cfg.plant, "plant"):
+        return make_plant(cfg.plant, batch_size=1, seed=seed)
+
+
 def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the plant (one env, the study's initial condition), the perturbations and every controller, and find
-    the shipped actor, before any work."""
+    the shipped actor, before any work. On the machine: refuse the controllers that need a prediction, connect
+    (without seeding or resetting it) and check each controller on it."""
     exp = cfg.experiment
-    check_study(
-        cfg,
-        settings.controller,
-        lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition),
-    )
+    if on_machine(cfg):
+        _refuse_predictive(cfg, settings)
+        plant = _machine_plant(cfg, seed=None)
+        try:
+            with config_errors(cfg.controller, "controller"):
+                env = with_transforms(plant, *make_measurement(settings.controller))
+                for name in exp.controllers:
+                    check_controller(name, settings.controller, env)
+        finally:
+            plant.close()
+        build = lambda: _machine_plant(cfg, seed=None)  # noqa: E731
+    else:
+        build = lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition)  # noqa: E731
+        check_study(cfg, settings.controller, build)
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
         check_actor_files(
             "experiment.actor",
@@ -158,7 +215,7 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
             [shipped_path(exp.actor)],
             "an actor saved by experiment=lebt_train, or experiment.retrain=true",
             load_actor,
-            lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition),
+            build,
         )
 
 
@@ -182,21 +239,78 @@ def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dic
     return run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
 
 
+def run_controller_per_beam(
+    cfg: DictConfig, settings: Settings, name: str, actor, done: list | None = None, latencies: list | None = None
+) -> dict:
+    """One controller (or ``hold``) on the beams one after another, each a run of its own at batch 1 seeded
+    ``experiment.seed + i``: over the wire (``plant=epics``: the machine seeded, its own time variation) or in
+    process (``LEBTEnv(batch_size=1, seed=seed + i)`` under ``cfg.perturbation``). Each beam's trace is appended
+    to ``done`` as it finishes (what a lost machine leaves), the wire's step latencies [s] to ``latencies``; returns
+    the traces stacked over beams."""
+    exp = cfg.experiment
+    machine = on_machine(cfg)
+    done = [] if done is None else done
+    for i in range(int(exp.beams)):
+        seed_everything(int(exp.seed) + i)
+        if machine:
+            plant = make_plant(cfg.plant, batch_size=1, seed=int(exp.seed) + i)
+            drifts = []
+        else:
+            plant = make_plant(cfg.plant, batch_size=1, seed=int(exp.seed) + i, initial_condition=exp.initial_condition)
+            drifts = make_perturbations(cfg.perturbation)
+        plant.max_steps = None
+        try:
+            if name == HOLD:
+                policy = HoldInitialSetting(relative=plant.action_mode == "relative")
+                env = with_transforms(plant, *drifts)
+            else:
+                policy = make_controller(name, settings.controller, actor=actor, predictor=plant_predictor(plant))
+                env = with_transforms(plant, *drifts, *make_measurement(settings.controller), policy.make_primer())
+            trace = run_closed_loop(
+                env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name} beam {i}"
+            )
+        finally:
+            if latencies is not None and hasattr(plant, "latencies"):
+                latencies.extend(plant.latencies)
+            plant.close()
+        done.append(trace)
+    return {k: torch.cat([t[k] for t in done]) for k in done[0]}
+
+
+def controller_metrics(trace: dict, exp: DictConfig) -> dict:
+    """metrics.json's entry of one controller: every metric of :func:`robustness_metrics` summarised over beams,
+    and the fraction of failed steps."""
+    windows = [list(w) for w in exp.windows]
+    per_env = robustness_metrics(trace, tuple(exp.plateau), exp.good_reward, windows)
+    out = {m: summary(v) for m, v in per_env.items()}
+    out["failed_fraction"] = float(failed(trace[keys.STATUS][..., 0]).double().mean())
+    return out
+
+
+def _latency(latencies: list) -> dict:
+    t = torch.tensor(latencies, dtype=torch.float64) * 1e3
+    if t.numel() == 0:
+        return {"steps": 0}
+    return {
+        "steps": int(t.numel()),
+        "mean_ms": float(t.mean()),
+        "median_ms": float(t.median()),
+        "p95_ms": float(torch.quantile(t, 0.95)),
+        "max_ms": float(t.max()),
+    }
+
+
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), then run the hold baseline and every controller; metrics.json, the
-    figure and the traces."""
+    figure and the traces (on the machine: the beams one after another, module docstring)."""
     preflight(cfg, settings)
     exp = cfg.experiment
     seed, beams = int(exp.seed), int(exp.beams)
+    machine = on_machine(cfg)
     rl_users = [c for c in exp.controllers if settings.controller.supervisors[c].uses_rl]
     actor = rl_actor(cfg, run_dir, settings) if rl_users else None
     traces, metrics = {}, {}
-    windows = [list(w) for w in exp.windows]
-    for name in ([HOLD] if exp.hold_baseline else []) + list(exp.controllers):
-        traces[name] = run_controller(cfg, settings, name, actor if name in rl_users else None)
-        per_env = robustness_metrics(traces[name], tuple(exp.plateau), exp.good_reward, windows)
-        metrics[name] = {m: summary(v) for m, v in per_env.items()}
-        metrics[name]["failed_fraction"] = float(failed(traces[name][keys.STATUS][..., 0]).double().mean())
+    latencies: list[float] = []
     result = {
         "experiment": "lebt_robustness",
         "seed": seed,
@@ -206,6 +320,39 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         "metrics": metrics,
         "actor": None if actor is None else ("retrained" if exp.retrain else str(exp.actor)),
     }
+    if machine:
+        result["protocol"] = "per_beam_wire"
+    for name in ([HOLD] if exp.hold_baseline else []) + list(exp.controllers):
+        given = actor if name in rl_users else None
+        if not machine:
+            traces[name] = run_controller(cfg, settings, name, given)
+            metrics[name] = controller_metrics(traces[name], exp)
+            continue
+        done: list = []
+        try:
+            traces[name] = run_controller_per_beam(cfg, settings, name, given, done, latencies)
+        except MachineLost as err:
+            if done:
+                traces[name] = {k: torch.cat([t[k] for t in done]) for k in done[0]}
+            for finished, trace in traces.items():
+                metrics[finished] = controller_metrics(trace, exp)
+            result["stopped"] = {"pv": err.pv, "controller": name, "beams_done": len(done), "message": str(err)}
+            result["wire_latency_ms"] = _latency(latencies)
+            write_metrics(run_dir / "metrics.json", result)
+            _save_traces(traces, run_dir)
+            log.error("lebt_robustness stopped: %s; metrics.json and traces.pt hold the beams finished", err)
+            raise
+        metrics[name] = controller_metrics(traces[name], exp)
+    if machine:
+        result["wire_latency_ms"] = _latency(latencies)
+        lat = result["wire_latency_ms"]
+        log.info(
+            "wire: %d control steps, I/O per step mean %.2f ms, median %.2f ms, p95 %.2f ms",
+            lat["steps"],
+            lat.get("mean_ms", float("nan")),
+            lat.get("median_ms", float("nan")),
+            lat.get("p95_ms", float("nan")),
+        )
     result = write_metrics(run_dir / "metrics.json", result)
     caption = (
         f"n = {beams} random beams (experiment.seed = {seed}), {int(exp.steps)} steps. Line: mean reward over "
@@ -213,6 +360,10 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         f"dashed: R = {exp.good_reward:g}; shaded: share of beams in ES mode (hybrids)."
     )
     figure = plot_lebt_robustness(traces, run_dir / "figures" / "lebt_robustness.png", caption, float(exp.good_reward))
-    torch.save({name: {str(k): v for k, v in t.items()} for name, t in traces.items()}, run_dir / "traces.pt")
+    _save_traces(traces, run_dir)
     log.info("wrote %s, %s and traces.pt", run_dir / "metrics.json", figure)
     return result
+
+
+def _save_traces(traces: dict, run_dir: Path) -> None:
+    torch.save({name: {str(k): v for k, v in t.items()} for name, t in traces.items()}, run_dir / "traces.pt")

@@ -154,3 +154,98 @@ def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
     # the suite); a different actor or a different beam moves R by > 1e-2
     assert m["per_beam"]["actor_reward"] == pytest.approx(manifest["per_beam_actor_reward"][:beams], abs=1e-4)
     assert manifest["wall_time_s"] <= 3600
+
+
+def _wire_overrides(port, controllers, beams=2, steps=12):
+    study = [
+        "experiment=lebt_robustness",
+        f"experiment.beams={beams}",
+        f"experiment.steps={steps}",
+        "experiment.plateau=[4,6]",
+        "experiment.windows=[[0,3],[3,6]]",
+        f"experiment.controllers={controllers}",
+        "progress=false",
+    ]
+    wire = [
+        "plant=epics",
+        f"plant.address_list=[127.0.0.1:{port}]",
+        f"plant.server_port={port}",
+        "plant.reconnect_timeout=0.5",
+    ]
+    return study, wire
+
+
+@pytest.fixture
+def ioc():
+    """One soft IOC (the shipped conf/ioc/lebt.yaml) on a free port, served from a thread of this process."""
+    from esdrl.plants.epics.ioc import SoftIOC, ThreadedIOC
+    from tests.plants.epics.conftest import free_port, ioc_conf
+
+    port = free_port()
+    served = ThreadedIOC(SoftIOC(ioc_conf()), port).start()
+    yield served, port
+    served.stop()
+
+
+def test_the_wire_study_equals_the_in_process_study_beam_by_beam(ioc, tmp_path):
+    """plant=epics against the soft IOC: every metric equals the in-process study run with the same per-beam
+    seeding (beam i: LEBTEnv(batch_size=1, seed=seed + i) under the same drift, client-side), bit for bit."""
+    from esdrl.config import validate
+    from esdrl.experiments import lebt_robustness as study
+    from esdrl.harness.metrics import strict_json
+
+    _, port = ioc
+    overrides, wire = _wire_overrides(port, "[es,es_warm,esdrl_reactive]")
+    result = run_experiment(compose_cfg(overrides + wire), tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["protocol"] == "per_beam_wire" and saved["wire_latency_ms"]["steps"] == 4 * 2 * 12
+    assert set(saved["metrics"]) == {"hold", "es", "es_warm", "esdrl_reactive"}
+    local = compose_cfg(overrides)  # plant=lebt, the study's perturbation applied in the client
+    settings = validate(local)
+    actor = study.rl_actor(local, tmp_path, settings)  # the shipped one, as the wire study loaded it
+    uses_rl = {name: name != "hold" and settings.controller.supervisors[name].uses_rl for name in saved["metrics"]}
+    expected = {
+        name: study.controller_metrics(
+            study.run_controller_per_beam(local, settings, name, actor if uses_rl[name] else None), local.experiment
+        )
+        for name in saved["metrics"]
+    }
+    assert saved["metrics"] == strict_json({"metrics": expected})["metrics"]
+    assert result["metrics"]["es"]["steps_in_es_mode"]["per_seed"] == [12, 12]
+    assert saved["metrics"]["es"]["mean_reward"]["per_seed"] != saved["metrics"]["hold"]["mean_reward"]["per_seed"]
+
+
+def test_the_wire_study_refuses_predictive_controllers_in_one_line(ioc):
+    from esdrl.config import ConfigError, validate
+    from esdrl.experiments import lebt_robustness as study
+
+    _, port = ioc
+    overrides, wire = _wire_overrides(port, "[es,esdrl]")
+    cfg = compose_cfg(overrides + wire)
+    with pytest.raises(ConfigError, match="'esdrl', which cannot run on plant=epics: kind=predictive") as err:
+        study.preflight(cfg, validate(cfg))
+    assert "\n" not in str(err.value)
+
+
+def test_a_lost_machine_stops_the_wire_study_with_the_beams_done_saved(ioc, tmp_path, monkeypatch):
+    from esdrl.experiments import lebt_robustness as study
+    from esdrl.plants.epics.env import MachineLost
+
+    served, port = ioc
+    overrides, wire = _wire_overrides(port, "[es]", beams=3, steps=6)
+    real, calls = study.run_closed_loop, []
+
+    def lose_the_machine_at_the_fifth_run(*args, **kwargs):  # hold's 3 beams, es's first, then the IOC stops
+        calls.append(1)
+        if len(calls) == 5:
+            served.stop()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(study, "run_closed_loop", lose_the_machine_at_the_fifth_run)
+    with pytest.raises(MachineLost):
+        run_experiment(compose_cfg(overrides + wire), tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["stopped"]["controller"] == "es" and saved["stopped"]["beams_done"] == 1
+    assert saved["stopped"]["pv"].startswith("LEBT:") and saved["stopped"]["pv"] in saved["stopped"]["message"]
+    assert saved["metrics"]["hold"]["mean_reward"]["n"] == 3 and saved["metrics"]["es"]["mean_reward"]["n"] == 1
+    assert set(torch.load(tmp_path / "traces.pt")) == {"hold", "es"}

@@ -1,5 +1,8 @@
-"""Typed configs of the machine plant (``plant=epics``) and of the soft IOC (``conf/ioc/*.yaml``), each with a
-``validate`` that raises :class:`EPICSConfigError` naming the field and what is allowed."""
+"""Typed configs of the machine plant (``plant=epics``: :class:`EPICSPlantConf`, the schema of
+``conf/plant/epics.yaml``, checked in ``__post_init__`` with a structured :class:`~esdrl.errors.ConfigError`, so
+validation names ``plant.<field>``) and of the soft IOC (``conf/ioc/*.yaml``: :class:`IOCConf`, whose ``validate``
+raises :class:`EPICSConfigError` naming the field and what is allowed). No torch here: the config package reads
+the plant's schema from this module."""
 
 from __future__ import annotations
 
@@ -10,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from esdrl.errors import UserError
+from esdrl.errors import ConfigError, require
 
 ACTION_MODES = ("absolute", "relative")
 REFERENCES = ("readback", "setpoint")
@@ -18,8 +21,8 @@ ON_DISCONNECT = ("wait", "raise")
 HOSTILE = ("none", "nan_readback", "stuck_readback", "nan_objective", "nan_observation")
 
 
-class EPICSConfigError(UserError, ValueError):
-    """A machine-plant or IOC config value no run could honour, named by its field."""
+class EPICSConfigError(ConfigError):
+    """An IOC config value (or the plant's batch) no run could honour, named by its field."""
 
 
 def _require(ok: bool, where: str, name: str, value: Any, allowed: str) -> None:
@@ -58,13 +61,13 @@ class EPICSPlantConf:
     stuck_steps: int = 3
     max_steps: int | None = None
 
-    def validate(self) -> EPICSPlantConf:
-        where = "plant"
-        _require(self.pv_map is not None, where, "pv_map", self.pv_map, "a PV-map file or a mapping")
-        _require(self.action_mode in ACTION_MODES, where, "action_mode", self.action_mode, str(ACTION_MODES))
-        _require(self.reference in REFERENCES, where, "reference", self.reference, str(REFERENCES))
-        _require(self.on_disconnect in ON_DISCONNECT, where, "on_disconnect", self.on_disconnect, str(ON_DISCONNECT))
-        _require(
+    def __post_init__(self) -> None:
+        where = "EPICSPlantConf"
+        require(self.pv_map is not None, where, "pv_map", self.pv_map, "a PV-map file or a mapping")
+        require(self.action_mode in ACTION_MODES, where, "action_mode", self.action_mode, str(ACTION_MODES))
+        require(self.reference in REFERENCES, where, "reference", self.reference, str(REFERENCES))
+        require(self.on_disconnect in ON_DISCONNECT, where, "on_disconnect", self.on_disconnect, str(ON_DISCONNECT))
+        require(
             _finite(self.relative_range) and self.relative_range > 0,
             where,
             "relative_range",
@@ -73,29 +76,39 @@ class EPICSPlantConf:
         )
         for name in ("connect_timeout", "io_timeout"):
             value = getattr(self, name)
-            _require(_finite(value) and value > 0, where, name, value, "a time > 0 [s]")
+            require(_finite(value) and value > 0, where, name, value, "a time > 0 [s]")
         for name in ("reconnect_timeout", "step_period"):
             value = getattr(self, name)
-            _require(_finite(value) and value >= 0, where, name, value, "a time ≥ 0 [s]")
-        _require(_finite(self.failure_objective), where, "failure_objective", self.failure_objective, "finite")
+            require(_finite(value) and value >= 0, where, name, value, "a time ≥ 0 [s]")
+        require(_finite(self.failure_objective), where, "failure_objective", self.failure_objective, "finite")
         tol = self.readback_tolerance
-        _require(tol is None or (_finite(tol) and tol > 0), where, "readback_tolerance", tol, "> 0 or null")
-        _require(self.stuck_steps >= 1, where, "stuck_steps", self.stuck_steps, "an integer ≥ 1")
-        _require(self.max_steps is None or self.max_steps >= 1, where, "max_steps", self.max_steps, "≥ 1 or null")
-        _require(
-            self.server_port is None or 0 < int(self.server_port) < 65536,
+        require(tol is None or (_finite(tol) and tol > 0), where, "readback_tolerance", tol, "> 0 or null")
+        require(
+            isinstance(self.stuck_steps, int) and self.stuck_steps >= 1,
+            where,
+            "stuck_steps",
+            self.stuck_steps,
+            "an integer ≥ 1",
+        )
+        require(self.max_steps is None or self.max_steps >= 1, where, "max_steps", self.max_steps, "≥ 1 or null")
+        require(
+            self.server_port is None or (isinstance(self.server_port, int) and 0 < self.server_port < 65536),
             where,
             "server_port",
             self.server_port,
             "a UDP port in [1, 65535] or null",
         )
-        _require(
+        require(
             self.address_list is None or all(isinstance(a, str) and a for a in self.address_list),
             where,
             "address_list",
             self.address_list,
             "a list of host[:port] strings or null",
         )
+
+    def validate(self) -> EPICSPlantConf:
+        """The checks of ``__post_init__`` again (after fields were changed in place)."""
+        self.__post_init__()
         return self
 
 
