@@ -32,7 +32,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from esdrl.config import CONF_DIR, register_configs, validate
+from esdrl.config import CONF_DIR, GROUPS, register_configs, validate
 from esdrl.errors import UserError
 from esdrl.harness.study_log import log_study
 from esdrl.job import prepare_process
@@ -244,9 +244,32 @@ def check_composes(args: list[str]) -> None:
             sys.exit(2)
 
 
+def help_text() -> str:
+    """``esdrl --help``: how to call it and every preset of every group (the ``conf/<group>/*.yaml`` files; the
+    schemas they extend are not presets and are not listed). ``--hydra-help`` keeps Hydra's own."""
+    lines = [
+        "esdrl: robust control of time-varying systems by DDPG and bounded extremum seeking",
+        "",
+        "usage: esdrl [group=preset ...] [key=value ...]     the main job (every study, report.md) by default",
+        "       esdrl experiment=<study> [key=value ...]      one study",
+        "       esdrl -m key=v1,v2 ...                        a sweep (then esdrl-aggregate <sweep dir>)",
+        "       esdrl [overrides] --cfg job                   the composed config, every key and its value",
+        "",
+        "== Groups and their presets (group=preset) ==",
+    ]
+    for group in GROUPS:
+        presets = sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+        lines.append(f"{group}: {', '.join(presets)}")
+    lines += ["", "Hydra's own help: esdrl --hydra-help"]
+    return "\n".join(lines)
+
+
 def main() -> None:
     """The ``esdrl`` console script."""
     args = sys.argv[1:]
+    if any(a in ("--help", "-h") for a in args):
+        print(help_text())
+        return
     informational = any(a.startswith(("--cfg", "--help", "-h", "--info", "--shell-completion")) for a in args)
     if any(a in ("-m", "--multirun") for a in args) and not informational:
         check_sweep(args)

@@ -1,12 +1,15 @@
 """What a run sets in its own process before its study imports torch or numba, so that a job is self-contained
 wherever a launcher starts it (another process, another host): thread counts from the config, never the host's
-core count, and numba's compiled-kernel cache in a per-user folder rather than beside the installed package."""
+core count, numba's compiled-kernel cache in a per-user folder rather than beside the installed package, and the
+optional modules that are not installed marked so (nothing happens at ``import esdrl``)."""
 
 from __future__ import annotations
 
 import os
 import sys
 from pathlib import Path
+
+from esdrl.optional_modules import mark_missing
 
 
 def user_cache_dir() -> Path:
@@ -31,3 +34,4 @@ def prepare_process(threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
+    mark_missing()  # tensordict's per-call lookups of optional modules stop here (esdrl.optional_modules)

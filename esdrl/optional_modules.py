@@ -2,9 +2,10 @@
 
 tensordict's ``TensorDict.from_any`` — run on every output of every ``TensorDictModule``, five times per DDPG
 update and on every collection step — asks ``importlib.util.find_spec("pandas")`` each time. Without pandas that
-lookup walks every ``sys.path`` entry: ~0.13 ms per call, ~0.7 ms (8 %) of a 3 × 256 bfloat16 update on this
-machine. A ``None`` entry in ``sys.modules`` is Python's own mark for "not importable": ``find_spec`` then returns
-``None`` at once and ``import pandas`` raises ``ImportError`` as before, so no behaviour changes.
+lookup walks every ``sys.path`` entry, a noticeable share of a small network's update
+(``scripts/bench_ddpg_update.py`` prints the update's cost). A ``None`` entry in ``sys.modules`` is Python's own
+mark for "not importable": ``find_spec`` then returns ``None`` at once and ``import pandas`` raises
+``ImportError`` as before, so no behaviour changes.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
     python scripts/update_readme_claims.py outputs/paper/<date>   # after `esdrl`
     python scripts/update_readme_claims.py docs/report            # the README from the committed report only
 
-``tests/experiments/test_report.py`` fails when the README and ``docs/report/metrics.json`` disagree.
+``tests/harness/test_report.py`` fails when the README and ``docs/report/metrics.json`` disagree.
 """
 
 from __future__ import annotations

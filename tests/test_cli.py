@@ -188,3 +188,11 @@ def test_an_override_that_does_not_compose_is_one_line_and_exit_code_2(override,
     printed = capsys.readouterr().err
     assert err.value.code == 2 and printed.count("\n") == 1 and printed.startswith("esdrl: error: ")
     assert message in printed and "_schema" not in printed.replace("paper_schema", "")
+
+
+def test_help_lists_every_preset_and_no_schema():
+    from esdrl.cli import help_text
+
+    text = help_text()
+    assert "experiment: fetch_eval, fetch_goal_map" in text and "plant: epics, fetch, gym, lebt, scalar" in text
+    assert "_schema" not in text

@@ -13,8 +13,8 @@ from esdrl.cli import check_composes, check_sweep, run_experiment
 from esdrl.config import CONF_DIR
 from esdrl.errors import UserError
 from esdrl.provenance import write_manifest
+from esdrl.resources import PACKAGE_ROOT
 from esdrl.run_lock import LOCK_NAME
-from esdrl.training.policies import REPO_ROOT
 
 FAST_S = 10.0
 
@@ -63,7 +63,7 @@ def test_ship_to_under_a_file_fails_before_training(tmp_path):
 def shipped_copy(tmp_path):
     """A copy of the shipped FetchPush actor and its manifest (which records the actor's SHA-256)."""
     folder = tmp_path / "fetch"
-    shutil.copytree(REPO_ROOT / "checkpoints" / "fetch", folder)
+    shutil.copytree(PACKAGE_ROOT / "checkpoints" / "fetch", folder)
     return folder / "actor.pt"
 
 
@@ -86,7 +86,7 @@ def test_a_truncated_actor_fails_at_the_preflight_naming_the_file(tmp_path):
 
 
 def test_another_plants_actor_fails_at_the_preflight_naming_the_file(tmp_path):
-    lebt = REPO_ROOT / "checkpoints" / "lebt" / "actor.pt"
+    lebt = PACKAGE_ROOT / "checkpoints" / "lebt" / "actor.pt"
     cfg = composed("experiment=fetch_moving_goal", f"experiment.actor={lebt}", "experiment.episodes=2")
     fails_as_user_error(cfg, tmp_path / "run", str(lebt))
 

@@ -13,6 +13,7 @@ from hydra import compose, initialize_config_dir
 
 from esdrl.cli import run_experiment
 from esdrl.config import CONF_DIR
+from esdrl.resources import PACKAGE_ROOT
 
 FIXTURES = Path(__file__).parent / "fixtures" / "metrics"
 WRITE = os.environ.get("ESDRL_WRITE_FIXTURES") == "1"
@@ -82,11 +83,15 @@ VOLATILE = ("wall_time_s", "time_s", "seconds", "elapsed_s", "run_dir", "path", 
 
 
 def stable(value):
-    """``value`` without what differs between two runs of the same settings (wall times, paths, the commit)."""
+    """``value`` without what differs between two runs of the same settings (wall times, paths, the commit), and
+    with the checkout's or the package's folder cut from the paths it names."""
     if isinstance(value, dict):
         return {k: stable(v) for k, v in value.items() if not any(k.endswith(s) for s in VOLATILE)}
     if isinstance(value, list):
         return [stable(v) for v in value]
+    if isinstance(value, str):
+        for root in (PACKAGE_ROOT, Path.cwd()):
+            value = value.removeprefix(f"{root}/")
     return value
 
 

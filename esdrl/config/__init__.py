@@ -45,13 +45,13 @@ from esdrl.config.plant import (
 )
 from esdrl.config.root import GROUPS, RootConf, register_configs
 from esdrl.config.validation import (
-    CONF_DIR,
     Settings,
     check_plant_fits,
     config_errors,
     unknown_keys,
     validate,
 )
+from esdrl.resources import CONF_DIR
 
 __all__ = [
     "CONF_DIR",

@@ -9,7 +9,6 @@ import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from hydra.errors import InstantiationException
@@ -24,7 +23,6 @@ from esdrl.config.plant import (
 )
 from esdrl.hparams import DDPGConfig, ReplayConfig
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 """The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
 would otherwise make Hydra look for a Python package ``conf``."""
 

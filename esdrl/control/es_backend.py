@@ -132,7 +132,7 @@ class NumpyIO:
     reused instead of asking torch for a new one (``Tensor.numpy()`` costs a few µs). The view shares the tensor's
     memory, so an in-place change of the leaf is seen as well — unless the leaf's storage was moved since, as
     ``share_memory_()`` moves a tensor made from a numpy array: a leaf moved after this module read or wrote it
-    is read from its old memory. Checking each leaf's ``data_ptr()`` would cost ~0.2 µs per leaf and call;
+    is read from its old memory. Checking each leaf's ``data_ptr()`` would cost a call per leaf and step;
     TorchRL's ``ParallelEnv`` copies its input into shared buffers of its own (``update_``) rather than moving
     the policy's outputs."""
 
@@ -189,8 +189,8 @@ class NumpyIO:
 
     def state_flag(self, state: TensorDictBase, key: tuple, shape: tuple, cell: tuple, value: bool) -> None:
         """:meth:`state_scalar` of a bool leaf, except where the leaf already holds ``value`` in that shape: a flag
-        seldom changes, and a leaf that keeps its value need not be created anew (~2 µs per tensor at batch 1).
-        The tensordict holds the same values either way."""
+        seldom changes, and a leaf that keeps its value need not be created anew (at batch 1 that creation is most of
+        the cost). The tensordict holds the same values either way."""
         node = state._get_str(key[-1], None)
         if node is not None and node.dtype == torch.bool and node.shape == shape:
             if bool(self._view(key, node)[cell]) == value:

@@ -1,6 +1,6 @@
 """One env's bounded-ES step (paper eqs. ES and uESopt), compiled with numba: the lean single-env path of
-:class:`~esdrl.control.es.BoundedES` calls it once per step instead of a dozen numpy operations of ~0.5 µs each
-on 22 numbers.
+:class:`~esdrl.control.es.BoundedES` calls it once per step instead of a dozen numpy operations, each of which
+costs more in call overhead than in arithmetic on 22 numbers (``scripts/bench_es.py``).
 
 It computes what the batched torch path computes, with the same roundings (tested bit for bit):
 

@@ -25,8 +25,8 @@ class GroupedActor(TensorDictModuleBase):
 
     The K networks (:class:`~esdrl.training.networks.FlatMLP` of one architecture) are stacked into one batched
     network: each layer is a single batched matrix product over all K on the whole batch, and each env keeps its
-    own network's output — per step a few tensor ops, whatever K (K modules on K parts of the batch cost ~1 ms
-    each in module and tensordict overhead)."""
+    own network's output — per step a few tensor ops, whatever K (K modules on K parts of the batch would each pay
+    the module and tensordict overhead)."""
 
     def __init__(
         self,

@@ -28,8 +28,8 @@ NORMALISED_OBS = "observation_normalised"
 
 class FusedSoftUpdate(SoftUpdate):
     """TorchRL's ``SoftUpdate`` (θ' ← τθ + (1 − τ)θ') as one ``torch._foreach_lerp_`` over the loss's target and
-    source tensors, listed once: ~0.04 ms per update instead of ~0.5 ms for ``SoftUpdate.step``'s per-tensor loop
-    over tensordicts. The lists alias the loss's parameters, which ``load_state_dict`` fills in place."""
+    source tensors, listed once: one fused call per update instead of ``SoftUpdate.step``'s per-tensor loop over
+    tensordicts. The lists alias the loss's parameters, which ``load_state_dict`` fills in place."""
 
     def __init__(self, loss_module: DDPGLoss, *, tau: float):
         super().__init__(loss_module, tau=tau)

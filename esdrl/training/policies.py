@@ -21,16 +21,14 @@ from esdrl import keys
 from esdrl.errors import UserError
 from esdrl.hparams import NetworkConfig
 from esdrl.provenance import MANIFEST, file_sha256
+from esdrl.resources import package_path
 from esdrl.training.networks import FlatMLP, make_actor
-
-REPO_ROOT = Path(__file__).resolve().parents[2]
-"""The package's checkout: shipped actors (``checkpoints/``) are found from here, not from the current folder."""
 
 
 def shipped_path(path: str | Path) -> Path:
-    """``path`` as given if absolute, else relative to :data:`REPO_ROOT` (``checkpoints/fetch/actor.pt``)."""
-    given = Path(path)
-    return given if given.is_absolute() else REPO_ROOT / given
+    """An actor file or folder: ``path`` if absolute or found from the current folder, else the shipped one
+    (``checkpoints/fetch/actor.pt``, :func:`esdrl.resources.package_path`)."""
+    return package_path(path)
 
 
 class ActorFileError(UserError):

@@ -35,13 +35,16 @@ def test_a_missing_file_names_the_path_and_the_hint(tmp_path):
         load_actor(tmp_path / "none.pt", train_hint="train it")
 
 
-def test_relative_actor_paths_are_found_from_the_package_not_the_cwd(tmp_path, monkeypatch):
-    from esdrl.training.policies import REPO_ROOT, shipped_path
+def test_relative_actor_paths_are_the_shipped_files_unless_found_from_the_cwd(tmp_path, monkeypatch):
+    from esdrl.resources import PACKAGE_ROOT
+    from esdrl.training.policies import shipped_path
 
     monkeypatch.chdir(tmp_path)
-    assert shipped_path("checkpoints/fetch/actor.pt") == REPO_ROOT / "checkpoints" / "fetch" / "actor.pt"
-    assert (REPO_ROOT / "pyproject.toml").exists()
+    assert shipped_path("checkpoints/fetch/actor.pt") == PACKAGE_ROOT / "checkpoints" / "fetch" / "actor.pt"
+    assert shipped_path("checkpoints/fetch/actor.pt").is_file()
     assert shipped_path(str(tmp_path / "a.pt")) == tmp_path / "a.pt"
+    (tmp_path / "mine.pt").write_bytes(b"")
+    assert shipped_path("mine.pt") == tmp_path / "mine.pt"  # a file of the current folder wins
 
 
 def shipped_pair(folder):

@@ -1,7 +1,8 @@
 """The robot's joint positions and velocities of a FetchPush observation, read from addresses found once.
 
 gymnasium-robotics' ``mujoco_utils.robot_get_obs`` looks every robot joint up by name (``mj_name2id``) and copies
-one slice per joint, twice per observation: ~0.19 ms of an env step whose 20 ``mj_step`` cost ~0.57 ms here. For
+one slice per joint, twice per observation: a sizeable share of an env step beside its 20 ``mj_step``
+(``scripts/bench_main_job.py`` prints a step against MuJoCo alone). For
 joints of one degree of freedom (all of Fetch's) the same values are ``qpos[addresses]``: :class:`JointAddressUtils`
 stands in for the module on one sim, answers ``robot_get_obs`` that way (bit for bit: the same float64 values in
 the same order and shape; tests/plants/fetch/test_env.py compares whole steps with gym's own) and hands every

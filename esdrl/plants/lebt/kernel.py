@@ -13,9 +13,10 @@ error at N = 4000 on the nominal LEBT, below the float32 trajectory's 6e-8 round
 points would be first order: 15–67 % max relative envelope error at N = 4000).
 
 Speed. Envs are integrated in chunks of ``CHUNK``; within a chunk the per-step loop runs over contiguous env
-slots and LLVM vectorises it across envs (AVX-512 here); chunks run on numba threads. fastmath stays off, so
-NaN/inf propagate and are detected. The trajectory is env-major (``traj[b, c, i]``), so storing each step's
-state directly scatters 4 floats per env over 4 rows (4 N floats apart per env): that cost ~35 % of a solve.
+slots and LLVM vectorises it across envs (with the CPU's widest vector unit); chunks run on numba threads.
+fastmath stays off, so NaN/inf propagate and are detected. The trajectory is env-major (``traj[b, c, i]``), so
+storing each step's state directly scatters 4 floats per env over 4 rows (4 N floats apart per env), a large share
+of a solve.
 A chunk instead writes each step into a small buffer ``[point, c, slot]`` (contiguous across envs, vectorised)
 and every ``TRAJ_BLOCK`` points copies it into ``traj``, 8 x 8 blocks transposed in registers; whole cache lines
 of ``traj`` go out as streaming stores (no read of the line first, the main cost at batches beyond the cache).
@@ -50,9 +51,9 @@ from numba.extending import intrinsic
 from esdrl.plants.lebt.lattice import Lattice, quad_focusing
 
 DEFAULT_WAIST_RESOLUTION = 6.0
-CHUNK = 128  # envs per chunk of the compiled loop (of 64..512 with TRAJ_BLOCK 32..128, 128..256 fastest here)
+CHUNK = 128  # envs per chunk of the compiled loop (chosen by scripts/bench_kv.py over 64..512 and TRAJ_BLOCK 32..128)
 TRAJ_BLOCK = 32  # grid points a chunk buffers before it copies them into traj (a multiple of 16)
-BUFFER_MIN = 32  # chunks of fewer envs store into traj directly (the buffer gains nothing below ~32-48 here)
+BUFFER_MIN = 32  # chunks of fewer envs store into traj directly (below that the buffer gains nothing, bench_kv.py)
 
 _JIT = dict(cache=True, error_model="numpy", fastmath=False, nogil=True)
 

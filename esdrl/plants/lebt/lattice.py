@@ -18,13 +18,14 @@ import yaml
 from scipy import constants
 
 from esdrl.errors import UserError
+from esdrl.resources import CONF_DIR
 
 
 class LatticeError(UserError, ValueError):
     """A lattice file or value that cannot describe a beamline: the message names the field."""
 
 
-DEFAULT_LATTICE_PATH = Path(__file__).resolve().parents[3] / "conf/lebt/lattice.yaml"
+DEFAULT_LATTICE_PATH = CONF_DIR / "lebt" / "lattice.yaml"
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Converged reference solution of the KV equations (eq. kvx, kvy) for checking the RK4 kernel.
 
 Adaptive DOP853 (scipy ``solve_ivp``) at tight tolerances, integrated piecewise between element edges: the
-integrator restarts at every edge, so it never steps across a jump of kappa. ~0.05 s per LEBT solve; for tests
+integrator restarts at every edge, so it never steps across a jump of kappa. Far slower than the kernel; for tests
 and scripts/kv_accuracy.py only.
 """
 

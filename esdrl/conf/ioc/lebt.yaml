@@ -6,6 +6,8 @@ pvs:
   magnets: 22
   setpoints: "Q{i:02d}:SET"        # LEBT:Q01:SET ... LEBT:Q22:SET [T/m]
   readbacks: "Q{i:02d}:RBV"        # the field in force
+  setpoint_array: Q:SET_ALL        # all 22 setpoints in one waveform: the client's one put per step (null: 20 puts)
+  readback_array: Q:RBV_ALL        # all 22 readbacks in one waveform: one get (null: 22 gets)
   read_only: [0, 9]                # Q1 and Q10 are driven by the machine (the magnet perturbation): never written
   observation: [DIAG:X, DIAG:Y, DIAG:XP, DIAG:YP]   # envelopes on the 4000-point grid [m, rad]
   objective: DIAG:REWARD           # R = 1/(1 + P), the failure reward when the beam is lost

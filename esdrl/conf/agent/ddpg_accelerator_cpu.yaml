@@ -20,7 +20,6 @@ action_l2: 0.05
 # held_l2 1: in Phase I the env holds 19 of the 22 quads, so the critic never sees the actor's output there; without
 # the pull to 0 those outputs drifted and Phase II failed every episode once they were applied (827 of 827).
 held_l2: 1.0
-# 3x128 instead of 3x512: on this shared 2-core machine the 3x256 run did ~2400 env steps (600 updates) per minute
-# (~100 ms per update with the cores shared), so ~130k steps in the hour; the shipped 3x128 run did 410240 steps
-# (102560 updates) in 55 min (~7500 per minute).
+# 3x128 instead of 3x512: the recipe must train within an hour on two CPU cores, and a wider network does too few
+# updates in that budget (the shipped actor's manifest.json records its frames and wall time).
 network: {width: 128, depth: 3}

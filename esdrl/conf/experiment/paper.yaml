@@ -1,7 +1,7 @@
 # The main job (`esdrl` with no arguments): the paper's three studies and the KV figure, in order, from the shipped
 # actors (checkpoints/), then report.md in the run folder: every claim of the paper, its measured value (mean ± 95 %
-# CI over seeds or episodes) and whether it holds. About 4 minutes on one core of a 2-core AMD EPYC (timings.json
-# has the breakdown; the FetchPush study, nine rollouts of 50 episodes, takes most of it).
+# CI over seeds or episodes) and whether it holds. The run's timings.json has the time per study
+# (scripts/bench_main_job.py times whole runs); the studies run side by side in experiment.workers processes.
 defaults:
   - paper_schema
   - _self_
