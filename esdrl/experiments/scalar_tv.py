@@ -22,6 +22,7 @@ from torchrl.data import Bounded
 
 from esdrl import keys
 from esdrl.config import Settings
+from esdrl.fused.scalar import closed_loop
 from esdrl.harness.build import (
     check_actor_files,
     check_bankable,
@@ -34,7 +35,7 @@ from esdrl.harness.build import (
     uses_rl,
     with_transforms,
 )
-from esdrl.harness.evaluation import GroupedActor, run_closed_loop
+from esdrl.harness.evaluation import GroupedActor
 from esdrl.harness.figures import plot_es_share, plot_scalar_tv
 from esdrl.harness.metrics import failed, mean_std, tracking_metrics, write_metrics
 from esdrl.plants.scalar import B_KEY
@@ -128,7 +129,7 @@ def evaluate(cfg: DictConfig, settings: Settings, actors: tuple[list, Bounded] |
     policy = make_controller_bank(names, settings.controller, actor, torch.arange(len(names)).repeat_interleave(n))
     drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": f_per_env}})
     env = with_transforms(plant, *drift, policy.make_primer())
-    rec = run_closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=f"scalar_tv {', '.join(names)}")
+    rec = closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=f"scalar_tv {', '.join(names)}")
     traces, metrics = {}, {}
     why = {"time_to_v_above": f"no seed reached V > {exp.v_threshold:g} within horizon_s={exp.horizon_s:g}"}
     for c, name in enumerate(names):
