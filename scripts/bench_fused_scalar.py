@@ -2,9 +2,10 @@
 difference of the recorded numbers.
 
 The batch is the study's own: ``scalar_tv.evaluate`` builds it (controllers × seeds × f envs, the shipped actors)
-and calls its rollout, which this script replaces by ``run_closed_loop`` and then by ``fused_closed_loop``, timing
-each call. ``--repeats R`` alternates the two R times (the minimum of each is the figure least disturbed by other
-load on the machine). ``--compile`` also times ``torch.compile`` of the fused step (its compilation included).
+and calls its rollout (``closed_loop``), which this script replaces by ``run_closed_loop`` and then by
+``fused_closed_loop``, timing each call. ``--repeats R`` alternates the two R times (the minimum of each is the
+figure least disturbed by other load on the machine). ``--compile`` also times ``torch.compile`` of the fused step
+(its compilation included).
 
     .venv/bin/python scripts/bench_fused_scalar.py                  # the study's 20 000 steps
     .venv/bin/python scripts/bench_fused_scalar.py --steps 2000 --repeats 3
@@ -14,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
@@ -27,12 +27,13 @@ from esdrl.fused import fused_closed_loop
 from esdrl.fused.scalar import Leaves, fusable
 from esdrl.harness.evaluation import run_closed_loop
 from esdrl.plants.scalar import B_KEY, X_KEY
+from esdrl.resources import CONF_DIR
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+ROLLOUT = "closed_loop"  # the name scalar_tv.evaluate calls its rollout by
 
 
 def study(steps: int):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["experiment=scalar_tv", "progress=false"])
     cfg.experiment.horizon_s = steps * float(cfg.plant.dt)
     return cfg, validate(cfg)
@@ -48,16 +49,16 @@ def timed_evaluate(cfg, settings, actors, rollout) -> tuple[float, float, dict, 
         seen["s"], seen["envs"] = time.perf_counter() - start, env.batch_size.numel()
         return seen["rec"]
 
-    if not hasattr(scalar_tv, "run_closed_loop"):
-        raise SystemExit("scalar_tv no longer calls run_closed_loop by that name: update this script")
-    original = scalar_tv.run_closed_loop
-    scalar_tv.run_closed_loop = run
+    if not hasattr(scalar_tv, ROLLOUT):
+        raise SystemExit(f"scalar_tv no longer calls its rollout {ROLLOUT}: update this script")
+    original = getattr(scalar_tv, ROLLOUT)
+    setattr(scalar_tv, ROLLOUT, run)
     try:
         start = time.perf_counter()
-        scalar_tv.evaluate(cfg, settings, actors)
+        scalar_tv.evaluate(settings, actors)
         total = time.perf_counter() - start
     finally:
-        scalar_tv.run_closed_loop = original
+        setattr(scalar_tv, ROLLOUT, original)
     return seen["s"], total, seen["rec"], seen["envs"]
 
 
@@ -89,13 +90,14 @@ def capture(cfg, settings, actors):
         parts.update(env=env, policy=policy, steps=steps, record=record)
         raise _Captured
 
-    scalar_tv.run_closed_loop, original = grab, scalar_tv.run_closed_loop
+    original = getattr(scalar_tv, ROLLOUT)
+    setattr(scalar_tv, ROLLOUT, grab)
     try:
-        scalar_tv.evaluate(cfg, settings, actors)
+        scalar_tv.evaluate(settings, actors)
     except _Captured:
         pass
     finally:
-        scalar_tv.run_closed_loop = original
+        setattr(scalar_tv, ROLLOUT, original)
     return parts["env"], parts["policy"], parts["steps"], parts["record"]
 
 

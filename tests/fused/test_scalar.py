@@ -4,7 +4,6 @@ refuses, before touching the env, what it does not run."""
 
 import json
 import re
-from pathlib import Path
 
 import pytest
 import torch
@@ -23,10 +22,10 @@ from esdrl.harness.build import with_transforms
 from esdrl.harness.evaluation import GroupedActor, run_closed_loop
 from esdrl.hparams import ESConfig, NetworkConfig
 from esdrl.plants.scalar import B_KEY, X_KEY, ScalarStatus, ScalarTVEnv
+from esdrl.resources import CONF_DIR
 from esdrl.training.networks import FlatMLP
 from esdrl.transforms.control_direction import ControlDirectionDrift
 
-CONF = Path(__file__).resolve().parents[2] / "conf"
 EVERY_KEY = (
     *scalar_tv.RECORD,
     keys.OBSERVATION,
@@ -47,7 +46,7 @@ EVERY_KEY = (
 
 
 def fig1_cfg(overrides=()):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(
             config_name="config",
             overrides=[
@@ -74,8 +73,9 @@ def assert_same(got: dict, want: dict) -> None:
 
 
 def evaluate_with(monkeypatch, rollout, record=None, from_reset=()):
-    """scalar_tv.evaluate on the shipped actors with its rollout call replaced by ``rollout`` (recording ``record``
-    instead of the study's keys, if given); returns its traces and metrics and the raw rollout."""
+    """scalar_tv.evaluate on the shipped actors with its rollout call (``closed_loop``) replaced by ``rollout``
+    (recording ``record`` instead of the study's keys, if given); returns its traces and metrics and the raw
+    rollout."""
     cfg, settings = fig1_cfg()
     raw = {}
 
@@ -86,8 +86,8 @@ def evaluate_with(monkeypatch, rollout, record=None, from_reset=()):
             raw["from_reset"] = rollout(env, policy, 3, from_reset, progress=False, from_reset=from_reset)
         return {k: raw[k] for k in study_record}
 
-    monkeypatch.setattr(scalar_tv, "run_closed_loop", run)
-    traces, metrics = scalar_tv.evaluate(cfg, settings, scalar_tv.shipped_actors(cfg.experiment))
+    monkeypatch.setattr(scalar_tv, "closed_loop", run)
+    traces, metrics = scalar_tv.evaluate(settings, scalar_tv.shipped_actors(cfg.experiment))
     return traces, metrics, raw
 
 
