@@ -5,7 +5,9 @@ The IOC (``esdrl-ioc``) runs as a separate process on a free localhost port with
 variation inside; the client is ``plant=epics``. ES is the study's (conf/controller/lebt.yaml: parameter form,
 k = 15, from and following the setting in force). Prints the latency per control step (the client's write,
 measurement and read, and the whole step) against the in-process step, and the largest difference between the
-two runs' objectives and settings.
+two runs' objectives and settings, once with one PV per magnet (20 setpoint puts, 22 readback gets per step) and
+once through the array PVs of the map (one put, one get), the array step's overhead over the scalar one's as a
+ratio measured in the same run.
 
     python scripts/bench_epics.py --steps 150 --seed 0
 """
@@ -31,6 +33,7 @@ from esdrl.hparams import ESConfig
 from esdrl.plants.epics.conf import IOCConf
 from esdrl.plants.epics.env import EPICSEnv
 from esdrl.plants.epics.ioc import DEFAULT_CONFIG
+from esdrl.plants.epics.pvmap import load_pv_map
 from esdrl.plants.lebt.env import LEBTEnv
 
 APPLIED = ("plant", "applied_action")
@@ -84,26 +87,33 @@ def main(argv=None) -> int:
     try:
         print(ioc.stdout.readline().strip())
         print(f"CPU: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; torch threads 1")
-        results = {}
+        results, overhead = {}, {}
+        scalars = {**load_pv_map(conf.pvs).raw(), "setpoint_array": None, "readback_array": None}
         for name, make in (("es", es_policy), ("hold", hold_policy)):
-            wire = EPICSEnv(address_list=[f"127.0.0.1:{port}"], server_port=port, seed=args.seed)
             local = LEBTEnv(batch_size=1, seed=args.seed, initial_condition="random", max_steps=None)
             local = TransformedEnv(local, Compose(*[instantiate(t) for t in conf.machine.transforms.values()]))
-            w, wt = run(wire, make, args.steps)
-            io = torch.tensor(wire.latencies[-args.steps :])
-            wire.close()
             loc, lt = run(local, make, args.steps)
-            results[name] = (w, loc)
+            for pvs, pv_map in (("scalars", scalars), ("arrays", conf.pvs)):
+                wire = EPICSEnv(pv_map, address_list=[f"127.0.0.1:{port}"], server_port=port, seed=args.seed)
+                w, wt = run(wire, make, args.steps)
+                io = torch.tensor(wire.latencies[-args.steps :])
+                wire.close()
+                results[name] = (w, loc)
+                overhead[name, pvs] = float(wt.median() - lt.median())
+                print(
+                    f"{name:5s} {pvs:7s} step median: wire {1e3 * wt.median():.2f} ms (of which I/O incl. the "
+                    f"machine's solve {1e3 * io.median():.2f} ms), in process {1e3 * lt.median():.2f} ms; overhead "
+                    f"{1e3 * overhead[name, pvs]:.2f} ms/step (p95 wire {1e3 * wt.quantile(0.95):.2f} ms)"
+                )
+                print(
+                    f"      agreement over {args.steps} steps: max |Δ objective| "
+                    f"{(w['objective'] - loc['objective']).abs().max():.3g}, max |Δ setting| "
+                    f"{(w['setting'] - loc['setting']).abs().max():.3g} T/m; bit-identical: "
+                    f"{torch.equal(w['objective'], loc['objective']) and torch.equal(w['setting'], loc['setting'])}"
+                )
             print(
-                f"{name:5s} step median: wire {1e3 * wt.median():.2f} ms (of which I/O incl. the machine's solve "
-                f"{1e3 * io.median():.2f} ms), in process {1e3 * lt.median():.2f} ms; overhead "
-                f"{1e3 * (wt.median() - lt.median()):.2f} ms/step (p95 wire {1e3 * wt.quantile(0.95):.2f} ms)"
-            )
-            print(
-                f"      agreement over {args.steps} steps: max |Δ objective| "
-                f"{(w['objective'] - loc['objective']).abs().max():.3g}, max |Δ setting| "
-                f"{(w['setting'] - loc['setting']).abs().max():.3g} T/m; bit-identical: "
-                f"{torch.equal(w['objective'], loc['objective']) and torch.equal(w['setting'], loc['setting'])}"
+                f"{name:5s} overhead ratio arrays / scalars (same run): "
+                f"{overhead[name, 'arrays'] / overhead[name, 'scalars']:.2f}"
             )
         for where, i in (("wire", 0), ("in process", 1)):
             es, hold = results["es"][i]["objective"].mean(), results["hold"][i]["objective"].mean()

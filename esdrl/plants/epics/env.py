@@ -7,6 +7,8 @@ observes, the objective and the beam-loss status in one batch. It keeps the plan
 (``esdrl/plants/contract.py``): ``"observation"`` (the diagnostic waveforms stacked, rows × points),
 ``("diag", "objective")``, ``("diag", "status")``, ``("plant", "setting")`` (the readbacks: the field in force),
 ``("plant", "applied_action")`` (the action that reproduces it) and ``("plant", "initial_setting")`` Q(0).
+Where the PV map names array PVs (``setpoint_array``, ``readback_array``) the setpoints go out in one put and the
+readbacks come back in one get, instead of one PV per magnet.
 
 Actions are absolute setpoints or, as the LEBT's, relative to the setting read from the machine at reset:
 Q(t+1) = Q(0) + û (the paper's runtime law). Before anything is written the request goes through the client's
@@ -285,7 +287,10 @@ class EPICSEnv(EnvBase):
             if setting is not None:
                 setting = np.where(np.isin(np.arange(len(setting)), self.writable), setting, previous)
                 self.guard.check(setting, previous, self.writable)
-                self.channels.write({self.pv_map.setpoints[i]: [float(setting[i])] for i in self.writable})
+                if self.pv_map.setpoint_array:  # one put of every setting (read-only entries: what the machine holds)
+                    self.channels.write({self.pv_map.setpoint_array: np.asarray(setting, dtype=np.float64)})
+                else:
+                    self.channels.write({self.pv_map.setpoints[i]: [float(setting[i])] for i in self.writable})
                 self.last_written = setting
             values = self._measure()
             self.latencies.append(time.perf_counter() - start)
@@ -350,7 +355,12 @@ class EPICSEnv(EnvBase):
         """The readings as numbers, every non-finite value replaced (and flagged as a bad reading)."""
         m = self.pv_map
         bad: list[str] = []
-        readback = np.array([float(values[n].reshape(-1)[0]) for n in (m.readbacks or m.setpoints)])
+        if m.readback_array:
+            readback = np.asarray(values[m.readback_array], dtype=np.float64).reshape(-1)
+            if readback.size != m.n_magnets:
+                raise PVFault(m.readback_array, f"{readback.size} values; the PV map has {m.n_magnets} magnets")
+        else:
+            readback = np.array([float(values[n].reshape(-1)[0]) for n in (m.readbacks or m.setpoints)])
         if not np.isfinite(readback).all():
             bad.append(self._readback_name(int(np.flatnonzero(~np.isfinite(readback))[0])))
             readback = np.where(np.isfinite(readback), readback, self.last_written)

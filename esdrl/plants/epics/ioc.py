@@ -1,8 +1,9 @@
 """``esdrl-ioc``: a soft IOC (caproto, EPICS Channel Access) that behaves like the LEBT.
 
-It serves the PV map of its config file (``conf/ioc/lebt.yaml``: 22 quadrupole setpoints and readbacks, the beam
-diagnostics X, Y, X', Y' as waveforms at the plant's observation resolution, the reward, a beam-loss status, a
-measurement counter, and for the simulation a trigger, a reset and a seed) in front of a
+It serves the PV map of its config file (``conf/ioc/lebt.yaml``: 22 quadrupole setpoints and readbacks, each set
+also as one waveform where the map names array PVs, the beam diagnostics X, Y, X', Y' as waveforms at the plant's
+observation resolution, the reward, a beam-loss status, a measurement counter, and for the simulation a trigger, a
+reset and a seed) in front of a
 :class:`~esdrl.plants.epics.machine.SimulatedMachine`: the in-process LEBT with its own time variation (the
 magnet perturbation and the drift schedules) running inside, invisible to the client.
 
@@ -43,6 +44,25 @@ class _Setpoint(ChannelDouble):
 
     async def verify_value(self, data):
         self._ioc.record_write(self._name, data)
+        return data
+
+
+class _SetpointArray(ChannelDouble):
+    """Every setpoint in one waveform: a client write sets the scalar setpoint PVs of the writable magnets (the
+    read-only entries are ignored) before it completes."""
+
+    def __init__(self, ioc: SoftIOC, **kwargs):
+        super().__init__(**kwargs)
+        self._ioc = ioc
+
+    async def verify_value(self, data):
+        values = np.asarray(data, dtype=np.float64).reshape(-1)
+        m = self._ioc.pv_map
+        if values.size != m.n_magnets:
+            raise ValueError(f"{values.size} values; {m.n_magnets} magnets")
+        for i in m.writable:
+            self._ioc.record_write(m.setpoints[i], values[i])
+            await self._ioc.pvdb[m.setpoints[i]].write(float(values[i]), verify_value=False)
         return data
 
 
@@ -89,6 +109,11 @@ class SoftIOC:
             )
         for i, name in enumerate(m.readbacks or ()):
             db[name] = ChannelDouble(value=float(first.readback[i]), precision=5, units="T/m")
+        n = m.n_magnets
+        if m.setpoint_array:
+            db[m.setpoint_array] = _SetpointArray(self, value=first.readback.copy(), max_length=n, units="T/m")
+        if m.readback_array:
+            db[m.readback_array] = ChannelDouble(value=first.readback.copy(), max_length=n, units="T/m")
         for row, name in enumerate(m.observation):
             db[name] = ChannelFloat(value=first.observation[row].copy(), max_length=first.observation.shape[-1])
         db[m.objective] = ChannelDouble(value=first.objective, precision=6)
@@ -122,8 +147,12 @@ class SoftIOC:
         if setpoints is not None:
             for name, value in zip(m.setpoints, setpoints):
                 await db[name].write(float(value), verify_value=False)
+        if setpoints is not None and m.setpoint_array:
+            await db[m.setpoint_array].write(np.asarray(setpoints, dtype=np.float64), verify_value=False)
         for name, value in zip(m.readbacks or (), reading.readback):
             await db[name].write(float(value))
+        if m.readback_array:
+            await db[m.readback_array].write(np.asarray(reading.readback, dtype=np.float64))
         for row, name in enumerate(m.observation):
             await db[name].write(reading.observation[row])
         await db[m.objective].write(reading.objective)

@@ -9,6 +9,8 @@ new PV map, nothing else. A map is plain data (YAML or a dict)::
     magnets: 22                          # how many setpoints; "{i}" patterns count from 1
     setpoints: "Q{i:02d}:SET"            # a pattern or an explicit list of names
     readbacks: "Q{i:02d}:RBV"            # null: the plant reads the setpoints back
+    setpoint_array: Q:SET_ALL            # optional: one waveform of every setpoint (one put instead of one each)
+    readback_array: Q:RBV_ALL            # optional: one waveform of every readback (one get instead of one each)
     read_only: [0, 9]                    # magnets (0-based) another system owns: never written, still read
     observation: [DIAG:X, DIAG:Y, DIAG:XP, DIAG:YP]   # waveforms, stacked into "observation" (rows, points)
     objective: DIAG:REWARD               # what ES maximises ("diag", "objective")
@@ -19,6 +21,11 @@ new PV map, nothing else. A map is plain data (YAML or a dict)::
     seed: SIM:SEED                       # the simulated machine's generator (simulated machines only); optional
     diagnostics: {diag.x_mean: DIAG:XMEAN}   # more tensordict keys (dotted) read every step
     limits: {low: 0.0, high: 6.0, ramp: null}   # per-magnet bounds (a number or one per magnet), max |step|
+
+The array PVs, where the map names them, carry the magnets in the order of ``setpoints``: the client then writes
+every setting in one put of ``setpoint_array`` (its read-only entries hold the setting read from the machine, and
+the soft IOC ignores them) and reads the readbacks in one get of ``readback_array``; the scalar PVs stay in the
+map (the client reads the setpoints from them at reset and after a reconnection).
 """
 
 from __future__ import annotations
@@ -37,6 +44,8 @@ FIELDS = (
     "magnets",
     "setpoints",
     "readbacks",
+    "setpoint_array",
+    "readback_array",
     "read_only",
     "observation",
     "objective",
@@ -82,6 +91,8 @@ class PVMap:
     seed: str | None = None
     diagnostics: dict[str, str] = field(default_factory=dict)
     prefix: str = ""
+    setpoint_array: str | None = None
+    readback_array: str | None = None
 
     @property
     def n_magnets(self) -> int:
@@ -93,14 +104,15 @@ class PVMap:
         return tuple(i for i in range(self.n_magnets) if i not in self.read_only)
 
     def reads(self) -> tuple[str, ...]:
-        """Every PV read each step, in a fixed order."""
-        names = list(self.readbacks or self.setpoints) + list(self.observation) + [self.objective]
+        """Every PV read each step, in a fixed order (the readback array instead of the readbacks, if named)."""
+        names = [self.readback_array] if self.readback_array else list(self.readbacks or self.setpoints)
+        names += list(self.observation) + [self.objective]
         names += [n for n in (self.status, self.counter) if n] + list(self.diagnostics.values())
         return tuple(names)
 
     def all_names(self) -> tuple[str, ...]:
         """Every PV the map names (each once)."""
-        extra = [n for n in (self.trigger, self.reset, self.seed) if n]
+        extra = [n for n in (self.trigger, self.reset, self.seed, self.setpoint_array) if n]
         return tuple(dict.fromkeys((*self.setpoints, *self.reads(), *extra)))
 
     def with_prefix(self, prefix: str) -> PVMap:
@@ -115,6 +127,8 @@ class PVMap:
             "magnets": self.n_magnets,
             "setpoints": [strip(n) for n in self.setpoints],
             "readbacks": None if self.readbacks is None else [strip(n) for n in self.readbacks],
+            "setpoint_array": strip(self.setpoint_array),
+            "readback_array": strip(self.readback_array),
             "read_only": list(self.read_only),
             "observation": [strip(n) for n in self.observation],
             "objective": strip(self.objective),
@@ -234,12 +248,26 @@ def build_pv_map(raw: dict[str, Any]) -> PVMap:
         seed=_one(raw, "seed", prefix),
         diagnostics={str(k): prefix + v for k, v in diagnostics.items()},
         prefix=prefix,
+        setpoint_array=_one(raw, "setpoint_array", prefix),
+        readback_array=_one(raw, "readback_array", prefix),
     )
     roles = [
         *(("setpoints", s) for s in setpoints),
         *(("readbacks", s) for s in readbacks or ()),
         *(("observation", s) for s in observation),
-        *((role, getattr(pv_map, role)) for role in ("objective", "status", "counter", "trigger", "reset", "seed")),
+        *(
+            (role, getattr(pv_map, role))
+            for role in (
+                "setpoint_array",
+                "readback_array",
+                "objective",
+                "status",
+                "counter",
+                "trigger",
+                "reset",
+                "seed",
+            )
+        ),
         *((f"diagnostics.{k}", v) for k, v in pv_map.diagnostics.items()),
     ]
     seen: dict[str, str] = {}

@@ -63,11 +63,22 @@ def test_contract(serve, client):
     env.rollout(3)  # TorchRL's own loop runs it
 
 
-def test_wire_equals_in_process(serve, client):
+def scalar_map():
+    """The shipped PV map without its array PVs: one PV per setpoint and per readback."""
+    from esdrl.plants.epics.pvmap import load_pv_map
+
+    raw = load_pv_map(ioc_conf().pvs).raw()
+    return {**raw, "setpoint_array": None, "readback_array": None}
+
+
+@pytest.mark.parametrize("pvs", ["arrays", "scalars"])
+def test_wire_equals_in_process(serve, client, pvs):
     """Same seed, same actions: observation, objective, status and setting equal bit for bit, step after step,
-    under the machine's own drift (invisible to the client)."""
+    under the machine's own drift (invisible to the client), through the array PVs or one PV per magnet."""
     ioc, port = serve(transforms=FAST_DRIFT, seed=5)
-    wire, local = client(port, seed=5), in_process(5)
+    pv_map = {} if pvs == "arrays" else {"pv_map": scalar_map()}
+    wire, local = client(port, seed=5, **pv_map), in_process(5)
+    assert bool(wire.pv_map.setpoint_array) == (pvs == "arrays")
     tw, tl = wire.reset(), local.reset()
     assert torch.equal(tw[keys.OBSERVATION], tl[keys.OBSERVATION])
     assert torch.equal(tw[("plant", "initial_setting")], tl[("plant", "initial_setting")])
@@ -86,6 +97,8 @@ def test_wire_equals_in_process(serve, client):
         tw, tl = step_mdp(ow, keep_other=True), step_mdp(ol, keep_other=True)
     assert nl[("plant", "quad_shift")].abs().max() == 0.0  # the drift went out and back
     assert ioc.ioc.steps == 24
+    written = {name for name, _ in ioc.ioc.writes}
+    assert written == {wire.pv_map.setpoints[i] for i in wire.pv_map.writable}  # never a read-only magnet
 
 
 def test_nan_action_writes_nothing(serve, client):

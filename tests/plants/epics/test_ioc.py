@@ -22,7 +22,8 @@ def test_database_serves_the_map():
     ioc = SoftIOC(ioc_conf(), prefix="LEBT7:")
     names = set(ioc.pvdb)
     assert {"LEBT7:Q01:SET", "LEBT7:Q22:RBV", "LEBT7:DIAG:X", "LEBT7:DIAG:REWARD", "LEBT7:SIM:STEP"} <= names
-    assert len(names) == 22 * 2 + 4 + 3 + 4 + 3  # magnets, waveforms, reward/status/counter, diagnostics, sim
+    assert len(names) == 22 * 2 + 2 + 4 + 3 + 4 + 3  # magnets, their arrays, waveforms, reward/status/counter, ...
+    assert ioc.pvdb["LEBT7:Q:SET_ALL"].max_length == 22 and ioc.pvdb["LEBT7:Q:RBV_ALL"].max_length == 22
     assert ioc.pvdb["LEBT7:DIAG:X"].max_length == 4000
     np.testing.assert_allclose(ioc.setpoints()[:3], ioc.machine.setpoint[:3])
 

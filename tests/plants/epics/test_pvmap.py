@@ -73,3 +73,14 @@ def test_duplicate_setpoint_names_are_refused():
 def test_missing_file_is_a_user_error(tmp_path):
     with pytest.raises(PVMapError, match="an existing YAML file"):
         load_pv_map(tmp_path / "none.yaml")
+
+
+def test_array_pvs_are_optional_named_once_and_read_instead_of_the_readbacks():
+    shipped = load_pv_map(DEFAULT_CONFIG)
+    assert shipped.setpoint_array == "LEBT:Q:SET_ALL" and shipped.readback_array == "LEBT:Q:RBV_ALL"
+    assert shipped.reads()[0] == "LEBT:Q:RBV_ALL" and "LEBT:Q01:RBV" not in shipped.reads()
+    assert "LEBT:Q:SET_ALL" in shipped.all_names() and build_pv_map(shipped.raw()) == shipped
+    plain = build_pv_map(base())
+    assert plain.setpoint_array is None and plain.readback_array is None
+    with pytest.raises(PVMapError, match="pv_map.readback_array='M:Q:ALL' is invalid.*also pv_map.setpoint_array"):
+        build_pv_map(base(setpoint_array="Q:ALL", readback_array="Q:ALL"))
