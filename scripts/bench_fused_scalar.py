@@ -40,13 +40,15 @@ def study(steps: int):
 
 
 def timed_evaluate(cfg, settings, actors, rollout) -> tuple[float, float, dict, int]:
-    """scalar_tv.evaluate with its rollout replaced by ``rollout``: (rollout s, evaluate s, recorded, envs)."""
+    """scalar_tv.evaluate with its rollout replaced by ``rollout``: (rollout wall s, rollout CPU s of this thread,
+    evaluate wall s, recorded, envs)."""
     seen = {}
 
     def run(env, policy, steps, record, progress=True, desc="rollout"):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         seen["rec"] = rollout(env, policy, steps, record, progress=progress, desc=desc)
-        seen["s"], seen["envs"] = time.perf_counter() - start, env.batch_size.numel()
+        seen["s"], seen["cpu"] = time.perf_counter() - start, time.thread_time() - cpu
+        seen["envs"] = env.batch_size.numel()
         return seen["rec"]
 
     if not hasattr(scalar_tv, ROLLOUT):
@@ -59,7 +61,7 @@ def timed_evaluate(cfg, settings, actors, rollout) -> tuple[float, float, dict, 
         total = time.perf_counter() - start
     finally:
         setattr(scalar_tv, ROLLOUT, original)
-    return seen["s"], total, seen["rec"], seen["envs"]
+    return seen["s"], seen["cpu"], total, seen["rec"], seen["envs"]
 
 
 BITS = {torch.float32: torch.int32, torch.float64: torch.int64}
@@ -152,27 +154,29 @@ def main() -> None:
     actors = scalar_tv.shipped_actors(cfg.experiment)
     rows = []
     for _ in range(args.repeats):
-        td_s, td_total, want, envs = timed_evaluate(cfg, settings, actors, run_closed_loop)
-        fused_s, fused_total, got, _ = timed_evaluate(cfg, settings, actors, fused_closed_loop)
-        rows.append((td_s, fused_s, td_total, fused_total))
+        td_s, td_cpu, td_total, want, envs = timed_evaluate(cfg, settings, actors, run_closed_loop)
+        fused_s, fused_cpu, fused_total, got, _ = timed_evaluate(cfg, settings, actors, fused_closed_loop)
+        rows.append((td_s, fused_s, td_cpu, fused_cpu, td_total, fused_total))
     worst, same = max_rel_diff(got, want)
     exp = cfg.experiment
     print(
         f"Fig. 1 batch: {envs} envs ({', '.join(exp.controllers)} × {len(exp.seeds)} seeds × f "
         f"{', '.join(f'{f:g}' for f in exp.f_values)}), {args.steps} steps, torch threads 1"
     )
-    for i, (td_s, fused_s, td_total, fused_total) in enumerate(rows):
+    per = 1e6 / args.steps
+    for i, (td_s, fused_s, td_cpu, fused_cpu, td_total, fused_total) in enumerate(rows):
         print(
-            f"  run {i + 1}: TD path {td_s:.2f} s ({td_s / args.steps * 1e6:.0f} µs/step), fused {fused_s:.2f} s "
-            f"({fused_s / args.steps * 1e6:.0f} µs/step), ratio {td_s / fused_s:.2f}; evaluate() {td_total:.2f} s vs "
-            f"{fused_total:.2f} s"
+            f"  run {i + 1}: TD path {td_s:.2f} s ({td_s * per:.0f} µs/step), fused {fused_s:.2f} s "
+            f"({fused_s * per:.0f} µs/step), ratio {td_s / fused_s:.2f}; CPU time {td_cpu:.2f} s vs {fused_cpu:.2f} s, "
+            f"ratio {td_cpu / fused_cpu:.2f}; evaluate() {td_total:.2f} s vs {fused_total:.2f} s"
         )
-    td_min, fused_min = min(r[0] for r in rows), min(r[1] for r in rows)
-    print(f"TD path {td_min:.2f} s, fused {fused_min:.2f} s, ratio {td_min / fused_min:.2f} (minimum of {len(rows)})")
+    best = [min(r[i] for r in rows) for i in range(4)]
     print(
-        f"max relative difference over {[k if isinstance(k, str) else '.'.join(k) for k in want]}: {worst:.3g} "
-        f"(bit-identical: {same})"
+        f"minimum of {len(rows)}: TD path {best[0]:.2f} s, fused {best[1]:.2f} s, ratio {best[0] / best[1]:.2f}; "
+        f"CPU time {best[2]:.2f} s vs {best[3]:.2f} s, ratio {best[2] / best[3]:.2f}"
     )
+    names = [k if isinstance(k, str) else ".".join(k) for k in want]
+    print(f"max relative difference over {names}: {worst:.3g} (bit-identical: {same})")
     if args.compile:
         compiled_step(cfg, settings, actors, min(args.steps, 2000), want)
 
