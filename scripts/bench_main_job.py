@@ -121,7 +121,7 @@ def fetch_floor() -> dict:
     contact.mujoco.mj_step = timed
     try:
         start = time.perf_counter()
-        study.rollout(cfg, settings, "rl", study.rl_actor(cfg, settings, Path(".")), progress=False)
+        study.rollout(settings, "rl", study.rl_actor(cfg, settings, Path(".")), progress=False)
         rollout_s = time.perf_counter() - start
     finally:
         contact.mujoco.mj_step = original

@@ -135,11 +135,11 @@ def main(argv=None) -> dict:
     actor = load_actor(cfg.experiment.actor)
     start = time.perf_counter()
     runs = {
-        name: push_metrics(rollout(cfg, settings, name, None if name in ("es", FLOOR) else actor))
+        name: push_metrics(rollout(settings, name, None if name in ("es", FLOOR) else actor))
         for name in ("rl", "es", FLOOR)
     }
     for i, name in enumerate(names):
-        runs[name] = push_metrics(rollout(cfg, settings, f"candidate{i}", actor))
+        runs[name] = push_metrics(rollout(settings, f"candidate{i}", actor))
     print(
         f"{'tuning' if tuning else 'fresh'} episodes: seed {seed}, {args.episodes} episodes, "
         f"{time.perf_counter() - start:.0f} s; share of the last half within 5 cm (mean ± 95 % t-interval), "

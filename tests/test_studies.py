@@ -57,3 +57,20 @@ def test_an_unknown_study_is_refused_before_any_study_module_is_imported():
     assert lines[-1] == "[]"
     with pytest.raises(ConfigError):
         study("nope")
+
+
+def test_a_study_reads_its_settings_not_the_raw_config():
+    """``cfg`` reaches a study only as the run's record (manifests, checkpoints, the main job's composition):
+    no study module reads a value from it (``cfg.x`` or ``cfg[...]``); everything comes from ``settings``."""
+    import ast
+
+    for name, row in STUDIES.items():
+        tree = ast.parse(Path(row.load().__file__).read_text())
+        reads = [
+            node.lineno
+            for node in ast.walk(tree)
+            if isinstance(node, (ast.Attribute, ast.Subscript))
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "cfg"
+        ]
+        assert not reads, f"{name} reads the raw config on lines {reads}"

@@ -18,13 +18,8 @@ from omegaconf.errors import InterpolationResolutionError
 from esdrl.config.checks import ConfigError, _require_root, _require_writable_folder
 from esdrl.config.controller import ControllerConf
 from esdrl.config.loggers import LoggingConf
-from esdrl.config.plant import (
-    PLANTS,
-)
+from esdrl.config.plant import PLANTS, PerturbationConf
 from esdrl.hparams import DDPGConfig, ReplayConfig
-
-"""The project's Hydra configs, by absolute path: the ``esdrl`` console script (an editable install's import hook)
-would otherwise make Hydra look for a Python package ``conf``."""
 
 
 def _key_of_field(node: DictConfig, owner: str | None, name: str, value: Any, path: str) -> str:
@@ -140,15 +135,21 @@ def check_plant_fits(cfg: DictConfig) -> None:
 
 @dataclass(frozen=True)
 class Settings:
-    """The typed configs of a validated run (:func:`validate`), which the experiment builds its objects from. The
-    plant and the perturbations stay ``_target_`` nodes of the composed config (``cfg.plant``), built where the
-    experiment knows their batch and seed."""
+    """The typed configs of a validated run (:func:`validate`): everything a study reads. The plant (its schema,
+    e.g. :class:`~esdrl.config.plant.ScalarPlantConf`, whose ``_target_`` names the class) and the perturbations
+    (``_target_`` nodes) are built by the study, which knows their batch and seed
+    (:func:`esdrl.harness.build.make_plant`)."""
 
     agent: DDPGConfig
     buffer: ReplayConfig
     controller: ControllerConf
     logging: LoggingConf
     experiment: Any  # the experiment's schema (ScalarTVExperimentConf, ...)
+    plant: Any = None  # the plant's schema (ScalarPlantConf, LEBTPlantConf, ...)
+    perturbation: PerturbationConf | None = None
+    progress: bool = True
+    resume: bool = False
+    threads: int = 1
 
 
 def validate(cfg: DictConfig) -> Settings:
@@ -183,8 +184,9 @@ def validate(cfg: DictConfig) -> Settings:
     for group in ("agent", "buffer", "experiment", "logging", "controller"):
         with config_errors(cfg[group], group):
             built[group] = OmegaConf.to_object(cfg[group])
-    with config_errors(cfg.plant, "plant"):  # its schema's checks (the plant itself is built by the study)
-        OmegaConf.to_object(cfg.plant)
+    for group in ("plant", "perturbation"):  # their schemas' checks (the objects are built by the study)
+        with config_errors(cfg[group], group):
+            built[group] = OmegaConf.to_object(cfg[group])
     controller = built["controller"]
     unknown = [c for c in cfg.experiment.get("controllers", []) if c not in controller.supervisors]
     if unknown:
@@ -200,7 +202,7 @@ def validate(cfg: DictConfig) -> Settings:
     ship_to = cfg.experiment.get("ship_to")
     if ship_to:
         _require_writable_folder("experiment.ship_to", str(ship_to))
-    return Settings(**built)
+    return Settings(**built, progress=bool(cfg.progress), resume=bool(cfg.resume), threads=int(cfg.threads))
 
 
 def _require_sampled(cfg: DictConfig, dt: float) -> None:

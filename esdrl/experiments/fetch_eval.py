@@ -26,7 +26,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     exp = settings.experiment
     path = shipped_path(exp.actor)
     actor = load_actor(path, out_key=keys.ACTION)
-    metrics = evaluate_with_floor(cfg.plant, actor, exp, progress=cfg.progress)
+    metrics = evaluate_with_floor(settings.plant, actor, exp, progress=settings.progress)
     result = {
         "experiment": "fetch_eval",
         "actor": str(path),

@@ -18,11 +18,12 @@ runs the same map one job per setting.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from esdrl.config import Settings
 from esdrl.harness.build import hybrids, make_es, uses_rl
@@ -79,39 +80,38 @@ def tracking(per: dict, goal_speed: float, dither_bound_m: float) -> dict:
     return out
 
 
-def setting_config(cfg: DictConfig, radius: float, period: float) -> DictConfig:
-    """``cfg`` with the goal circling at ``radius`` and ``period``."""
-    one = OmegaConf.create(OmegaConf.to_container(cfg, resolve=False))
-    one.perturbation.transforms.goal_drift.radius = float(radius)
-    one.perturbation.transforms.goal_drift.period = float(period)
-    return one
+def setting(settings: Settings, radius: float, period: float) -> Settings:
+    """``settings`` with the goal circling at ``radius`` and ``period``."""
+    transforms = dict(settings.perturbation.transforms)
+    transforms["goal_drift"] = {**transforms["goal_drift"], "radius": float(radius), "period": float(period)}
+    return dataclasses.replace(settings, perturbation=dataclasses.replace(settings.perturbation, transforms=transforms))
 
 
 def preflight(cfg: DictConfig, settings: Settings) -> None:
     """The moving-goal study's checks at every setting of the map (the goal drift built at each)."""
-    if "goal_drift" not in cfg.perturbation.transforms:
+    if "goal_drift" not in settings.perturbation.transforms:
         from esdrl.config import ConfigError
 
         raise ConfigError(
             "perturbation=none is invalid for experiment=fetch_goal_map; allowed: perturbation="
             "goal_drift (the map varies its radius and period)"
         )
-    for radius in cfg.experiment.radii:
-        for period in cfg.experiment.periods:
-            check_rollouts(setting_config(cfg, radius, period), settings)
+    for radius in settings.experiment.radii:
+        for period in settings.experiment.periods:
+            check_rollouts(setting(settings, radius, period))
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Every controller and reference at every setting; metrics.json and the map's figure."""
     preflight(cfg, settings)
-    exp = cfg.experiment
+    exp = settings.experiment
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
     names = rollout_names(exp)
     mixed = hybrids(settings.controller, exp.controllers)
     settings_out, bound = [], es_dither_bound_m(settings)
     grid = [(float(radius), float(period)) for radius in exp.radii for period in exp.periods]
-    jobs = {(r, p, n): (setting_config(cfg, r, p), n) for r, p in grid for n in names}
-    traces = run_rollouts(jobs, settings, actor, int(exp.workers), bool(cfg.progress))
+    jobs = {(r, p, n): (setting(settings, r, p), n) for r, p in grid for n in names}
+    traces = run_rollouts(jobs, actor, int(exp.workers), bool(settings.progress))
     for radius, period in grid:
         per = {n: push_metrics(traces.pop((radius, period, n)), float(exp.moved_m)) for n in names}
         versus = {

@@ -68,17 +68,17 @@ log = logging.getLogger(__name__)
 
 def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Every object the rollouts use, built once, and the shipped actor found (:func:`check_rollouts`)."""
-    check_rollouts(cfg, settings)
+    check_rollouts(settings)
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), then every controller of ``experiment.controllers`` and the floor on
     the moving goal; metrics.json and the figure."""
     preflight(cfg, settings)
-    exp = cfg.experiment
+    exp = settings.experiment
     actor = rl_actor(cfg, settings, run_dir) if uses_rl(settings.controller, exp.controllers) else None
     names = rollout_names(exp)
-    traces = run_rollouts({name: (cfg, name) for name in names}, settings, actor, int(exp.workers), bool(cfg.progress))
+    traces = run_rollouts({name: (settings, name) for name in names}, actor, int(exp.workers), bool(settings.progress))
     per_episode, metrics = {}, {}
     for name in names:
         per_episode[name] = push_metrics(traces[name], float(exp.moved_m))
@@ -111,14 +111,14 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         "actor": "retrained" if exp.retrain else str(exp.actor),
         "metrics": metrics,
         "tuning_seed": int(exp.tuning_seed),
-        "goal": goal_description(cfg),
+        "goal": goal_description(settings),
         "paired_vs_zero_action": paired,
         "paired_vs_parts": versus,
         "per_episode": {name: {m: v.tolist() for m, v in pe.items()} for name, pe in per_episode.items()},
     }
     result = write_metrics(run_dir / "metrics.json", result)
     caption = (
-        f"n = {exp.episodes} episodes (experiment.seed = {exp.seed}), {exp.steps} steps; {goal_description(cfg)}. "
+        f"n = {exp.episodes} episodes (experiment.seed = {exp.seed}), {exp.steps} steps; {goal_description(settings)}. "
         "Line: mean d2 over episodes; band: 95 % t-interval of the mean; dashed: 5 cm."
     )
     figures = [

@@ -26,6 +26,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import Settings, config_errors
+from esdrl.harness.build import config_node
 from esdrl.harness.fetch_actor import (
     ACTOR_FILE,
     action_spec,
@@ -55,14 +56,14 @@ log = logging.getLogger(__name__)
 def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the training env (one sim, the training reward), its goal relabelling and the agent, and check the
     collection mode, before the observation statistics, the demonstrations or any training."""
-    exp = cfg.experiment
-    check_collection(cfg.plant, exp.train.collection)
-    with config_errors(cfg.plant, "plant"):
-        plant = make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.episode_steps, num_workers=1)
-    with config_errors(exp, "experiment"):
+    exp = settings.experiment
+    check_collection(settings.plant, exp.train.collection)
+    with config_errors(config_node(settings.plant), "plant"):
+        plant = make_fetch_plant(settings.plant, 1, exp.seed, max_steps=exp.episode_steps, num_workers=1)
+    with config_errors(config_node(exp), "experiment"):
         env = with_training_transforms(plant, exp, None)
         fetch_goal_relabelling(None, None, reward_spec(exp))
-    with config_errors(cfg.agent, "agent"):
+    with config_errors(config_node(settings.agent), "agent"):
         agent_for(env, settings.agent)
     env.close()
 
@@ -71,9 +72,9 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Train, evaluate beside the zero-action policy on fresh stationary-goal episodes, write metrics.json (and ship
     the actor if asked)."""
     preflight(cfg, settings)
-    exp = cfg.experiment
+    exp = settings.experiment
     agent, summary, fixed = train(cfg, settings, exp, settings.experiment.train, run_dir)
-    metrics = evaluate_with_floor(cfg.plant, deployed_policy(agent, fixed), exp.eval, progress=cfg.progress)
+    metrics = evaluate_with_floor(settings.plant, deployed_policy(agent, fixed), exp.eval, progress=settings.progress)
     result = {"experiment": "fetch_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
     result = write_metrics(run_dir / "metrics.json", result)
     log.info("fetch_train: %s", result)
@@ -92,7 +93,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
                 "wall_time_s": wall,
                 "selected": summary["selected"],
                 "metrics_stationary_goal": metrics,
-                "note": exp.get("ship_note"),
+                "note": exp.ship_note,
                 "config": OmegaConf.to_container(cfg, resolve=True),
             },
         )

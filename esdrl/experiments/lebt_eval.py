@@ -25,11 +25,10 @@ import json
 import logging
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from esdrl import keys
 from esdrl.config import Settings
-from esdrl.config.experiment import LEBTEvalExperimentConf
 from esdrl.harness.lebt_actor import load_actor
 from esdrl.harness.lebt_actor_eval import evaluate_actor, meets_target
 
@@ -38,12 +37,10 @@ log = logging.getLogger(__name__)
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
 
-    exp = OmegaConf.merge(
-        OmegaConf.structured(LEBTEvalExperimentConf), OmegaConf.to_container(cfg.experiment, resolve=True)
-    )
+    exp = settings.experiment
     actor = load_actor(exp.actor, out_key=keys.ACTION)
     metrics = evaluate_actor(
-        cfg.plant, actor, exp.beams, exp.seed, exp.generations, exp.lam, exp.optimiser_seed, exp.closed_loop_steps
+        settings.plant, actor, exp.beams, exp.seed, exp.generations, exp.lam, exp.optimiser_seed, exp.closed_loop_steps
     )
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_eval", "actor": str(exp.actor), "metrics": metrics}

@@ -19,7 +19,7 @@ log = logging.getLogger(__name__)
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Solve the nominal setting (scaled by ``experiment.scale``) and plot it into ``figures/kv_solution.png``."""
-    lattice = load_lattice(cfg.plant.get("lattice"))
+    lattice = load_lattice(settings.plant.lattice)
     gradients = np.asarray(lattice.quad_nominal) * float(settings.experiment.scale)
     result = solve_kv(lattice, gradients)
     figure = plot_kv_solution(lattice, gradients, lattice.init_nominal, run_dir / "figures" / "kv_solution.png")

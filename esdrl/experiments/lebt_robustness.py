@@ -56,6 +56,7 @@ from esdrl.harness.build import (
     check_actor_files,
     check_controller,
     check_study,
+    config_node,
     make_controller,
     make_measurement,
     make_perturbations,
@@ -147,18 +148,18 @@ def summary(values: torch.Tensor) -> dict:
 
 def rl_actor(cfg: DictConfig, run_dir: Path, settings: Settings):
     """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now."""
-    exp = cfg.experiment
+    exp = settings.experiment
     if not exp.retrain:
         return load_actor(exp.actor)
-    training = OmegaConf.create(OmegaConf.to_container(exp.training, resolve=True))
+    training = OmegaConf.create(dict(exp.training))
     agent, summary, _, pre = train(cfg, training, run_dir / "train", settings)
     log.info("retrained the actor: %s", summary)
-    return policy_actor(actor_net(agent.actor), pre, float(cfg.plant.relative_range)).eval()
+    return policy_actor(actor_net(agent.actor), pre, float(settings.plant.relative_range)).eval()
 
 
-def on_machine(cfg: DictConfig) -> bool:
+def on_machine(settings: Settings) -> bool:
     """Whether the study drives a machine over the wire (``plant=epics``)."""
-    return PLANTS.get(cfg.plant.get("_target_")) == "epics"
+    return PLANTS.get(settings.plant._target_) == "epics"
 
 
 def needs_prediction(conf) -> str | None:
@@ -173,8 +174,8 @@ def needs_prediction(conf) -> str | None:
     return None
 
 
-def _refuse_predictive(cfg: DictConfig, settings: Settings) -> None:
-    for name in cfg.experiment.controllers:
+def _refuse_predictive(settings: Settings) -> None:
+    for name in settings.experiment.controllers:
         why = needs_prediction(settings.controller.supervisors[name])
         if why:
             raise ConfigError(
@@ -184,30 +185,30 @@ def _refuse_predictive(cfg: DictConfig, settings: Settings) -> None:
             )
 
 
-def _machine_plant(cfg: DictConfig, seed: int | None):
-    with config_errors(cfg.plant, "plant"):
-        return make_plant(cfg.plant, batch_size=1, seed=seed)
+def _machine_plant(settings: Settings, seed: int | None):
+    with config_errors(config_node(settings.plant), "plant"):
+        return make_plant(settings.plant, batch_size=1, seed=seed)
 
 
 def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the plant (one env, the study's initial condition), the perturbations and every controller, and find
     the shipped actor, before any work. On the machine: refuse the controllers that need a prediction, connect
     (without seeding or resetting it) and check each controller on it."""
-    exp = cfg.experiment
-    if on_machine(cfg):
-        _refuse_predictive(cfg, settings)
-        plant = _machine_plant(cfg, seed=None)
+    exp = settings.experiment
+    if on_machine(settings):
+        _refuse_predictive(settings)
+        plant = _machine_plant(settings, seed=None)
         try:
-            with config_errors(cfg.controller, "controller"):
+            with config_errors(config_node(settings.controller), "controller"):
                 env = with_transforms(plant, *make_measurement(settings.controller))
                 for name in exp.controllers:
                     check_controller(name, settings.controller, env)
         finally:
             plant.close()
-        build = lambda: _machine_plant(cfg, seed=None)  # noqa: E731
+        build = lambda: _machine_plant(settings, seed=None)  # noqa: E731
     else:
-        build = lambda: make_plant(cfg.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition)  # noqa: E731
-        check_study(cfg, settings.controller, build)
+        build = lambda: make_plant(settings.plant, batch_size=1, seed=0, initial_condition=exp.initial_condition)  # noqa: E731
+        check_study(settings, build)
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
         check_actor_files(
             "experiment.actor",
@@ -222,21 +223,26 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
 def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
     """One controller (or the ``hold`` baseline) on ``experiment.beams`` random beams drawn from
     ``experiment.seed``, over the whole schedule: its trace of :data:`RECORD`."""
-    exp = cfg.experiment
+    exp = settings.experiment
     seed_everything(int(exp.seed))
     plant = make_plant(
-        cfg.plant, batch_size=int(exp.beams), seed=int(exp.seed), initial_condition=exp.initial_condition
+        settings.plant, batch_size=int(exp.beams), seed=int(exp.seed), initial_condition=exp.initial_condition
     )
     plant.max_steps = None  # one uninterrupted run of the whole schedule
     if name == HOLD:
         policy = HoldInitialSetting(relative=plant.action_mode == "relative")
-        env = with_transforms(plant, *make_perturbations(cfg.perturbation))
+        env = with_transforms(plant, *make_perturbations(settings.perturbation))
     else:
         policy = make_controller(name, settings.controller, actor=actor, predictor=plant_predictor(plant))
         env = with_transforms(
-            plant, *make_perturbations(cfg.perturbation), *make_measurement(settings.controller), policy.make_primer()
+            plant,
+            *make_perturbations(settings.perturbation),
+            *make_measurement(settings.controller),
+            policy.make_primer(),
         )
-    return run_closed_loop(env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name}")
+    return run_closed_loop(
+        env, policy, int(exp.steps), RECORD, progress=settings.progress, desc=f"lebt_robustness {name}"
+    )
 
 
 def run_controller_per_beam(
@@ -244,20 +250,22 @@ def run_controller_per_beam(
 ) -> dict:
     """One controller (or ``hold``) on the beams one after another, each a run of its own at batch 1 seeded
     ``experiment.seed + i``: over the wire (``plant=epics``: the machine seeded, its own time variation) or in
-    process (``LEBTEnv(batch_size=1, seed=seed + i)`` under ``cfg.perturbation``). Each beam's trace is appended
+    process (``LEBTEnv(batch_size=1, seed=seed + i)`` under ``settings.perturbation``). Each beam's trace is appended
     to ``done`` as it finishes (what a lost machine leaves), the wire's step latencies [s] to ``latencies``; returns
     the traces stacked over beams."""
-    exp = cfg.experiment
-    machine = on_machine(cfg)
+    exp = settings.experiment
+    machine = on_machine(settings)
     done = [] if done is None else done
     for i in range(int(exp.beams)):
         seed_everything(int(exp.seed) + i)
         if machine:
-            plant = make_plant(cfg.plant, batch_size=1, seed=int(exp.seed) + i)
+            plant = make_plant(settings.plant, batch_size=1, seed=int(exp.seed) + i)
             drifts = []
         else:
-            plant = make_plant(cfg.plant, batch_size=1, seed=int(exp.seed) + i, initial_condition=exp.initial_condition)
-            drifts = make_perturbations(cfg.perturbation)
+            plant = make_plant(
+                settings.plant, batch_size=1, seed=int(exp.seed) + i, initial_condition=exp.initial_condition
+            )
+            drifts = make_perturbations(settings.perturbation)
         plant.max_steps = None
         try:
             if name == HOLD:
@@ -267,7 +275,7 @@ def run_controller_per_beam(
                 policy = make_controller(name, settings.controller, actor=actor, predictor=plant_predictor(plant))
                 env = with_transforms(plant, *drifts, *make_measurement(settings.controller), policy.make_primer())
             trace = run_closed_loop(
-                env, policy, int(exp.steps), RECORD, progress=cfg.progress, desc=f"lebt_robustness {name} beam {i}"
+                env, policy, int(exp.steps), RECORD, progress=settings.progress, desc=f"lebt_robustness {name} beam {i}"
             )
         finally:
             if latencies is not None and hasattr(plant, "latencies"):
@@ -304,9 +312,9 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), then run the hold baseline and every controller; metrics.json, the
     figure and the traces (on the machine: the beams one after another, module docstring)."""
     preflight(cfg, settings)
-    exp = cfg.experiment
+    exp = settings.experiment
     seed, beams = int(exp.seed), int(exp.beams)
-    machine = on_machine(cfg)
+    machine = on_machine(settings)
     rl_users = [c for c in exp.controllers if settings.controller.supervisors[c].uses_rl]
     actor = rl_actor(cfg, run_dir, settings) if rl_users else None
     traces, metrics = {}, {}

@@ -27,7 +27,7 @@ from omegaconf import DictConfig
 
 from esdrl import keys
 from esdrl.config import Settings, config_errors
-from esdrl.harness.build import make_plant
+from esdrl.harness.build import config_node, make_plant
 from esdrl.harness.lebt_actor import policy_actor, save_actor
 from esdrl.harness.lebt_actor_eval import evaluate_actor, meets_target
 from esdrl.harness.lebt_training import (
@@ -35,8 +35,8 @@ from esdrl.harness.lebt_training import (
     experiment_conf,
     make_curriculum,
     make_training_env,
+    ship_manifest,
     train,
-    write_manifest,
 )
 from esdrl.harness.metrics import write_metrics
 from esdrl.training.networks import actor_net
@@ -48,13 +48,13 @@ log = logging.getLogger(__name__)
 def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build the training env on one env (plant, action groups, decimation), the curriculum and the agent, before
     the observation statistics or any training."""
-    exp = experiment_conf(cfg.experiment)
-    with config_errors(cfg.plant, "plant"):
-        make_plant(cfg.plant, batch_size=1, seed=0).close()
-    with config_errors(cfg.experiment, "experiment"):
-        env, mask = make_training_env(cfg, exp, torch.zeros(()), torch.ones(()), envs=1)
+    exp = experiment_conf(settings.experiment)
+    with config_errors(config_node(settings.plant), "plant"):
+        make_plant(settings.plant, batch_size=1, seed=0).close()
+    with config_errors(exp, "experiment"):
+        env, mask = make_training_env(settings.plant, exp, torch.zeros(()), torch.ones(()), envs=1)
         make_curriculum(exp, env, mask)
-    with config_errors(cfg.agent, "agent"):
+    with config_errors(config_node(settings.agent), "agent"):
         agent_for(env, settings.agent)
     env.close()
 
@@ -63,13 +63,13 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), train, measure against the per-beam optimiser, write metrics.json
     (and ship the actor if asked)."""
     preflight(cfg, settings)
-    exp = experiment_conf(cfg.experiment)
+    exp = experiment_conf(settings.experiment)
     agent, summary, _, pre = train(cfg, exp, run_dir, settings)
-    action_range = float(cfg.plant.relative_range)
+    action_range = float(settings.plant.relative_range)
     policy = policy_actor(actor_net(agent.actor), pre, action_range, out_key=keys.ACTION)
     ev = exp.eval
     metrics = evaluate_actor(
-        cfg.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed, ev.closed_loop_steps
+        settings.plant, policy, ev.beams, ev.seed, ev.generations, ev.lam, ev.optimiser_seed, ev.closed_loop_steps
     )
     metrics["meets_target"] = meets_target(metrics)
     result = {"experiment": "lebt_train", "seed": int(exp.seed), "train": summary, "metrics": metrics}
@@ -77,7 +77,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     log.info("lebt_train: ratios %s, failures %d", metrics["ratio_actor_to_optimiser"], metrics["actor_failures"])
     if exp.ship_to:
         save_actor(actor_net(agent.actor), agent.config.network, pre, action_range, Path(exp.ship_to) / ACTOR_FILE)
-        write_manifest(cfg, run_dir, summary, metrics, Path(exp.ship_to))
+        ship_manifest(cfg, settings, run_dir, summary, metrics, Path(exp.ship_to))
     return {
         "experiment": "lebt_train",
         "metrics": {

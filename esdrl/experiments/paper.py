@@ -106,7 +106,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         "commit": git_commit(),
         "dirty": git_dirty(),
         "cpu": cpu_model(),
-        "threads": int(cfg.threads),
+        "threads": int(settings.threads),
         "overrides": changed,
     }
     recipes = shipped_recipes(studies)

@@ -68,12 +68,12 @@ def train_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[li
     """One DDPG actor per seed, trained on the plant at ``experiment.train_f`` (0: stationary); with
     ``experiment.ship_to``, each saved there (``seed<n>.pt``) beside a manifest of the recipe. Returns their
     networks and the action bounds."""
-    exp = cfg.experiment
+    exp = settings.experiment
     nets, summaries = [], {}
     for seed in exp.seeds:
         seed_everything(int(seed))
-        plant = make_plant(cfg.plant, batch_size=exp.train_envs, seed=int(seed))
-        drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": float(exp.train_f)}}) if exp.train_f > 0 else []
+        plant = make_plant(settings.plant, batch_size=exp.train_envs, seed=int(seed))
+        drift = make_perturbations(settings.perturbation, {DRIFT: {"f": float(exp.train_f)}}) if exp.train_f > 0 else []
         env = with_transforms(plant, *drift)
         seed_dir = run_dir / "train" / f"seed{seed}"
         logger = make_logger(settings.logging, seed_dir, exp_name=f"train_seed{seed}")
@@ -84,7 +84,7 @@ def train_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[li
             settings.experiment.train,
             seed_dir,
             logger=logger,
-            resume=bool(cfg.resume),
+            resume=bool(settings.resume),
             run_config=cfg,
             label=f"DDPG scalar_tv seed {seed}",
         )
@@ -109,34 +109,34 @@ def train_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[li
 
 def rl_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[list, Bounded]:
     """The per-seed DDPG actors' networks and action bounds: trained now (``experiment.retrain``) or shipped."""
-    return train_actors(cfg, settings, run_dir) if cfg.experiment.retrain else shipped_actors(cfg.experiment)
+    return train_actors(cfg, settings, run_dir) if settings.experiment.retrain else shipped_actors(settings.experiment)
 
 
-def evaluate(cfg: DictConfig, settings: Settings, actors: tuple[list, Bounded] | None) -> tuple[dict, dict]:
+def evaluate(settings: Settings, actors: tuple[list, Bounded] | None) -> tuple[dict, dict]:
     """Run every controller in one batched env — envs = controllers × seeds × f, one supervisor per controller
     (:func:`~esdrl.harness.build.make_controller_bank`), one actor per seed, each controller's envs starting
     from the same x(0) per (seed, f) — and return traces and metrics per controller."""
-    exp = cfg.experiment
+    exp = settings.experiment
     seeds, fs, names = list(exp.seeds), list(exp.f_values), list(exp.controllers)
     n = len(seeds) * len(fs)  # envs per controller
     f_per_env = torch.tensor([f for _ in names for _ in seeds for f in fs], dtype=torch.float64)
     seed_group = torch.tensor([i for _ in names for i in range(len(seeds)) for _ in fs])
-    steps = int(round(exp.horizon_s / cfg.plant.dt))
+    steps = int(round(exp.horizon_s / settings.plant.dt))
     actor = GroupedActor(*actors, seed_group) if actors else None
     seed_everything(int(seeds[0]))
-    plant = make_plant(cfg.plant, batch_size=len(f_per_env), seed=int(seeds[0]) + 10_000, paired_starts=n)
+    plant = make_plant(settings.plant, batch_size=len(f_per_env), seed=int(seeds[0]) + 10_000, paired_starts=n)
     plant.max_steps = None  # evaluation runs the whole horizon
     policy = make_controller_bank(names, settings.controller, actor, torch.arange(len(names)).repeat_interleave(n))
-    drift = make_perturbations(cfg.perturbation, {DRIFT: {"f": f_per_env}})
+    drift = make_perturbations(settings.perturbation, {DRIFT: {"f": f_per_env}})
     env = with_transforms(plant, *drift, policy.make_primer())
-    rec = closed_loop(env, policy, steps, RECORD, progress=cfg.progress, desc=f"scalar_tv {', '.join(names)}")
+    rec = closed_loop(env, policy, steps, RECORD, progress=settings.progress, desc=f"scalar_tv {', '.join(names)}")
     traces, metrics = {}, {}
     why = {"time_to_v_above": f"no seed reached V > {exp.v_threshold:g} within horizon_s={exp.horizon_s:g}"}
     for c, name in enumerate(names):
         traces[name] = {
             k: v[c * n : (c + 1) * n].reshape(len(seeds), len(fs), steps, -1)[..., 0] for k, v in rec.items()
         }
-        per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(n, steps), cfg.plant.dt, exp.v_threshold)
+        per_env = tracking_metrics(traces[name][keys.OBJECTIVE].reshape(n, steps), settings.plant.dt, exp.v_threshold)
         env_failed = failed(traces[name][keys.STATUS].reshape(n, steps)).reshape(len(seeds), len(fs))
         metrics[name] = {
             f"f={f:g}": {
@@ -156,12 +156,11 @@ def seed_summary(values: torch.Tensor, undefined_why: str | None = None) -> dict
 def preflight(cfg: DictConfig, settings: Settings) -> None:
     """Build every object the study will use — the plant with its drift at ``train_f`` and every ``f_values``,
     each controller's supervisor and ES — on one env, and find the shipped actors, before any training."""
-    exp = cfg.experiment
+    exp = settings.experiment
     fs = (exp.train_f, *exp.f_values)
     check_study(
-        cfg,
-        settings.controller,
-        lambda: make_plant(cfg.plant, batch_size=1, seed=0),
+        settings,
+        lambda: make_plant(settings.plant, batch_size=1, seed=0),
         [{DRIFT: {"f": float(f)}} for f in fs],
     )
     check_bankable(settings.controller)
@@ -172,7 +171,7 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
             [actor_file(exp.actors, s) for s in exp.seeds],
             "a folder with seed<n>.pt for every seed of experiment.seeds, or experiment.retrain=true",
             load_actor,
-            lambda: make_plant(cfg.plant, batch_size=1, seed=0),
+            lambda: make_plant(settings.plant, batch_size=1, seed=0),
         )
 
 
@@ -180,29 +179,31 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
     """Check every object (:func:`preflight`), train, evaluate, and write metrics.json and the figure into
     ``run_dir``."""
     preflight(cfg, settings)
-    actors = rl_actors(cfg, settings, run_dir) if uses_rl(settings.controller, cfg.experiment.controllers) else None
-    traces, metrics = evaluate(cfg, settings, actors)
+    actors = (
+        rl_actors(cfg, settings, run_dir) if uses_rl(settings.controller, settings.experiment.controllers) else None
+    )
+    traces, metrics = evaluate(settings, actors)
     result = {
         "experiment": "scalar_tv",
-        "seeds": list(cfg.experiment.seeds),
-        "f_values": list(cfg.experiment.f_values),
-        "v_threshold": cfg.experiment.v_threshold,
-        "horizon_s": cfg.experiment.horizon_s,
+        "seeds": list(settings.experiment.seeds),
+        "f_values": list(settings.experiment.f_values),
+        "v_threshold": settings.experiment.v_threshold,
+        "horizon_s": settings.experiment.horizon_s,
         "metrics": metrics,
     }
     result = write_metrics(run_dir / "metrics.json", result)
     figure = plot_scalar_tv(
-        traces, cfg.plant.dt, list(cfg.experiment.f_values), run_dir / "figures" / "fig1_scalar_tv.png"
+        traces, settings.plant.dt, list(settings.experiment.f_values), run_dir / "figures" / "fig1_scalar_tv.png"
     )
-    mixed = hybrids(settings.controller, cfg.experiment.controllers)
+    mixed = hybrids(settings.controller, settings.experiment.controllers)
     if mixed:
-        fs = list(cfg.experiment.f_values)
+        fs = list(settings.experiment.f_values)
         beta = {f"{n}, f = {f:g} Hz": traces[n][keys.BETA][:, j] for n in mixed for j, f in enumerate(fs)}
         plot_es_share(
             beta,
             run_dir / "figures" / "fig1_beta.png",
-            f"β(t) of each hybrid: the share of the {len(cfg.experiment.seeds)} seeds in ES mode at each step.",
-            dt=float(cfg.plant.dt),
+            f"β(t) of each hybrid: the share of the {len(settings.experiment.seeds)} seeds in ES mode at each step.",
+            dt=float(settings.plant.dt),
         )
     log.info("wrote %s and %s", run_dir / "metrics.json", figure)
     return result

@@ -20,21 +20,27 @@ from torchrl.data import Bounded
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 
 from esdrl import keys
-from esdrl.config import SUPERVISORS, ConfigError, ControllerConf, LoggingConf, SupervisorConf, config_errors
+from esdrl.config import SUPERVISORS, ConfigError, ControllerConf, LoggingConf, Settings, SupervisorConf, config_errors
 from esdrl.control import BoundedES, HybridPolicy, Supervisor, SupervisorBank, Threshold
 from esdrl.control.feasibility import FeasibleScaling, Predictor, SafetyLimit
 from esdrl.training.policies import actor_file_errors
 
 
-def make_plant(plant_cfg: DictConfig, batch_size: int, seed: int, **overrides) -> EnvBase:
-    """Instantiate the plant named by ``plant_cfg._target_`` with ``batch_size`` envs (``overrides`` replace
-    config arguments)."""
-    return instantiate(plant_cfg, batch_size=batch_size, seed=seed, **overrides)
+def config_node(conf) -> DictConfig:
+    """``conf`` as a config node: a typed settings dataclass (``settings.plant``) or a node already."""
+    return conf if isinstance(conf, DictConfig) else OmegaConf.structured(conf)
 
 
-def make_perturbations(perturbation_cfg: DictConfig, overrides: dict | None = None) -> list[Transform]:
-    """The time-variation transforms of ``perturbation_cfg``, in order; ``overrides[name]`` replaces arguments
-    (e.g. one frequency per env)."""
+def make_plant(plant_cfg, batch_size: int, seed: int, **overrides) -> EnvBase:
+    """Instantiate the plant named by ``plant_cfg._target_`` (its typed settings, ``settings.plant``, or a config
+    node) with ``batch_size`` envs (``overrides`` replace config arguments)."""
+    return instantiate(config_node(plant_cfg), batch_size=batch_size, seed=seed, **overrides)
+
+
+def make_perturbations(perturbation_cfg, overrides: dict | None = None) -> list[Transform]:
+    """The time-variation transforms of ``perturbation_cfg`` (``settings.perturbation`` or a config node), in order;
+    ``overrides[name]`` replaces arguments (e.g. one frequency per env)."""
+    perturbation_cfg = config_node(perturbation_cfg)
     overrides = overrides or {}
     unknown = set(overrides) - set(perturbation_cfg.transforms)
     if unknown:
@@ -248,23 +254,21 @@ def hybrids(controller: ControllerConf, names: Sequence[str]) -> list[str]:
 
 
 def check_study(
-    cfg: DictConfig,
-    controller: ControllerConf,
+    settings: Settings,
     build_plant: Callable[[], EnvBase],
     perturbation_overrides: Sequence[dict | None] = (None,),
 ) -> None:
     """A study's preflight: build its plant (``build_plant``, one env), its perturbations (once per entry of
-    ``perturbation_overrides``), the controller's measurement (``controller``: ``Settings.controller``), and every
-    controller of ``experiment.controllers`` on that env (:func:`check_controller`), so a bad value fails in
-    seconds, named by its config key."""
-    with config_errors(cfg.plant, "plant"):
+    ``perturbation_overrides``), the controller's measurement, and every controller of ``experiment.controllers``
+    on that env (:func:`check_controller`), so a bad value fails in seconds, named by its config key."""
+    with config_errors(config_node(settings.plant), "plant"):
         plant = build_plant()
-    with config_errors(cfg.perturbation, "perturbation"):
-        drifts = [make_perturbations(cfg.perturbation, overrides) for overrides in perturbation_overrides]
-    with config_errors(cfg.controller, "controller"):
-        env = with_transforms(plant, *drifts[-1], *make_measurement(controller))
-        for name in cfg.experiment.get("controllers", []):
-            check_controller(name, controller, env)
+    with config_errors(config_node(settings.perturbation), "perturbation"):
+        drifts = [make_perturbations(settings.perturbation, overrides) for overrides in perturbation_overrides]
+    with config_errors(config_node(settings.controller), "controller"):
+        env = with_transforms(plant, *drifts[-1], *make_measurement(settings.controller))
+        for name in getattr(settings.experiment, "controllers", []):
+            check_controller(name, settings.controller, env)
     env.close()
 
 

@@ -13,6 +13,7 @@ from torchrl.data import Bounded
 from torchrl.envs import EnvBase
 
 from esdrl import keys
+from esdrl.harness.build import config_node
 from esdrl.harness.evaluation import run_closed_loop
 from esdrl.plants.fetch.env import ACTION_DIM, D1_KEY, D2_KEY, SUCCESS_KEY
 from esdrl.plants.fetch.reward import SUCCESS_DISTANCE
@@ -29,9 +30,10 @@ REACH_DISTANCE = SUCCESS_DISTANCE
 """Gripper-to-block distance d1 (m) under which the policy counts as having reached the block."""
 
 
-def make_fetch_plant(plant_cfg: DictConfig, num_envs: int, seed: int, **overrides) -> EnvBase:
-    """The FetchPush plant of ``plant_cfg`` (``make_fetch_env`` arguments) with ``num_envs`` sims."""
-    return instantiate(plant_cfg, num_envs=int(num_envs), seed=int(seed), **overrides)
+def make_fetch_plant(plant_cfg, num_envs: int, seed: int, **overrides) -> EnvBase:
+    """The FetchPush plant of ``plant_cfg`` (``settings.plant`` or a config node of ``make_fetch_env`` arguments)
+    with ``num_envs`` sims."""
+    return instantiate(config_node(plant_cfg), num_envs=int(num_envs), seed=int(seed), **overrides)
 
 
 def action_spec() -> Bounded:

@@ -94,31 +94,32 @@ def push_metrics(trace: dict, moved_m: float = 0.02) -> dict[str, torch.Tensor]:
 
 
 def rl_actor(cfg: DictConfig, settings: Settings, run_dir: Path):
-    """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now."""
-    exp = cfg.experiment
+    """The DDPG actor writing ``action_rl``: the shipped one, or (``experiment.retrain``) one trained now (``cfg``,
+    the run's config, is stored in its checkpoints)."""
+    exp = settings.experiment
     if not exp.retrain:
         return load_actor(exp.actor)
-    agent, summary, fixed = train(cfg, settings, exp.training, settings.experiment.training.train, run_dir / "train")
+    agent, summary, fixed = train(cfg, settings, exp.training, exp.training.train, run_dir / "train")
     log.info("retrained the actor: %s", summary)
     return deployed_policy(agent, fixed, out_key=keys.ACTION_RL)
 
 
-def rollout(cfg: DictConfig, settings: Settings, name: str, actor, progress: bool | None = None) -> dict:
+def rollout(settings: Settings, name: str, actor, progress: bool | None = None) -> dict:
     """Controller ``name`` (or :data:`FLOOR`, the zero-action policy) on the moving goal: ``episodes`` sims ×
     ``steps`` steps, recorded keys ``RECORD`` (the end effector and the block from the reset on); a progress bar
-    if ``progress`` (default ``cfg.progress``)."""
-    exp = cfg.experiment
+    if ``progress`` (default ``settings.progress``)."""
+    exp = settings.experiment
     seed_everything(int(exp.seed))
     # one process: the traces' batch is then (episodes,), and episode i is seeded by env_seeds(seed, n)[i]
-    plant = make_fetch_plant(cfg.plant, exp.episodes, exp.seed, max_steps=exp.steps, num_workers=1)
+    plant = make_fetch_plant(settings.plant, exp.episodes, exp.seed, max_steps=exp.steps, num_workers=1)
     if name in REFERENCES:
         policy, primers = REFERENCES[name](), ()
     else:
         policy = make_controller(name, settings.controller, actor)
         primers = (*make_measurement(settings.controller), policy.make_primer())
-    env = with_transforms(plant, *make_perturbations(cfg.perturbation), *primers)
+    env = with_transforms(plant, *make_perturbations(settings.perturbation), *primers)
     recorded = RECORD if name not in REFERENCES else tuple(k for k in RECORD if k != keys.BETA)
-    progress = cfg.progress if progress is None else progress
+    progress = settings.progress if progress is None else progress
     trace = run_closed_loop(
         env,
         policy,
@@ -132,46 +133,44 @@ def rollout(cfg: DictConfig, settings: Settings, name: str, actor, progress: boo
     return trace
 
 
-def run_rollouts(jobs: dict, settings: Settings, actor, workers: int = 0, progress: bool = True) -> dict:
-    """:func:`rollout` for every ``key: (cfg, name)`` of ``jobs``, in up to ``workers`` processes side by side
+def run_rollouts(jobs: dict, actor, workers: int = 0, progress: bool = True) -> dict:
+    """:func:`rollout` for every ``key: (settings, name)`` of ``jobs``, in up to ``workers`` processes side by side
     (0: one per usable CPU; 1, or one job: in this process, with each rollout's own progress bar), one torch thread
     each. Each rollout seeds itself and builds its own plant, so the traces are the same bit for bit however they
     are spread (tested). A bar counts the finished rollouts."""
     count = worker_count(workers, len(jobs))
     if count <= 1:
-        return {key: rollout(cfg, settings, name, actor, progress) for key, (cfg, name) in jobs.items()}
+        return {key: rollout(settings, name, actor, progress) for key, (settings, name) in jobs.items()}
     with tqdm(total=len(jobs), disable=not progress, desc=f"rollouts ({count} processes)") as bar:
         return run_side_by_side(
             rollout,
-            {key: (cfg, settings, name, actor, False) for key, (cfg, name) in jobs.items()},
+            {key: (settings, name, actor, False) for key, (settings, name) in jobs.items()},
             count,
             threads=1,
             on_done=lambda key: bar.update(),
         )
 
 
-def rollout_names(exp: DictConfig) -> list[str]:
+def rollout_names(exp) -> list[str]:
     """The controllers of ``experiment.controllers``, then the references the experiment asks for (floor, pusher)."""
     return [*exp.controllers, *([FLOOR] if exp.floor else []), *([PUSHER] if exp.pusher else [])]
 
 
-def goal_description(cfg: DictConfig) -> str:
+def goal_description(settings: Settings) -> str:
     """The moving goal as the study ran it (radius, period, which centre), for the report."""
-    drift = cfg.perturbation.transforms.get("goal_drift")
+    drift = settings.perturbation.transforms.get("goal_drift")
     if drift is None:
         return "stationary goal"
     centre = drift.get("centre", "table") or "table"
     where = {"table": "the table's middle", "episode": "each episode's initial goal"}.get(str(centre), str(centre))
-    return f"goal circle r = {float(drift.radius):g} m, period {float(drift.period):g} steps, centred on {where}"
+    return f"goal circle r = {float(drift['radius']):g} m, period {float(drift['period']):g} steps, centred on {where}"
 
 
-def check_rollouts(cfg: DictConfig, settings: Settings) -> None:
+def check_rollouts(settings: Settings) -> None:
     """Build the plant (one sim), the goal drift, the push measurement and every controller, and find the shipped
     actor, before any work."""
-    exp = cfg.experiment
-    check_study(
-        cfg, settings.controller, lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1)
-    )
+    exp = settings.experiment
+    check_study(settings, lambda: make_fetch_plant(settings.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
         check_actor_files(
             "experiment.actor",
@@ -179,5 +178,5 @@ def check_rollouts(cfg: DictConfig, settings: Settings) -> None:
             [shipped_path(exp.actor)],
             "an actor saved by experiment=fetch_train, or experiment.retrain=true",
             load_actor,
-            lambda: make_fetch_plant(cfg.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1),
+            lambda: make_fetch_plant(settings.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1),
         )

@@ -80,7 +80,7 @@ def demonstrations(plant_cfg: DictConfig, train_exp: DictConfig, fixed: ObsNorm 
 
 def check_collection(plant_cfg: DictConfig, collection: str) -> None:
     """Pipelined collection steps the sims in a worker process, which cannot start a ``ParallelEnv``'s own."""
-    if collection == "pipelined" and int(plant_cfg.get("num_workers", 1)) > 1:
+    if collection == "pipelined" and int(getattr(plant_cfg, "num_workers", 1)) > 1:
         raise ConfigError(
             f"plant.num_workers={plant_cfg.num_workers} is invalid with "
             "experiment.train.collection=pipelined (its worker process cannot start a ParallelEnv's); "
@@ -97,12 +97,14 @@ def train(cfg: DictConfig, settings: Settings, train_exp: DictConfig, train_cfg:
     identically on resume); with ``train_exp.select.every`` > 0 the best held-out actor is restored at the end.
     Returns the agent, the trainer's summary (plus ``selected``) and that fixed normalisation (``None`` if off).
     """
-    check_collection(cfg.plant, train_cfg.collection)
+    check_collection(settings.plant, train_cfg.collection)
     fixed = (
-        observation_stats(cfg.plant, train_exp.obs_norm_frames, train_exp.seed) if train_exp.obs_norm_frames else None
+        observation_stats(settings.plant, train_exp.obs_norm_frames, train_exp.seed)
+        if train_exp.obs_norm_frames
+        else None
     )
     seed_everything(int(train_exp.seed))
-    env_fn = functools.partial(training_env, cfg.plant, train_exp, fixed)
+    env_fn = functools.partial(training_env, settings.plant, train_exp, fixed)
     logger = make_logger(settings.logging, run_dir, exp_name="fetch_train")
     loc, scale = (fixed.loc, fixed.scale) if fixed is not None else (None, None)
     relabelling = fetch_goal_relabelling(loc, scale, reward_spec(train_exp))
@@ -112,7 +114,12 @@ def train(cfg: DictConfig, settings: Settings, train_exp: DictConfig, train_cfg:
 
         def score(agent):
             return evaluate_stationary(
-                cfg.plant, deployed_policy(agent, fixed), select.episodes, select.steps, select.seed, desc="held-out"
+                settings.plant,
+                deployed_policy(agent, fixed),
+                select.episodes,
+                select.steps,
+                select.seed,
+                desc="held-out",
             )
 
         hooks = (HeldOutEvaluation(score, select.every, run_dir),)
@@ -125,11 +132,11 @@ def train(cfg: DictConfig, settings: Settings, train_exp: DictConfig, train_cfg:
             train_cfg,
             run_dir,
             logger=logger,
-            resume=bool(cfg.resume),
+            resume=bool(settings.resume),
             relabelling=relabelling,
             hooks=hooks,
             # a resume finds them in the checkpoint's buffer (resume=true needs a checkpoint): not generated again
-            demonstrations=None if cfg.resume else demonstrations(cfg.plant, train_exp, fixed),
+            demonstrations=None if settings.resume else demonstrations(settings.plant, train_exp, fixed),
             run_config=cfg,
             label="DDPG fetch_train",
         )

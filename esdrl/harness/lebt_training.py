@@ -3,9 +3,7 @@ training run and the shipped actor's manifest."""
 
 from __future__ import annotations
 
-import json
 import logging
-import sys
 from pathlib import Path
 
 import torch
@@ -18,7 +16,7 @@ from esdrl.config.experiment import LEBTTrainExperimentConf
 from esdrl.harness.build import make_logger, make_plant
 from esdrl.harness.lebt_actor import ProfilePreprocess
 from esdrl.hparams import TrainConfig
-from esdrl.provenance import cpu_model, file_hashes, git_commit
+from esdrl.provenance import write_manifest
 from esdrl.rng import seed_everything
 from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
@@ -32,12 +30,15 @@ log = logging.getLogger(__name__)
 ACTOR_FILE = "actor.pt"
 
 
-MANIFEST_FILE = "manifest.json"
 
 
-def experiment_conf(exp: DictConfig) -> DictConfig:
-    """``exp`` checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type fails, named)."""
-    return OmegaConf.merge(OmegaConf.structured(LEBTTrainExperimentConf), OmegaConf.to_container(exp, resolve=True))
+def experiment_conf(exp) -> DictConfig:
+    """``exp`` (its typed settings, a config node or a dict: the robustness study's ``experiment.training``) as a
+    node checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type fails, named)."""
+    if isinstance(exp, LEBTTrainExperimentConf):
+        return OmegaConf.structured(exp)
+    given = OmegaConf.to_container(exp, resolve=True) if isinstance(exp, DictConfig) else exp
+    return OmegaConf.merge(OmegaConf.structured(LEBTTrainExperimentConf), given)
 
 
 @torch.no_grad()
@@ -54,14 +55,13 @@ def observation_stats(plant_cfg: DictConfig, k: int, beams: int, seed: int, nois
     return obs.mean(0).float(), std.clamp_min(1e-2 * float(std.mean())).float()
 
 
-def make_training_env(
-    cfg: DictConfig, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor, envs: int | None = None
-):
-    """The batched plant (``experiment.train_envs`` envs, or ``envs``; a failed solve scores
-    ``experiment.failure_reward`` if set) → action-group mask → decimation → standardisation; returns (env, mask)."""
+def make_training_env(plant_cfg, exp: DictConfig, loc: torch.Tensor, scale: torch.Tensor, envs: int | None = None):
+    """The batched plant of ``plant_cfg`` (``settings.plant`` or a config node): ``experiment.train_envs`` envs, or
+    ``envs``, a failed solve scoring ``experiment.failure_reward`` if set; then action-group mask → decimation →
+    standardisation; returns (env, mask)."""
     penalty = {} if exp.failure_reward is None else {"failure_reward": float(exp.failure_reward)}
     plant = make_plant(
-        cfg.plant,
+        plant_cfg,
         batch_size=int(envs or exp.train_envs),
         seed=int(exp.seed),
         initial_condition="fixed",
@@ -96,11 +96,11 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings):
     agent and buffer of ``settings``, the run's typed configs; returns (agent, summary, curriculum, preprocess)."""
     exp = experiment_conf(exp)
     seed_everything(int(exp.seed))
-    loc, scale = observation_stats(cfg.plant, int(exp.decimation), int(exp.stats_beams), int(exp.seed) + 7)
-    env, mask = make_training_env(cfg, exp, loc, scale)
+    loc, scale = observation_stats(settings.plant, int(exp.decimation), int(exp.stats_beams), int(exp.seed) + 7)
+    env, mask = make_training_env(settings.plant, exp, loc, scale)
     curriculum = make_curriculum(exp, env, mask)
     train_cfg: TrainConfig = OmegaConf.to_object(exp.train)
-    logger = make_logger(cfg.logging, run_dir, "lebt_train")
+    logger = make_logger(settings.logging, run_dir, "lebt_train")
     try:
         agent, summary = train_agent(
             env,
@@ -109,7 +109,7 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings):
             train_cfg,
             run_dir,
             logger=logger,
-            resume=bool(cfg.resume),
+            resume=bool(settings.resume),
             hooks=(curriculum,),
             run_config=cfg,
             label="DDPG lebt_train",
@@ -121,27 +121,23 @@ def train(cfg: DictConfig, exp: DictConfig, run_dir: Path, settings: Settings):
     return agent, summary, curriculum, ProfilePreprocess(int(exp.decimation), loc, scale)
 
 
-def write_manifest(cfg: DictConfig, run_dir: Path, summary: dict, metrics: dict, out_dir: Path) -> Path:
-    """``manifest.json`` beside the shipped actor: command, config, commit, CPU, seed, frames, wall time, the
-    curriculum's log, the quality metrics and the actor's per-beam rewards (metrics.json of the run has the rest)."""
+def ship_manifest(cfg: DictConfig, settings: Settings, run_dir: Path, summary: dict, metrics: dict, out_dir: Path):
+    """``manifest.json`` beside the shipped actor (:func:`esdrl.provenance.write_manifest`: command, commit, CPU,
+    the actor's hash), with the seed, frames, wall time, the curriculum's log, the quality metrics, the actor's
+    per-beam rewards (metrics.json of the run has the rest) and ``cfg``, the run's config."""
     state = checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)
-    manifest = {
-        "command": " ".join(["esdrl", *sys.argv[1:]]),
-        "git_commit": git_commit(),
-        "cpu": cpu_model(),
-        "threads": int(cfg.threads),
-        "seed": int(cfg.experiment.seed),
+    fields = {
+        "threads": int(settings.threads),
+        "seed": int(settings.experiment.seed),
         "frames": int(summary["frames"]),
         "updates": int(summary["updates"]),
         "wall_time_s": float(state["wall_time"]),
         "curriculum": summary["curriculum"],
         "metrics": {k: v for k, v in metrics.items() if k != "per_beam"},
         "per_beam_actor_reward": metrics["per_beam"]["actor_reward"],  # on eval.beams beams from eval.seed, in order
-        "note": cfg.experiment.get("ship_note"),
+        "note": settings.experiment.ship_note,
         "config": OmegaConf.to_container(cfg, resolve=True),
-        "files": file_hashes(out_dir),
     }
-    path = out_dir / MANIFEST_FILE
-    path.write_text(json.dumps(manifest, indent=2, allow_nan=False))
+    path = write_manifest(out_dir, fields)
     log.info("shipped the actor to %s", out_dir)
     return path

@@ -64,7 +64,7 @@ def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
     cfg = compose_cfg(["experiment.episodes=3", "experiment.steps=60"])
     settings = validate(cfg)
     actor = rl_actor(cfg, settings, ROOT)
-    trace = rollout(cfg, settings, "esdrl", actor)
+    trace = rollout(settings, "esdrl", actor)
     beta, contact = trace[keys.BETA][..., 0], trace[CONTACT_KEY][..., 0]
     # beta at step t is decided from c_t, the contact flag of the state the step starts from (eq. fetch_switch)
     assert torch.equal(beta[:, 0], torch.ones(3))
@@ -72,7 +72,7 @@ def test_esdrl_hands_over_to_es_exactly_while_in_contact_and_is_reproducible():
     grip = trace[GRIP_KEY]  # from the reset on: the gripper starts where FetchPush puts it, in every episode
     assert grip.shape == (3, 61, 3) and trace[CONTACT_KEY].shape == (3, 60, 1)
     assert torch.allclose(grip[:, 0], grip[:1, 0].expand(3, 3)) and not torch.allclose(grip[:, 0], grip[:, 1])
-    again = rollout(cfg, settings, "esdrl", actor)
+    again = rollout(settings, "esdrl", actor)
     assert all(torch.equal(trace[k], again[k]) for k in trace)
     # the goal circles the table-top centre with radius 0.10 m
     radius = torch.linalg.vector_norm(trace[GOAL_KEY][..., :2] - torch.tensor([1.30, 0.75]), dim=-1)
@@ -122,10 +122,10 @@ def test_the_residual_hybrid_adds_es_to_rl_only_in_contact_and_the_progress_one_
     cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=50"])
     settings = validate(cfg)
     actor = rl_actor(cfg, settings, ROOT)
-    residual = rollout(cfg, settings, "esdrl_residual", actor)
+    residual = rollout(settings, "esdrl_residual", actor)
     beta = residual[keys.BETA][..., 0]
     assert bool((beta == 0).any()) and bool((beta == 1).any())  # it touched the block, and not all the time
-    progress = rollout(cfg, settings, "esdrl_progress", actor)
+    progress = rollout(settings, "esdrl_progress", actor)
     assert torch.equal(progress[keys.BETA][:, :40, 0], torch.ones(2, 40))  # RL through the first window
 
 
@@ -133,8 +133,8 @@ def test_rollouts_in_two_processes_equal_those_in_one_bit_for_bit():
     cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=20"])
     settings = validate(cfg)
     actor = rl_actor(cfg, settings, ROOT)
-    jobs = {name: (cfg, name) for name in ("rl", "esdrl_residual", "zero_action")}
-    alone, side_by_side = (run_rollouts(jobs, settings, actor, workers, progress=False) for workers in (1, 2))
+    jobs = {name: (settings, name) for name in ("rl", "esdrl_residual", "zero_action")}
+    alone, side_by_side = (run_rollouts(jobs, actor, workers, progress=False) for workers in (1, 2))
     assert list(side_by_side) == list(jobs)
     assert all(torch.equal(alone[n][k], side_by_side[n][k]) for n in jobs for k in alone[n])
 
@@ -143,7 +143,7 @@ def test_the_fallback_hybrid_is_rl_until_the_block_is_lost():
     cfg = compose_cfg(["experiment.episodes=2", "experiment.steps=60"])
     settings = validate(cfg)
     actor = rl_actor(cfg, settings, ROOT)
-    rl, fallback = (rollout(cfg, settings, name, actor) for name in ("rl", "esdrl_fallback"))
+    rl, fallback = (rollout(settings, name, actor) for name in ("rl", "esdrl_fallback"))
     d2 = rl[D2_KEY][..., 0]
     # the actor keeps the block within 15 cm or brings it closer over every 40 steps here: the fallback never fires
     assert bool((fallback[keys.BETA] == 1).all()) and torch.equal(fallback[D2_KEY][..., 0], d2)

@@ -134,7 +134,7 @@ def test_the_tuning_beams_are_refused_unless_tuning(tmp_path):
 def test_shipped_actor_reproduces_its_manifest_on_the_first_beams():
     from esdrl.harness.lebt_actor import load_actor
     from esdrl.harness.lebt_actor_eval import evaluate_actor
-    from esdrl.training.policies import REPO_ROOT
+    from esdrl.resources import PACKAGE_ROOT as REPO_ROOT
 
     manifest = json.loads((REPO_ROOT / "checkpoints" / "lebt" / "manifest.json").read_text())
     cfg = compose_cfg(["experiment=lebt_eval"])

@@ -99,4 +99,4 @@ def test_a_controllers_own_es_change_is_checked_before_any_work_naming_its_key()
         ConfigError,
         match=r"^controller.supervisors.esdrl_residual.es.alpha=-1 is invalid; allowed: a finite number > 0",
     ):
-        check_study(cfg, settings.controller, lambda: make_fetch_plant(cfg.plant, 1, 0, max_steps=10, num_workers=1))
+        check_study(settings, lambda: make_fetch_plant(settings.plant, 1, 0, max_steps=10, num_workers=1))

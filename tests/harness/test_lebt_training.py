@@ -106,10 +106,23 @@ def test_training_env_scores_a_failed_solve_with_the_experiment_penalty(failure_
 
     cfg = compose_cfg(["experiment.decimation=400", f"experiment.failure_reward={failure_reward}"])
     env, _ = lebt_training.make_training_env(
-        cfg, lebt_training.experiment_conf(cfg.experiment), torch.zeros(()), torch.ones(()), envs=2
+        cfg.plant, lebt_training.experiment_conf(cfg.experiment), torch.zeros(()), torch.ones(()), envs=2
     )
     td = env.reset()
     td.set(keys.ACTION, torch.tensor([[0.0] * 22, [float("nan")] * 22]))  # env 1 fails (a non-finite action)
     nxt = env.step(td)["next"]
     assert nxt.get(keys.REWARD)[1, 0].item() == expected and 0 < nxt.get(keys.REWARD)[0, 0].item() <= 1
     assert bool(nxt.get("terminated")[1, 0]) and not bool(nxt.get("terminated")[0, 0])
+
+
+def test_a_shipped_actor_gets_a_manifest_with_its_hash_seed_and_curriculum(tmp_path):
+    import json
+
+    from esdrl.cli import run_experiment
+
+    ship = tmp_path / "ship"
+    run_experiment(compose_cfg([f"experiment.ship_to={ship}", "experiment.train.total_frames=16"]), tmp_path / "run")
+    manifest = json.loads((ship / "manifest.json").read_text())
+    assert manifest["seed"] == 0 and manifest["threads"] == 1 and manifest["frames"] == 16
+    assert set(manifest["files"]) == {"actor.pt"} and manifest["curriculum"]["per_phase"]
+    assert manifest["config"]["experiment"]["name"] == "lebt_train"
