@@ -9,8 +9,8 @@ import numpy as np
 from omegaconf import DictConfig
 
 from esdrl.config import Settings
+from esdrl.harness.figures import plot_kv_solution
 from esdrl.harness.metrics import write_metrics
-from esdrl.plants.lebt.figures import plot_kv_solution
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
 from esdrl.plants.lebt.lattice import load_lattice
 

@@ -30,8 +30,6 @@ log = logging.getLogger(__name__)
 ACTOR_FILE = "actor.pt"
 
 
-
-
 def experiment_conf(exp) -> DictConfig:
     """``exp`` (its typed settings, a config node or a dict: the robustness study's ``experiment.training``) as a
     node checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type fails, named)."""

@@ -1,8 +1,12 @@
 """Shared figures: the supervisors' β(t) as the share of runs in ES mode."""
 
+import numpy as np
 import torch
+from matplotlib.image import imread
 
 from esdrl.harness import figures
+from esdrl.harness.figures import plot_kv_solution
+from esdrl.plants.lebt import load_lattice
 
 
 def test_the_es_share_panel_counts_runs_with_beta_zero(tmp_path, monkeypatch):
@@ -13,3 +17,19 @@ def test_the_es_share_panel_counts_runs_with_beta_zero(tmp_path, monkeypatch):
     x, share = drawn["esdrl"]
     assert share.tolist() == [0.0, 0.5, 1.0] and x.tolist() == [0.5, 1.0, 1.5]
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_writes_a_png_for_nominal_shifted_and_failed_settings(tmp_path):
+    lat = load_lattice()
+    shift = np.zeros(22)
+    shift[lat.quad_index("Q10")] = 0.15
+    for name, g, s in (
+        ("nominal", lat.quad_nominal, None),
+        ("shifted", lat.quad_nominal, shift),
+        ("lost", np.zeros(22), None),
+    ):
+        path = plot_kv_solution(lat, g, None, tmp_path / "sub" / f"{name}.png", quad_shift=s)
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        img = imread(path)
+        assert img.shape[:2] == (660, 1200)  # 10 x 5.5 in at 120 dpi
+        assert img[..., :3].std() > 0.05  # not blank
