@@ -61,6 +61,7 @@ STUDIES: dict[str, Study] = {
         _row("fetch_eval", schemas.FetchEvalExperimentConf, "fetch"),
         _row("fetch_moving_goal", schemas.FetchMovingGoalExperimentConf, "fetch"),
         _row("fetch_goal_map", schemas.FetchGoalMapExperimentConf, "fetch"),
+        _row("gym_drift", schemas.GymDriftExperimentConf, "gym"),
         _row("paper", schemas.PaperExperimentConf),
     )
 }

@@ -69,6 +69,7 @@ TINY = {
         "experiment.windows=[[0,4],[4,8],[8,12]]",
     ],
     "fetch_eval": ["experiment.episodes=2", "experiment.steps=8"],
+    "gym_drift": ["experiment.episodes=2", "experiment.steps=10"],
     "fetch_moving_goal": ["experiment.episodes=2", "experiment.steps=12"],
     "fetch_goal_map": [
         "experiment.episodes=2",

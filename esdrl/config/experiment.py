@@ -333,3 +333,57 @@ class LEBTTrainExperimentConf:
     eval: LEBTEvalConf = field(default_factory=LEBTEvalConf)
     ship_to: str | None = None
     ship_note: str | None = None
+
+
+@dataclass
+class GymDriftExperimentConf:
+    """Pendulum-v1 (plant=gym) with a drifting g: DDPG, ES tuning a feedback law's gains, ES-DRL (the DDPG action
+    plus ES's bounded residual), the law at its nominal gains and the do-nothing policy on the same episodes
+    (esdrl.experiments.gym_drift)."""
+
+    name: str = "gym_drift"
+    seed: int = 0  # episode i starts from the plant's reset seeded seed + i
+    tuning_seed: int = 1000  # the episodes the gains and ES values were chosen on: never reported
+    tuning: bool = False  # true: run on tuning_seed, the study refuses it otherwise
+    episodes: int = 20
+    steps: int = 200
+    controllers: list[str] = field(default_factory=lambda: ["drl", "es", "esdrl"])
+    law: list[str] = field(default_factory=lambda: ["es"])  # controllers whose ES output is the law's gain offsets
+    law_gains: list[float] = field(default_factory=lambda: [0.2, 10.0, 2.0])  # nominal (k_E, k_P, k_D)
+    cos_switch: float = 0.8  # the law holds (PD) where cos φ ≥ this, pumps energy elsewhere
+    pairs: list[list[str]] = field(
+        default_factory=lambda: [
+            ["es", "do_nothing"],
+            ["esdrl", "do_nothing"],
+            ["esdrl", "drl"],
+            ["esdrl", "es"],
+            ["es", "law"],
+            ["drl", "do_nothing"],
+        ]
+    )
+    actor: str = "checkpoints/gym/actor.pt"
+    retrain: bool = False  # train the DDPG actor now (with ``train``) instead of loading ``actor``
+    ship_to: str | None = None  # with retrain: save the actor and a manifest into this folder
+    train_seed: int = 100
+    train_envs: int = 4
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def __post_init__(self):
+        where = "GymDriftExperimentConf"
+        _require(self.episodes >= 2, where, "episodes", self.episodes, "an integer ≥ 2 (intervals over episodes)")
+        _require(self.steps >= 1, where, "steps", self.steps, "an integer ≥ 1")
+        _require(len(self.controllers) >= 1, where, "controllers", list(self.controllers), "one or more names")
+        _require(all(n in self.controllers for n in self.law), where, "law", list(self.law), "names of controllers")
+        _require(len(self.law_gains) == 3, where, "law_gains", list(self.law_gains), "three gains (k_E, k_P, k_D)")
+        _require(-1 < self.cos_switch < 1, where, "cos_switch", self.cos_switch, "a number in (-1, 1)")
+        _require(all(len(p) == 2 for p in self.pairs), where, "pairs", list(self.pairs), "[a, b] name pairs")
+        _require(self.train_envs >= 1, where, "train_envs", self.train_envs, "an integer ≥ 1")
+        _require_fresh(self, where, "episodes", "experiment.tuning=true")
+        _require(
+            self.tuning or abs(self.seed - self.tuning_seed) >= self.episodes,
+            where,
+            "seed",
+            self.seed,
+            f"a seed whose episodes seed..seed+{self.episodes - 1} miss the tuning episodes "
+            f"{self.tuning_seed}..{self.tuning_seed + self.episodes - 1}",
+        )

@@ -53,6 +53,30 @@ class ObjectiveAndStatus(Transform):
         return observation_spec
 
 
+class GymBatch(SerialEnv):
+    """The ``SerialEnv`` of Gymnasium envs under :class:`GymPlant`, holding their state outside the tensordict
+    itself: the trainer's collection saves and restores the state of the plant under the transforms, and a plain
+    ``SerialEnv`` forwards an attribute it lacks to its workers (without end, for a name none of them has)."""
+
+    def plant_state(self) -> dict:
+        """The unwrapped envs' generators and physical states (exact resume of the next step)."""
+        from esdrl.transforms.attribute_drift import unwrapped_envs
+
+        envs = unwrapped_envs(self)
+        return {
+            "np_random": [e.np_random.bit_generator.state for e in envs],
+            "state": [np.copy(getattr(e, "state", None)) for e in envs],
+        }
+
+    def load_plant_state(self, state: dict) -> None:
+        from esdrl.transforms.attribute_drift import unwrapped_envs
+
+        for env, rng, physical in zip(unwrapped_envs(self), state["np_random"], state["state"]):
+            env.np_random.bit_generator.state = rng
+            if physical is not None and physical.shape != ():
+                env.state = np.copy(physical)
+
+
 class GymPlant(TransformedEnv):
     """``env_name`` (any registered Gymnasium id) as a batched plant (module docstring).
 
@@ -99,7 +123,7 @@ class GymPlant(TransformedEnv):
                 env.set_info_dict_reader(default_info_dict_reader([info_key]))
             return env
 
-        base = SerialEnv(int(batch_size), make)
+        base = GymBatch(int(batch_size), make)
         super().__init__(base, ObjectiveAndStatus(objective_key, reset_objective, failure_objective))
         self.env_name, self.objective_key = env_name, objective_key
         if seed is not None:
@@ -107,18 +131,7 @@ class GymPlant(TransformedEnv):
 
     def plant_state(self) -> dict:
         """The unwrapped envs' generators and physical states (exact resume of the next step)."""
-        from esdrl.transforms.attribute_drift import unwrapped_envs
-
-        envs = unwrapped_envs(self)
-        return {
-            "np_random": [e.np_random.bit_generator.state for e in envs],
-            "state": [np.copy(getattr(e, "state", None)) for e in envs],
-        }
+        return self.base_env.plant_state()
 
     def load_plant_state(self, state: dict) -> None:
-        from esdrl.transforms.attribute_drift import unwrapped_envs
-
-        for env, rng, physical in zip(unwrapped_envs(self), state["np_random"], state["state"]):
-            env.np_random.bit_generator.state = rng
-            if physical is not None and physical.shape != ():
-                env.state = np.copy(physical)
+        self.base_env.load_plant_state(state)

@@ -22,10 +22,14 @@ from esdrl.transforms.schedules import PiecewiseLinear
 def unwrapped_envs(env) -> list:
     """The unwrapped Gymnasium envs behind a TorchRL env (a ``GymEnv``, a ``SerialEnv`` of them, or either
     inside a ``TransformedEnv``), one per batch entry."""
-    while hasattr(env, "base_env"):
+    from torchrl.envs import SerialEnv, TransformedEnv
+
+    while isinstance(env, TransformedEnv):
         env = env.base_env
-    if hasattr(env, "_envs"):  # SerialEnv / ParallelEnv in this process
-        return [e for sub in env._envs for e in unwrapped_envs(sub)]
+    if isinstance(env, SerialEnv):  # its workers live in this process (read without its attribute forwarding)
+        if env.is_closed:
+            env.start()
+        return [e for sub in env.__dict__.get("_envs", []) for e in unwrapped_envs(sub)]
     inner = getattr(env, "_env", None)
     if inner is None:
         raise TypeError(f"AttributeDrift: {type(env).__name__} wraps no Gymnasium env")

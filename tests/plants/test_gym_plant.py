@@ -37,3 +37,16 @@ def test_same_seed_same_numbers_and_resume():
 def test_unknown_env_is_one_line():
     with pytest.raises(GymPlantError, match="plant.env_name='Pendulum-v9' is invalid.*Pendulum-v1"):
         GymPlant("Pendulum-v9")
+
+
+def test_the_trainers_view_of_the_plant_saves_and_restores_its_state():
+    from esdrl.harness.build import with_transforms
+    from esdrl.training.collection import plant_of
+
+    env = with_transforms(GymPlant("Pendulum-v1", batch_size=2, seed=3))
+    plant = plant_of(env)  # what the collection checkpoints: the batch of Gymnasium envs under the transforms
+    td = env.reset().set(keys.ACTION, torch.ones(2, 1))
+    state = plant.plant_state()
+    first = env.step(td.clone())["next", keys.OBSERVATION]
+    plant.load_plant_state(state)
+    assert torch.equal(env.step(td.clone())["next", keys.OBSERVATION], first)
