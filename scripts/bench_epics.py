@@ -5,9 +5,10 @@ The IOC (``esdrl-ioc``) runs as a separate process on a free localhost port with
 variation inside; the client is ``plant=epics``. ES is the study's (conf/controller/lebt.yaml: parameter form,
 k = 15, from and following the setting in force). Prints the latency per control step (the client's write,
 measurement and read, and the whole step) against the in-process step, and the largest difference between the
-two runs' objectives and settings, once with one PV per magnet (20 setpoint puts, 22 readback gets per step) and
-once through the array PVs of the map (one put, one get), the array step's overhead over the scalar one's as a
-ratio measured in the same run.
+two runs' objectives and settings, three ways in the same run: one PV per magnet (20 setpoint puts, a trigger, 22
+readback and 10 reading gets per step), the array PVs (one setpoint put, a trigger, one batch of 12 gets), and the
+step exchange of the shipped map (one put of the setpoints that measures, the readings waveform delivered by a
+monitor); each way's overhead over the in-process step, and its ratio to the array PVs' overhead.
 
     python scripts/bench_epics.py --steps 150 --seed 0
 """
@@ -88,18 +89,22 @@ def main(argv=None) -> int:
         print(ioc.stdout.readline().strip())
         print(f"CPU: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; torch threads 1")
         results, overhead = {}, {}
-        scalars = {**load_pv_map(conf.pvs).raw(), "setpoint_array": None, "readback_array": None}
+        raw = load_pv_map(conf.pvs).raw()
+        arrays = {**raw, "step_array": None, "readings": None}
+        scalars = {**arrays, "setpoint_array": None, "readback_array": None}
+        ways = (("scalars", scalars), ("arrays", arrays), ("step", conf.pvs))
         for name, make in (("es", es_policy), ("hold", hold_policy)):
             local = LEBTEnv(batch_size=1, seed=args.seed, initial_condition="random", max_steps=None)
             local = TransformedEnv(local, Compose(*[instantiate(t) for t in conf.machine.transforms.values()]))
             loc, lt = run(local, make, args.steps)
-            for pvs, pv_map in (("scalars", scalars), ("arrays", conf.pvs)):
+            for pvs, pv_map in ways:
                 wire = EPICSEnv(pv_map, address_list=[f"127.0.0.1:{port}"], server_port=port, seed=args.seed)
                 w, wt = run(wire, make, args.steps)
                 io = torch.tensor(wire.latencies[-args.steps :])
                 wire.close()
-                results[name] = (w, loc)
                 overhead[name, pvs] = float(wt.median() - lt.median())
+                if pvs == "step":
+                    results[name] = (w, loc)
                 print(
                     f"{name:5s} {pvs:7s} step median: wire {1e3 * wt.median():.2f} ms (of which I/O incl. the "
                     f"machine's solve {1e3 * io.median():.2f} ms), in process {1e3 * lt.median():.2f} ms; overhead "
@@ -112,8 +117,9 @@ def main(argv=None) -> int:
                     f"{torch.equal(w['objective'], loc['objective']) and torch.equal(w['setting'], loc['setting'])}"
                 )
             print(
-                f"{name:5s} overhead ratio arrays / scalars (same run): "
-                f"{overhead[name, 'arrays'] / overhead[name, 'scalars']:.2f}"
+                f"{name:5s} overhead ratio to the array PVs' (same run): scalars "
+                f"{overhead[name, 'scalars'] / overhead[name, 'arrays']:.2f}, step exchange "
+                f"{overhead[name, 'step'] / overhead[name, 'arrays']:.2f}"
             )
         for where, i in (("wire", 0), ("in process", 1)):
             es, hold = results["es"][i]["objective"].mean(), results["hold"][i]["objective"].mean()

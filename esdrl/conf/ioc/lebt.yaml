@@ -8,6 +8,8 @@ pvs:
   readbacks: "Q{i:02d}:RBV"        # the field in force
   setpoint_array: Q:SET_ALL        # all 22 setpoints in one waveform: the client's one put per step (null: 20 puts)
   readback_array: Q:RBV_ALL        # all 22 readbacks in one waveform: one get (null: 22 gets)
+  step_array: Q:STEP               # the 22 setpoints and a request number: one put sets them and measures
+  readings: DIAG:READINGS          # every reading of a measurement in one waveform, delivered by a monitor
   read_only: [0, 9]                # Q1 and Q10 are driven by the machine (the magnet perturbation): never written
   observation: [DIAG:X, DIAG:Y, DIAG:XP, DIAG:YP]   # envelopes on the 4000-point grid [m, rad]
   objective: DIAG:REWARD           # R = 1/(1 + P), the failure reward when the beam is lost

@@ -105,8 +105,49 @@ class Channels:
         if values:
             self._batch(list(values.items()), write=True)
 
+    def monitor(self, name: str) -> Monitor:
+        """A subscription to ``name``: its latest value, delivered by the IOC on every change (and again after a
+        reconnection, caproto subscribing anew)."""
+        return Monitor(name, self.pvs[name])
+
     def close(self) -> None:
         try:
             self._context.disconnect()
         finally:
             self._broadcaster.disconnect()
+
+
+class Monitor:
+    """The latest value of one subscribed PV; :meth:`wait` blocks until a value passes a test."""
+
+    def __init__(self, name: str, pv):
+        self.name = name
+        self._cond = threading.Condition()
+        self._value: np.ndarray | None = None
+        self._sub = pv.subscribe(data_type="native")
+        self._closed = False
+        self._sub.add_callback(self._on_value)  # caproto holds callbacks weakly: the bound method lives with self
+
+    def _on_value(self, sub, response) -> None:
+        if self._closed:
+            return
+        value = np.asarray(response.data)
+        with self._cond:
+            self._value = value
+            self._cond.notify_all()
+
+    def wait(self, accept, timeout: float) -> np.ndarray:
+        """The first value (the latest one included) for which ``accept(value)`` is true, within ``timeout`` s."""
+        deadline = time.monotonic() + float(timeout)
+        with self._cond:
+            while self._value is None or not accept(self._value):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise PVFault(self.name, f"no new measurement within {timeout:g} s")
+                self._cond.wait(left)
+            return self._value
+
+    def close(self) -> None:
+        """Stop taking values; the context's disconnect ends the subscription with the circuit (cancelling it
+        first would race the disconnect)."""
+        self._closed = True

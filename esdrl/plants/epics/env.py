@@ -44,7 +44,8 @@ from esdrl.plants.batching import done_specs, keep_unreset, reset_mask
 from esdrl.plants.epics.channel import Channels, PVFault, configure_environment
 from esdrl.plants.epics.conf import EPICSConfigError, EPICSPlantConf
 from esdrl.plants.epics.limits import SetpointGuard
-from esdrl.plants.epics.pvmap import PVMap, load_pv_map
+from esdrl.plants.epics.pvmap import PVMap, load_pv_map, readings_layout
+from esdrl.resources import package_path
 
 log = logging.getLogger(__name__)
 
@@ -56,8 +57,6 @@ CLIPPED_KEY = ("diag", "action_clipped")
 STATUS_NONFINITE_ACTION = 4  # the LEBT's code for the same event (KVStatus.NONFINITE_ACTION)
 STATUS_BAD_READING = 10  # a non-finite readback, objective, observation or diagnostic
 STATUS_STUCK_READBACK = 11  # a readback that does not follow its setpoint
-
-REPO_ROOT = Path(__file__).resolve().parents[3]
 
 
 class MachineLost(UserError, RuntimeError):
@@ -72,9 +71,7 @@ def _resolve(source):
     if isinstance(source, DictConfig):
         return OmegaConf.to_container(source, resolve=True)
     if isinstance(source, (str, Path)):
-        path = Path(source)
-        if not path.is_absolute() and not path.exists() and (REPO_ROOT / path).exists():
-            return REPO_ROOT / path
+        return package_path(source)
     return source
 
 
@@ -141,6 +138,9 @@ class EPICSEnv(EnvBase):
             "points": int(np.asarray(first[m.observation[0]]).size),
             **{key: int(np.asarray(first[name]).size) for key, name in m.diagnostics.items()},
         }
+        self._layout = readings_layout(m, self._shapes["points"], self._shapes)
+        self._request = int(np.random.default_rng().integers(1, 2**30))  # request numbers of the step exchange
+        self.monitor = self.channels.monitor(m.readings) if m.readings else None
         self.reference = np.zeros(m.n_magnets)
         self.last_written = self._read_setpoints()
         self.step_count = 0
@@ -284,15 +284,20 @@ class EPICSEnv(EnvBase):
                 time.sleep(max(0.0, self._next_time - time.monotonic()))
                 self._next_time = time.monotonic() + self.conf.step_period
             setting, _ = self.guard.safe(request, previous) if not hold else (None, 0)
+            number = None
             if setting is not None:
                 setting = np.where(np.isin(np.arange(len(setting)), self.writable), setting, previous)
                 self.guard.check(setting, previous, self.writable)
-                if self.pv_map.setpoint_array:  # one put of every setting (read-only entries: what the machine holds)
+                if self.pv_map.step_array:  # one put of every setting and a request number; the IOC measures
+                    number = self._next_request()
+                    packet = np.append(np.asarray(setting, dtype=np.float64), float(number))
+                    self.channels.write({self.pv_map.step_array: packet})
+                elif self.pv_map.setpoint_array:  # one put of every setting (read-only entries: what the machine holds)
                     self.channels.write({self.pv_map.setpoint_array: np.asarray(setting, dtype=np.float64)})
                 else:
                     self.channels.write({self.pv_map.setpoints[i]: [float(setting[i])] for i in self.writable})
                 self.last_written = setting
-            values = self._measure()
+            values = self._measure(number)
             self.latencies.append(time.perf_counter() - start)
             return values
 
@@ -321,10 +326,18 @@ class EPICSEnv(EnvBase):
         out.set("done", failed | truncated)
         return out
 
-    def _measure(self) -> dict:
+    def _next_request(self) -> int:
+        self._request = self._request + 1 if self._request < 2**31 - 2 else 1  # the trigger PV is a 32-bit integer
+        return self._request
+
+    def _measure(self, number: int | None = None) -> dict:
         """One measurement after the writes: the trigger (its write completes once the machine has measured), or
-        the counter's next change; then every reading in one batch."""
+        the counter's next change; then every reading in one batch. With the step exchange (``number``: the
+        request the step's write sent; else a write of a new number to the trigger) the readings come from the
+        readings PV's monitor, the first update that answers the request."""
         m = self.pv_map
+        if self.monitor is not None:
+            return self._measure_by_monitor(number)
         if m.trigger:
             self.channels.write({m.trigger: [1]})
         elif m.counter:
@@ -338,6 +351,36 @@ class EPICSEnv(EnvBase):
             count = int(values[m.counter].reshape(-1)[0])
             if count == self.counter:
                 raise PVFault(m.counter, "did not advance after the trigger (no new measurement)")
+        return values
+
+    def _measure_by_monitor(self, number: int | None) -> dict:
+        m, layout = self.pv_map, self._layout
+        if number is None and m.trigger:
+            number = self._next_request()
+            self.channels.write({m.trigger: [number]})
+        size = next(reversed(layout.values())).stop
+        request, counter = layout["request"].start, layout["counter"].start
+        if number is not None:
+            accept = lambda v: v.size != size or v[request] == number  # noqa: E731
+        else:  # a free-running machine without a trigger: its next measurement
+            accept = lambda v: v.size != size or int(v[counter]) != self.counter  # noqa: E731
+        packed = np.asarray(self.monitor.wait(accept, self.conf.io_timeout), dtype=np.float64).reshape(-1)
+        if packed.size != size:
+            raise PVFault(m.readings, f"{packed.size} values; the PV map's readings have {size}")
+        values = {m.objective: packed[layout["objective"]]}
+        if m.status:
+            values[m.status] = packed[layout["status"]]
+        if m.counter:
+            values[m.counter] = packed[layout["counter"]]
+            if int(packed[counter]) == self.counter:
+                raise PVFault(m.counter, "did not advance with the step (no new measurement)")
+        readback = packed[layout["readback"]]
+        if m.readback_array:
+            values[m.readback_array] = readback
+        else:
+            values.update({name: readback[i : i + 1] for i, name in enumerate(m.readbacks or m.setpoints)})
+        values.update({name: packed[layout[key]] for key, name in m.diagnostics.items()})
+        values.update({name: packed[layout[name]] for name in m.observation})
         return values
 
     def _readback_name(self, i: int) -> str:
@@ -441,6 +484,9 @@ class EPICSEnv(EnvBase):
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         channels = getattr(self, "channels", None)
+        if getattr(self, "monitor", None) is not None:
+            self.monitor.close()
+            self.monitor = None
         if channels is not None:
             channels.close()
             self.channels = None

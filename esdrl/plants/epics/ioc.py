@@ -7,10 +7,11 @@ reset and a seed) in front of a
 :class:`~esdrl.plants.epics.machine.SimulatedMachine`: the in-process LEBT with its own time variation (the
 magnet perturbation and the drift schedules) running inside, invisible to the client.
 
-A measurement happens on each write to the trigger PV (the write completes once every diagnostic is updated) or,
-with ``machine.period`` > 0, on the IOC's own clock. Every setpoint write the IOC receives is recorded
-(``SoftIOC.writes``, and with ``--write-log`` one line per write in a file), so tests can check what a client ever
-sent. ``--prefix`` renames every PV so several IOCs run side by side.
+A measurement happens on each write to the trigger PV or to the step array (the write completes once every
+diagnostic and the readings waveform are updated) or, with ``machine.period`` > 0, on the IOC's own clock; the
+value written to the trigger, or the step array's last entry, is the request number the readings waveform echoes.
+Every setpoint write the IOC receives is recorded (``SoftIOC.writes``, and with ``--write-log`` one line per write
+in a file), so tests can check what a client ever sent. ``--prefix`` renames every PV so several IOCs run side by side.
 
     esdrl-ioc --config conf/ioc/lebt.yaml --prefix LEBT2: --port 5096
 """
@@ -32,9 +33,10 @@ from caproto import ChannelDouble, ChannelFloat, ChannelInteger, ChannelType
 from esdrl.errors import UserError
 from esdrl.plants.epics.conf import HOSTILE, IOCConf
 from esdrl.plants.epics.machine import Reading, SimulatedMachine
-from esdrl.plants.epics.pvmap import load_pv_map
+from esdrl.plants.epics.pvmap import READINGS_HEADER, load_pv_map, readings_layout
+from esdrl.resources import CONF_DIR
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[3] / "conf" / "ioc" / "lebt.yaml"
+DEFAULT_CONFIG = CONF_DIR / "ioc" / "lebt.yaml"
 
 
 class _Setpoint(ChannelDouble):
@@ -66,6 +68,29 @@ class _SetpointArray(ChannelDouble):
         return data
 
 
+class _StepArray(ChannelDouble):
+    """Every setpoint and a request number in one waveform: a client write sets the scalar setpoint PVs of the
+    writable magnets (the read-only entries are ignored), records the request number and, on a triggered machine,
+    takes one measurement, all before it completes."""
+
+    def __init__(self, ioc: SoftIOC, **kwargs):
+        super().__init__(**kwargs)
+        self._ioc = ioc
+
+    async def verify_value(self, data):
+        values = np.asarray(data, dtype=np.float64).reshape(-1)
+        ioc, m = self._ioc, self._ioc.pv_map
+        if values.size != m.n_magnets + 1:
+            raise ValueError(f"{values.size} values; {m.n_magnets} magnets and a request number")
+        for i in m.writable:
+            ioc.record_write(m.setpoints[i], values[i])
+            await ioc.pvdb[m.setpoints[i]].write(float(values[i]), verify_value=False)
+        if m.setpoint_array:
+            await ioc.pvdb[m.setpoint_array].write(ioc.setpoints(), verify_value=False)
+        await ioc.request(values[-1])
+        return data
+
+
 class _Command(ChannelInteger):
     """An integer PV whose client write runs ``action(value)`` before the write completes."""
 
@@ -90,6 +115,10 @@ class SoftIOC:
         self.writes: list[tuple[str, float]] = []
         self.write_log = None if write_log is None else open(write_log, "a", buffering=1)  # noqa: SIM115
         self.steps = 0
+        self.request_number = 0.0  # the request the next measurement answers (echoed in the readings PV)
+        self._layout = readings_layout(
+            self.pv_map, first.observation.shape[-1], {k: v.size for k, v in first.diagnostics.items()}
+        )
         self.pvdb = self._database(first)
 
     # --- the database ---------------------------------------------------------------------------------------
@@ -124,6 +153,11 @@ class SoftIOC:
         for key, name in m.diagnostics.items():
             value = first.diagnostics[key]
             db[name] = ChannelDouble(value=float(value[0]) if value.size == 1 else value.copy(), max_length=value.size)
+        if m.step_array:
+            db[m.step_array] = _StepArray(self, value=np.append(first.readback, 0.0), max_length=n + 1)
+        if m.readings:
+            packed = self.pack(first)
+            db[m.readings] = ChannelDouble(value=packed, max_length=packed.size)
         if m.trigger:
             db[m.trigger] = _Command(self._on_trigger, value=0)
         if m.reset:
@@ -141,8 +175,22 @@ class SoftIOC:
     def setpoints(self) -> np.ndarray:
         return np.array([float(np.asarray(self.pvdb[n].value).reshape(-1)[0]) for n in self.pv_map.setpoints])
 
+    def pack(self, reading: Reading) -> np.ndarray:
+        """``reading`` as the readings waveform (:func:`~esdrl.plants.epics.pvmap.readings_layout`), float64."""
+        out = np.empty(next(reversed(self._layout.values())).stop, dtype=np.float64)
+        header = (self.request_number, reading.counter, reading.status, reading.objective)
+        for name, value in zip(READINGS_HEADER, header):
+            out[self._layout[name]] = value
+        out[self._layout["readback"]] = reading.readback
+        for key in self.pv_map.diagnostics:
+            out[self._layout[key]] = reading.diagnostics[key]
+        for row, name in enumerate(self.pv_map.observation):
+            out[self._layout[name]] = reading.observation[row]
+        return out
+
     async def publish(self, reading: Reading, setpoints: np.ndarray | None = None) -> None:
-        """Write one measurement into the database (the counter last: a client that sees it change sees the rest)."""
+        """Write one measurement into the database (the counter, then the readings waveform last: a client that
+        sees either change sees the rest)."""
         m, db = self.pv_map, self.pvdb
         if setpoints is not None:
             for name, value in zip(m.setpoints, setpoints):
@@ -163,15 +211,22 @@ class SoftIOC:
             await db[name].write(float(value[0]) if value.size == 1 else value)
         if m.counter:
             await db[m.counter].write(reading.counter)
+        if m.readings:
+            await db[m.readings].write(self.pack(reading))
 
     async def measure(self) -> None:
         """One machine step under the setpoints now in the database."""
         self.steps += 1
         await self.publish(self.machine.step(self.setpoints()))
 
-    async def _on_trigger(self, value) -> None:
+    async def request(self, number) -> None:
+        """Request number ``number``: the next measurement answers it (at once on a triggered machine)."""
+        self.request_number = float(np.asarray(number, dtype=np.float64).reshape(-1)[0])
         if self.conf.machine.period == 0:
             await self.measure()
+
+    async def _on_trigger(self, value) -> None:
+        await self.request(value)
 
     async def _on_reset(self, value) -> None:
         reading = self.machine.reset()
@@ -283,6 +338,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--hostile", choices=HOSTILE, default=None, help="misbehave on purpose (client tests)")
     p.add_argument("--hostile-after", type=int, default=None, help="misbehave after this many measurements")
     p.add_argument("--write-log", default=None, help="append every setpoint write received to this file")
+    p.add_argument("--threads", type=int, default=1, help="torch threads of the machine's solve (default 1)")
     p.add_argument("--list-pvs", action="store_true", help="print the PV names and exit")
     return p.parse_args(argv)
 
@@ -308,6 +364,9 @@ def build(args: argparse.Namespace) -> SoftIOC:
 def main(argv=None) -> int:
     """The ``esdrl-ioc`` console script."""
     args = parse_args(argv)
+    import torch
+
+    torch.set_num_threads(max(1, int(args.threads)))  # one small solve per measurement: no thread pool to wake
     try:
         if args.port is not None:
             os.environ["EPICS_CA_SERVER_PORT"] = str(args.port)

@@ -11,6 +11,8 @@ new PV map, nothing else. A map is plain data (YAML or a dict)::
     readbacks: "Q{i:02d}:RBV"            # null: the plant reads the setpoints back
     setpoint_array: Q:SET_ALL            # optional: one waveform of every setpoint (one put instead of one each)
     readback_array: Q:RBV_ALL            # optional: one waveform of every readback (one get instead of one each)
+    step_array: Q:STEP                   # optional: every setpoint and a request number; a write measures (below)
+    readings: DIAG:READINGS              # optional: every reading of a measurement in one waveform (below)
     read_only: [0, 9]                    # magnets (0-based) another system owns: never written, still read
     observation: [DIAG:X, DIAG:Y, DIAG:XP, DIAG:YP]   # waveforms, stacked into "observation" (rows, points)
     objective: DIAG:REWARD               # what ES maximises ("diag", "objective")
@@ -26,6 +28,14 @@ The array PVs, where the map names them, carry the magnets in the order of ``set
 every setting in one put of ``setpoint_array`` (its read-only entries hold the setting read from the machine, and
 the soft IOC ignores them) and reads the readbacks in one get of ``readback_array``; the scalar PVs stay in the
 map (the client reads the setpoints from them at reset and after a reconnection).
+
+The step exchange, where the map names ``step_array`` and ``readings``: ``step_array`` holds the magnets in the
+order of ``setpoints`` and one more value, a request number; a write sets the writable magnets' setpoints
+(read-only entries ignored) and, on a triggered machine, takes one measurement before it completes. A write of a
+request number to ``trigger`` measures without a setpoint change. ``readings`` is one float64 waveform of every
+reading of the latest measurement, laid out by :func:`readings_layout` (the request number the measurement
+answers, the counter, the status, the objective, the readbacks, the diagnostics in map order, the observation rows);
+the client subscribes to it, so one put and one monitor update carry a control step.
 """
 
 from __future__ import annotations
@@ -46,6 +56,8 @@ FIELDS = (
     "readbacks",
     "setpoint_array",
     "readback_array",
+    "step_array",
+    "readings",
     "read_only",
     "observation",
     "objective",
@@ -93,6 +105,8 @@ class PVMap:
     prefix: str = ""
     setpoint_array: str | None = None
     readback_array: str | None = None
+    step_array: str | None = None
+    readings: str | None = None
 
     @property
     def n_magnets(self) -> int:
@@ -112,7 +126,9 @@ class PVMap:
 
     def all_names(self) -> tuple[str, ...]:
         """Every PV the map names (each once)."""
-        extra = [n for n in (self.trigger, self.reset, self.seed, self.setpoint_array) if n]
+        extra = [
+            n for n in (self.trigger, self.reset, self.seed, self.setpoint_array, self.step_array, self.readings) if n
+        ]
         return tuple(dict.fromkeys((*self.setpoints, *self.reads(), *extra)))
 
     def with_prefix(self, prefix: str) -> PVMap:
@@ -129,6 +145,8 @@ class PVMap:
             "readbacks": None if self.readbacks is None else [strip(n) for n in self.readbacks],
             "setpoint_array": strip(self.setpoint_array),
             "readback_array": strip(self.readback_array),
+            "step_array": strip(self.step_array),
+            "readings": strip(self.readings),
             "read_only": list(self.read_only),
             "observation": [strip(n) for n in self.observation],
             "objective": strip(self.objective),
@@ -250,7 +268,12 @@ def build_pv_map(raw: dict[str, Any]) -> PVMap:
         prefix=prefix,
         setpoint_array=_one(raw, "setpoint_array", prefix),
         readback_array=_one(raw, "readback_array", prefix),
+        step_array=_one(raw, "step_array", prefix),
+        readings=_one(raw, "readings", prefix),
     )
+    if (pv_map.step_array is None) != (pv_map.readings is None):
+        named = "step_array" if pv_map.step_array else "readings"
+        raise _fail(named, getattr(pv_map, named), "named together with pv_map.step_array and pv_map.readings")
     roles = [
         *(("setpoints", s) for s in setpoints),
         *(("readbacks", s) for s in readbacks or ()),
@@ -260,6 +283,8 @@ def build_pv_map(raw: dict[str, Any]) -> PVMap:
             for role in (
                 "setpoint_array",
                 "readback_array",
+                "step_array",
+                "readings",
                 "objective",
                 "status",
                 "counter",
@@ -278,6 +303,24 @@ def build_pv_map(raw: dict[str, Any]) -> PVMap:
             raise _fail(role, name, f"a name not used elsewhere in the map (also pv_map.{seen[name]})")
         seen[name] = role
     return pv_map
+
+
+READINGS_HEADER = ("request", "counter", "status", "objective")
+
+
+def readings_layout(pv_map: PVMap, points: int, sizes: dict[str, int]) -> dict[str, slice]:
+    """Where each reading lies in the ``readings`` waveform: the header (:data:`READINGS_HEADER`, one value each),
+    ``"readback"`` (one per magnet), each diagnostic key (``sizes[key]`` values) and each observation PV
+    (``points`` values), in that order."""
+    out, at = {}, 0
+    parts = [(name, 1) for name in READINGS_HEADER] + [("readback", pv_map.n_magnets)]
+    parts += [(key, int(sizes[key])) for key in pv_map.diagnostics] + [
+        (name, int(points)) for name in pv_map.observation
+    ]
+    for name, size in parts:
+        out[name] = slice(at, at + size)
+        at += size
+    return out
 
 
 def load_pv_map(source: str | Path | dict | PVMap, prefix: str | None = None) -> PVMap:

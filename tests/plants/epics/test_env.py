@@ -63,22 +63,28 @@ def test_contract(serve, client):
     env.rollout(3)  # TorchRL's own loop runs it
 
 
-def scalar_map():
-    """The shipped PV map without its array PVs: one PV per setpoint and per readback."""
+def array_map():
+    """The shipped PV map without the step exchange: setpoint and readback arrays, a trigger, one get per PV."""
     from esdrl.plants.epics.pvmap import load_pv_map
 
-    raw = load_pv_map(ioc_conf().pvs).raw()
-    return {**raw, "setpoint_array": None, "readback_array": None}
+    return {**load_pv_map(ioc_conf().pvs).raw(), "step_array": None, "readings": None}
 
 
-@pytest.mark.parametrize("pvs", ["arrays", "scalars"])
+def scalar_map():
+    """The shipped PV map without its array PVs: one PV per setpoint and per readback."""
+    return {**array_map(), "setpoint_array": None, "readback_array": None}
+
+
+@pytest.mark.parametrize("pvs", ["step", "arrays", "scalars"])
 def test_wire_equals_in_process(serve, client, pvs):
     """Same seed, same actions: observation, objective, status and setting equal bit for bit, step after step,
-    under the machine's own drift (invisible to the client), through the array PVs or one PV per magnet."""
+    under the machine's own drift (invisible to the client), through the step exchange (the shipped map), the
+    array PVs or one PV per magnet."""
     ioc, port = serve(transforms=FAST_DRIFT, seed=5)
-    pv_map = {} if pvs == "arrays" else {"pv_map": scalar_map()}
+    pv_map = {"step": {}, "arrays": {"pv_map": array_map()}, "scalars": {"pv_map": scalar_map()}}[pvs]
     wire, local = client(port, seed=5, **pv_map), in_process(5)
-    assert bool(wire.pv_map.setpoint_array) == (pvs == "arrays")
+    assert bool(wire.pv_map.setpoint_array) == (pvs != "scalars")
+    assert (wire.monitor is not None) == (pvs == "step")
     tw, tl = wire.reset(), local.reset()
     assert torch.equal(tw[keys.OBSERVATION], tl[keys.OBSERVATION])
     assert torch.equal(tw[("plant", "initial_setting")], tl[("plant", "initial_setting")])

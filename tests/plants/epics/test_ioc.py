@@ -22,8 +22,10 @@ def test_database_serves_the_map():
     ioc = SoftIOC(ioc_conf(), prefix="LEBT7:")
     names = set(ioc.pvdb)
     assert {"LEBT7:Q01:SET", "LEBT7:Q22:RBV", "LEBT7:DIAG:X", "LEBT7:DIAG:REWARD", "LEBT7:SIM:STEP"} <= names
-    assert len(names) == 22 * 2 + 2 + 4 + 3 + 4 + 3  # magnets, their arrays, waveforms, reward/status/counter, ...
+    assert len(names) == 22 * 2 + 2 + 2 + 4 + 3 + 4 + 3  # magnets, their arrays, step + readings, waveforms, ...
     assert ioc.pvdb["LEBT7:Q:SET_ALL"].max_length == 22 and ioc.pvdb["LEBT7:Q:RBV_ALL"].max_length == 22
+    assert ioc.pvdb["LEBT7:Q:STEP"].max_length == 23
+    assert ioc.pvdb["LEBT7:DIAG:READINGS"].max_length == 4 + 22 + 3 + 22 + 4 * 4000  # header, readbacks, diag, obs
     assert ioc.pvdb["LEBT7:DIAG:X"].max_length == 4000
     np.testing.assert_allclose(ioc.setpoints()[:3], ioc.machine.setpoint[:3])
 

@@ -56,6 +56,8 @@ def test_shipped_lebt_map():
         ({"diagnostics": {"diag..x": "D"}}, "pv_map.diagnostics.diag..x"),
         ({"setpoints": "Q{j}:SET"}, "pv_map.setpoints"),
         ({"objective": None}, "pv_map.objective"),
+        ({"step_array": "Q:STEP"}, "pv_map.step_array"),  # without readings
+        ({"readings": "R"}, "pv_map.readings"),  # without step_array
     ],
 )
 def test_bad_maps_are_refused_by_field(changes, field):
