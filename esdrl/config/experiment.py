@@ -267,17 +267,12 @@ class PaperExperimentConf:
     def __post_init__(self):
         where = "PaperExperimentConf"
         _require(self.workers >= 0, where, "workers", self.workers, "an integer ≥ 0 (0: one per usable CPU)")
-        from esdrl.studies import EXPERIMENT_PLANT  # the registry reads these schemas
-
-        allowed = sorted(EXPERIMENT_PLANT)
-        _require(
-            len(self.studies) >= 1
-            and len(set(self.studies)) == len(self.studies)
-            and all(s in EXPERIMENT_PLANT for s in self.studies),
+        _require(  # that each is a study is checked against the table of studies (esdrl.config.validate)
+            len(self.studies) >= 1 and len(set(self.studies)) == len(self.studies),
             where,
             "studies",
             list(self.studies),
-            f"one or more distinct names of {allowed}",
+            "one or more distinct names of studies",
         )
         idle = sorted(name for name, given in self.overrides.items() if given and name not in self.studies)
         _require(

@@ -199,10 +199,26 @@ def validate(cfg: DictConfig) -> Settings:
         _require_root(horizon >= dt, "experiment.horizon_s", horizon, f"≥ plant.dt = {dt:g} s (one control step)")
     if dt is not None:
         _require_sampled(cfg, float(dt))
+    _require_known_studies(cfg.experiment.get("studies"))
     ship_to = cfg.experiment.get("ship_to")
     if ship_to:
         _require_writable_folder("experiment.ship_to", str(ship_to))
     return Settings(**built, progress=bool(cfg.progress), resume=bool(cfg.resume), threads=int(cfg.threads))
+
+
+def _require_known_studies(studies) -> None:
+    """Every name of the main job's ``experiment.studies`` is a study of :data:`esdrl.studies.STUDIES` (the main
+    job itself excepted)."""
+    if studies is None:
+        return
+    from esdrl.studies import EXPERIMENT_PLANT  # the table imports the experiment schemas this package defines
+
+    _require_root(
+        all(s in EXPERIMENT_PLANT for s in studies),
+        "experiment.studies",
+        list(studies),
+        f"one or more distinct names of {sorted(EXPERIMENT_PLANT)}",
+    )
 
 
 def _require_sampled(cfg: DictConfig, dt: float) -> None:
