@@ -103,7 +103,7 @@ def fetch_floor() -> dict:
     study's env steps."""
     import mujoco
 
-    from esdrl.experiments import fetch_moving_goal as study
+    from esdrl.harness import fetch_rollouts as study
     from esdrl.plants.fetch import contact
 
     cfg, settings = compose_study("fetch_moving_goal")
@@ -184,7 +184,9 @@ def spread(values: list[float]) -> str:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=3, help="main-job runs (the first is the cold one)")
+    parser.add_argument(
+        "--runs", type=int, default=3, help="main-job runs (the first is the cold one; 0: the floors only)"
+    )
     parser.add_argument("--keep", type=Path, default=None, help="keep the runs' folders here (run0, run1, ...)")
     args = parser.parse_args(argv)
     print(f"bench_main_job: {usable_cpus()} usable CPUs; {args.runs} runs of `esdrl`")
@@ -195,12 +197,12 @@ def main(argv=None) -> None:
             runs.append(timings)
             peaks.append(peak)
             print(f"  run {i + 1}: {timings['total']:.1f} s, peak memory {peak / 2**30:.2f} GiB", flush=True)
-    print(f"{'study':<20s} {'min':>7s} {'median':>7s} {'max':>7s}  [s, wall, in the main job]")
-    for name in runs[0]:
-        print(f"{name:<20s} {spread([r[name] for r in runs])}")
-    print(f"peak memory of the job's processes: max {max(peaks) / 2**30:.2f} GiB")
-
-    median = {name: statistics.median(r[name] for r in runs) for name in runs[0]}
+    if runs:
+        print(f"{'study':<20s} {'min':>7s} {'median':>7s} {'max':>7s}  [s, wall, in the main job]")
+        for name in runs[0]:
+            print(f"{name:<20s} {spread([r[name] for r in runs])}")
+        print(f"peak memory of the job's processes: max {max(peaks) / 2**30:.2f} GiB")
+    median = {name: statistics.median(r[name] for r in runs) for name in runs[0]} if runs else {}
     print("\nfloors, measured here now (the plant alone on the same work):")
     fetch = fetch_floor()
     mujoco_s = fetch["mujoco_s_per_env_step"] * fetch["env_steps"]
@@ -217,19 +219,18 @@ def main(argv=None) -> None:
             f"{on_workers:.1f} s over its {fetch['workers']} workers: ×{median['fetch_moving_goal'] / on_workers:.2f}"
         )
     lebt = lebt_floor()
-    if "lebt_robustness" in median:
-        print(
-            f"  LEBT: KV kernel {lebt['kernel_s']:.1f} s of the study's {lebt['study_here_s']:.1f} s here "
-            f"(×{lebt['study_here_s'] / lebt['kernel_s']:.2f}); in the main job {median['lebt_robustness']:.1f} s "
-            f"(×{median['lebt_robustness'] / lebt['kernel_s']:.2f})"
-        )
+    in_job = median.get("lebt_robustness")
+    print(
+        f"  LEBT: KV kernel {lebt['kernel_s']:.1f} s of the study's {lebt['study_here_s']:.1f} s here "
+        f"(×{lebt['study_here_s'] / lebt['kernel_s']:.2f})"
+        + (f"; in the main job {in_job:.1f} s (×{in_job / lebt['kernel_s']:.2f})" if in_job else "")
+    )
     scalar = scalar_floor()
-    if "scalar_tv" in median:
-        print(
-            f"  1-D plant: its update alone {scalar['update_s']:.2f} s for {scalar['steps']} steps "
-            f"of {scalar['batch']} "
-            f"envs; the study {median['scalar_tv']:.1f} s (×{median['scalar_tv'] / scalar['update_s']:.0f})"
-        )
+    in_job = median.get("scalar_tv")
+    print(
+        f"  1-D plant: its update alone {scalar['update_s']:.2f} s for {scalar['steps']} steps of {scalar['batch']} "
+        "envs" + (f"; the study {in_job:.1f} s (×{in_job / scalar['update_s']:.0f})" if in_job else "")
+    )
 
 
 if __name__ == "__main__":
