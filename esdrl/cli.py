@@ -270,13 +270,33 @@ def main() -> None:
     if any(a in ("--help", "-h") for a in args):
         print(help_text())
         return
-    informational = any(a.startswith(("--cfg", "--help", "-h", "--info", "--shell-completion")) for a in args)
+    informational = any(a.startswith(("--cfg", "--help", "-h", "--info", "--shell-completion", "-sc")) for a in args)
     if any(a in ("-m", "--multirun") for a in args) and not informational:
         check_sweep(args)
     elif not informational:
         check_composes(args)
     sys.argv[1:] = with_default_launcher(args)
+    if any(a.startswith(("--shell-completion", "-sc")) for a in args):
+        completion_without_schemas()
+        return
     hydra_main()
+
+
+def completion_without_schemas() -> None:
+    """Hydra's shell completion with the ``*_schema`` entries left out: they are what the presets extend, not
+    presets one can choose."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        hydra_main()
+    text = out.getvalue()
+    if "query=" not in " ".join(sys.argv[1:]):  # the install script: as Hydra writes it
+        print(text, end="")
+        return
+    kept = [w for w in text.split() if not w.split("=")[-1].endswith("_schema")]
+    print(" ".join(kept) + text[len(text.rstrip()) :], end="")
 
 
 if __name__ == "__main__":

@@ -196,3 +196,12 @@ def test_help_lists_every_preset_and_no_schema():
     text = help_text()
     assert "experiment: fetch_eval, fetch_goal_map" in text and "plant: epics, fetch, gym, lebt, scalar" in text
     assert "_schema" not in text
+
+
+@pytest.mark.skipif(not SCRIPT.exists(), reason="the esdrl console script is not installed beside this Python")
+def test_shell_completion_offers_presets_and_no_schema(tmp_path):
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "COMP_LINE": "esdrl experiment="}
+    out = subprocess.run([str(SCRIPT), "-sc", "query=bash"], capture_output=True, text=True, env=env, timeout=120)
+    words = out.stdout.split()
+    assert out.returncode == 0 and "experiment=lebt_kv" in words and "experiment=paper" in words
+    assert not [w for w in words if w.endswith("_schema")]
