@@ -33,12 +33,12 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from esdrl.config import CONF_DIR, GROUPS, register_configs, validate
+from esdrl.config.studies import study
 from esdrl.errors import UserError
 from esdrl.harness.study_log import log_study
 from esdrl.job import prepare_process
 from esdrl.progress import bars_and_logs
 from esdrl.run_lock import run_folder_lock
-from esdrl.studies import study
 
 log = logging.getLogger("esdrl")
 

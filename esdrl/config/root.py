@@ -37,8 +37,8 @@ class RootConf:
 def register_configs() -> None:
     """Store every schema in Hydra's ConfigStore (YAML options name them in their defaults list): the root, one
     per group, one per plant (:data:`~esdrl.config.plant.PLANT_SCHEMAS`) and one per study
-    (:data:`esdrl.studies.STUDIES`), each as ``<name>_schema``."""
-    from esdrl.studies import STUDIES  # the registry reads the experiment schemas
+    (:data:`esdrl.config.studies.STUDIES`), each as ``<name>_schema``."""
+    from esdrl.config.studies import STUDIES  # the registry reads the experiment schemas
 
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=RootConf)

@@ -113,7 +113,7 @@ def check_plant_fits(cfg: DictConfig) -> None:
     """The experiment runs on a plant it was written for (its controller and perturbation read that plant's
     keys): ``plant=lebt`` with ``experiment=scalar_tv`` is refused by name, not by a missing interpolation; the
     message names the plants the experiment accepts and the experiments for the plant asked for."""
-    from esdrl.studies import EXPERIMENT_PLANTS  # the registry imports the schemas this package defines
+    from esdrl.config.studies import EXPERIMENT_PLANTS  # the registry imports the schemas this package defines
 
     name = cfg.experiment.get("name")
     plant = PLANTS.get(cfg.plant.get("_target_"))
@@ -207,11 +207,11 @@ def validate(cfg: DictConfig) -> Settings:
 
 
 def _require_known_studies(studies) -> None:
-    """Every name of the main job's ``experiment.studies`` is a study of :data:`esdrl.studies.STUDIES` (the main
+    """Every name of the main job's ``experiment.studies`` is a study of :data:`esdrl.config.studies.STUDIES` (the main
     job itself excepted)."""
     if studies is None:
         return
-    from esdrl.studies import EXPERIMENT_PLANT  # the table imports the experiment schemas this package defines
+    from esdrl.config.studies import EXPERIMENT_PLANT  # the table imports the experiment schemas this package defines
 
     _require_root(
         all(s in EXPERIMENT_PLANT for s in studies),

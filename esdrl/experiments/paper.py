@@ -19,6 +19,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from esdrl.config import Settings, validate
+from esdrl.config.studies import STUDIES
 from esdrl.harness.claims import judge_all
 from esdrl.harness.composition import (
     overrides_from_defaults,
@@ -30,7 +31,6 @@ from esdrl.harness.report import write_report
 from esdrl.harness.study_log import log_study
 from esdrl.parallel import run_side_by_side, worker_count
 from esdrl.provenance import MANIFEST, cpu_model, git_commit, git_dirty
-from esdrl.studies import STUDIES
 from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)

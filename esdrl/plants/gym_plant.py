@@ -60,8 +60,6 @@ class GymBatch(SerialEnv):
 
     def plant_state(self) -> dict:
         """The unwrapped envs' generators and physical states (exact resume of the next step)."""
-        from esdrl.transforms.attribute_drift import unwrapped_envs
-
         envs = unwrapped_envs(self)
         return {
             "np_random": [e.np_random.bit_generator.state for e in envs],
@@ -69,8 +67,6 @@ class GymBatch(SerialEnv):
         }
 
     def load_plant_state(self, state: dict) -> None:
-        from esdrl.transforms.attribute_drift import unwrapped_envs
-
         for env, rng, physical in zip(unwrapped_envs(self), state["np_random"], state["state"]):
             env.np_random.bit_generator.state = rng
             if physical is not None and physical.shape != ():
@@ -135,3 +131,22 @@ class GymPlant(TransformedEnv):
 
     def load_plant_state(self, state: dict) -> None:
         self.base_env.load_plant_state(state)
+
+
+def unwrapped_envs(env) -> list:
+    """The unwrapped Gymnasium envs behind a TorchRL env (a ``GymEnv``, a ``SerialEnv`` of them, or either
+    inside a ``TransformedEnv``), one per batch entry."""
+    from torchrl.envs import SerialEnv, TransformedEnv
+
+    while isinstance(env, TransformedEnv):
+        env = env.base_env
+    if isinstance(env, SerialEnv):  # its workers live in this process (read without its attribute forwarding)
+        if env.is_closed:
+            env.start()
+        return [e for sub in env.__dict__.get("_envs", []) for e in unwrapped_envs(sub)]
+    inner = getattr(env, "_env", None)
+    if inner is None:
+        raise TypeError(f"{type(env).__name__} wraps no Gymnasium env")
+    if hasattr(inner, "envs"):  # a gymnasium vector env
+        return [e.unwrapped for e in inner.envs]
+    return [inner.unwrapped]

@@ -124,7 +124,7 @@ class Curriculum:
         max_wall_s: float | None = None,
     ):
         if not stages:
-            raise ValueError("Curriculum: stages=[] is invalid; allowed: one or more stages")
+            raise ConfigError(owner="Curriculum", field="stages", value=[], allowed="one or more stages")
         self.stages, self.saturation, self.apply = list(stages), saturation, apply
         self.max_wall_s = None if max_wall_s is None else float(max_wall_s)
         self.index = 0

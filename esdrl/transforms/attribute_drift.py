@@ -16,26 +16,9 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
+from esdrl.errors import ConfigError
+from esdrl.plants.gym_plant import unwrapped_envs
 from esdrl.transforms.schedules import PiecewiseLinear
-
-
-def unwrapped_envs(env) -> list:
-    """The unwrapped Gymnasium envs behind a TorchRL env (a ``GymEnv``, a ``SerialEnv`` of them, or either
-    inside a ``TransformedEnv``), one per batch entry."""
-    from torchrl.envs import SerialEnv, TransformedEnv
-
-    while isinstance(env, TransformedEnv):
-        env = env.base_env
-    if isinstance(env, SerialEnv):  # its workers live in this process (read without its attribute forwarding)
-        if env.is_closed:
-            env.start()
-        return [e for sub in env.__dict__.get("_envs", []) for e in unwrapped_envs(sub)]
-    inner = getattr(env, "_env", None)
-    if inner is None:
-        raise TypeError(f"AttributeDrift: {type(env).__name__} wraps no Gymnasium env")
-    if hasattr(inner, "envs"):  # a gymnasium vector env
-        return [e.unwrapped for e in inner.envs]
-    return [inner.unwrapped]
 
 
 class AttributeDrift(Transform):
@@ -53,10 +36,10 @@ class AttributeDrift(Transform):
         after: float | None = None,
     ):
         if not isinstance(attribute, str) or not attribute.isidentifier():
-            raise ValueError(f"AttributeDrift: attribute={attribute!r} is invalid; allowed: an attribute name")
+            raise ConfigError(owner="AttributeDrift", field="attribute", value=attribute, allowed="an attribute name")
         for name, value in (("amplitude", amplitude), ("nu", nu), ("base", 0.0 if base is None else base)):
             if not math.isfinite(value):
-                raise ValueError(f"AttributeDrift: {name}={value!r} is invalid; allowed: a finite number")
+                raise ConfigError(owner="AttributeDrift", field=name, value=value, allowed="a finite number")
         super().__init__(in_keys=[], out_keys=[])
         self.attribute, self.base, self.amplitude, self.nu = attribute, base, float(amplitude), float(nu)
         last = float(list(values)[-1]) if after is None else float(after)

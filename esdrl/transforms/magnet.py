@@ -37,8 +37,11 @@ class MagnetPerturbation(ExogenousSchedule):
     ):
         magnets, setpoints = list(magnets), [float(s) for s in setpoints]
         if len(magnets) != len(setpoints) or not magnets:
-            raise ValueError(
-                f"MagnetPerturbation: magnets={magnets} and setpoints={setpoints} must be non-empty and of equal length"
+            raise ConfigError(
+                owner="MagnetPerturbation",
+                field="magnets",
+                value=magnets,
+                allowed=f"one or more indices, as many as setpoints ({len(setpoints)})",
             )
         if any(not 0 <= m < n_quads for m in magnets) or len(set(magnets)) != len(magnets):
             raise ConfigError(

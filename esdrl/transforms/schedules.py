@@ -28,13 +28,14 @@ class PiecewiseLinear:
     ):
         steps, values = [float(s) for s in steps], [float(v) for v in values]
         if len(steps) < 1 or len(steps) != len(values):
-            raise ValueError(
-                f"{name}: steps and values must be non-empty and of equal length; got {len(steps)} and {len(values)}"
+            raise ConfigError(
+                owner=name, field="steps", value=steps, allowed=f"one or more steps, as many as values ({len(values)})"
             )
         if any(b <= a for a, b in zip(steps, steps[1:])):
             raise ConfigError(owner=name, field="steps", value=steps, allowed="strictly increasing steps")
         if not all(math.isfinite(x) for x in steps + values + [before, after]):
-            raise ValueError(f"{name}: steps, values, before and after must be finite")
+            bad = [x for x in (*steps, *values, before, after) if not math.isfinite(x)]
+            raise ConfigError(owner=name, field="values", value=bad, allowed="finite steps, values, before and after")
         self.steps = torch.tensor(steps, dtype=torch.float64)
         self.values = torch.tensor(values, dtype=torch.float64)
         self.before, self.after = float(before), float(after)

@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from esdrl import keys
-from esdrl.plants.gym_plant import GymPlant
-from esdrl.transforms.attribute_drift import AttributeDrift, unwrapped_envs
+from esdrl.plants.gym_plant import GymPlant, unwrapped_envs
+from esdrl.transforms.attribute_drift import AttributeDrift
 
 
 def test_gravity_follows_the_schedule():

@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 
 import esdrl.cli  # noqa: F401  (registers the schemas with Hydra)
 from esdrl.config import CONF_DIR, PLANTS, ConfigError, validate
-from esdrl.studies import EXPERIMENT_PLANT, STUDIES, study
+from esdrl.config.studies import EXPERIMENT_PLANT, STUDIES, study
 
 
 def compose_study(name: str):
@@ -47,7 +47,7 @@ def test_every_study_names_a_plant_option():
 def test_an_unknown_study_is_refused_before_any_study_module_is_imported():
     code = (
         "import sys\n"
-        "from esdrl.studies import study\n"
+        "from esdrl.config.studies import study\n"
         "try:\n    study('nope')\nexcept Exception as err:\n    print(type(err).__name__, err)\n"
         "print(sorted(m for m in sys.modules if m.startswith('esdrl.experiments.')))\n"
     )
