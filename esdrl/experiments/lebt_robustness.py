@@ -45,7 +45,7 @@ import logging
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
@@ -151,8 +151,7 @@ def rl_actor(cfg: DictConfig, run_dir: Path, settings: Settings):
     exp = settings.experiment
     if not exp.retrain:
         return load_actor(exp.actor)
-    training = OmegaConf.create(dict(exp.training))
-    agent, summary, _, pre = train(cfg, training, run_dir / "train", settings)
+    agent, summary, _, pre = train(cfg, exp.training, run_dir / "train", settings)  # checked by experiment_conf
     log.info("retrained the actor: %s", summary)
     return policy_actor(actor_net(agent.actor), pre, float(settings.plant.relative_range)).eval()
 

@@ -249,3 +249,28 @@ def test_a_lost_machine_stops_the_wire_study_with_the_beams_done_saved(ioc, tmp_
     assert saved["stopped"]["pv"].startswith("LEBT:") and saved["stopped"]["pv"] in saved["stopped"]["message"]
     assert saved["metrics"]["hold"]["mean_reward"]["n"] == 3 and saved["metrics"]["es"]["mean_reward"]["n"] == 1
     assert set(torch.load(tmp_path / "traces.pt")) == {"hold", "es"}
+
+
+def test_a_retrained_actor_comes_from_the_studys_own_training_settings(tmp_path):
+    from esdrl.config import validate
+    from esdrl.experiments import lebt_robustness as study
+
+    tiny = [
+        "experiment.training.train_envs=2",
+        "experiment.training.episode_steps=2",
+        "experiment.training.stats_beams=8",
+        "experiment.training.train.frames_per_batch=4",
+        "experiment.training.train.updates_per_batch=1",
+        "experiment.training.train.total_frames=8",
+        "experiment.training.curriculum.groups=[[0,1,2,3,4,5,6,7,8,9,10],[11,12,13,14,15,16,17,18,19,20,21]]",
+        "experiment.training.curriculum.budgets.I={min_episodes:2,max_episodes:4}",
+        "experiment.training.curriculum.budgets.II={min_episodes:2,max_episodes:4}",
+        "agent.batch_size=4",
+        "agent.network.width=8",
+        "buffer.size=200",
+    ]
+    cfg = compose_cfg(["experiment=lebt_robustness", "experiment.retrain=true", "logging.backend=none", *tiny])
+    actor = study.rl_actor(cfg, tmp_path, validate(cfg))
+    assert (tmp_path / "train" / "checkpoints").is_dir()
+    td = study.make_plant(validate(cfg).plant, batch_size=1, seed=0).reset()
+    assert torch.isfinite(actor(td).get("action_rl")).all()
