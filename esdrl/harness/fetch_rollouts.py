@@ -170,7 +170,11 @@ def check_rollouts(settings: Settings) -> None:
     """Build the plant (one sim), the goal drift, the push measurement and every controller, and find the shipped
     actor, before any work."""
     exp = settings.experiment
-    check_study(settings, lambda: make_fetch_plant(settings.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1))
+
+    def one_sim():
+        return make_fetch_plant(settings.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1)
+
+    check_study(settings, one_sim)
     if uses_rl(settings.controller, exp.controllers) and not exp.retrain:
         check_actor_files(
             "experiment.actor",
@@ -178,5 +182,5 @@ def check_rollouts(settings: Settings) -> None:
             [shipped_path(exp.actor)],
             "an actor saved by experiment=fetch_train, or experiment.retrain=true",
             load_actor,
-            lambda: make_fetch_plant(settings.plant, 1, exp.seed, max_steps=exp.steps, num_workers=1),
+            one_sim,
         )
