@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_dir
 from esdrl import keys
 from esdrl.cli import run_experiment
 from esdrl.config import validate
+from esdrl.harness.fetch_actor import make_fetch_plant
 from esdrl.harness.fetch_rollouts import push_metrics, rl_actor, rollout, run_rollouts
 from esdrl.plants.fetch.env import BLOCK_KEY, CONTACT_KEY, D2_KEY, GOAL_KEY, GRIP_KEY
 
@@ -169,3 +170,26 @@ def test_the_preflight_loads_the_actor_and_refuses_one_of_another_plant_naming_t
     cfg = compose_cfg([f"experiment.actor={damaged}"])
     with pytest.raises(ActorFileError, match=r"actor.pt' cannot be read"):
         preflight(cfg, validate(cfg))
+
+
+def test_a_retrained_actor_comes_from_the_studys_own_training_settings(tmp_path):
+    tiny = [
+        "experiment.retrain=true",
+        "logging.backend=none",
+        "agent.network.width=16",
+        "agent.network.depth=1",
+        "buffer.size=2000",
+        "experiment.training.demos.episodes=1",
+        "experiment.training.train.total_frames=100",
+        "experiment.training.train.frames_per_batch=50",
+        "experiment.training.train.init_random_frames=50",
+        "experiment.training.train.updates_per_batch=2",
+        "experiment.training.select.every=0",
+        "experiment.training.eval.episodes=1",
+    ]
+    cfg = compose_cfg(tiny)
+    settings = validate(cfg)
+    actor = rl_actor(cfg, settings, tmp_path)
+    assert (tmp_path / "train" / "checkpoints").is_dir()
+    td = make_fetch_plant(settings.plant, 1, 0, max_steps=5, num_workers=1).reset()
+    assert torch.isfinite(actor(td).get("action_rl")).all()
