@@ -204,7 +204,7 @@ class LEBTRobustnessExperimentConf:
     hold_baseline: bool = True
     actor: str = "checkpoints/lebt/actor.pt"  # the DDPG actor of the drl/es_warm/esdrl controllers
     retrain: bool = False  # train one now with ``training`` (the lebt_train preset) instead
-    training: dict[str, Any] = field(default_factory=dict)
+    training: LEBTTrainExperimentConf = field(default_factory=lambda: LEBTTrainExperimentConf())
     windows: list[list[int]] = field(default_factory=list)  # [first, last) step ranges reported as mean rewards
 
     def __post_init__(self):

@@ -151,7 +151,7 @@ def rl_actor(cfg: DictConfig, run_dir: Path, settings: Settings):
     exp = settings.experiment
     if not exp.retrain:
         return load_actor(exp.actor)
-    agent, summary, _, pre = train(cfg, exp.training, run_dir / "train", settings)  # checked by experiment_conf
+    agent, summary, _, pre = train(cfg, exp.training, run_dir / "train", settings)
     log.info("retrained the actor: %s", summary)
     return policy_actor(actor_net(agent.actor), pre, float(settings.plant.relative_range)).eval()
 

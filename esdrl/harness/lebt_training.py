@@ -31,12 +31,12 @@ ACTOR_FILE = "actor.pt"
 
 
 def experiment_conf(exp) -> DictConfig:
-    """``exp`` (its typed settings, a config node or a dict: the robustness study's ``experiment.training``) as a
-    node checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type fails, named)."""
+    """``exp`` (typed settings: lebt_train's ``experiment``, the robustness study's ``experiment.training``; or an
+    untyped config node) as a node checked against :class:`LEBTTrainExperimentConf` (an unknown key or a wrong type
+    fails, named)."""
     if isinstance(exp, LEBTTrainExperimentConf):
         return OmegaConf.structured(exp)
-    given = OmegaConf.to_container(exp, resolve=True) if isinstance(exp, DictConfig) else exp
-    return OmegaConf.merge(OmegaConf.structured(LEBTTrainExperimentConf), given)
+    return OmegaConf.merge(OmegaConf.structured(LEBTTrainExperimentConf), OmegaConf.to_container(exp, resolve=True))
 
 
 @torch.no_grad()

@@ -49,7 +49,7 @@ def test_full_resolution_training_step_runs_on_cpu(tmp_path):
 
 
 def test_an_unchecked_sub_config_trains_the_same_actor(tmp_path):
-    """The robustness study's retrain passes its ``experiment.training`` as a plain (unchecked) config."""
+    """An untyped config node (a library caller's) is checked and trains as the typed one."""
     common = ["experiment.decimation=400", "experiment.train.total_frames=8"]
     typed, _, _, _ = train(tmp_path / "typed", common)
     cfg = compose_cfg(common + ["resume=false"])
