@@ -65,13 +65,14 @@ def file_sha256(path: Path) -> str:
 
 
 def file_hashes(out_dir: Path) -> dict[str, str]:
-    """``{name: sha256}`` of the actor files (``*.pt``) in ``out_dir``: a manifest's record of what it describes."""
-    return {p.name: file_sha256(p) for p in sorted(Path(out_dir).glob("*.pt"))}
+    """``{name: sha256}`` of the actor files (``*.pt``) and training curves (``*.csv``) in ``out_dir``: a
+    manifest's record of what it describes."""
+    return {p.name: file_sha256(p) for p in sorted([*Path(out_dir).glob("*.pt"), *Path(out_dir).glob("*.csv")])}
 
 
 def write_manifest(out_dir: Path, fields: dict) -> Path:
     """``manifest.json`` in ``out_dir``: the command that ran, the commit, the CPU, then ``fields``, and the SHA-256
-    of every actor file there (``files``: checked when an actor is loaded)."""
+    of every actor and curve file there (``files``: an actor's is checked when it is loaded)."""
     manifest = {
         "command": " ".join(["python -m esdrl.cli", *sys.argv[1:]]),
         "git_commit": git_commit(),

@@ -45,6 +45,7 @@ from esdrl.harness.metrics import write_metrics
 from esdrl.plants.fetch.hindsight import fetch_goal_relabelling
 from esdrl.provenance import write_manifest
 from esdrl.training import checkpoint
+from esdrl.training.curves import ship_curve
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import save_actor
 from esdrl.training.run import agent_for
@@ -83,6 +84,7 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         save_actor(
             actor_net(agent.actor), agent.config.network, action_spec(), deployed_norm(agent, fixed), out / ACTOR_FILE
         )
+        ship_curve(run_dir, out)
         wall = float(checkpoint.load(run_dir / "checkpoints" / CHECKPOINT_NAME)["wall_time"])
         write_manifest(
             out,

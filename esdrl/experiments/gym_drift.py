@@ -47,6 +47,7 @@ from esdrl.harness.metrics import failed, write_metrics
 from esdrl.provenance import write_manifest
 from esdrl.rng import seed_everything
 from esdrl.stats import ci_summary, paired_mean_ci
+from esdrl.training.curves import ship_curve
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import load_actor, policy_actor, save_actor, shipped_path
 from esdrl.training.run import train_agent
@@ -148,6 +149,7 @@ def train_actor(cfg: DictConfig, settings: Settings, run_dir: Path):
     net = actor_net(agent.actor)
     if exp.ship_to:
         save_actor(net, agent.config.network, spec, None, shipped_path(exp.ship_to) / "actor.pt")
+        ship_curve(train_dir, shipped_path(exp.ship_to))
         write_manifest(
             shipped_path(exp.ship_to),
             {"seed": int(exp.train_seed), "train": summary, "config": OmegaConf.to_container(cfg, resolve=True)},

@@ -26,11 +26,13 @@ from esdrl.harness.composition import (
     refuse_root_study_overrides,
     study_config,
 )
+from esdrl.harness.figures import plot_training_curves
 from esdrl.harness.metrics import write_metrics
 from esdrl.harness.report import write_report
 from esdrl.harness.study_log import log_study
 from esdrl.parallel import run_side_by_side, worker_count
 from esdrl.provenance import MANIFEST, cpu_model, git_commit, git_dirty
+from esdrl.training.curves import shipped_curves
 from esdrl.training.policies import shipped_path
 
 log = logging.getLogger(__name__)
@@ -70,21 +72,42 @@ def run_studies(studies: dict, typed: dict, run_dir: Path, workers: int = 0) -> 
     return {n: r for n, (r, _) in done.items()}, {n: t for n, (_, t) in done.items()}
 
 
-def shipped_recipes(studies: dict) -> dict:
-    """Per study that runs a shipped actor, the agent and buffer settings it was trained with (its manifest's
-    ``config``; a retrained actor's are the study's own, reported in its run folder instead)."""
-    recipes = {}
+def shipped_folders(studies: dict) -> dict[str, Path]:
+    """Per study that runs a shipped actor (not one it retrains), the folder of that actor and its manifest."""
+    folders = {}
     for name, study in studies.items():
         exp = study.experiment
         path = exp.get("actor") or exp.get("actors")
         if path is None or exp.get("retrain", False):
             continue
         folder = shipped_path(path)
-        manifest = (folder if folder.is_dir() else folder.parent) / MANIFEST
-        if manifest.exists():
-            config = json.loads(manifest.read_text()).get("config", {})
-            recipes[name] = {"agent": config.get("agent", {}), "buffer": config.get("buffer", {})}
+        folder = folder if folder.is_dir() else folder.parent
+        if (folder / MANIFEST).exists():
+            folders[name] = folder
+    return folders
+
+
+def shipped_recipes(folders: dict[str, Path]) -> dict:
+    """Per shipped actor folder, the agent and buffer settings it was trained with (its manifest's ``config``)."""
+    recipes = {}
+    for name, folder in folders.items():
+        config = json.loads((folder / MANIFEST).read_text()).get("config", {})
+        recipes[name] = {"agent": config.get("agent", {}), "buffer": config.get("buffer", {})}
     return recipes
+
+
+def training_curves(folders: dict[str, Path], run_dir: Path) -> dict:
+    """``figures/training_curves.png`` in ``run_dir`` from the curves shipped beside the actors
+    (:mod:`esdrl.training.curves`); returns the figure's path relative to ``run_dir`` (``None`` if no folder has
+    one), the studies drawn and those whose actor folder holds none."""
+    curves = {name: shipped_curves(folder) for name, folder in folders.items()}
+    drawn = {name: c for name, c in curves.items() if c}
+    figure = None
+    if drawn:
+        caption = "Training curves of the shipped actors (checkpoints/*/curve*.csv): per batch of collected steps."
+        plot_training_curves(drawn, Path(run_dir) / "figures" / "training_curves.png", caption)
+        figure = "figures/training_curves.png"
+    return {"figure": figure, "drawn": sorted(drawn), "missing": sorted(set(curves) - set(drawn))}
 
 
 def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
@@ -109,11 +132,20 @@ def run(cfg: DictConfig, run_dir: Path, settings: Settings) -> dict:
         "threads": int(settings.threads),
         "overrides": changed,
     }
-    recipes = shipped_recipes(studies)
-    report = write_report(run_dir, rows, results, header, recipes)
+    folders = shipped_folders(studies)
+    recipes = shipped_recipes(folders)
+    curves = training_curves(folders, Path(run_dir))
+    report = write_report(run_dir, rows, results, header, recipes, curves)
     write_metrics(
         Path(run_dir) / "metrics.json",
-        {"experiment": "paper", **header, "claims": rows, "studies": results, "shipped_recipes": recipes},
+        {
+            "experiment": "paper",
+            **header,
+            "claims": rows,
+            "studies": results,
+            "shipped_recipes": recipes,
+            "training_curves": curves,
+        },
     )
     (Path(run_dir) / "timings.json").write_text(json.dumps(timings, indent=2))
     for name, seconds in timings.items():

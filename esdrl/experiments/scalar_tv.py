@@ -42,6 +42,7 @@ from esdrl.plants.scalar import B_KEY
 from esdrl.provenance import write_manifest
 from esdrl.rng import seed_everything
 from esdrl.stats import ci_summary
+from esdrl.training.curves import ship_curve
 from esdrl.training.networks import actor_net
 from esdrl.training.policies import load_actor, load_parts, save_actor, shipped_path
 from esdrl.training.run import train_agent
@@ -94,6 +95,7 @@ def train_actors(cfg: DictConfig, settings: Settings, run_dir: Path) -> tuple[li
         summaries[int(seed)] = summary
         if exp.ship_to:
             save_actor(actor_net(agent.actor), agent.config.network, spec, None, actor_file(exp.ship_to, seed))
+            ship_curve(seed_dir, shipped_path(exp.ship_to), label=f"seed{seed}")
     if exp.ship_to:
         write_manifest(
             shipped_path(exp.ship_to),

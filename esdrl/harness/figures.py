@@ -205,3 +205,41 @@ def plot_kv_solution(
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     return path
+
+
+HELD_OUT_SCORES = ("success_rate", "reward")
+"""The held-out metric drawn for a curve, the first of these it has (FetchPush's monitor scores success)."""
+
+
+def plot_training_curves(curves: dict[str, dict], path: Path, caption: str = "") -> Path:
+    """How each shipped actor was trained: per study (``curves``: study → :func:`esdrl.training.curves.shipped_curves`
+    of its actor folder) one column, the mean reward of each collected batch (one line per actor of the folder) with
+    the held-out score dashed on the right axis where one was measured (top), and the critic's loss (bottom, log
+    scale), against env steps."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(2, len(curves), figsize=(3.6 * len(curves), 5.0), squeeze=False, sharex="col")
+    for column, (study, actors) in enumerate(curves.items()):
+        reward_ax, loss_ax = axes[0, column], axes[1, column]
+        held_ax = None
+        for label, series in actors.items():
+            name = label or "actor"
+            for ax, metric in ((reward_ax, "reward"), (loss_ax, "loss_value")):
+                points = series.get(("train", metric), [])
+                if points:
+                    ax.plot([f / 1000 for f, _ in points], [v for _, v in points], lw=1.0, label=name)
+            score = next((m for m in HELD_OUT_SCORES if ("heldout", m) in series), None)
+            if score is not None:
+                held_ax = held_ax or reward_ax.twinx()
+                points = series[("heldout", score)]
+                held_ax.plot([f / 1000 for f, _ in points], [v for _, v in points], "k--", marker=".", lw=1.0)
+                held_ax.set_ylabel(f"held-out {score} (dashed)")
+        reward_ax.set_title(study, fontsize=9)
+        reward_ax.set_ylabel("batch mean reward")
+        loss_ax.set_ylabel("critic loss")
+        loss_ax.set_yscale("log")
+        loss_ax.set_xlabel("env steps (thousands)")
+        for ax in (reward_ax, loss_ax):
+            ax.grid(alpha=0.3)
+        if len(actors) > 1:
+            reward_ax.legend(fontsize=6, loc="best")
+    return save(fig, path, caption)

@@ -20,6 +20,7 @@ from esdrl.provenance import write_manifest
 from esdrl.rng import seed_everything
 from esdrl.training import checkpoint
 from esdrl.training.curriculum import Curriculum, SaturationTest, Stage, paper_stages
+from esdrl.training.curves import ship_curve
 from esdrl.training.run import train_agent
 from esdrl.training.trainer import CHECKPOINT_NAME
 from esdrl.transforms.action_groups import ActionGroupMask
@@ -136,6 +137,7 @@ def ship_manifest(cfg: DictConfig, settings: Settings, run_dir: Path, summary: d
         "note": settings.experiment.ship_note,
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
+    ship_curve(run_dir, out_dir)
     path = write_manifest(out_dir, fields)
     log.info("shipped the actor to %s", out_dir)
     return path

@@ -222,11 +222,17 @@ def provenance_line(header: dict) -> str:
 
 
 def render(
-    rows: list[dict], studies: dict, figures: dict[str, list[str]], header: dict, recipes: dict | None = None
+    rows: list[dict],
+    studies: dict,
+    figures: dict[str, list[str]],
+    header: dict,
+    recipes: dict | None = None,
+    curves: dict | None = None,
 ) -> str:
     """The report's text: provenance, the claims table, then per study its headline numbers and figures
     (``figures``: study → paths relative to the report), then the shipped actors' hyperparameters beside the
-    paper's (``recipes``: study → the agent and buffer settings of its actor's manifest)."""
+    paper's (``recipes``: study → the agent and buffer settings of its actor's manifest) and their training curves
+    (``curves``: the figure's path and the studies whose actor shipped without a curve)."""
     counts = {v: sum(r["verdict"] == v for r in rows) for v in ("holds", "does not hold", "not comparable")}
     parts = [
         "# esdrl — the paper's claims, measured",
@@ -257,10 +263,33 @@ def render(
             "",
             hyperparameter_table(recipes),
         ]
+    if curves:
+        parts += training_curves_section(curves)
     return "\n".join(parts) + "\n"
 
 
-def write_report(run_dir: Path, rows: list[dict], studies: dict, header: dict, recipes: dict | None = None) -> Path:
+def training_curves_section(curves: dict) -> list[str]:
+    """The shipped actors' training curves (the figure), and which actors shipped without one."""
+    parts = ["", "## How the shipped actors were trained", ""]
+    if curves.get("figure"):
+        parts += [f"![training curves]({curves['figure']})", ""]
+    if curves.get("missing"):
+        names = ", ".join(f"`{n}`" for n in curves["missing"])
+        parts += [
+            f"No training curve was shipped with the actor of {names}: the folder predates shipped curves; "
+            "retraining with the command in its manifest ships one (`curve*.csv`).",
+        ]
+    return parts
+
+
+def write_report(
+    run_dir: Path,
+    rows: list[dict],
+    studies: dict,
+    header: dict,
+    recipes: dict | None = None,
+    curves: dict | None = None,
+) -> Path:
     """``report.md`` in ``run_dir``; each study's figures are found under ``run_dir/<study>/figures``."""
     run_dir = Path(run_dir)
     figures = {
@@ -268,5 +297,5 @@ def write_report(run_dir: Path, rows: list[dict], studies: dict, header: dict, r
         for name in studies
     }
     path = run_dir / "report.md"
-    path.write_text(render(rows, studies, figures, header, recipes))
+    path.write_text(render(rows, studies, figures, header, recipes, curves))
     return path

@@ -14,6 +14,7 @@ from esdrl.cli import run_experiment
 from esdrl.config import ConfigError
 from esdrl.harness.fetch_actor import ACTOR_FILE, ZeroAction, evaluate_stationary, load_actor
 from esdrl.provenance import cpu_model
+from esdrl.training.curves import read_curve
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "checkpoints" / "fetch"
@@ -60,6 +61,11 @@ def test_tiny_her_training_selects_on_held_out_episodes_and_ships_a_loadable_act
     assert manifest["cpu"] == cpu_model()
     assert manifest["config"]["agent"]["obs_norm"] is True and manifest["config"]["buffer"]["her_ratio"] == 0.8
     assert manifest["metrics_stationary_goal"] == saved["metrics"]
+    # the curve ships too: the per-batch reward and the held-out scores at 100, 200, 300 frames
+    curve = read_curve(ship / "curve.csv")
+    assert [f for f, _ in curve["train", "reward"]] == [50 * i for i in range(1, 7)]
+    assert [f for f, _ in curve["heldout", "success_rate"]] == [100, 200, 300]
+    assert set(manifest["files"]) == {ACTOR_FILE, "curve.csv"}
     actor = load_actor(ship / ACTOR_FILE, out_key=keys.ACTION)
     td = TensorDict({keys.OBSERVATION: torch.randn(5, 28)}, [5])
     assert actor(td)[keys.ACTION].abs().max() <= 1.0

@@ -45,6 +45,14 @@ def test_the_main_job_is_the_default_and_runs_every_study(tmp_path):
         "| hyperparameter | scalar_tv's shipped actor | paper (accelerator) | lebt_robustness's shipped actor |"
         in report
     )
+    # every shipped actor's training curve is drawn, or the report says its folder has none
+    curves = report.split("## How the shipped actors were trained", 1)[1]
+    for name in ("scalar_tv", "lebt_robustness", "fetch_moving_goal"):
+        drawn = json.loads((tmp_path / "metrics.json").read_text())["training_curves"]
+        assert name in drawn["drawn"] or f"`{name}`" in curves
+    if drawn["drawn"]:
+        assert "![training curves](figures/training_curves.png)" in curves
+        assert (tmp_path / "figures" / "training_curves.png").stat().st_size > 0
     figures = sorted(tmp_path.glob("*/figures/*.png"))
     assert {p.parts[-3] for p in figures} == {"scalar_tv", "lebt_kv", "lebt_robustness", "fetch_moving_goal"}
     for png in figures:

@@ -8,6 +8,7 @@ from hydra import compose, initialize_config_dir
 
 from esdrl.cli import run_experiment
 from esdrl.config import ConfigError, validate
+from esdrl.training.curves import shipped_curves
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
@@ -92,6 +93,11 @@ def test_fig1_smoke_writes_metrics_and_figure(tmp_path):
         assert again_f["fraction_v_above"] == stats["fraction_v_above"]
     manifest = json.loads((tmp_path / "shipped" / "manifest.json").read_text())
     assert manifest["seeds"] == [0, 1] and manifest["config"]["experiment"]["train"]["total_frames"] == 400
+    # one training curve per seed beside its actor, hashed in the manifest: 400 frames in batches of 100
+    assert set(manifest["files"]) == {"seed0.pt", "seed1.pt", "curve_seed0.csv", "curve_seed1.csv"}
+    curves = shipped_curves(tmp_path / "shipped")
+    assert set(curves) == {"seed0", "seed1"}
+    assert [f for f, _ in curves["seed0"]["train", "reward"]] == [100, 200, 300, 400]
 
 
 def test_missing_shipped_actors_fail_before_any_work(tmp_path):

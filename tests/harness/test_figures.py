@@ -33,3 +33,14 @@ def test_writes_a_png_for_nominal_shifted_and_failed_settings(tmp_path):
         img = imread(path)
         assert img.shape[:2] == (660, 1200)  # 10 x 5.5 in at 120 dpi
         assert img[..., :3].std() > 0.05  # not blank
+
+
+def test_the_training_curves_draw_each_actors_reward_and_the_held_out_score(tmp_path, monkeypatch):
+    drawn = []
+    monkeypatch.setattr(figures.plt.Axes, "plot", lambda ax, x, y, *a, **kw: drawn.append((list(x), list(y))))
+    one = {("train", "reward"): [(1000, 0.5), (2000, 0.7)], ("train", "loss_value"): [(2000, 0.1)]}
+    held = {**one, ("heldout", "success_rate"): [(2000, 0.9)]}
+    path = figures.plot_training_curves({"a": {"seed0": one, "seed1": one}, "b": {"": held}}, tmp_path / "c.png")
+    assert drawn.count(([1.0, 2.0], [0.5, 0.7])) == 3  # the reward of three actors, steps in thousands
+    assert ([2.0], [0.9]) in drawn and drawn.count(([2.0], [0.1])) == 3
+    assert path.read_bytes()[:4] == b"\x89PNG"

@@ -6,6 +6,7 @@ from omegaconf import OmegaConf
 from esdrl.cli import CONF_DIR
 from esdrl.config import validate
 from esdrl.harness import lebt_training
+from esdrl.training.curves import read_curve
 from esdrl.training.networks import actor_net
 
 TINY = [
@@ -124,5 +125,7 @@ def test_a_shipped_actor_gets_a_manifest_with_its_hash_seed_and_curriculum(tmp_p
     run_experiment(compose_cfg([f"experiment.ship_to={ship}", "experiment.train.total_frames=16"]), tmp_path / "run")
     manifest = json.loads((ship / "manifest.json").read_text())
     assert manifest["seed"] == 0 and manifest["threads"] == 1 and manifest["frames"] == 16
-    assert set(manifest["files"]) == {"actor.pt"} and manifest["curriculum"]["per_phase"]
+    assert set(manifest["files"]) == {"actor.pt", "curve.csv"} and manifest["curriculum"]["per_phase"]
+    # the training curve ships beside the actor: one point per batch of 4 frames
+    assert [f for f, _ in read_curve(ship / "curve.csv")["train", "reward"]] == [4, 8, 12, 16]
     assert manifest["config"]["experiment"]["name"] == "lebt_train"

@@ -105,3 +105,14 @@ def test_the_hyperparameter_table_sets_each_shipped_recipe_beside_the_papers_col
     assert lines[0] == "| hyperparameter | paper (robot) | fetch_moving_goal's shipped actor |"
     assert "| batch size | 256 | 256 |" in lines and "| target update τ | 0.005 | 0.05 |" in lines
     assert "| replay buffer | 1e+06 | 1e+06, HER 0.8 |" in lines
+
+
+def test_the_training_curves_section_shows_the_figure_and_names_actors_shipped_without_one():
+    header = {"commit": "abc", "cpu": "cpu", "threads": 1, "overrides": []}
+    curves = {"figure": "figures/training_curves.png", "missing": ["lebt_robustness"]}
+    text = render([row()], {}, {}, header, None, curves)
+    section = text.split("## How the shipped actors were trained", 1)[1]
+    assert "![training curves](figures/training_curves.png)" in section
+    assert "No training curve was shipped with the actor of `lebt_robustness`" in section
+    assert "How the shipped actors were trained" not in render([row()], {}, {}, header)
+    assert "No training curve" not in render([row()], {}, {}, header, None, {"figure": "f.png", "missing": []})
