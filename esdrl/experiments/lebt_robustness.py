@@ -52,6 +52,7 @@ from tensordict.nn import TensorDictModuleBase
 from esdrl import keys
 from esdrl.config import SUPERVISORS, ConfigError, Settings, config_errors
 from esdrl.config.plant import PLANTS
+from esdrl.fused.lebt import closed_loop
 from esdrl.harness.build import (
     check_actor_files,
     check_controller,
@@ -221,7 +222,8 @@ def preflight(cfg: DictConfig, settings: Settings) -> None:
 
 def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dict:
     """One controller (or the ``hold`` baseline) on ``experiment.beams`` random beams drawn from
-    ``experiment.seed``, over the whole schedule: its trace of :data:`RECORD`."""
+    ``experiment.seed``, over the whole schedule: its trace of :data:`RECORD` (the fused rollout,
+    :mod:`esdrl.fused.lebt`, where it runs the env and policy: the tensordict path's numbers)."""
     exp = settings.experiment
     seed_everything(int(exp.seed))
     plant = make_plant(
@@ -239,8 +241,14 @@ def run_controller(cfg: DictConfig, settings: Settings, name: str, actor) -> dic
             *make_measurement(settings.controller),
             policy.make_primer(),
         )
-    return run_closed_loop(
-        env, policy, int(exp.steps), RECORD, progress=settings.progress, desc=f"lebt_robustness {name}"
+    return closed_loop(
+        env,
+        policy,
+        int(exp.steps),
+        RECORD,
+        progress=settings.progress,
+        desc=f"lebt_robustness {name}",
+        policies=(HoldInitialSetting,),
     )
 
 

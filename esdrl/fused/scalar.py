@@ -48,6 +48,7 @@ from esdrl.harness.evaluation import GroupedActor, run_closed_loop
 from esdrl.plants.scalar import B_KEY, X_KEY, ScalarTVEnv
 from esdrl.progress import tqdm
 from esdrl.transforms.control_direction import ControlDirectionDrift
+from esdrl.transforms.exogenous import ExogenousSchedule
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +104,17 @@ class ScalarLoop:
     plant: ScalarTVEnv
     schedules: list[ControlDirectionDrift]
     modules: list[Callable]
+    leaves = Leaves
+    """The state's type (what the chain's modules take for a tensordict)."""
+
+    def advance(self, state: Leaves, flags: bool) -> None:
+        """The plant's interval (``ScalarTVEnv._step``) on ``state``, in place; ``flags``: with the reward and the
+        done flags."""
+        state.update(
+            self.plant.advance(
+                state[X_KEY], state[keys.PLANT_STEP], state[keys.STATUS], state[B_KEY], state[keys.ACTION], flags
+            )
+        )
 
 
 def fusable(env: EnvBase, policy) -> ScalarLoop:
@@ -175,14 +187,28 @@ def fused_closed_loop(
 
     Raises :class:`NotFusable` (before the reset, so the env's generator is untouched) for an env or policy that
     :func:`fusable` does not recognise."""
-    loop = fusable(env, policy)
-    plant, modules = loop.plant, loop.modules
+    return drive(env, fusable(env, policy), steps, record, progress, desc, from_reset)
+
+
+def drive(
+    env: EnvBase,
+    loop,
+    steps: int,
+    record: Sequence[NestedKey],
+    progress: bool = True,
+    desc: str = "rollout",
+    from_reset: Sequence[NestedKey] = (),
+) -> dict[NestedKey, torch.Tensor]:
+    """The fused rollout of ``loop`` (a :class:`ScalarLoop`, or another plant's loop with the same parts: its
+    ``leaves`` type, ``schedules``, ``modules`` and ``advance``) on ``env``, as :func:`fused_closed_loop`
+    describes: the env's own reset, then per step the chain's modules, the schedules' inputs, the plant."""
+    modules = loop.modules
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
         traces: dict[NestedKey, list[torch.Tensor]] = {key: [] for key in record}
         for key in from_reset:
             traces[key].append(td.get(key).clone())
-        state = Leaves(td)
+        state = loop.leaves(td)
         columns = [(key, traces[key]) for key in record]
         flags = any(_plain(key) in FLAGS for key in record)  # the chain reads neither the reward nor the done flags
         start = time.perf_counter()
@@ -191,22 +217,13 @@ def fused_closed_loop(
         with tqdm(total=steps, disable=not progress, desc=desc) as bar, torch.inference_mode():
             for block in range(0, steps, BLOCK):
                 n = min(BLOCK, steps - block)
-                inputs = [_schedule(s, state, n) for s in loop.schedules]  # b(t) of the block's steps
+                inputs = [_schedule(s, state, n) for s in loop.schedules]  # the block's exogenous inputs
                 for t in range(n):
                     for forward in modules:
                         forward(state)
                     for key, values in inputs:
                         state[key] = values[t]
-                    state.update(
-                        plant.advance(
-                            state[X_KEY],
-                            state[keys.PLANT_STEP],
-                            state[keys.STATUS],
-                            state[B_KEY],
-                            state[keys.ACTION],
-                            flags,
-                        )
-                    )
+                    loop.advance(state, flags)
                     for key, trace in columns:
                         trace.append(state.get(key))
                 bar.update(n)
@@ -219,7 +236,7 @@ def _plain(key: NestedKey) -> NestedKey:
     return key[0] if type(key) is tuple and len(key) == 1 else key
 
 
-def _schedule(schedule: ControlDirectionDrift, state: Leaves, n: int) -> tuple[NestedKey, torch.Tensor]:
+def _schedule(schedule: ExogenousSchedule, state: Leaves, n: int) -> tuple[NestedKey, torch.Tensor]:
     """The input ``schedule`` writes before each of the next ``n`` steps, as its inverse pass would
     (``ExogenousSchedule._write``): its ``value`` at the step counter of each step (the plant counts every env's
     steps by one), in the dtype and shape of the value it replaces."""

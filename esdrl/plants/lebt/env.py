@@ -125,6 +125,7 @@ class LEBTEnv(EnvBase):
             torch.from_numpy(np.array(self.lattice.quad_nominal, dtype=np.float32)).expand(n, nq).clone()
         )
         self.failed = torch.zeros(n, 1, dtype=torch.bool)
+        self._nominal = torch.from_numpy(np.array(self.lattice.quad_nominal))  # float64: the fallback's last resort
         self._make_specs()
         if seed is not None:
             self.set_seed(seed)
@@ -166,6 +167,8 @@ class LEBTEnv(EnvBase):
             self.action_spec = Bounded(lo, hi, shape=per_quad, dtype=torch.float32)
         else:
             self.action_spec = Bounded(-self.relative_range, self.relative_range, shape=per_quad, dtype=torch.float32)
+        # the bounds of one env's action (the same in every env), read once: the spec's properties copy them
+        self._action_bounds = (self.action_spec.space.low[0], self.action_spec.space.high[0])
         self.reward_spec = Unbounded(shape=(*n, 1), dtype=torch.float32)
         self.full_done_spec = done_specs(n)
 
@@ -315,10 +318,34 @@ class LEBTEnv(EnvBase):
         return default if value is None else value
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        initial = tensordict.get(INITIAL_SETTING_KEY)
-        override, shift = tensordict.get(OVERRIDE_KEY), tensordict.get(SHIFT_KEY)
-        beam_init = tensordict.get(INIT_KEY)
-        action, finite, clipped = self._checked_action(tensordict.get(keys.ACTION))
+        inputs = {key: tensordict.get(key) for key in (INITIAL_SETTING_KEY, INIT_KEY, OVERRIDE_KEY, SHIFT_KEY)}
+        out = self.advance(
+            tensordict.get(keys.ACTION),
+            tensordict.get(keys.PLANT_STEP),
+            inputs[INITIAL_SETTING_KEY],
+            inputs[OVERRIDE_KEY],
+            inputs[SHIFT_KEY],
+            inputs[INIT_KEY],
+        )
+        return TensorDict({**out, **inputs}, batch_size=self.batch_size, device=self.device)
+
+    def advance(
+        self,
+        action: torch.Tensor,
+        step: torch.Tensor,
+        initial: torch.Tensor,
+        override: torch.Tensor,
+        shift: torch.Tensor,
+        beam_init: torch.Tensor,
+    ) -> dict:
+        """One control step on plain tensors (what :meth:`_step` runs): Q(t+1) from the action (saturated,
+        overridden quads replaced), its KV solve (eq. kvx, kvy) under the beam ``beam_init`` and the quad shifts,
+        the reward of eq. reward, and on a failure the last feasible setting kept in force and observed. Takes the
+        action, the step counter and the episode's inputs (Q(0), the overrides, the shifts, the beam) as the
+        tensordict holds them; returns the step's output keys but those inputs (observation, reward and
+        objective, diagnostics, the setting in force, the counter, the done flags) as a dict, and updates the
+        plant's memory of the last feasible setting."""
+        action, finite, clipped = self._checked_action(action)
         setting = self.setting_from_action(action, initial, override)
         solved = self.solve(setting, beam_init, shift)
         ok = solved.pop("ok") & finite
@@ -328,36 +355,28 @@ class LEBTEnv(EnvBase):
         in_force = torch.where(ok, setting, self.last_feasible)
         if not bool(ok.all()):
             solved = self._fallback_observation(solved, ~ok[:, 0], in_force, beam_init, shift)
-        step = tensordict.get(keys.PLANT_STEP) + 1
+        step = step + 1
         truncated = step >= self.max_steps if self.max_steps is not None else torch.zeros_like(ok)
         failed = ~ok
         self.last_feasible, self.failed = in_force.float().clone(), failed.clone()
-        return TensorDict(
-            {
-                **solved,
-                keys.REWARD: reward,
-                keys.OBJECTIVE: reward,
-                CLIPPED_KEY: clipped,
-                keys.PLANT_STEP: step,
-                SETTING_KEY: in_force.float(),
-                APPLIED_ACTION_KEY: self.applied_action(in_force, initial).float(),
-                INITIAL_SETTING_KEY: initial,
-                LAST_FEASIBLE_KEY: in_force.float(),
-                INIT_KEY: beam_init,
-                OVERRIDE_KEY: override,
-                SHIFT_KEY: shift,
-                "terminated": failed,
-                "truncated": truncated & ok,
-                "done": failed | truncated,
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return {
+            **solved,
+            keys.REWARD: reward,
+            keys.OBJECTIVE: reward,
+            CLIPPED_KEY: clipped,
+            keys.PLANT_STEP: step,
+            SETTING_KEY: in_force.float(),
+            APPLIED_ACTION_KEY: self.applied_action(in_force, initial).float(),
+            LAST_FEASIBLE_KEY: in_force.float(),
+            "terminated": failed,
+            "truncated": truncated & ok,
+            "done": failed | truncated,
+        }
 
     def _checked_action(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The action clipped to the action spec (non-finite entries zeroed: that env fails anyway), whether each
         env's action is finite (B, 1), and how many finite components were clipped (B, 1)."""
-        low, high = self.action_spec.space.low[0], self.action_spec.space.high[0]  # the same in every env
+        low, high = self._action_bounds
         finite = torch.isfinite(action)
         clipped = (finite & ((action < low) | (action > high))).sum(-1, keepdim=True)
         safe = torch.where(finite, action, torch.zeros_like(action)).clamp(low, high)
@@ -367,18 +386,20 @@ class LEBTEnv(EnvBase):
         """For failed envs, observe the setting kept in force (the last feasible one) under the current inputs,
         else the nominal setting, else zeros: nothing non-finite leaves the plant, whatever transforms follow."""
         rows = failed.nonzero().reshape(-1)
-        nominal = torch.from_numpy(np.array(self.lattice.quad_nominal)).expand(len(rows), -1)
         pending = torch.ones(len(rows), dtype=torch.bool)
-        for candidate in (in_force[rows], nominal):
+        for candidate in (in_force[rows], self._nominal.expand(len(rows), -1)):
             if not bool(pending.any()):
                 break
             alt = self.solve(candidate, beam_init[rows], shift[rows])
             take = pending & alt["ok"][:, 0]
+            into = rows[take]
             for key in (keys.OBSERVATION, X_MEAN_KEY, Y_MEAN_KEY, EXIT_KEY):
-                solved[key][rows[take]] = alt[key][take]
+                solved[key][into] = alt[key][take]
             pending &= ~take
-        for key in (keys.OBSERVATION, X_MEAN_KEY, Y_MEAN_KEY, EXIT_KEY):
-            solved[key][rows[pending]] = 0.0
+        if bool(pending.any()):
+            into = rows[pending]
+            for key in (keys.OBSERVATION, X_MEAN_KEY, Y_MEAN_KEY, EXIT_KEY):
+                solved[key][into] = 0.0
         return solved
 
     def _set_seed(self, seed: int | None) -> None:

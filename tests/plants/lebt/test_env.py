@@ -289,3 +289,34 @@ def test_predict_refuses_an_action_that_does_not_fit_the_batch():
     plant, td = perturbed_state()
     with pytest.raises(ValueError, match="predict: action of shape \\(5, 22\\)"):
         plant.predict(td, torch.zeros(5, 22))
+
+
+def test_advance_on_plain_tensors_is_the_step():
+    """``advance`` (what the fused rollout calls) returns the step's output but the episode's inputs, bit for bit,
+    and keeps the same memory — through clipped, non-finite and failing actions (the fallback observation)."""
+    (plant, td), (twin, _) = perturbed_state(), perturbed_state()
+    action = 0.8 * torch.randn(6, 22, generator=torch.Generator().manual_seed(1))
+    action[0, 3], action[1, :2] = float("nan"), torch.tensor([4.0, -4.0])
+    stepped = plant.step(td.clone().set(keys.ACTION, action))["next"]
+    inputs = [td[k] for k in (INITIAL_SETTING_KEY, OVERRIDE_KEY, SHIFT_KEY, INIT_KEY)]
+    out = twin.advance(action, td[keys.PLANT_STEP], *inputs)
+    assert sorted(map(str, out)) == sorted(
+        str(k) for k in stepped.keys(True, True) if k not in (INITIAL_SETTING_KEY, OVERRIDE_KEY, SHIFT_KEY, INIT_KEY)
+    )
+    for key, value in out.items():
+        assert value.dtype == stepped[key].dtype and torch.equal(value.nan_to_num(7.0), stepped[key].nan_to_num(7.0))
+    status = out[keys.STATUS][:, 0].tolist()
+    assert status[0] == KVStatus.NONFINITE_ACTION
+    assert out["diag", "action_clipped"][1:, 0].tolist() == (action[1:].abs() > 1.0).sum(-1).tolist()  # range 1
+    assert any(s not in (KVStatus.OK, KVStatus.NONFINITE_ACTION) for s in status)  # a failed solve, observed anew
+    for key, value in plant.plant_state().items():
+        assert torch.equal(value, twin.plant_state()[key]), key
+
+
+def test_the_action_bounds_are_the_action_specs():
+    for mode, bound in (("relative", 0.4), ("absolute", None)):
+        plant = LEBTEnv(action_mode=mode, relative_range=0.4)
+        low, high = plant._action_bounds
+        assert torch.equal(low, plant.action_spec.space.low[0]) and torch.equal(high, plant.action_spec.space.high[0])
+        if bound is not None:
+            assert (high == bound).all() and (low == -bound).all()
