@@ -46,7 +46,12 @@ class SyncCollector:
     caller's: ``auto_register_policy_transforms=False``).
 
     Its state: the collector's in-flight tensordict and the plant's state outside it — ``plant_state()`` where the
-    plant has one (e.g. FetchPush's MuJoCo state), else the state of its own generator ``rng`` (if it has one)."""
+    plant has one (e.g. FetchPush's MuJoCo state), else the state of its own generator ``rng`` (if it has one).
+
+    It counts ``total_frames`` itself (TorchRL's collector runs unbounded): TorchRL closes the env as its count is
+    reached, before the last batch reaches the trainer, so the checkpoint written after that batch would hold a
+    closed plant's state (a Gymnasium batch restarts fresh envs, with no physical state). The env stays open
+    until :meth:`shutdown`."""
 
     mode = "sync"
 
@@ -60,17 +65,23 @@ class SyncCollector:
         init_random_frames: int = 0,
     ):
         self.env = env
+        self.total_frames = int(total_frames)
         self.collector = Collector(
             env,
             policy,
             auto_register_policy_transforms=False,
             frames_per_batch=frames_per_batch,
-            total_frames=total_frames,
+            total_frames=-1,
             init_random_frames=init_random_frames,
         )
 
     def __iter__(self) -> Iterator[TensorDictBase]:
-        return iter(self.collector)
+        collected = 0
+        for data in self.collector:
+            collected += data.numel()
+            yield data
+            if 0 <= self.total_frames <= collected:  # -1: unbounded, as TorchRL's
+                return
 
     def state_dict(self) -> dict:
         plant = plant_of(self.env)

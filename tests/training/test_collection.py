@@ -54,3 +54,20 @@ def test_checkpoints_name_their_mode_and_older_ones_are_told_by_their_layout():
 def test_the_env_must_fit_the_mode(mode, env, message):
     with pytest.raises(ValueError, match=f"^here: {message}"):
         check_env(mode, env, "here")
+
+
+def test_the_plant_is_still_open_when_the_last_batch_is_yielded():
+    from esdrl.harness.build import with_transforms
+    from esdrl.plants.gym_plant import GymPlant
+
+    env = with_transforms(GymPlant("Pendulum-v1", batch_size=2, seed=0))
+    collector = SyncCollector(env, policy(), frames_per_batch=6, total_frames=12)
+    seen = []
+    for data in collector:  # TorchRL closes its env on reaching its count: a state taken now would be a fresh env's
+        seen.append(data.numel())
+        state = collector.state_dict()["plant"]["state"]
+        assert all(s.dtype.kind == "f" and s.shape == (2,) for s in state)
+    assert seen == [6, 6]
+    collector.shutdown()
+    unbounded = SyncCollector(ScalarTVEnv(batch_size=2, seed=0), policy(), frames_per_batch=6, total_frames=-1)
+    assert len(batches(unbounded, 3)) == 3

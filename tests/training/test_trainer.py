@@ -344,3 +344,29 @@ def test_ctrl_c_checkpoints_the_batch_it_lands_in_and_the_resumed_run_is_exact(t
         full.actor(TensorDict({"observation": x}, [7]))["action"],
         resumed.actor(TensorDict({"observation": x}, [7]))["action"],
     )
+
+
+def test_a_finished_gym_run_resumes_to_more_frames_as_if_never_stopped(tmp_path):
+    """The checkpoint written after the last batch holds the live envs' state (the collector keeps them open)."""
+    from esdrl.harness.build import with_transforms
+    from esdrl.plants.gym_plant import GymPlant
+
+    def gym_run(run_dir, total, resume=False):
+        seed_everything(0)
+        env = with_transforms(GymPlant("Pendulum-v1", batch_size=2, seed=0))
+        cfg = TrainConfig(
+            total_frames=total,
+            frames_per_batch=20,
+            init_random_frames=20,
+            updates_per_batch=3,
+            checkpoint_every=40,
+            progress=False,
+        )
+        return train_agent(env, AGENT, BUFFER, cfg, run_dir, resume=resume)
+
+    full, full_summary = gym_run(tmp_path / "full", 100)
+    gym_run(tmp_path / "cut", 60)  # finished at 60 (not a multiple of checkpoint_every: the final save)
+    resumed, resumed_summary = gym_run(tmp_path / "cut", 100, resume=True)
+    assert resumed_summary == full_summary
+    x = TensorDict({"observation": torch.linspace(-1, 1, 15).reshape(5, 3)}, [5])
+    assert torch.equal(full.actor(x.clone())["action"], resumed.actor(x.clone())["action"])
