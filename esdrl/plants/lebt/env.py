@@ -30,6 +30,7 @@ failure after failure, into settings where every action fails).
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,7 @@ from esdrl import keys
 from esdrl.errors import ConfigError
 from esdrl.plants.batching import done_specs, keep_unreset, reset_mask
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
-from esdrl.plants.lebt.lattice import Lattice, load_lattice
+from esdrl.plants.lebt.lattice import DEFAULT_LATTICE_PATH, Lattice, load_lattice
 from esdrl.plants.lebt.reward import RewardWeights
 from esdrl.plants.lebt.reward import reward as kv_reward
 
@@ -61,6 +62,24 @@ NO_FAILURE_Z = -1.0
 
 ACTION_MODES = ("absolute", "relative")
 INITIAL_CONDITIONS = ("fixed", "random")
+
+
+def lattice_file(path: str | Path | None = None) -> Lattice:
+    """:func:`~esdrl.plants.lebt.lattice.load_lattice` of ``path`` (default: ``conf/lebt/lattice.yaml``), parsed
+    once per version of the file (its modification time and size) and shared by every plant built from it: a
+    :class:`Lattice` is frozen, its arrays read-only. A file that cannot be read is left to ``load_lattice``, whose
+    error names it."""
+    path = Path(path) if path is not None else DEFAULT_LATTICE_PATH
+    try:
+        stat = path.stat()
+    except OSError:
+        return load_lattice(path)
+    return _parsed_lattice(path.resolve(), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=8)
+def _parsed_lattice(path: Path, mtime_ns: int, size: int) -> Lattice:
+    return load_lattice(path)
 
 
 class LEBTEnv(EnvBase):
@@ -107,7 +126,7 @@ class LEBTEnv(EnvBase):
         if int(batch_size) < 1:
             raise ConfigError(owner="LEBTEnv", field="batch_size", value=batch_size, allowed="an integer ≥ 1")
         super().__init__(device=device, batch_size=torch.Size([int(batch_size)]))
-        self.lattice = lattice if isinstance(lattice, Lattice) else load_lattice(lattice)
+        self.lattice = lattice if isinstance(lattice, Lattice) else lattice_file(lattice)
         self.action_mode, self.relative_range = action_mode, float(relative_range)
         self.initial_condition = initial_condition
         self.weights = (

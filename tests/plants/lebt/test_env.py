@@ -19,6 +19,7 @@ from esdrl.plants.lebt.env import (
     LEBTEnv,
 )
 from esdrl.plants.lebt.kernel import KVStatus, solve_kv
+from esdrl.plants.lebt.lattice import DEFAULT_LATTICE_PATH, load_lattice
 from esdrl.plants.lebt.reward import RewardWeights, penalty
 from esdrl.transforms.decimation import ObservationDecimation
 from esdrl.transforms.geometric import GeometricDrift
@@ -320,3 +321,16 @@ def test_the_action_bounds_are_the_action_specs():
         assert torch.equal(low, plant.action_spec.space.low[0]) and torch.equal(high, plant.action_spec.space.high[0])
         if bound is not None:
             assert (high == bound).all() and (low == -bound).all()
+
+
+def test_plants_share_a_lattice_file_parsed_once_per_version(tmp_path):
+    assert LEBTEnv().lattice is LEBTEnv(batch_size=2).lattice  # the default file, parsed once
+    path = tmp_path / "lattice.yaml"
+    text = DEFAULT_LATTICE_PATH.read_text()
+    path.write_text(text)
+    first = LEBTEnv(lattice=path).lattice
+    assert LEBTEnv(lattice=str(path)).lattice is first and first.r_max == load_lattice(path).r_max
+    path.write_text(text.replace("aperture_r_max_m:", "aperture_r_max_m: 0.03 #", 1))  # a new version: parsed anew
+    assert LEBTEnv(lattice=path).lattice.r_max == 0.03 != first.r_max
+    with pytest.raises(FileNotFoundError):
+        LEBTEnv(lattice=tmp_path / "missing.yaml")
