@@ -137,7 +137,9 @@ def fetch_floor() -> dict:
 
 
 def lebt_floor() -> dict:
-    """The time inside the KV kernel while the LEBT robustness study runs in this process, and the study's time."""
+    """The time inside the KV kernel while the LEBT robustness study runs in this process, and the study's time.
+    Every solve goes through the plant's ``solve`` (the fused rollout's, ``esdrl.fused.lebt``, too), which calls
+    the kernel by the name patched here."""
     from esdrl.experiments import lebt_robustness
     from esdrl.plants.lebt import env as lebt_env
 

@@ -21,6 +21,7 @@ from esdrl.control.supervisors import Predictive
 from esdrl.experiments import lebt_robustness
 from esdrl.fused.lebt import NotFusable, closed_loop, fusable, fused_closed_loop
 from esdrl.harness.evaluation import run_closed_loop
+from esdrl.plants.lebt import env as lebt_env
 from esdrl.plants.lebt.env import SETTING_KEY
 from esdrl.resources import CONF_DIR
 
@@ -207,3 +208,14 @@ def test_closed_loop_fuses_what_it_can_and_runs_the_rest_on_tensordicts(study, m
     with pytest.raises(NotFusable):
         fusable(env, policy)
     assert_same(closed_loop(env, policy, 8, record, progress=False), want)  # refused: the tensordict path
+
+
+def test_every_solve_goes_through_the_kernel_name_the_main_job_benchmark_times(study, monkeypatch):
+    """scripts/bench_main_job.py times the kernel by patching ``esdrl.plants.lebt.env.solve_kv``: the fused loop's
+    solves (the steps, the fallback observations, the predictions) all reach it there."""
+    calls = []
+    original = lebt_env.solve_kv
+    monkeypatch.setattr(lebt_env, "solve_kv", lambda *args, **kwargs: calls.append(1) or original(*args, **kwargs))
+    env, policy = built(study, "esdrl", monkeypatch)
+    fused_closed_loop(env, policy, 3, (SETTING_KEY,), progress=False)
+    assert len(calls) >= 1 + 3 + 3  # the reset, each step's solve and each step's prediction of u_RL
