@@ -213,13 +213,15 @@ def chain_steps(policy: HybridPolicy, plant: LEBTEnv) -> list[Callable]:
 def actor_steps(actor: TensorDictModuleBase) -> list[Callable]:
     """The actor's modules as calls on the state, in its order: a ``GroupedActor``'s ``forward``; a
     ``TensorDictSequential``'s modules one after another (the shipped actor's: ``lebt_actor.policy_actor``); a
-    ``TensorDictModule``'s own call of its module on its in-keys (:func:`_module_call`); TorchRL's ``TanhModule``'s
-    ``forward`` without its dispatch wrapper. Anything else is :class:`~esdrl.fused.scalar.NotFusable`."""
+    ``TensorDictModule``'s call of its module on its in-keys, positional and without a method
+    (:func:`_module_call`; ``_kwargs``, tensordict's private record of keyword inputs, is None there); TorchRL's
+    ``TanhModule``'s ``forward`` without its dispatch wrapper (which builds a TensorDict from anything else).
+    Anything else is :class:`~esdrl.fused.scalar.NotFusable`."""
     if type(actor) is GroupedActor:
         return [actor.forward]
     if type(actor) is TensorDictSequential:
         return [step for module in actor.module for step in actor_steps(module)]
-    if type(actor) is TensorDictModule and actor._kwargs is None:
+    if type(actor) is TensorDictModule and actor.method is None and not actor.method_kwargs and actor._kwargs is None:
         return [partial(_module_call, actor)]
     if type(actor) is TanhModule:
         return [partial(_TANH, actor)]
@@ -230,9 +232,9 @@ def actor_steps(actor: TensorDictModuleBase) -> list[Callable]:
 
 
 def _module_call(module: TensorDictModule, state: Batch) -> None:
-    """``module``'s wrapped module on its in-keys (``TensorDictModule._call_module``), its outputs set to its
-    out-keys."""
-    out = module._call_module(tuple(state.get(key) for key in module.in_keys))
+    """``module``'s wrapped module called on its in-keys, its outputs set to its out-keys (what
+    ``TensorDictModule.forward`` does for a module called with positional inputs)."""
+    out = module.module(*(state.get(key) for key in module.in_keys))
     for key, value in zip(module.out_keys, out if isinstance(out, tuple) else (out,), strict=True):
         state.set(key, value)
 

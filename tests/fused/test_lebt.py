@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from tensordict.nn import TensorDictModuleBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torchrl.envs import StepCounter
 
 import esdrl.cli  # noqa: F401  (the config resolvers and schemas)
@@ -143,6 +143,17 @@ def _with_modules(policy, **changes):
         ("es", lambda env, policy: (env, lambda td: td), "policy function"),
         (lebt_robustness.HOLD, lambda env, policy: (env, policy), "policy HoldInitialSetting"),
         ("drl", lambda env, policy: (env, _with_modules(policy, actor=Foreign())), "actor module Foreign"),
+        (
+            "drl",
+            lambda env, policy: (
+                env,
+                _with_modules(
+                    policy,
+                    actor=TensorDictModule(lambda x: x, in_keys={"x": keys.OBSERVATION}, out_keys=[keys.ACTION_RL]),
+                ),
+            ),
+            "actor module TensorDictModule",  # keyword inputs
+        ),
         (
             "esdrl",
             lambda env, policy: (
