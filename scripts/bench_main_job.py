@@ -104,7 +104,7 @@ def fetch_floor() -> dict:
     import mujoco
 
     from esdrl.harness import fetch_rollouts as study
-    from esdrl.plants.fetch import contact
+    from esdrl.plants.fetch import stepper
 
     cfg, settings = compose_study("fetch_moving_goal")
     exp = cfg.experiment
@@ -118,13 +118,13 @@ def fetch_floor() -> dict:
         spent[0] += time.perf_counter() - start
         calls[0] += 1
 
-    contact.mujoco.mj_step = timed
+    stepper.mujoco.mj_step = timed  # the substeps of PushStepper.step
     try:
         start = time.perf_counter()
         study.rollout(settings, "rl", study.rl_actor(cfg, settings, Path(".")), progress=False)
         rollout_s = time.perf_counter() - start
     finally:
-        contact.mujoco.mj_step = original
+        stepper.mujoco.mj_step = original
     env_steps = int(exp.episodes) * int(exp.steps)
     rollouts = len(study.rollout_names(exp))
     return {

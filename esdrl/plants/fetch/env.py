@@ -39,15 +39,14 @@ from torchrl.envs import EnvBase, ParallelEnv
 from esdrl import keys
 from esdrl.errors import ConfigError
 from esdrl.plants.batching import done_specs, reset_mask
-from esdrl.plants.fetch.contact import BlockContact, step_detecting_contact
-from esdrl.plants.fetch.joint_obs import JointAddressUtils
+from esdrl.plants.fetch.contact import BlockContact
 from esdrl.plants.fetch.reward import PushTerms, push_terms
+from esdrl.plants.fetch.stepper import GYM_OBS_DIM, PushStepper
 
 gym.register_envs(gymnasium_robotics)
 
 GYM_ID = "FetchPush-v4"
 MODEL_PATH = Path(gymnasium_robotics.__file__).parent / "envs" / "assets" / MODEL_XML_PATH
-GYM_OBS_DIM = 25
 OBS_DIM = GYM_OBS_DIM + 3
 ACTION_DIM = 4
 GRIP_SLICE, BLOCK_SLICE = slice(0, 3), slice(3, 6)
@@ -144,9 +143,9 @@ class FetchPushEnv(EnvBase):
         self.max_steps = int(max_steps)
         with one_model_per_file():  # the sims share one MjModel (8.6 MB of meshes each otherwise)
             self.sims = tuple(gym.make(GYM_ID, max_episode_steps=-1).unwrapped for _ in range(int(num_envs)))
-        for sim in self.sims:  # the robot's joints read by address, not looked up by name every step
-            sim._utils = JointAddressUtils(sim._utils, sim.model, sim._model_names.joint_names)
-        self._contact = BlockContact(self.sims[0].model)  # same model file, same geom ids in every sim
+        contact = BlockContact(self.sims[0].model)  # same model file, same geom ids in every sim
+        self._steppers = tuple(PushStepper(sim, contact) for sim in self.sims)
+        self._obs = np.zeros((len(self.sims), OBS_DIM))  # gym's float64 observation ⊕ goal, one row per sim
         self._step_count = np.zeros(len(self.sims), dtype=np.int64)
         self._touched = np.zeros(len(self.sims), dtype=bool)
         self._status = np.zeros(len(self.sims), dtype=np.int64)
@@ -187,34 +186,30 @@ class FetchPushEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         mask = reset_mask(tensordict, self.batch_size)
-        obs = []
-        for i, sim in enumerate(self.sims):
+        for i, (sim, stepper) in enumerate(zip(self.sims, self._steppers)):
             if mask is None or mask[i]:
-                obs.append(sim.reset()[0])
+                sim.reset()
                 self._step_count[i], self._touched[i], self._status[i] = 0, False, FetchStatus.OK
-            else:
-                obs.append(sim._get_obs())
-        out, _ = self._observe(obs)
+            stepper.observe(self._obs[i])
+        out, _ = self._observe()
         return out.update(self.full_done_spec.zero())
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = tensordict.get(keys.ACTION).detach().cpu().numpy()
         goals = tensordict.get(GOAL_KEY).detach().cpu().numpy().astype(np.float64)
         finite = np.isfinite(actions).all(-1)
-        obs = []
-        for i, sim in enumerate(self.sims):
+        for i, (sim, stepper) in enumerate(zip(self.sims, self._steppers)):
             sim.goal = goals[i].copy()
             if not finite[i]:  # MuJoCo would reset the sim on the NaN (or clip ±inf into a valid action)
                 self._touched[i], self._status[i] = False, FetchStatus.NONFINITE_ACTION
-                obs.append(sim._get_obs())
-                continue
-            warnings_before = sim.data.warning.number.sum()
-            o, self._touched[i] = step_detecting_contact(sim, actions[i], self._contact)
-            warned = sim.data.warning.number.sum() > warnings_before
-            self._status[i] = FetchStatus.SIM_WARNING if warned else FetchStatus.OK
-            obs.append(o)
+            else:
+                warnings_before = stepper.warning_count()
+                self._touched[i] = stepper.step(actions[i])
+                warned = stepper.warning_count() > warnings_before
+                self._status[i] = FetchStatus.SIM_WARNING if warned else FetchStatus.OK
+            stepper.observe(self._obs[i])
         self._step_count += 1
-        out, terms = self._observe(obs)
+        out, terms = self._observe()
         failed = torch.tensor(~finite, device=self.device).unsqueeze(-1)
         out.set(keys.OBJECTIVE, torch.where(failed, FAILURE_REWARD, out.get(keys.OBJECTIVE)))
         out.set(SUCCESS_KEY, out.get(SUCCESS_KEY) & ~failed)
@@ -225,10 +220,9 @@ class FetchPushEnv(EnvBase):
         out.set("done", truncated | failed)
         return out
 
-    def _observe(self, obs: list[dict]) -> tuple[TensorDict, PushTerms]:
-        """Observation, diagnostics, plant state and reward terms from the sims' gym observation dicts."""
-        state = np.stack([np.concatenate([o["observation"], o["desired_goal"]]) for o in obs])
-        state = torch.as_tensor(state, dtype=torch.float32, device=self.device)
+    def _observe(self) -> tuple[TensorDict, PushTerms]:
+        """Observation, diagnostics, plant state and reward terms from the sims' observations (``self._obs``)."""
+        state = torch.as_tensor(self._obs, dtype=torch.float32, device=self.device)  # a copy (float64 → float32)
         grip, block, goal = state[:, GRIP_SLICE].clone(), state[:, BLOCK_SLICE].clone(), state[:, GOAL_SLICE].clone()
         terms = push_terms(grip, block, goal)
 
