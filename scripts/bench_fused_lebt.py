@@ -120,11 +120,11 @@ def main() -> None:
             f"{fused_s:.2f} s (kernel {fused_kernel:.2f} s, ×{fused_s / fused_kernel:.2f}), TD / fused "
             f"{td_s / fused_s:.2f}"
         )
-    best = [min(r[i] for r in rows) for i in range(4)]
+    best = [min(r[i] for r in rows) for i in range(2)]
+    ratios = [min(r[i] / r[i + 2] for r in rows) for i in range(2)]  # each path against the kernel inside it
     print(
-        f"minimum of {len(rows)}: TD path {best[0]:.2f} s, fused {best[1]:.2f} s, kernel {min(best[2:]):.2f} s; "
-        f"TD / kernel {best[0] / min(best[2:]):.2f}, fused / kernel {best[1] / min(best[2:]):.2f}, TD / fused "
-        f"{best[0] / best[1]:.2f}"
+        f"minimum of {len(rows)}: TD path {best[0]:.2f} s (×{ratios[0]:.2f} its kernel), fused {best[1]:.2f} s "
+        f"(×{ratios[1]:.2f} its kernel), TD / fused {best[0] / best[1]:.2f}"
     )
     print(f"max relative difference over every recorded key of every controller: {worst:.3g} (bit-identical: {same})")
 
