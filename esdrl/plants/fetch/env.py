@@ -21,6 +21,7 @@ Seeding: ``set_seed(s)`` gives sim i the generator ``np.random.default_rng(env_s
 ``gym_env.reset(seed=env_seeds(s, N)[i])`` would give it.
 """
 
+import copy
 import functools
 from contextlib import contextmanager
 from enum import IntEnum
@@ -93,7 +94,8 @@ def table_top_bounds() -> tuple[float, float, float, float]:
     With gymnasium-robotics 1.4.2: centre (1.30, 0.75), half-sizes (0.25, 0.35) → x ∈ [1.05, 1.55],
     y ∈ [0.40, 1.10] (m), top at z = 0.40.
     """
-    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    with one_model_per_file():
+        model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     geom_id = model.body_geomadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "table0")]
@@ -104,26 +106,57 @@ def table_top_bounds() -> tuple[float, float, float, float]:
     return float(cx - hx), float(cx + hx), float(cy - hy), float(cy + hy)
 
 
+_MODELS: dict[str, mujoco.MjModel] = {}
+"""The models :func:`one_model_per_file` parsed in this process (forked workers inherit them), by path."""
+
+
 @contextmanager
 def one_model_per_file():
-    """While inside, ``mujoco.MjModel.from_xml_path`` parses each file once and hands every later caller the same
-    model, so sims built here share one MjModel and each has its own MjData. FetchPush writes its model only when
-    it renders (the target marker's site position, no physics), so the sims' dynamics and observations are those of
-    separate models bit for bit (tests/plants/fetch/test_env.py steps them beside gym's own envs)."""
-    original, models = mujoco.MjModel.from_xml_path, {}
+    """While inside, ``mujoco.MjModel.from_xml_path`` parses each file once per process and hands every later caller
+    the same model, so sims built here (in any plant of this process) share one MjModel and each has its own
+    MjData. FetchPush writes its model only when it renders (the target marker's site position, no physics), so the
+    sims' dynamics and observations are those of separate models bit for bit (tests/plants/fetch/test_env.py steps
+    them beside gym's own envs)."""
+    original = mujoco.MjModel.from_xml_path
 
     def parse_once(path, *args, **kwargs):
         if args or kwargs:
             return original(path, *args, **kwargs)
-        if path not in models:
-            models[path] = original(path)
-        return models[path]
+        if path not in _MODELS:
+            _MODELS[path] = original(path)
+        return _MODELS[path]
 
     mujoco.MjModel.from_xml_path = staticmethod(parse_once)
     try:
         yield
     finally:
         mujoco.MjModel.from_xml_path = original
+
+
+def make_sims(num_envs: int) -> tuple:
+    """``num_envs`` unwrapped FetchPush sims, as fresh from ``gym.make`` (built, not reset): the first one is, the
+    others are copies of it (:func:`copy_sim`) — gym's set-up steps 200 ``mj_step`` per sim to bring the gripper
+    into place, the same for every sim of one model."""
+    with one_model_per_file():  # the sims share one MjModel (8.6 MB of meshes each otherwise)
+        first = gym.make(GYM_ID, max_episode_steps=-1).unwrapped
+    return (first, *(copy_sim(first) for _ in range(num_envs - 1)))
+
+
+def copy_sim(sim):
+    """A second sim in the state of the unwrapped FetchPush ``sim``: its MjData copied (``mj_copyData``: every
+    buffer, bit for bit), its own goal, spaces and renderer; the model and what gym only reads (initial state,
+    names, settings) shared. Stepped beside ``gym.make``'s own envs it stays bit-identical
+    (tests/plants/fetch/test_env.py)."""
+    clone = object.__new__(type(sim))
+    clone.__dict__.update(vars(sim))
+    clone.data = copy.copy(sim.data)
+    clone.goal = sim.goal.copy()
+    clone.action_space, clone.observation_space = copy.deepcopy((sim.action_space, sim.observation_space))
+    renderer = sim.mujoco_renderer
+    clone.mujoco_renderer = type(renderer)(
+        clone.model, clone.data, renderer.default_cam_config, width=renderer.width, height=renderer.height
+    )
+    return clone
 
 
 class FetchPushEnv(EnvBase):
@@ -141,8 +174,7 @@ class FetchPushEnv(EnvBase):
         _require(int(max_steps) >= 1, "max_steps", "an integer ≥ 1", max_steps)
         super().__init__(batch_size=torch.Size([int(num_envs)]), device=device)
         self.max_steps = int(max_steps)
-        with one_model_per_file():  # the sims share one MjModel (8.6 MB of meshes each otherwise)
-            self.sims = tuple(gym.make(GYM_ID, max_episode_steps=-1).unwrapped for _ in range(int(num_envs)))
+        self.sims = make_sims(int(num_envs))
         contact = BlockContact(self.sims[0].model)  # same model file, same geom ids in every sim
         self._steppers = tuple(PushStepper(sim, contact) for sim in self.sims)
         self._obs = np.zeros((len(self.sims), OBS_DIM))  # gym's float64 observation ⊕ goal, one row per sim

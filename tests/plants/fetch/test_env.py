@@ -1,6 +1,7 @@
 """FetchPushEnv: specs, keys, seeding, truncation, partial reset, goal input, faithfulness to gym's own step."""
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -13,6 +14,7 @@ from esdrl.plants.fetch.env import (
     FetchPushEnv,
     env_seeds,
     make_fetch_env,
+    make_sims,
     table_top_bounds,
 )
 
@@ -124,8 +126,9 @@ def test_step_uses_the_goal_of_the_input(env):
 
 
 def test_stepping_is_bit_identical_to_gym_step_and_reward_matches_positions():
-    """Our own substep loop reproduces gym's ``env.step`` exactly (same seed, same actions, beyond-bound included)."""
-    n, seed = 2, 123
+    """Our own substep loop reproduces gym's ``env.step`` exactly (same seed, same actions, beyond-bound included),
+    in the first sim (gym's own) and in the copies of it."""
+    n, seed = 3, 123
     env = FetchPushEnv(num_envs=n, max_steps=100)
     refs = [gym.make(GYM_ID, max_episode_steps=-1) for _ in range(n)]
     env.set_seed(seed)
@@ -154,6 +157,30 @@ def test_stepping_is_bit_identical_to_gym_step_and_reward_matches_positions():
     for ref in refs:
         ref.close()
     env.close()
+
+
+def full_state(sim) -> np.ndarray:
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
+    state = np.empty(mujoco.mj_stateSize(sim.model, spec))
+    mujoco.mj_getState(sim.model, sim.data, state, spec)
+    return state
+
+
+def test_a_copied_sim_is_a_fresh_gym_sim_of_its_own():
+    sims = make_sims(3)
+    fresh = gym.make(GYM_ID, max_episode_steps=-1).unwrapped
+    for sim in sims:
+        np.testing.assert_array_equal(full_state(sim), full_state(fresh))
+        np.testing.assert_array_equal(sim.data.site_xpos, fresh.data.site_xpos)
+        assert sim.model is sims[0].model and sim.mujoco_renderer.data is sim.data
+    first, copy = sims[0], sims[1]
+    assert copy.data is not first.data and copy.goal is not first.goal
+    assert copy.action_space is not first.action_space and copy.observation_space is not first.observation_space
+    before = full_state(copy)
+    mujoco.mj_step(first.model, first.data)
+    np.testing.assert_array_equal(full_state(copy), before)
+    assert not np.array_equal(full_state(first), before)
+    fresh.close()
 
 
 def test_table_top_bounds_from_model():
