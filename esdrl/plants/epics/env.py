@@ -129,6 +129,7 @@ class EPICSEnv(EnvBase):
         m = self.pv_map
         self.guard = SetpointGuard(m.limits, m.setpoints)
         self.writable = np.array(m.writable)
+        self._writable_mask = np.isin(np.arange(m.n_magnets), self.writable)
         self.events: list[str] = []  # one line per fault, disconnect and recovery
         self.latencies: list[float] = []  # wall time of each step's I/O (write, measure, read) [s]
         configure_environment(address_list, server_port)
@@ -170,6 +171,8 @@ class EPICSEnv(EnvBase):
         for key in m.diagnostics:
             specs[tuple(key.split("."))] = vec((*n, self._shapes[key]))
         self.observation_spec = Composite(specs, shape=n)
+        self._limit_low = np.asarray(m.limits.low, dtype=np.float32)  # the limits in float32, as the request is made
+        self._limit_high = np.asarray(m.limits.high, dtype=np.float32)
         low = torch.tensor(m.limits.low, dtype=torch.float32).expand(*n, nq)
         high = torch.tensor(m.limits.high, dtype=torch.float32).expand(*n, nq)
         if self.action_mode == "absolute":
@@ -177,6 +180,8 @@ class EPICSEnv(EnvBase):
         else:
             r = self.relative_range
             self.action_spec = Bounded(-r, r, shape=(*n, nq), dtype=torch.float32)
+        self._action_low = self.action_spec.space.low.reshape(-1).numpy().copy()
+        self._action_high = self.action_spec.space.high.reshape(-1).numpy().copy()
         self.reward_spec = Unbounded(shape=(*n, 1), dtype=torch.float32)
         self.full_done_spec = done_specs(n)
 
@@ -259,17 +264,17 @@ class EPICSEnv(EnvBase):
         return keep_unreset(fresh, tensordict, mask)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = tensordict.get(keys.ACTION).reshape(-1).float()
-        low, high = self.action_spec.space.low.reshape(-1), self.action_spec.space.high.reshape(-1)
-        finite = bool(torch.isfinite(action).all())
-        clipped = int((torch.isfinite(action) & ((action < low) | (action > high))).sum())
-        reference = torch.tensor(self.reference, dtype=torch.float32)
+        # float32 arithmetic in numpy, as the tensors' would be (the same numbers, bit for bit, without torch's
+        # per-operation overhead on every control step)
+        action = tensordict.get(keys.ACTION).detach().reshape(-1).float().cpu().numpy()
+        low, high = self._action_low, self._action_high
+        finite_mask = np.isfinite(action)
+        finite = bool(finite_mask.all())
+        clipped = int(np.count_nonzero(finite_mask & ((action < low) | (action > high))))
         if finite:
-            safe_action = action.clamp(low, high)
-            request = safe_action if self.action_mode == "absolute" else reference + safe_action
-            lo = torch.tensor(self.pv_map.limits.low, dtype=torch.float32)
-            hi = torch.tensor(self.pv_map.limits.high, dtype=torch.float32)
-            request = torch.minimum(torch.maximum(request, lo), hi).double().numpy()
+            safe_action = np.minimum(np.maximum(action, low), high)
+            request = safe_action if self.action_mode == "absolute" else self.reference.astype(np.float32) + safe_action
+            request = np.minimum(np.maximum(request, self._limit_low), self._limit_high).astype(np.float64)
         else:
             request = np.full(self.pv_map.n_magnets, np.nan)
         hold = bool((self.stuck >= self.conf.stuck_steps).any())
@@ -284,20 +289,25 @@ class EPICSEnv(EnvBase):
                 time.sleep(max(0.0, self._next_time - time.monotonic()))
                 self._next_time = time.monotonic() + self.conf.step_period
             setting, _ = self.guard.safe(request, previous) if not hold else (None, 0)
-            number = None
+            number, pending = None, None
             if setting is not None:
-                setting = np.where(np.isin(np.arange(len(setting)), self.writable), setting, previous)
+                setting = np.where(self._writable_mask, setting, previous)
                 self.guard.check(setting, previous, self.writable)
                 if self.pv_map.step_array:  # one put of every setting and a request number; the IOC measures
                     number = self._next_request()
                     packet = np.append(np.asarray(setting, dtype=np.float64), float(number))
-                    self.channels.write({self.pv_map.step_array: packet})
+                    pending = self.channels.send([(self.pv_map.step_array, packet)], write=True)
                 elif self.pv_map.setpoint_array:  # one put of every setting (read-only entries: what the machine holds)
                     self.channels.write({self.pv_map.setpoint_array: np.asarray(setting, dtype=np.float64)})
+                    self.last_written = setting
                 else:
                     self.channels.write({self.pv_map.setpoints[i]: [float(setting[i])] for i in self.writable})
-                self.last_written = setting
-            values = self._measure(number)
+                    self.last_written = setting
+            try:
+                values = self._measure(number, pending)
+            finally:
+                if pending is not None and pending.completed():  # the machine holds the setting
+                    self.last_written = setting
             self.latencies.append(time.perf_counter() - start)
             return values
 
@@ -317,27 +327,30 @@ class EPICSEnv(EnvBase):
                 self.events.append(message)
                 log.warning(message)
         self.step_count += 1
-        out = self._output(reading, status, clipped)
-        failed = torch.tensor([[status != 0]])
-        truncated = torch.tensor([[self.max_steps is not None and self.step_count >= self.max_steps]])
-        out.set(keys.REWARD, out.get(keys.OBJECTIVE).clone())
-        out.set("terminated", failed)
-        out.set("truncated", truncated & ~failed)
-        out.set("done", failed | truncated)
-        return out
+        failed = status != 0
+        truncated = self.max_steps is not None and self.step_count >= self.max_steps
+        objective = reading["objective"] if status == 0 else self.conf.failure_objective
+        flags = {
+            keys.REWARD: torch.tensor([[objective]], dtype=torch.float32),
+            "terminated": torch.tensor([[failed]]),
+            "truncated": torch.tensor([[truncated and not failed]]),
+            "done": torch.tensor([[failed or truncated]]),
+        }
+        return self._output(reading, status, clipped, flags)
 
     def _next_request(self) -> int:
         self._request = self._request + 1 if self._request < 2**31 - 2 else 1  # the trigger PV is a 32-bit integer
         return self._request
 
-    def _measure(self, number: int | None = None) -> dict:
+    def _measure(self, number: int | None = None, pending=None) -> dict:
         """One measurement after the writes: the trigger (its write completes once the machine has measured), or
         the counter's next change; then every reading in one batch. With the step exchange (``number``: the
-        request the step's write sent; else a write of a new number to the trigger) the readings come from the
-        readings PV's monitor, the first update that answers the request."""
+        request the step's write sent, ``pending`` that write; else a write of a new number to the trigger) the
+        readings come from the readings PV's monitor, the first update that answers the request, taken once the
+        write has completed."""
         m = self.pv_map
         if self.monitor is not None:
-            return self._measure_by_monitor(number)
+            return self._measure_by_monitor(number, pending)
         if m.trigger:
             self.channels.write({m.trigger: [1]})
         elif m.counter:
@@ -353,18 +366,19 @@ class EPICSEnv(EnvBase):
                 raise PVFault(m.counter, "did not advance after the trigger (no new measurement)")
         return values
 
-    def _measure_by_monitor(self, number: int | None) -> dict:
+    def _measure_by_monitor(self, number: int | None, pending=None) -> dict:
         m, layout = self.pv_map, self._layout
         if number is None and m.trigger:
             number = self._next_request()
-            self.channels.write({m.trigger: [number]})
+            pending = self.channels.send([(m.trigger, [number])], write=True)
         size = next(reversed(layout.values())).stop
         request, counter = layout["request"].start, layout["counter"].start
         if number is not None:
             accept = lambda v: v.size != size or v[request] == number  # noqa: E731
         else:  # a free-running machine without a trigger: its next measurement
             accept = lambda v: v.size != size or int(v[counter]) != self.counter  # noqa: E731
-        packed = np.asarray(self.monitor.wait(accept, self.conf.io_timeout), dtype=np.float64).reshape(-1)
+        packed = self.monitor.wait(accept, self.conf.io_timeout, pending)
+        packed = np.asarray(packed, dtype=np.float64).reshape(-1)
         if packed.size != size:
             raise PVFault(m.readings, f"{packed.size} values; the PV map's readings have {size}")
         values = {m.objective: packed[layout["objective"]]}
@@ -441,25 +455,35 @@ class EPICSEnv(EnvBase):
             "counter": counter,
         }
 
-    def _output(self, reading: dict, status: int, clipped: int) -> TensorDict:
+    def _output(self, reading: dict, status: int, clipped: int, flags: dict | None = None) -> TensorDict:
+        """The plant's tensordict of ``reading`` (and the ``flags``: reward, done flags), built from nested
+        mappings in one go."""
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32).reshape(1, -1)  # noqa: E731
         objective = reading["objective"] if status == 0 else self.conf.failure_objective
         setting = f32(reading["readback"])
         reference = f32(self.reference)
         applied = setting if self.action_mode == "absolute" else setting - reference
-        out = {
-            keys.OBSERVATION: torch.from_numpy(reading["observation"]).unsqueeze(0),
-            keys.OBJECTIVE: torch.tensor([[objective]], dtype=torch.float32),
-            keys.STATUS: torch.tensor([[status]], dtype=torch.int64),
-            keys.PLANT_STEP: torch.tensor([[self.step_count]], dtype=torch.int64),
-            CLIPPED_KEY: torch.tensor([[clipped]], dtype=torch.int64),
-            SETTING_KEY: setting,
-            APPLIED_ACTION_KEY: applied,
-            INITIAL_SETTING_KEY: reference,
-        }
-        for key, value in reading["diagnostics"].items():
-            out[tuple(key.split("."))] = f32(value)
-        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+        out: dict = {}
+        entries = [
+            (keys.OBSERVATION, torch.from_numpy(reading["observation"]).unsqueeze(0)),
+            (keys.OBJECTIVE, torch.tensor([[objective]], dtype=torch.float32)),
+            (keys.STATUS, torch.tensor([[status]], dtype=torch.int64)),
+            (keys.PLANT_STEP, torch.tensor([[self.step_count]], dtype=torch.int64)),
+            (CLIPPED_KEY, torch.tensor([[clipped]], dtype=torch.int64)),
+            (SETTING_KEY, setting),
+            (APPLIED_ACTION_KEY, applied),
+            (INITIAL_SETTING_KEY, reference),
+            *((tuple(key.split(".")), f32(value)) for key, value in reading["diagnostics"].items()),
+            *(flags or {}).items(),
+        ]
+        for key, value in entries:
+            *path, last = (key,) if isinstance(key, str) else key
+            node = out
+            for part in path:
+                node = node.setdefault(part, {})
+            node[last] = value
+        # every entry is a CPU tensor of batch 1 made just above: TensorDict's checks of each would find nothing
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
 
     def plant_state(self) -> dict:
         """What the client's next step depends on outside the tensordict (the machine's own state is the

@@ -24,11 +24,12 @@ import os
 import socket
 import sys
 import threading
+import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from caproto import ChannelDouble, ChannelFloat, ChannelInteger, ChannelType
+from caproto import ChannelDouble, ChannelFloat, ChannelInteger, ChannelType, TimeStamp, timestamp_to_epics
 
 from esdrl.errors import UserError
 from esdrl.plants.epics.conf import HOSTILE, IOCConf
@@ -37,6 +38,30 @@ from esdrl.plants.epics.pvmap import READINGS_HEADER, load_pv_map, readings_layo
 from esdrl.resources import CONF_DIR
 
 DEFAULT_CONFIG = CONF_DIR / "ioc" / "lebt.yaml"
+ADVANCE_TURNS = 8  # turns of the event loop after a measurement before the machine moves on (its readings leave)
+
+
+def _now() -> tuple[int, int]:
+    """The EPICS timestamp (seconds, nanoseconds) of now: one per measurement, shared by every PV it updates."""
+    return tuple(timestamp_to_epics(time.time()))
+
+
+def _subscribed(channel) -> bool:
+    """Whether any client subscribes to ``channel`` (caproto's record of its subscription queues)."""
+    return any(specs for syncs in channel._queues.values() for types in syncs.values() for specs in types.values())
+
+
+async def _post(channel, value, stamp: tuple[int, int]) -> None:
+    """The IOC's own update of ``channel``: no client-write checks on it. With subscribers (or caproto's
+    snapshots pending) caproto's write posts it to them; without, the value and timestamp are stored as that write
+    stores them and its cache of converted values dropped (the same reads after, a tenth of the time: most of the
+    IOC's 50-odd updates per measurement have no subscriber)."""
+    if channel._fill_at_next_write or _subscribed(channel):
+        await channel.write(value, verify_value=False, timestamp=stamp)
+        return
+    channel._data["value"] = channel.preprocess_value(value)
+    channel._data["timestamp"] = TimeStamp(*stamp)
+    channel._content.clear()
 
 
 class _Setpoint(ChannelDouble):
@@ -62,9 +87,10 @@ class _SetpointArray(ChannelDouble):
         m = self._ioc.pv_map
         if values.size != m.n_magnets:
             raise ValueError(f"{values.size} values; {m.n_magnets} magnets")
+        stamp = _now()
         for i in m.writable:
             self._ioc.record_write(m.setpoints[i], values[i])
-            await self._ioc.pvdb[m.setpoints[i]].write(float(values[i]), verify_value=False)
+            await _post(self._ioc.pvdb[m.setpoints[i]], float(values[i]), stamp)
         return data
 
 
@@ -82,11 +108,12 @@ class _StepArray(ChannelDouble):
         ioc, m = self._ioc, self._ioc.pv_map
         if values.size != m.n_magnets + 1:
             raise ValueError(f"{values.size} values; {m.n_magnets} magnets and a request number")
+        stamp = _now()
         for i in m.writable:
             ioc.record_write(m.setpoints[i], values[i])
-            await ioc.pvdb[m.setpoints[i]].write(float(values[i]), verify_value=False)
+            await _post(ioc.pvdb[m.setpoints[i]], float(values[i]), stamp)
         if m.setpoint_array:
-            await ioc.pvdb[m.setpoint_array].write(ioc.setpoints(), verify_value=False)
+            await _post(ioc.pvdb[m.setpoint_array], ioc.setpoints(), stamp)
         await ioc.request(values[-1])
         return data
 
@@ -189,35 +216,46 @@ class SoftIOC:
         return out
 
     async def publish(self, reading: Reading, setpoints: np.ndarray | None = None) -> None:
-        """Write one measurement into the database (the counter, then the readings waveform last: a client that
-        sees either change sees the rest)."""
-        m, db = self.pv_map, self.pvdb
+        """Write one measurement into the database, every PV with the same timestamp (the counter, then the
+        readings waveform last: a client that sees either change sees the rest)."""
+        m, db, stamp = self.pv_map, self.pvdb, _now()
         if setpoints is not None:
             for name, value in zip(m.setpoints, setpoints):
-                await db[name].write(float(value), verify_value=False)
+                await _post(db[name], float(value), stamp)
         if setpoints is not None and m.setpoint_array:
-            await db[m.setpoint_array].write(np.asarray(setpoints, dtype=np.float64), verify_value=False)
+            await _post(db[m.setpoint_array], np.asarray(setpoints, dtype=np.float64), stamp)
         for name, value in zip(m.readbacks or (), reading.readback):
-            await db[name].write(float(value))
+            await _post(db[name], float(value), stamp)
         if m.readback_array:
-            await db[m.readback_array].write(np.asarray(reading.readback, dtype=np.float64))
+            await _post(db[m.readback_array], np.asarray(reading.readback, dtype=np.float64), stamp)
         for row, name in enumerate(m.observation):
-            await db[name].write(reading.observation[row])
-        await db[m.objective].write(reading.objective)
+            await _post(db[name], reading.observation[row], stamp)
+        await _post(db[m.objective], reading.objective, stamp)
         if m.status:
-            await db[m.status].write(reading.status)
+            await _post(db[m.status], reading.status, stamp)
         for key, name in m.diagnostics.items():
             value = reading.diagnostics[key]
-            await db[name].write(float(value[0]) if value.size == 1 else value)
+            await _post(db[name], float(value[0]) if value.size == 1 else value, stamp)
         if m.counter:
-            await db[m.counter].write(reading.counter)
+            await _post(db[m.counter], reading.counter, stamp)
         if m.readings:
-            await db[m.readings].write(self.pack(reading))
+            await _post(db[m.readings], self.pack(reading), stamp)
 
     async def measure(self) -> None:
-        """One machine step under the setpoints now in the database."""
+        """One machine step under the setpoints now in the database; the machine moves on to its next input
+        (:meth:`SimulatedMachine.advance`) shortly after, once the readings are on their way (or at its next
+        step, if that comes first)."""
         self.steps += 1
         await self.publish(self.machine.step(self.setpoints()))
+        self._advance_after(asyncio.get_running_loop(), ADVANCE_TURNS, self.steps)
+
+    def _advance_after(self, loop, turns: int, step: int) -> None:
+        """The machine's advance after ``turns`` more turns of ``loop`` (the answer and the readings leave
+        first), unless a later measurement came first (its own turns then count)."""
+        if turns > 0:
+            loop.call_soon(self._advance_after, loop, turns - 1, step)
+        elif step == self.steps:
+            self.machine.advance()
 
     async def request(self, number) -> None:
         """Request number ``number``: the next measurement answers it (at once on a triggered machine)."""
@@ -251,8 +289,17 @@ class SoftIOC:
 def server_context(pvdb: dict, interfaces):
     """caproto's asyncio server context for ``pvdb``, with ``TCP_NODELAY`` on every client connection: several
     answers to one batch of requests then leave at once, instead of each waiting for the client's delayed
-    acknowledgement of the one before (Nagle's algorithm), as the EPICS C servers do."""
+    acknowledgement of the one before (Nagle's algorithm), as the EPICS C servers do.
+
+    Monitor updates leave as soon as they are posted: caproto's server otherwise holds each one back for up to
+    ``HIGH_LOAD_TIMEOUT`` (10 ms, and longer while updates keep coming) to batch it with the next, unless the
+    batch already passes 64 kB; one measurement's readings are one update, so a map whose readings are smaller
+    (fewer points) would wait 10 ms or more each step (caproto reads the setting from its module at every
+    update: it is set for this process's servers)."""
+    import caproto.server.common
     from caproto.asyncio.server import Context
+
+    caproto.server.common.HIGH_LOAD_TIMEOUT = 0.0
 
     class NoDelayContext(Context):
         async def tcp_handler(self, client, addr):

@@ -50,6 +50,8 @@ class SimulatedMachine:
         self.noise_rng = np.random.default_rng(int(conf.seed) + 1)
         self.counter = 0
         self.td = None
+        self._last_out = None  # the last step's output, until advance() moves on to it
+        self._has_status: bool | None = None
         self.field: np.ndarray | None = None
         self.setpoint = np.zeros(pv_map.n_magnets)
         self.frozen: float | None = None
@@ -65,6 +67,7 @@ class SimulatedMachine:
     def reset(self) -> Reading:
         """Start an episode: the plant's reset (its beam, its initial setting); the setpoints become the setting in
         force."""
+        self._last_out = None
         self.td = self.env.reset()
         self.field = self.td.get(self.readback_key)[0].double().numpy().copy()
         self.setpoint = self.field.copy()
@@ -73,6 +76,7 @@ class SimulatedMachine:
     def step(self, setpoint: np.ndarray) -> Reading:
         """One measurement after the setpoints ``setpoint`` (as written, float64): the field moves toward them
         (lag), the plant steps under the machine's own time variation."""
+        self.advance()
         if self.td is None:
             self.reset()
         self.setpoint = np.asarray(setpoint, dtype=np.float64).copy()
@@ -83,8 +87,16 @@ class SimulatedMachine:
         nxt = out.get("next")
         self.field = nxt.get(self.readback_key)[0].double().numpy().copy()
         reading = self._reading(nxt)
-        self.td = step_mdp(out, keep_other=True)
+        self._last_out = out
         return reading
+
+    def advance(self) -> None:
+        """Move on from the last step's output to the next step's input (TorchRL's ``step_mdp``, as a rollout
+        does between steps). :meth:`step` does it first if it has not been done; the IOC does it once the
+        measurement is on its way, off the path of the client's step."""
+        if self._last_out is not None:
+            self.td = step_mdp(self._last_out, keep_other=True)
+            self._last_out = None
 
     def _reading(self, td) -> Reading:
         self.counter += 1
@@ -94,7 +106,9 @@ class SimulatedMachine:
         obs = td.get(keys.OBSERVATION)[0].numpy().astype(np.float32, copy=True)
         obs = obs.reshape(-1, obs.shape[-1])
         objective = float(td.get(keys.OBJECTIVE)[0, 0])
-        status = int(td.get(keys.STATUS)[0, 0]) if keys.STATUS in td.keys(True) else 0
+        if self._has_status is None:
+            self._has_status = keys.STATUS in td.keys(True)
+        status = int(td.get(keys.STATUS)[0, 0]) if self._has_status else 0
         diagnostics = {
             key: td.get(tuple(key.split(".")))[0].double().numpy().reshape(-1).copy() for key in self.pv_map.diagnostics
         }
