@@ -6,11 +6,19 @@ supervisor (paper eq. fetch_switch) seen at every MuJoCo substep.
 space; ``_set_action`` (the mocap welded to the gripper put on the gripper body, moved by 0.05·a[:3] — computed in
 the action's dtype, as gym does — and its quaternion offset by (1, 0, 1, 0); the gripper command is dropped, as
 ``block_gripper`` does); ``n_substeps`` × ``mj_step`` with a :class:`~esdrl.plants.fetch.contact.BlockContact`
-check after each; ``_step_callback`` (both finger joints set to 0, ``mj_forward``); and ``_get_obs``'s 25-dim
-observation. What gym looks up by name at every call (``mj_name2id`` for each site and joint, a fresh Jacobian
-array per velocity) is resolved once, and the MjData arrays read are held as views (MjData's buffers never move).
-The same operations on the same float64 values in the same order: the states and observations are bit-identical to
-``env.step`` (tests/plants/fetch/test_stepper.py, test_env.py).
+check after each; ``_step_callback`` (both finger joints set to 0, then the stages of ``mj_forward`` named below);
+and ``_get_obs``'s 25-dim observation. What gym looks up by name at every call (``mj_name2id`` for each site and
+joint, a fresh Jacobian array per velocity) is resolved once, and the MjData arrays read are held as views (MjData's
+buffers never move). The same operations on the same float64 values in the same order: the states and observations are
+bit-identical to ``env.step`` (tests/plants/fetch/test_stepper.py, test_env.py).
+
+Of the ``mj_forward`` after ``_step_callback`` only the stages something reads are run: the kinematics and the
+centre-of-mass frames (``mj_kinematics``, ``mj_comPos``: positions, orientations and site Jacobians for the
+observation, the gripper body's pose for the next ``_set_action``) and, while the flag is still False, the collision
+pass of the final state (``mj_collision``). The rest (mass matrix, constraints, forces, accelerations) feeds nothing:
+the next ``mj_step`` computes it afresh from the integration state, which ``mj_forward`` does not write (its warm
+start included). So after a step MjData's accelerations and constraint forces are those of the last substep, not
+of the final state, and ``data.contact`` is the final state's only while no contact was seen earlier in the step.
 """
 
 from __future__ import annotations
@@ -67,7 +75,8 @@ class PushStepper:
         self.warnings = data.warning.number
 
     def step(self, action: np.ndarray) -> bool:
-        """One gym step with ``action`` (4,); True if the block touched the gripper link or a finger.
+        """One gym step with ``action`` (4,); the contact flag c_t of eq. fetch_switch: True if the block touched the
+        gripper link or a finger.
 
         The flag is the OR over the collision passes of the 20 substeps (the states q_0..q_19 whose contact forces
         act during this step) and over the final state q_20 after ``_step_callback`` (what a check only at step end
@@ -85,8 +94,12 @@ class PushStepper:
             touched = touched or self.contact(data)
         for address in self.finger_qpos:
             data.qpos[address] = 0.0
-        mujoco.mj_forward(model, data)
-        return touched or self.contact(data)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        if touched:
+            return True
+        mujoco.mj_collision(model, data)
+        return self.contact(data)
 
     def warning_count(self) -> int:
         """MuJoCo's warnings raised in this sim so far, all kinds together."""

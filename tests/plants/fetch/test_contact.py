@@ -43,11 +43,13 @@ def scripted_push(env: FetchPushEnv) -> tuple[list[dict], float]:
             td["action"] = action
             td = env.step(td)
             nxt = td["next"]
+            sim = env.sims[0]
+            mujoco.mj_collision(sim.model, sim.data)  # the final state's contacts (the step skips them once touched)
             records.append(
                 {
                     "phase": phase,
                     "substep": nxt["diag", "contact"].item(),
-                    "end": end_check(env.sims[0].data),  # what a check only after the step would see
+                    "end": end_check(sim.data),  # what a check only after the step would see
                     "d1": nxt["diag", "d1"].item(),
                 }
             )

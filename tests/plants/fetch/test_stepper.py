@@ -108,3 +108,16 @@ def test_a_wrong_action_shape_is_refused():
     with pytest.raises(ValueError, match=r"\(3,\)"):
         PushStepper(sim, BlockContact(sim.model)).step(np.zeros(3, dtype=np.float32))
     sim.close()
+
+
+def test_mj_forward_writes_no_integration_state():
+    """Why the step may run only the stages of the final ``mj_forward`` that something reads: the rest leaves
+    the state the next ``mj_step`` starts from (its warm start included) as it was."""
+    sim = make_sim()
+    stepper = PushStepper(sim, BlockContact(sim.model))
+    for _ in range(3):
+        stepper.step(np.array([0.3, -0.2, -0.5, 0.0], dtype=np.float32))
+    before = integration_state(sim)
+    mujoco.mj_forward(sim.model, sim.data)
+    np.testing.assert_array_equal(integration_state(sim), before)
+    sim.close()
