@@ -15,10 +15,11 @@ from typing import Any
 
 @functools.lru_cache
 def t_975(dof: int) -> float:
-    """The 0.975 quantile of Student's t with ``dof`` degrees of freedom."""
-    from scipy.stats import t
+    """The 0.975 quantile of Student's t with ``dof`` degrees of freedom (``scipy.special.stdtrit``: the function
+    ``scipy.stats.t.ppf`` evaluates, equal to it bit for bit, without importing ``scipy.stats``)."""
+    from scipy.special import stdtrit
 
-    return float(t.ppf(0.975, dof))
+    return float(stdtrit(dof, 0.975))
 
 
 def mean_ci(values: Iterable[float]) -> tuple[int, float, float]:

@@ -45,3 +45,9 @@ def test_an_interval_is_shown_with_the_digits_it_supports(mean, half, kwargs, te
     from esdrl.stats import format_interval
 
     assert format_interval(mean, half, **kwargs) == text
+
+
+def test_the_t_quantile_is_scipy_stats_own_bit_for_bit():
+    from scipy.stats import t
+
+    assert all(t_975(dof) == float(t.ppf(0.975, dof)) for dof in (1, 2, 3, 4, 9, 19, 49, 199, 1999))
