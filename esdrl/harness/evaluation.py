@@ -45,23 +45,28 @@ class GroupedActor(TensorDictModuleBase):
         self.register_buffer("group", group.long())
         self.register_buffer("low", action_spec.space.low.clone().float())
         self.register_buffer("high", action_spec.space.high.clone().float())
+        self.register_buffer("span", self.high - self.low)
+        actions = getattr(self, f"weight{len(self.kinds) - 1}").shape[1]  # the last layer's outputs
+        # each env's row of the K outputs, as gather reads it: (1, envs, action dim)
+        self.register_buffer("rows", self.group.reshape(1, -1, 1).expand(1, -1, actions).contiguous())
+        self._layer_names = [(kind, f"weight{i}", f"bias{i}") for i, kind in enumerate(self.kinds)]
         self.in_keys, self.out_keys = [obs_key], [out_key]
         self.obs_key, self.out_key = obs_key, out_key
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        k, _, features = self.weight0.shape
+        buffers = self._buffers
+        k, _, features = buffers["weight0"].shape
         x = tensordict.get(self.obs_key).reshape(1, -1, features).expand(k, -1, -1)  # (K, envs, features)
-        for i, kind in enumerate(self.kinds):
-            weight, bias = getattr(self, f"weight{i}"), getattr(self, f"bias{i}")
+        for kind, weight_name, bias_name in self._layer_names:
+            weight, bias = buffers[weight_name], buffers[bias_name]
             if kind == "linear":
                 x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
             elif kind == "layer_norm":
                 x = torch.nn.functional.layer_norm(x, x.shape[-1:]) * weight.unsqueeze(1) + bias.unsqueeze(1)
             else:
                 x = torch.relu(x)
-        index = self.group.reshape(1, -1, 1).expand(1, -1, x.shape[-1])
-        raw = x.gather(0, index)[0].reshape(*tensordict.batch_size, x.shape[-1])
-        tensordict.set(self.out_key, self.low + (self.high - self.low) * (raw.tanh() + 1) / 2)  # TanhModule's map
+        raw = x.gather(0, buffers["rows"])[0].reshape(*tensordict.batch_size, x.shape[-1])
+        tensordict.set(self.out_key, self.low + self.span * (raw.tanh() + 1) / 2)  # TanhModule's map
         return tensordict
 
 
