@@ -101,36 +101,21 @@ def compose_study(name: str, *overrides: str):
 def fetch_floor() -> dict:
     """MuJoCo's cost per env step (20 ``mj_step``), measured inside one RL rollout of the moving-goal study, and the
     study's env steps."""
-    import mujoco
-
     from esdrl.harness import fetch_rollouts as study
-    from esdrl.plants.fetch import stepper
+    from esdrl.plants.fetch.stepper import substep_timer
 
     cfg, settings = compose_study("fetch_moving_goal")
     exp = cfg.experiment
-    spent, calls, original = [0.0], [0], mujoco.mj_step
-
-    def timed(model, data, *args, **kwargs):
-        if args or kwargs:  # gym's own multi-step calls (setting the sims up, resets): not the rollout's substeps
-            return original(model, data, *args, **kwargs)
-        start = time.perf_counter()
-        original(model, data)
-        spent[0] += time.perf_counter() - start
-        calls[0] += 1
-
-    stepper.mujoco.mj_step = timed  # the substeps of PushStepper.step
-    try:
+    with substep_timer() as mujoco_time:  # the substeps' mj_step (gym's set-up calls are not counted)
         start = time.perf_counter()
         study.rollout(settings, "rl", study.rl_actor(cfg, settings, Path(".")), progress=False)
         rollout_s = time.perf_counter() - start
-    finally:
-        stepper.mujoco.mj_step = original
     env_steps = int(exp.episodes) * int(exp.steps)
     rollouts = len(study.rollout_names(exp))
     return {
-        "mujoco_s_per_env_step": spent[0] / env_steps,
+        "mujoco_s_per_env_step": mujoco_time["seconds"] / env_steps,
         "rollout_s_per_env_step": rollout_s / env_steps,
-        "substeps_per_env_step": calls[0] / env_steps,
+        "substeps_per_env_step": mujoco_time["calls"] / env_steps,
         "env_steps": env_steps * rollouts,
         "workers": worker_count(int(exp.workers), rollouts),
     }

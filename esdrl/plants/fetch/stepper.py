@@ -23,9 +23,12 @@ of the final state, and ``data.contact`` is the final state's only while no cont
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import mujoco
 import numpy as np
-from gymnasium_robotics.utils import rotations
 
 from esdrl.plants.fetch.contact import BlockContact, model_id
 
@@ -34,6 +37,8 @@ FINGER_JOINTS = ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint
 """The joints FetchPush's ``_step_callback`` holds at 0 (``block_gripper``)."""
 MOCAP_QUAT_DELTA = np.array([1.0, 0.0, 1.0, 0.0])
 """What ``_set_action`` adds to the mocap's quaternion every step (gym's fixed ``rot_ctrl``)."""
+EPS4 = np.finfo(np.float64).eps * 4.0
+"""Below this ``cos(pitch)`` gym's ``mat2euler`` takes its gimbal-lock branch (its ``_EPS4``)."""
 POSITION_SCALE = 0.05
 """Gym's bound on the gripper's displacement per step [m] (``pos_ctrl *= 0.05``)."""
 GYM_OBS_DIM = 25
@@ -118,9 +123,43 @@ class PushStepper:
         out[3:6] = self.block_xpos
         out[6:9] = self.block_xpos - self.grip_xpos
         out[9:11] = data.qpos[self.gripper_qpos]
-        out[11:14] = rotations.mat2euler(self.block_xmat)
+        out[11:14] = mat2euler(self.block_xmat)
         out[14:17] = (self.jacp_block @ qvel) * dt - grip_velp
         out[17:20] = (self.jacr_block @ qvel) * dt
         out[20:23] = grip_velp
         out[23:25] = qvel[self.gripper_qvel] * dt
         out[GYM_OBS_DIM:] = self.sim.goal
+
+
+def mat2euler(mat: np.ndarray) -> tuple:
+    """Euler angles of the rotation matrix ``mat`` (3, 3) as gymnasium-robotics' ``rotations.mat2euler`` gives them,
+    for one matrix: the same numpy calls on the same 0-d operands (so the same ``arctan2`` loop, vectorised or not,
+    and the same float64 values), only the branch its ``np.where`` keeps evaluated."""
+    cy = np.sqrt(mat[..., 2, 2] * mat[..., 2, 2] + mat[..., 1, 2] * mat[..., 1, 2])
+    pitch = -np.arctan2(-mat[..., 0, 2], cy)
+    if cy > EPS4:
+        return -np.arctan2(mat[..., 1, 2], mat[..., 2, 2]), pitch, -np.arctan2(mat[..., 0, 1], mat[..., 0, 0])
+    return 0.0, pitch, -np.arctan2(-mat[..., 1, 0], mat[..., 1, 1])
+
+
+@contextmanager
+def substep_timer() -> Iterator[dict]:
+    """While inside, every single ``mujoco.mj_step`` call (the substeps of :meth:`PushStepper.step`) is timed:
+    yields ``{"seconds": ..., "calls": ...}``, their total time and count so far — MuJoCo's own cost of the steps,
+    which scripts/bench_main_job.py and scripts/bench_fetch.py set a rollout against. Gym's multi-step calls (``nstep``:
+    setting a sim up) are not counted."""
+    original, spent = mujoco.mj_step, {"seconds": 0.0, "calls": 0}
+
+    def timed(model, data, *args, **kwargs):
+        if args or kwargs:
+            return original(model, data, *args, **kwargs)
+        start = time.perf_counter()
+        original(model, data)
+        spent["seconds"] += time.perf_counter() - start
+        spent["calls"] += 1
+
+    mujoco.mj_step = timed
+    try:
+        yield spent
+    finally:
+        mujoco.mj_step = original

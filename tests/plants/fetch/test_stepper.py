@@ -5,10 +5,11 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from gymnasium_robotics.utils import rotations
 
 from esdrl.plants.fetch.contact import BlockContact
 from esdrl.plants.fetch.env import GYM_ID
-from esdrl.plants.fetch.stepper import GYM_OBS_DIM, PushStepper
+from esdrl.plants.fetch.stepper import EPS4, GYM_OBS_DIM, PushStepper, mat2euler, substep_timer
 
 SEED = 5
 
@@ -121,3 +122,33 @@ def test_mj_forward_writes_no_integration_state():
     mujoco.mj_forward(sim.model, sim.data)
     np.testing.assert_array_equal(integration_state(sim), before)
     sim.close()
+
+
+def test_substep_timer_times_each_substep_and_only_while_inside():
+    sim = make_sim()
+    stepper = PushStepper(sim, BlockContact(sim.model))
+    original = mujoco.mj_step
+    with substep_timer() as spent:
+        for _ in range(3):
+            stepper.step(np.zeros(4, dtype=np.float32))
+        mujoco.mj_step(sim.model, sim.data, nstep=5)  # a multi-step call (gym's set-up): not a substep
+    assert spent["calls"] == 3 * sim.n_substeps and spent["seconds"] > 0.0
+    assert mujoco.mj_step is original
+    stepper.step(np.zeros(4, dtype=np.float32))
+    assert spent["calls"] == 3 * sim.n_substeps
+    sim.close()
+
+
+def test_mat2euler_is_gyms_bit_for_bit():
+    rng = np.random.default_rng(0)
+    quats = rng.normal(size=(5000, 4))
+    mats = list(rotations.quat2mat(quats / np.linalg.norm(quats, axis=-1, keepdims=True)))
+    eulers = rng.uniform(-np.pi, np.pi, size=(200, 3))
+    eulers[:, 1] = rng.choice([np.pi / 2, -np.pi / 2], size=200)  # gimbal lock: gym's other branch
+    mats += list(rotations.euler2mat(eulers))
+    branches = set()
+    for mat in mats:
+        mat = np.ascontiguousarray(mat)
+        branches.add(bool(np.sqrt(mat[2, 2] ** 2 + mat[1, 2] ** 2) > EPS4))
+        np.testing.assert_array_equal(np.array(mat2euler(mat)), rotations.mat2euler(mat))
+    assert branches == {True, False}
