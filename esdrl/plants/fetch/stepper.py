@@ -108,7 +108,7 @@ class PushStepper:
 
     def warning_count(self) -> int:
         """MuJoCo's warnings raised in this sim so far, all kinds together."""
-        return int(self.warnings.sum())
+        return sum(self.warnings.tolist())  # a Python sum: a tenth of numpy's on these 8 counters
 
     def observe(self, out: np.ndarray) -> None:
         """Write gym's 25-dim ``observation`` of the current state, then the sim's goal, into ``out`` (28,):

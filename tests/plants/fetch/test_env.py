@@ -267,3 +267,18 @@ def test_a_nonfinite_action_holds_the_sim_and_fails_the_env_with_the_worst_rewar
     assert out["terminated"][:, 0].tolist() == [False, True] and out["done"][1, 0]
     assert torch.equal(out[GRIP_KEY][1], td[GRIP_KEY][1])  # held, not reset by MuJoCo
     assert torch.isfinite(out[keys.OBSERVATION]).all()
+
+
+def test_a_mujoco_warning_in_the_step_sets_sim_warning_for_that_sim_only():
+    from esdrl import keys
+    from esdrl.plants.fetch.env import FetchStatus
+
+    env = FetchPushEnv(num_envs=2, seed=0)
+    td = env.reset()
+    env.sims[1].data.qvel[:] = 1e30  # MuJoCo warns (huge velocity) and resets that sim
+    td.set(keys.ACTION, torch.zeros(2, 4))
+    td = step_mdp(env.step(td))
+    assert td[keys.STATUS][:, 0].tolist() == [FetchStatus.OK, FetchStatus.SIM_WARNING]
+    td.set(keys.ACTION, torch.zeros(2, 4))
+    assert env.step(td)["next", *keys.STATUS][:, 0].tolist() == [FetchStatus.OK, FetchStatus.OK]
+    env.close()
