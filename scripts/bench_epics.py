@@ -8,7 +8,9 @@ measurement and read, and the whole step) against the in-process step, and the l
 two runs' objectives and settings, three ways in the same run: one PV per magnet (20 setpoint puts, a trigger, 22
 readback and 10 reading gets per step), the array PVs (one setpoint put, a trigger, one batch of 12 gets), and the
 step exchange of the shipped map (one put of the setpoints that measures, the readings waveform delivered by a
-monitor); each way's overhead over the in-process step, and its ratio to the array PVs' overhead.
+monitor); each way's overhead over the in-process step (median wire step minus median in-process step) against
+the target of at most 3 ms per control step (issue #34), and its ratio to the array PVs' overhead. Timings are
+wall-clock: on a machine shared with other work they vary from run to run.
 
     python scripts/bench_epics.py --steps 150 --seed 0
 """
@@ -37,6 +39,7 @@ from esdrl.plants.epics.ioc import DEFAULT_CONFIG
 from esdrl.plants.epics.pvmap import load_pv_map
 from esdrl.plants.lebt.env import LEBTEnv
 
+TARGET_MS = 3.0  # overhead per control step over Channel Access on localhost (issue #34)
 APPLIED = ("plant", "applied_action")
 SETTING = ("plant", "setting")
 
@@ -121,6 +124,12 @@ def main(argv=None) -> int:
                 f"{overhead[name, 'scalars'] / overhead[name, 'arrays']:.2f}, step exchange "
                 f"{overhead[name, 'step'] / overhead[name, 'arrays']:.2f}"
             )
+        for name in ("es", "hold"):
+            figures = []
+            for pvs, _ in ways:
+                ms = 1e3 * overhead[name, pvs]
+                figures.append(f"{pvs} {ms:.2f} ms ({'met' if ms <= TARGET_MS else 'missed'})")
+            print(f"{name:5s} overhead per step against the target (≤ {TARGET_MS:g} ms): {', '.join(figures)}")
         for where, i in (("wire", 0), ("in process", 1)):
             es, hold = results["es"][i]["objective"].mean(), results["hold"][i]["objective"].mean()
             print(f"mean objective ({where}): ES {es:.4f}, do-nothing {hold:.4f}, ES - do-nothing {es - hold:+.4f}")

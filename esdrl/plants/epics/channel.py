@@ -99,6 +99,8 @@ class Pending:
             raise PVFault((missing or [self._requests[0][0]])[0], f"no answer to a {what} within {self.timeout:g} s")
         out = {}
         for name, info in self._requests:
+            if "response" not in info:  # caproto sets a lost circuit's pending events, unanswered
+                raise PVFault(name, f"disconnected before it answered a {what}")
             response = info["response"]
             if self.write:
                 if getattr(response, "status", None) is not None and response.status.success != 1:
@@ -219,8 +221,8 @@ class Monitor:
         With ``pending`` (the writes that make the value), a refused or unanswered write raises its
         :class:`PVFault` at once, and the value is returned only once every write has completed."""
         deadline = time.monotonic() + float(timeout)
-        if pending is not None:
-            pending.add_done_callback(self._wake)
+        if pending is not None:  # woken by a refusal only: an accepted write leaves the wait for the value alone
+            pending.add_done_callback(lambda: None if pending.completed() else self._wake())
         with self._cond:
             while self._value is None or not accept(self._value):
                 if pending is not None and pending.done():

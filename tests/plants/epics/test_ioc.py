@@ -14,7 +14,9 @@ import torch
 from torchrl.envs import step_mdp
 
 from esdrl import keys
+from esdrl.plants.epics.channel import Channels
 from esdrl.plants.epics.ioc import DEFAULT_CONFIG, SoftIOC, main
+from esdrl.plants.lebt.lattice import DEFAULT_LATTICE_PATH as LATTICE
 from tests.plants.epics.conftest import free_port, ioc_conf
 
 
@@ -41,6 +43,55 @@ def test_bad_config_is_one_line(tmp_path, capsys):
     bad.write_text("pvs: {}\nmachine: {lag: 2.0}\n")
     assert main(["--config", str(bad)]) == 2
     assert "machine.lag=2.0 is invalid" in capsys.readouterr().err
+
+
+def test_small_readings_leave_at_once(tmp_path, serve, client):
+    """A readings waveform under caproto's batching threshold (64 kB: here 400 points) is not held back for the
+    next update (10 ms or more per step before)."""
+    lattice = tmp_path / "lattice.yaml"
+    lattice.write_text(LATTICE.read_text().replace("n_points: 4000", "n_points: 400"))
+    plant = {"_target_": "esdrl.plants.lebt.env.LEBTEnv", "action_mode": "absolute", "lattice": str(lattice)}
+    _, port = serve(plant=plant)
+    env = client(port, seed=0)
+    td = env.reset()
+    assert td[keys.OBSERVATION].shape == (1, 4, 400) and env.monitor is not None
+    for _ in range(15):
+        td = step_mdp(env.step(td.set(keys.ACTION, torch.zeros(1, 22))), keep_other=True)
+    assert min(env.latencies) < 0.008, env.latency_summary()
+
+
+def test_a_measurement_updates_every_pv_with_one_timestamp(serve, client):
+    ioc, port = serve()
+    m = ioc.ioc.pv_map
+    env = client(port, seed=0)
+    watch = Channels((m.counter, m.diagnostics["diag.x_mean"]), connect_timeout=5.0, io_timeout=2.0)
+    try:
+        counter = watch.monitor(m.counter)  # a subscriber: caproto's write posts to it
+        td = env.reset()
+        out = env.step(td.set(keys.ACTION, torch.zeros(1, 22)))["next"]
+        count = ioc.ioc.machine.counter
+        assert counter.wait(lambda v: int(v[0]) == count, 2.0)[0] == count
+        x_mean = watch.read([m.diagnostics["diag.x_mean"]])[m.diagnostics["diag.x_mean"]]  # no subscriber
+        assert torch.equal(out["diag", "x_mean"], torch.tensor([[float(x_mean[0])]], dtype=torch.float32))
+        names = [*m.readbacks, m.readback_array, *m.observation, m.objective, m.status, m.counter, m.readings]
+        stamps = {ioc.ioc.pvdb[name].timestamp for name in [*names, *m.diagnostics.values()]}
+        assert len(stamps) == 1, stamps
+        packed = ioc.ioc.pvdb[m.readings].value
+        np.testing.assert_array_equal(ioc.ioc.pvdb[m.readback_array].value, packed[4:26])
+        counter.close()
+    finally:
+        watch.close()
+
+
+def test_the_machine_moves_on_once_it_has_answered(serve, client):
+    ioc, port = serve()
+    env = client(port, seed=0)
+    td = env.reset()
+    env.step(td.set(keys.ACTION, torch.zeros(1, 22)))
+    deadline = time.monotonic() + 2.0
+    while ioc.ioc.machine._last_out is not None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert ioc.ioc.machine._last_out is None  # moved on without waiting for the next step
 
 
 def start_ioc(port, log, *extra):
