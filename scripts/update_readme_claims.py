@@ -29,7 +29,7 @@ def publish(run_dir: Path) -> None:
     PUBLISHED.mkdir(parents=True)
     for name in ("report.md", "metrics.json", "timings.json"):
         shutil.copy2(run_dir / name, PUBLISHED / name)
-    for png in run_dir.glob("*/figures/*.png"):
+    for png in [*run_dir.glob("figures/*.png"), *run_dir.glob("*/figures/*.png")]:  # the job's, the studies'
         target = PUBLISHED / png.relative_to(run_dir)
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(png, target)

@@ -116,3 +116,11 @@ def test_the_training_curves_section_shows_the_figure_and_names_actors_shipped_w
     assert "No training curve was shipped with the actor of `lebt_robustness`" in section
     assert "How the shipped actors were trained" not in render([row()], {}, {}, header)
     assert "No training curve" not in render([row()], {}, {}, header, None, {"figure": "f.png", "missing": []})
+
+
+def test_every_image_the_published_report_shows_is_published_beside_it():
+    import re
+
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", (COMMITTED / "report.md").read_text())
+    assert "figures/training_curves.png" in links
+    assert [link for link in links if not (COMMITTED / link).is_file()] == []
