@@ -35,7 +35,6 @@ recognise; :func:`closed_loop` falls back to ``run_closed_loop`` there.
 from __future__ import annotations
 
 import inspect
-import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -52,15 +51,13 @@ from esdrl.control import BoundedES, HybridPolicy, SupervisorBank
 from esdrl.control.feasibility import FeasibleScaling
 from esdrl.control.hybrid import Mixer
 from esdrl.control.supervisors import Predictive
-from esdrl.fused.scalar import _MISSING, SUPERVISORS, Leaves, NotFusable, drive
-from esdrl.harness.evaluation import GroupedActor, run_closed_loop
+from esdrl.fused.scalar import _MISSING, SUPERVISORS, Leaves, NotFusable, drive, fused_or_tensordict
+from esdrl.harness.evaluation import GroupedActor
 from esdrl.plants.lebt.env import INIT_KEY, INITIAL_SETTING_KEY, OVERRIDE_KEY, SHIFT_KEY, LEBTEnv
 from esdrl.transforms.exogenous import ExogenousSchedule
 from esdrl.transforms.failure_cost import GradedFailureCost
 from esdrl.transforms.geometric import GeometricDrift
 from esdrl.transforms.magnet import MagnetPerturbation
-
-log = logging.getLogger(__name__)
 
 SCHEDULES = (MagnetPerturbation, GeometricDrift)
 """The exogenous inputs the fused loop writes (on the plant's step counter)."""
@@ -272,9 +269,5 @@ def closed_loop(
 ) -> dict[NestedKey, torch.Tensor]:
     """:func:`fused_closed_loop` where the env and policy are fusable, else
     :func:`~esdrl.harness.evaluation.run_closed_loop` (same arguments, same result)."""
-    try:
-        fusable(env, policy, policies)
-    except NotFusable as why:
-        log.info("%s: the tensordict rollout (%s)", desc, why)
-        return run_closed_loop(env, policy, steps, record, progress=progress, desc=desc, from_reset=from_reset)
-    return fused_closed_loop(env, policy, steps, record, progress, desc, from_reset, policies)
+    make_loop = partial(fusable, env, policy, policies)
+    return fused_or_tensordict(make_loop, env, policy, steps, record, progress, desc, from_reset)

@@ -28,6 +28,7 @@ not recognise; :func:`closed_loop` falls back to ``run_closed_loop`` there.
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -260,9 +261,28 @@ def closed_loop(
 ) -> dict[NestedKey, torch.Tensor]:
     """:func:`fused_closed_loop` where the env and policy are fusable, else
     :func:`~esdrl.harness.evaluation.run_closed_loop` (same arguments, same result)."""
+    return fused_or_tensordict(
+        functools.partial(fusable, env, policy), env, policy, steps, record, progress, desc, from_reset
+    )
+
+
+@torch.no_grad()
+def fused_or_tensordict(
+    make_loop: Callable[[], object],
+    env: EnvBase,
+    policy: TensorDictModuleBase,
+    steps: int,
+    record: Sequence[NestedKey],
+    progress: bool = True,
+    desc: str = "rollout",
+    from_reset: Sequence[NestedKey] = (),
+) -> dict[NestedKey, torch.Tensor]:
+    """:func:`drive` of the loop ``make_loop()`` builds (a plant's ``fusable`` on ``env`` and ``policy``), or, where
+    it raises :class:`NotFusable`, :func:`~esdrl.harness.evaluation.run_closed_loop` of ``policy`` on ``env`` — the
+    same numbers either way; the loop is built once."""
     try:
-        fusable(env, policy)
+        loop = make_loop()
     except NotFusable as why:
         log.info("%s: the tensordict rollout (%s)", desc, why)
         return run_closed_loop(env, policy, steps, record, progress=progress, desc=desc, from_reset=from_reset)
-    return fused_closed_loop(env, policy, steps, record, progress=progress, desc=desc, from_reset=from_reset)
+    return drive(env, loop, steps, record, progress, desc, from_reset)
