@@ -17,9 +17,13 @@ AGENT = DDPGConfig(actor_lr=1e-3, critic_lr=1e-3, batch_size=16, network=Network
 BUFFER = ReplayConfig(size=1000)
 
 
-def train(run_dir, total, resume=False, checkpoint_every=40, buffer=BUFFER, hooks=()):
+def scalar_env():
+    return ScalarTVEnv(batch_size=2, seed=0, max_steps=15)  # episodes cross batch boundaries
+
+
+def train(run_dir, total, resume=False, checkpoint_every=40, buffer=BUFFER, hooks=(), make_env=scalar_env):
     seed_everything(0)
-    env = ScalarTVEnv(batch_size=2, seed=0, max_steps=15)  # episodes cross batch boundaries
+    env = make_env()
     cfg = TrainConfig(
         total_frames=total,
         frames_per_batch=20,
@@ -351,22 +355,13 @@ def test_a_finished_gym_run_resumes_to_more_frames_as_if_never_stopped(tmp_path)
     from esdrl.harness.build import with_transforms
     from esdrl.plants.gym_plant import GymPlant
 
-    def gym_run(run_dir, total, resume=False):
-        seed_everything(0)
-        env = with_transforms(GymPlant("Pendulum-v1", batch_size=2, seed=0))
-        cfg = TrainConfig(
-            total_frames=total,
-            frames_per_batch=20,
-            init_random_frames=20,
-            updates_per_batch=3,
-            checkpoint_every=40,
-            progress=False,
-        )
-        return train_agent(env, AGENT, BUFFER, cfg, run_dir, resume=resume)
+    def pendulum():
+        return with_transforms(GymPlant("Pendulum-v1", batch_size=2, seed=0))
 
-    full, full_summary = gym_run(tmp_path / "full", 100)
-    gym_run(tmp_path / "cut", 60)  # finished at 60 (not a multiple of checkpoint_every: the final save)
-    resumed, resumed_summary = gym_run(tmp_path / "cut", 100, resume=True)
+    full, full_summary = train(tmp_path / "full", 100, make_env=pendulum)
+    # finished at 60 (not a multiple of checkpoint_every: the final save)
+    train(tmp_path / "cut", 60, make_env=pendulum)
+    resumed, resumed_summary = train(tmp_path / "cut", 100, resume=True, make_env=pendulum)
     assert resumed_summary == full_summary
     x = TensorDict({"observation": torch.linspace(-1, 1, 15).reshape(5, 3)}, [5])
     assert torch.equal(full.actor(x.clone())["action"], resumed.actor(x.clone())["action"])
